@@ -1,0 +1,5 @@
+"""Matplotlib figures (paper figure look-alikes), Agg backend, headless."""
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
