@@ -61,6 +61,8 @@ __all__ = [
     "load_demos",
     "atomic_path",
     "atomic_write_text",
+    "save_arrays",
+    "load_arrays",
     "SCHEMAS",
 ]
 
@@ -383,3 +385,46 @@ def _json_default(o: Any) -> Any:
     if isinstance(o, Path):
         return str(o)
     raise TypeError(f"metadata value {o!r} of type {type(o).__name__} is not JSON-serialisable")
+
+
+def save_arrays(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any] | None = None) -> Path:
+    """Write named arrays (+ JSON metadata) to an ``.npz`` atomically.
+
+    Used for derived data sets (aligned demonstrations, executions) that are
+    not single demonstrations. Non-finite values are refused.
+    """
+    path = Path(path)
+    payload = {}
+    for k, v in arrays.items():
+        a = np.asarray(v)
+        if np.issubdtype(a.dtype, np.floating) and not np.all(np.isfinite(a)):
+            raise DemoValidationError(f"refusing to write {path}: array {k!r} contains NaN/inf")
+        payload[k] = a
+    payload["__meta__"] = np.array(json.dumps(dict(meta or {}), sort_keys=True, default=_json_default))
+    with atomic_path(path, suffix=".npz") as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **payload)
+    return path
+
+
+def load_arrays(path: str | os.PathLike, required: tuple[str, ...] = ()) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Read an ``.npz`` written by :func:`save_arrays`; returns ``(arrays, meta)``.
+
+    Raises
+    ------
+    DemoFileError
+        Missing, corrupted or truncated file, or a required array is absent.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise DemoFileError(f"{path} does not exist; run the stage that writes it first")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
+        raise DemoFileError(f"{path} is corrupted or truncated ({type(exc).__name__}: {exc}); delete it and re-run the stage that writes it") from exc
+    meta = json.loads(str(data.pop("__meta__", "{}")))
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise DemoFileError(f"{path} lacks array(s) {missing}; it has {sorted(data)}")
+    return data, meta

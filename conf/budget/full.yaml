@@ -1,0 +1,7 @@
+# The full reproduction (the embedded defaults).
+defaults:
+  - budget_schema
+  - _self_
+
+name: full
+description: full reproduction

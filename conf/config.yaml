@@ -1,0 +1,37 @@
+# Primary Hydra config of lfd: the ONE source of truth for every parameter.
+# Snakemake composes this same tree (Snakefile -> workflow/rules/common.smk),
+# so `python -m lfd <stage> key=value` and `snakemake` run the same points.
+defaults:
+  - lfd_schema
+  - task: sculpt
+  - sim: sculpt
+  - align: dtw
+  - method: lr
+  - study: sculpt_table1
+  - tracking: local
+  - budget: full
+  # task-specific sizes of a budget (e.g. budget_task/sculpt_ci.yaml), if any
+  - optional budget_task: ${task}_${budget}
+  - _self_
+
+seed: 0                 # demo seed of this cell (a study lists its seeds in study.seeds)
+results_dir: results    # everything the workflow writes lands here
+
+# Files each stage reads and writes (Snakemake reads the same templates).
+paths:
+  demos_dir: ${results_dir}/demos/${task.name}/seed=${seed}
+  aligned: ${results_dir}/aligned/${task.name}/seed=${seed}/aligned.npz
+  cell_dir: ${results_dir}/${study.name}/method=${method.name},seed=${seed}
+  study_dir: ${results_dir}/${study.name}
+  tracking_init: ${results_dir}/mlflow/init.json
+
+hydra:
+  job:
+    chdir: false
+    name: lfd
+  run:
+    dir: ${results_dir}/.hydra/${hydra.job.name}/${now:%Y-%m-%d_%H-%M-%S-%f}
+  sweep:
+    dir: ${results_dir}/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.override_dirname}
+  output_subdir: null

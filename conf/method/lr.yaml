@@ -1,0 +1,10 @@
+# Linear regression force policy (paper 000, eqs. 4-7).
+defaults:
+  - method_schema
+  - _self_
+
+name: lr
+params:
+  fit_intercept: true
+  ridge: 0.0
+cv_grid: {}

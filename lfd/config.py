@@ -1,0 +1,305 @@
+"""Structured configs (dataclasses) behind the Hydra tree in ``conf/``.
+
+Every YAML group file extends one of these schemas, so a typo in a key, a
+value of the wrong type or an out-of-range number fails when the config is
+composed or validated, with a message that names the key. Types are checked
+by OmegaConf during composition; ranges are checked in ``__post_init__`` when
+:func:`validate` turns the composed config into these dataclasses.
+
+This module is the only place (with :mod:`lfd.cli`) that knows about Hydra.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+__all__ = [
+    "LfdConfig",
+    "register_configs",
+    "validate",
+    "config_hash",
+    "flatten",
+    "CONF_DIR",
+]
+
+CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+
+
+def _positive(key: str, value, allow_zero: bool = False):
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = ok and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"config key {key} must be a finite number {bound}, got {value!r}")
+
+
+# --------------------------------------------------------------------- task
+@dataclass
+class DemonstratorConfig:
+    reaction_delay_s: float = 0.12
+    kp_N_m: float = 2000.0
+    kd_Ns_m: float = 400.0
+    motor_noise_N: float = 0.02
+    motor_noise_rel: float = 0.02
+    motor_noise_cutoff_Hz: float = 8.0
+    speed_jitter: float = 0.05
+    depth_jitter: float = 0.02
+    dwell_s: float = 0.4
+
+    def __post_init__(self):
+        for k in ("reaction_delay_s", "motor_noise_N", "motor_noise_rel", "speed_jitter", "depth_jitter", "dwell_s"):
+            _positive(f"task.demonstrator.{k}", getattr(self, k), allow_zero=True)
+        for k in ("kp_N_m", "kd_Ns_m", "motor_noise_cutoff_Hz"):
+            _positive(f"task.demonstrator.{k}", getattr(self, k))
+
+
+@dataclass
+class SensorConfig:
+    encoder_resolution_m: float = 1e-6
+    force_noise_N: float = 0.01
+    force_resolution_N: float = 1e-3
+    filter_cutoff_Hz: float = 20.0
+
+    def __post_init__(self):
+        for k in ("encoder_resolution_m", "force_noise_N", "force_resolution_N"):
+            _positive(f"task.sensors.{k}", getattr(self, k), allow_zero=True)
+        _positive("task.sensors.filter_cutoff_Hz", self.filter_cutoff_Hz)
+
+
+@dataclass
+class SculptTaskConfig:
+    """Sculpting demonstrations (paper 000, Sec. IV-A): one list entry per demo."""
+
+    name: str = "sculpt"
+    depths_m: list[float] = field(default_factory=lambda: [0.008, 0.012, 0.016])
+    insertion_speeds_m_s: list[float] = field(default_factory=lambda: [0.005, 0.004, 0.003])
+    parallel_speeds_m_s: list[float] = field(default_factory=lambda: [0.012, 0.010, 0.008])
+    parallel_length_m: float = 0.03
+    demonstrator: DemonstratorConfig = field(default_factory=DemonstratorConfig)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+
+    def __post_init__(self):
+        n = len(self.depths_m)
+        if n < 1:
+            raise ValueError("config key task.depths_m must list at least one depth")
+        for k in ("insertion_speeds_m_s", "parallel_speeds_m_s"):
+            if len(getattr(self, k)) != n:
+                raise ValueError(
+                    f"config key task.{k} has {len(getattr(self, k))} entries but task.depths_m has {n}; "
+                    "give one value per demonstration"
+                )
+        for k in ("depths_m", "insertion_speeds_m_s", "parallel_speeds_m_s"):
+            for i, v in enumerate(getattr(self, k)):
+                _positive(f"task.{k}[{i}]", v)
+        _positive("task.parallel_length_m", self.parallel_length_m)
+
+    @property
+    def n_demos(self) -> int:
+        return len(self.depths_m)
+
+
+# ---------------------------------------------------------------------- sim
+@dataclass
+class DeviceConfig:
+    mass_kg: float = 40.0
+    damping_Ns_m: float = 30.0
+    stiffness_N_m: float = 10.0
+    dt_s: float = 1e-3
+    x_max_m: float = 0.5
+    v_max_m_s: float = 1.0
+
+    def __post_init__(self):
+        for k in ("mass_kg", "dt_s", "x_max_m", "v_max_m_s"):
+            _positive(f"sim.device.{k}", getattr(self, k))
+        for k in ("damping_Ns_m", "stiffness_N_m"):
+            _positive(f"sim.device.{k}", getattr(self, k), allow_zero=True)
+
+
+@dataclass
+class MediumConfig:
+    w: float = 0.010
+    e: float = 0.002
+    p_y: float = 1.0e5
+    tau_y: float = 1.5e4
+    tau_w: float = 2.0e3
+    mu_p: float = 1.0e3
+    delta: float = 1.0e-3
+    mu_c: float = 0.3
+    rho: float = 1.8e3
+    l_c: float = 0.01
+    v_0: float = 1.0e-3
+
+    def __post_init__(self):
+        for k in ("w", "e", "p_y", "tau_y", "tau_w", "mu_p", "mu_c", "rho", "l_c"):
+            _positive(f"sim.medium.{k}", getattr(self, k), allow_zero=True)
+        for k in ("delta", "v_0"):
+            _positive(f"sim.medium.{k}", getattr(self, k))
+
+
+@dataclass
+class SculptSimConfig:
+    name: str = "sculpt"
+    device: DeviceConfig = field(default_factory=DeviceConfig)
+    medium: MediumConfig = field(default_factory=MediumConfig)
+
+
+# -------------------------------------------------------------------- align
+@dataclass
+class AlignConfig:
+    """DTW alignment of demonstrations (paper 000 Sec. IV-C; paper 001 Sec. V-B)."""
+
+    name: str = "dtw"
+    reference: int = -1  # demo index (negative counts from the end); paper 000 plans use demo 3
+    features: list[str] = field(default_factory=lambda: ["x_m", "f_N"])
+    window: Optional[int] = None
+    znormalize: bool = True
+    n_samples: Optional[int] = None  # None: keep the reference demo's length
+
+    def __post_init__(self):
+        if self.window is not None and self.window < 0:
+            raise ValueError(f"config key align.window must be >= 0 or null, got {self.window}")
+        if self.n_samples is not None and self.n_samples < 2:
+            raise ValueError(f"config key align.n_samples must be >= 2 or null, got {self.n_samples}")
+        if not self.features:
+            raise ValueError("config key align.features must name at least one channel")
+
+
+# ------------------------------------------------------------------- method
+@dataclass
+class MethodConfig:
+    """A force-policy method: estimator name, fixed params, and a CV grid.
+
+    ``cv_grid`` maps a parameter to candidate values; the value is chosen by
+    leave-one-demonstration-out cross-validation on the training demos only.
+    """
+
+    name: str = MISSING
+    params: dict[str, Any] = field(default_factory=dict)
+    cv_grid: dict[str, list[Any]] = field(default_factory=dict)
+
+    def __post_init__(self):
+        known = {"lr", "lwr", "lwpr", "gwdl"}
+        if self.name != MISSING and self.name not in known:
+            raise ValueError(f"config key method.name is {self.name!r}; known methods: {sorted(known)}")
+
+
+# -------------------------------------------------------------------- study
+@dataclass
+class StudyConfig:
+    name: str = MISSING
+    paper: str = ""
+    experiment: str = MISSING  # MLflow experiment name
+    seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
+    methods: list[str] = field(default_factory=lambda: ["lr"])
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not self.seeds:
+            raise ValueError("config key study.seeds must list at least one seed")
+        for s in self.seeds:
+            if not isinstance(s, int) or s < 0:
+                raise ValueError(f"config key study.seeds must hold integers >= 0, got {s!r}")
+
+
+# ----------------------------------------------------------------- tracking
+@dataclass
+class TrackingConfig:
+    enabled: bool = True
+    tracking_uri: str = "sqlite:///results/mlflow.db"
+    artifact_dir: str = "results/mlartifacts"
+    git_rev: Optional[str] = None
+
+
+# ------------------------------------------------------------------- budget
+@dataclass
+class BudgetConfig:
+    name: str = "full"
+    description: str = ""
+
+
+@dataclass
+class LfdConfig:
+    task: Any = MISSING
+    sim: Any = MISSING
+    align: AlignConfig = field(default_factory=AlignConfig)
+    method: MethodConfig = field(default_factory=MethodConfig)
+    study: StudyConfig = field(default_factory=StudyConfig)
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    budget: BudgetConfig = field(default_factory=BudgetConfig)
+    seed: int = 0
+    results_dir: str = "results"
+    paths: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.seed < 0:
+            raise ValueError(f"config key seed must be >= 0, got {self.seed}")
+
+
+TASK_SCHEMAS: dict[str, type] = {"sculpt": SculptTaskConfig}
+SIM_SCHEMAS: dict[str, type] = {"sculpt": SculptSimConfig}
+
+
+def register_configs() -> None:
+    """Register the schemas with Hydra's ConfigStore (idempotent)."""
+    cs = ConfigStore.instance()
+    cs.store(name="lfd_schema", node=LfdConfig)
+    for name, node in TASK_SCHEMAS.items():
+        cs.store(group="task", name=f"{name}_schema", node=node)
+    for name, node in SIM_SCHEMAS.items():
+        cs.store(group="sim", name=f"{name}_schema", node=node)
+    cs.store(group="align", name="align_schema", node=AlignConfig)
+    cs.store(group="method", name="method_schema", node=MethodConfig)
+    cs.store(group="study", name="study_schema", node=StudyConfig)
+    cs.store(group="tracking", name="tracking_schema", node=TrackingConfig)
+    cs.store(group="budget", name="budget_schema", node=BudgetConfig)
+
+
+def validate(cfg: DictConfig) -> LfdConfig:
+    """Instantiate the composed config as dataclasses (runs all range checks).
+
+    Raises
+    ------
+    ValueError
+        With the offending key in the message.
+    """
+    try:
+        obj = OmegaConf.to_object(cfg)
+    except Exception as exc:  # omegaconf's ValidationError etc.
+        raise ValueError(f"invalid configuration: {exc}") from exc
+    return obj
+
+
+def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
+    """Flatten nested dicts/lists into ``{"a.b.c": value}`` (for MLflow params)."""
+    if isinstance(d, DictConfig):
+        d = OmegaConf.to_container(d, resolve=True)
+    out: dict[str, Any] = {}
+    if isinstance(d, dict):
+        for k, v in d.items():
+            out.update(flatten(v, f"{prefix}{k}."))
+    elif isinstance(d, list) and d and all(isinstance(v, dict) for v in d):
+        for i, v in enumerate(d):
+            out.update(flatten(v, f"{prefix}{i}."))
+    else:
+        out[prefix[:-1]] = d
+    return out
+
+
+def config_hash(cfg: Any, keys: tuple[str, ...] | None = None) -> str:
+    """Stable short hash of (part of) a config; identifies a cell for dedup."""
+    if isinstance(cfg, DictConfig):
+        c = OmegaConf.to_container(cfg, resolve=True)
+    else:
+        c = cfg
+    if keys is not None:
+        c = {k: c.get(k) for k in keys}
+    c = {k: v for k, v in c.items() if k not in ("tracking", "paths", "results_dir")} if isinstance(c, dict) else c
+    return hashlib.sha1(json.dumps(c, sort_keys=True, default=str).encode()).hexdigest()[:12]

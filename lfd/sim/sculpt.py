@@ -1,0 +1,331 @@
+r"""The sculpting world: a 2-DOF admittance-controlled device engraving plasticine.
+
+This is the simulator of paper 000 (Koropouli, Hirche, Lee), Sec. IV-A: a
+2-DOF linear-actuated haptic device (ThrustTube) carrying a plastic sculpting
+tool, admittance-controlled with mass :math:`M = 40` kg, damping
+:math:`D = 30` N s/m and stiffness :math:`K = 10` N/m at 1 kHz, engraving a
+homogeneous plasticine block.
+
+Why a pure numpy/Python integrator and not PyBullet
+---------------------------------------------------
+Under admittance control the device *is* the virtual dynamics: its inner
+position loop makes the end-effector follow the solution of
+
+.. math::  M \ddot x + D \dot x + K x = f_\mathrm{applied} + f_\mathrm{env}
+
+per direction (normal :math:`n` and parallel :math:`p`), so the physical
+carriage masses of a PyBullet prismatic model would only add an inner loop
+whose bandwidth we would have to invent. The medium is a force field either
+way (see ``reference/pybullet_deformables.md`` Sec. 2d, where the PyBullet
+version spends 60 % of its time in the same Python force field). A direct
+integrator is exact with respect to the paper's equation, deterministic and
+~10x faster. Integration is semi-implicit (symplectic) Euler at
+``dt = 1 ms``; with :math:`M = 40` kg every stiffness/damping ratio satisfies
+:math:`c\,dt/M \ll 1` (largest effective damping below ~2000 N s/m gives
+0.05), so the scheme is stable and accurate.
+
+Coordinates
+-----------
+``x = [x_n, x_p]`` in metres. ``x_n`` is the depth of the tool tip below the
+plasticine surface (positive into the material; the tool starts touching the
+surface, ``x_n = 0``), ``x_p`` the position along the engraving direction.
+Forces are positive along positive ``x``.
+
+The plasticine model
+--------------------
+Plasticine is a visco-plastic (Bingham-like) solid: it does not spring back
+(no elastic term anywhere below), it yields above a stress, and above yield
+its resistance grows with the shear rate. With penetration depth
+:math:`d = \max(x_n, 0)`, a smooth sign :math:`s(v) = \tanh(v / v_0)`
+(regularised Coulomb/yield switch) and :math:`s^+(v) = \max(s(v), 0)`:
+
+Normal direction (pressing the tool in)::
+
+    f_env,n = -[ p_y A_tip s+(xd_n)                  # tip indentation (yield) pressure, only when advancing
+                 + 2 tau_w w d s(xd_n)               # yield shear on the two blade faces in contact
+                 + (mu_p A_tip / delta
+                    + mu_p 2 w d / delta) xd_n ]     # viscous (Bingham plastic viscosity) shear
+
+so the normal resistance grows with depth (wall terms ~ d) and with normal
+speed (viscous term, and the yield switch). Retracting (``xd_n < 0``) meets
+only the wall terms: the material above the tip is already displaced.
+
+Parallel direction (engraving): the blade shears off a chip of cross-section
+``w d``: the *mass the tool pushes* per unit travel is ``rho w d``, so the
+cutting resistance scales with depth times contact width (orthogonal cutting
+with a 45-degree shear plane needs about ``2 tau_y`` per unit chip area)::
+
+    f_env,p = -[ (2 tau_y w d + mu_c |f_yield,n|) s(xd_p)   # cutting + friction of the normal load on the blade
+                 + (mu_p w d / delta) xd_p ]                   # viscous shear of the chip
+              - rho w d l_c xdd_p                              # inertia of the chip carried ahead (tiny)
+
+``f_yield,n`` is the non-viscous part of the normal reaction, so the
+parallel resistance is coupled to both normal states ``x_n`` (through ``d``)
+and ``xd_n`` (through the normal load), as the paper's coupling
+``c_p = [x_n, xd_n]`` assumes; there is no coupling from parallel to normal
+(``c_n = 0``). Outside the material (``d = 0``, ``x_n < 0``) the tool is in
+air and ``f_env = 0``.
+
+Constants (``MediumParams``), chosen from the physics of modelling clay, not
+fitted to the paper's tables:
+
+=============  ========  =========  =======================================================
+name           value     unit       source / reasoning
+=============  ========  =========  =======================================================
+``w``          0.010     m          blade width of a small wire/spatula sculpting tool
+``e``          0.002     m          blade-edge thickness, ``A_tip = w e = 2e-5 m^2``
+``p_y``        1.0e5     Pa         indentation pressure of plasticine (~3x its yield stress, Tabor)
+``tau_y``      1.5e4     Pa         shear yield stress of modelling clay (reported 10-50 kPa)
+``tau_w``      2.0e3     Pa         adhesive shear at the blade faces (smooth plastic on clay)
+``mu_p``       1.0e3     Pa s       Bingham plastic viscosity of plasticine above yield
+``delta``      1.0e-3    m          thickness of the sheared boundary layer at the blade
+``mu_c``       0.3       -          plastic-on-clay friction coefficient
+``rho``        1.8e3     kg/m^3     density of plasticine
+``l_c``        0.01      m          length of the chip carried ahead of the blade
+``v_0``        1.0e-3    m/s        regularisation speed of the yield switch
+=============  ========  =========  =======================================================
+
+At 15 mm depth and 5 mm/s insertion the normal resistance is ~4 N, and
+engraving at 10 mm/s needs ~6 N: forces a person applies to plasticine.
+
+Divergence detection: if a state becomes non-finite, leaves ``|x| < x_max``
+or exceeds ``|xd| < v_max``, :class:`SimulationDiverged` is raised naming the
+parameters to change.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from .errors import SimulationDiverged
+
+__all__ = [
+    "DeviceParams",
+    "MediumParams",
+    "SculptWorld",
+    "Trajectory",
+    "SimulationDiverged",
+]
+
+
+@dataclass(frozen=True)
+class DeviceParams:
+    """Admittance-control parameters of the 2-DOF device (paper 000, Sec. IV-A).
+
+    Attributes
+    ----------
+    mass_kg, damping_Ns_m, stiffness_N_m : float
+        Virtual mass ``M``, damping ``D`` and stiffness ``K`` (same in both
+        directions).
+    dt_s : float
+        Control/sampling period (1 kHz).
+    x_max_m, v_max_m_s : float
+        Divergence thresholds on |position| and |velocity|.
+    """
+
+    mass_kg: float = 40.0
+    damping_Ns_m: float = 30.0
+    stiffness_N_m: float = 10.0
+    dt_s: float = 1e-3
+    x_max_m: float = 0.5
+    v_max_m_s: float = 1.0
+
+    def __post_init__(self):
+        for name in ("mass_kg", "dt_s", "x_max_m", "v_max_m_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"DeviceParams.{name} must be a finite number > 0, got {v!r}")
+        for name in ("damping_Ns_m", "stiffness_N_m"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"DeviceParams.{name} must be a finite number >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class MediumParams:
+    """Plasticine constants (SI units); see the module docstring for the model."""
+
+    w: float = 0.010
+    e: float = 0.002
+    p_y: float = 1.0e5
+    tau_y: float = 1.5e4
+    tau_w: float = 2.0e3
+    mu_p: float = 1.0e3
+    delta: float = 1.0e-3
+    mu_c: float = 0.3
+    rho: float = 1.8e3
+    l_c: float = 0.01
+    v_0: float = 1.0e-3
+
+    def __post_init__(self):
+        for name, v in asdict(self).items():
+            if not math.isfinite(v) or v < 0:
+                raise ValueError(f"MediumParams.{name} must be a finite number >= 0, got {v!r}")
+        for name in ("delta", "v_0"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"MediumParams.{name} must be > 0")
+
+
+@dataclass
+class Trajectory:
+    """A simulated run sampled at the device rate.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Times in s.
+    x, xd, xdd : ndarray, shape (N, 2)
+        True position (m), velocity (m/s) and acceleration (m/s^2), ``[n, p]``.
+    f_applied : ndarray, shape (N, 2)
+        Force applied to the device (user or policy), N.
+    f_env : ndarray, shape (N, 2)
+        Medium reaction, N.
+    info : dict
+        Extra per-run arrays (e.g. the demonstrator's desired trajectory).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    xd: np.ndarray
+    xdd: np.ndarray
+    f_applied: np.ndarray
+    f_env: np.ndarray
+    info: dict = field(default_factory=dict)
+
+
+class SculptWorld:
+    """Admittance device + plasticine medium, integrated at ``device.dt_s``.
+
+    Parameters
+    ----------
+    device : DeviceParams
+    medium : MediumParams
+    """
+
+    def __init__(self, device: DeviceParams | None = None, medium: MediumParams | None = None):
+        self.device = device or DeviceParams()
+        self.medium = medium or MediumParams()
+
+    # ------------------------------------------------------------------ medium
+    def env_force(self, x_n: float, xd_n: float, xd_p: float, xdd_p: float = 0.0) -> tuple[float, float]:
+        """Medium reaction ``(f_env,n, f_env,p)`` in N for the given tool state."""
+        m = self.medium
+        d = x_n if x_n > 0.0 else 0.0
+        if d == 0.0:
+            return 0.0, 0.0
+        s_n = math.tanh(xd_n / m.v_0)
+        a_tip = m.w * m.e
+        f_yield_n = m.p_y * a_tip * (s_n if s_n > 0.0 else 0.0) + 2.0 * m.tau_w * m.w * d * s_n
+        c_n = m.mu_p * (a_tip + 2.0 * m.w * d) / m.delta
+        f_n = -(f_yield_n + c_n * xd_n)
+        s_p = math.tanh(xd_p / m.v_0)
+        c_p = m.mu_p * m.w * d / m.delta
+        m_chip = m.rho * m.w * d * m.l_c
+        f_p = -((2.0 * m.tau_y * m.w * d + m.mu_c * abs(f_yield_n)) * s_p + c_p * xd_p) - m_chip * xdd_p
+        return f_n, f_p
+
+    # ------------------------------------------------------------- integrator
+    def simulate(
+        self,
+        controller: Callable[[int, float, tuple, tuple], tuple[float, float]],
+        n_steps: int,
+        x0: tuple[float, float] = (0.0, 0.0),
+        v0: tuple[float, float] = (0.0, 0.0),
+        label: str = "simulation",
+    ) -> Trajectory:
+        """Integrate the device for ``n_steps`` steps.
+
+        Parameters
+        ----------
+        controller : callable
+            ``controller(k, t, x, xd) -> (f_n, f_p)``, the force applied at
+            step ``k`` (N), given the current true state (tuples of floats).
+        n_steps : int
+            Number of samples (the trajectory has ``n_steps`` rows, the first
+            being the initial state).
+        x0, v0 : pair of float
+            Initial position (m) and velocity (m/s).
+        label : str
+            Named in the divergence message.
+
+        Raises
+        ------
+        SimulationDiverged
+            Non-finite or runaway state.
+        """
+        if n_steps < 2:
+            raise ValueError(f"n_steps must be >= 2, got {n_steps}")
+        dev = self.device
+        M, D, K, dt = dev.mass_kg, dev.damping_Ns_m, dev.stiffness_N_m, dev.dt_s
+        X = np.empty((n_steps, 2))
+        V = np.empty((n_steps, 2))
+        A = np.empty((n_steps, 2))
+        F = np.empty((n_steps, 2))
+        E = np.empty((n_steps, 2))
+        xn, xp = float(x0[0]), float(x0[1])
+        vn, vp = float(v0[0]), float(v0[1])
+        ap_prev = 0.0
+        for k in range(n_steps):
+            t = k * dt
+            fn, fp = controller(k, t, (xn, xp), (vn, vp))
+            en, ep = self.env_force(xn, vn, vp, ap_prev)
+            an = (fn + en - D * vn - K * xn) / M
+            ap = (fp + ep - D * vp - K * xp) / M
+            X[k] = xn, xp
+            V[k] = vn, vp
+            A[k] = an, ap
+            F[k] = fn, fp
+            E[k] = en, ep
+            # semi-implicit Euler
+            vn += an * dt
+            vp += ap * dt
+            xn += vn * dt
+            xp += vp * dt
+            ap_prev = ap
+            if not (abs(xn) < dev.x_max_m and abs(xp) < dev.x_max_m and abs(vn) < dev.v_max_m_s and abs(vp) < dev.v_max_m_s):
+                raise SimulationDiverged(
+                    f"{label} diverged at t = {t:.3f} s (step {k}): x = ({xn:.3g}, {xp:.3g}) m, "
+                    f"xd = ({vn:.3g}, {vp:.3g}) m/s, applied force = ({fn:.3g}, {fp:.3g}) N; limits "
+                    f"|x| < sim.device.x_max_m = {dev.x_max_m} m, |xd| < sim.device.v_max_m_s = {dev.v_max_m_s} m/s. "
+                    f"Check the applied forces (policy output or demonstrator gains), or the device "
+                    f"parameters sim.device.mass_kg = {M}, sim.device.damping_Ns_m = {D}, sim.device.dt_s = {dt}."
+                )
+        t = np.arange(n_steps) * dt
+        return Trajectory(t=t, x=X, xd=V, xdd=A, f_applied=F, f_env=E)
+
+    def execute(self, t: np.ndarray, f_applied: np.ndarray, x0=(0.0, 0.0), v0=(0.0, 0.0), label="execution") -> Trajectory:
+        """Apply a force profile open loop and record the realised motion.
+
+        Parameters
+        ----------
+        t : ndarray, shape (N,)
+            Times (s) at which ``f_applied`` is given; the profile is linearly
+            interpolated onto the device clock and held after its end.
+        f_applied : ndarray, shape (N, 2)
+            Forces ``[f_n, f_p]`` in N (e.g. a policy's prediction ``f' = pi'(s')``).
+
+        Returns
+        -------
+        Trajectory
+            Sampled at the device rate over ``[t[0], t[-1]]``.
+        """
+        t = np.asarray(t, dtype=float)
+        f_applied = np.asarray(f_applied, dtype=float)
+        if t.ndim != 1 or f_applied.shape != (t.shape[0], 2):
+            raise ValueError(f"t must be (N,) and f_applied (N, 2); got {t.shape} and {f_applied.shape}")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(f_applied))):
+            raise ValueError("t and f_applied must be finite (a policy returned NaN/inf forces?)")
+        if np.any(np.diff(t) <= 0):
+            raise ValueError("t must be strictly increasing")
+        dt = self.device.dt_s
+        n = int(round((t[-1] - t[0]) / dt)) + 1
+        tt = t[0] + np.arange(n) * dt
+        fn = np.interp(tt, t, f_applied[:, 0])
+        fp = np.interp(tt, t, f_applied[:, 1])
+        traj = self.simulate(lambda k, _t, _x, _v: (fn[k], fp[k]), n, x0=x0, v0=v0, label=label)
+        traj.t = tt
+        return traj
