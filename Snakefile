@@ -1,0 +1,21 @@
+# lfd: reproduce both papers end to end.
+#
+#   snakemake                      # everything, on the embedded defaults (profile workflow/profiles/default)
+#   snakemake --workflow-profile workflow/profiles/ci        # tiny sizes, seconds
+#   snakemake --workflow-profile workflow/profiles/slurm     # on a SLURM cluster
+#
+# The parameters live in the Hydra tree conf/ only; workflow/rules/common.smk
+# composes it (Hydra compose API) to find the cells of every study.
+
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/tracking.smk"
+include: "workflow/rules/synth.smk"
+include: "workflow/rules/align.smk"
+include: "workflow/rules/sculpt.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        study_targets(),
