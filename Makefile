@@ -1,0 +1,34 @@
+# The two commands of the README:
+#   make reproduce   set up .venv and run the full reproduction (snakemake, local, embedded MLflow)
+#   make test        set up .venv and run the test suite (what CI runs)
+SHELL := /bin/bash
+VENV  := .venv
+RUN   := PATH="$(CURDIR)/$(VENV)/bin:$$PATH" TQDM_MININTERVAL=30
+PYTEST_ARGS ?= -m "not slow and not slurm"
+SNAKEMAKE_ARGS ?=
+
+.PHONY: setup reproduce test test-all ci-workflow lint mlflow-ui clean-results
+
+setup:
+	bash workflow/scripts/bootstrap.sh
+
+reproduce: setup
+	$(RUN) snakemake $(SNAKEMAKE_ARGS)
+
+test: setup
+	$(RUN) python -m pytest $(PYTEST_ARGS)
+
+test-all: setup
+	$(RUN) python -m pytest -m "not slurm"
+
+ci-workflow: setup
+	$(RUN) snakemake --workflow-profile workflow/profiles/ci $(SNAKEMAKE_ARGS)
+
+lint: setup
+	$(RUN) snakemake --lint
+
+mlflow-ui: setup
+	$(RUN) mlflow ui --backend-store-uri sqlite:///results/mlflow.db --port 5000
+
+clean-results:
+	rm -rf results/* .snakemake && git checkout -- results/README.md

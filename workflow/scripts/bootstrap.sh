@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Set up everything lfd needs on a fresh Debian machine: the system library
+# open3d loads (libusb-1.0-0), a venv at .venv with the package and its test
+# extras. Idempotent: a second call only checks.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+PYTHON="${PYTHON:-}"
+if [ -z "$PYTHON" ]; then
+  for cand in python3.11 python3.12 python3.13 python3; do
+    if command -v "$cand" >/dev/null 2>&1; then PYTHON="$cand"; break; fi
+  done
+fi
+if [ -z "$PYTHON" ] || ! "$PYTHON" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)'; then
+  echo "bootstrap: error: Python >= 3.11 is required (set PYTHON=/path/to/python3.11)" >&2
+  exit 1
+fi
+
+# open3d needs libusb-1.0.so.0 (Debian package libusb-1.0-0).
+if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then
+  if [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
+    echo "bootstrap: installing Debian package libusb-1.0-0 (needed by open3d)"
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0 >/dev/null
+  else
+    echo "bootstrap: error: the Debian package libusb-1.0-0 is missing (open3d needs libusb-1.0.so.0)." >&2
+    echo "           Install it as root: sudo apt-get install libusb-1.0-0" >&2
+    exit 1
+  fi
+fi
+
+STAMP=.venv/.lfd-installed
+if [ ! -x .venv/bin/python ]; then
+  echo "bootstrap: creating .venv with $PYTHON"
+  "$PYTHON" -m venv .venv
+fi
+if [ ! -f "$STAMP" ] || [ pyproject.toml -nt "$STAMP" ]; then
+  echo "bootstrap: installing lfd and its dependencies into .venv (a few minutes the first time)"
+  .venv/bin/python -m pip install -q --upgrade pip
+  .venv/bin/python -m pip install -q -e '.[test]'
+  touch "$STAMP"
+fi
+.venv/bin/python -c 'import lfd, open3d, pybullet, mlflow, snakemake, hydra' 2>/dev/null \
+  || { echo "bootstrap: error: the venv is incomplete; delete .venv and re-run" >&2; exit 1; }
+echo "bootstrap: environment ready (.venv)"
