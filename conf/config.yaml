@@ -17,6 +17,9 @@ defaults:
 seed: 0                 # demo seed of this cell (a study lists its seeds in study.seeds)
 results_dir: results    # everything the workflow writes lands here
 
+# Studies the default Snakemake target reproduces (`snakemake` = all of them).
+studies: [sculpt_table1]
+
 # Files each stage reads and writes (Snakemake reads the same templates).
 paths:
   demos_dir: ${results_dir}/demos/${task.name}/seed=${seed}

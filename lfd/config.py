@@ -47,6 +47,7 @@ class DemonstratorConfig:
     reaction_delay_s: float = 0.12
     kp_N_m: float = 2000.0
     kd_Ns_m: float = 400.0
+    ki_N_ms: float = 2000.0
     motor_noise_N: float = 0.02
     motor_noise_rel: float = 0.02
     motor_noise_cutoff_Hz: float = 8.0
@@ -55,7 +56,7 @@ class DemonstratorConfig:
     dwell_s: float = 0.4
 
     def __post_init__(self):
-        for k in ("reaction_delay_s", "motor_noise_N", "motor_noise_rel", "speed_jitter", "depth_jitter", "dwell_s"):
+        for k in ("reaction_delay_s", "ki_N_ms", "motor_noise_N", "motor_noise_rel", "speed_jitter", "depth_jitter", "dwell_s"):
             _positive(f"task.demonstrator.{k}", getattr(self, k), allow_zero=True)
         for k in ("kp_N_m", "kd_Ns_m", "motor_noise_cutoff_Hz"):
             _positive(f"task.demonstrator.{k}", getattr(self, k))
@@ -236,6 +237,7 @@ class LfdConfig:
     budget: BudgetConfig = field(default_factory=BudgetConfig)
     seed: int = 0
     results_dir: str = "results"
+    studies: list[str] = field(default_factory=lambda: ["sculpt_table1"])
     paths: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
@@ -301,5 +303,5 @@ def config_hash(cfg: Any, keys: tuple[str, ...] | None = None) -> str:
         c = cfg
     if keys is not None:
         c = {k: c.get(k) for k in keys}
-    c = {k: v for k, v in c.items() if k not in ("tracking", "paths", "results_dir")} if isinstance(c, dict) else c
+    c = {k: v for k, v in c.items() if k not in ("tracking", "paths", "results_dir", "studies", "hydra")} if isinstance(c, dict) else c
     return hashlib.sha1(json.dumps(c, sort_keys=True, default=str).encode()).hexdigest()[:12]

@@ -17,6 +17,7 @@ demonstrator:            # lfd.sim.sculpt_teacher: human-like feedback with dela
   reaction_delay_s: 0.12
   kp_N_m: 2000.0
   kd_Ns_m: 400.0
+  ki_N_ms: 2000.0
   motor_noise_N: 0.02
   motor_noise_rel: 0.02
   motor_noise_cutoff_Hz: 8.0

@@ -17,11 +17,14 @@ A person plans a smooth motion and tracks it with delayed feedback:
 * **Own speed.** Each demonstration's durations are scaled by
   ``1 + speed_jitter * N(0, 1)`` and its depth by ``1 + depth_jitter * N(0, 1)``:
   a person never repeats a motion exactly.
-* **Control.** ``f(t) = f_ff(t) + K_h (x_des(t) - x(t - tau)) + B_h (xd_des(t) - xd(t - tau)) + n(t)``:
-  feed-forward from an internal model of the device (``M xdd_des + D xd_des +
-  K x_des``; the person knows how the device feels in air, not the clay),
-  arm-impedance feedback on the state perceived with the reaction delay
-  ``tau`` (~120 ms for haptic/visual corrections), and motor noise.
+* **Control.** ``f(t) = f_ff(t) + K_h e(t) + B_h ed(t) + K_i int e + n(t)`` with
+  ``e(t) = x_des(t) - x(t - tau)``: feed-forward from an internal model of the
+  device (``M xdd_des + D xd_des + K x_des``; the person knows how the device
+  feels in air, not the clay), arm-impedance feedback on the state perceived
+  with the reaction delay ``tau`` (~120 ms for haptic/visual corrections), a
+  slow integral correction (the person keeps pushing until the tool is where
+  they want it: the clay's yield force would otherwise leave a steady lag),
+  and motor noise.
 * **Motor noise.** Signal-dependent (``sigma = sigma_0 + k |f|``, Harris &
   Wolpert) and band-limited (first-order low-pass at ``motor_noise_cutoff_Hz``,
   the physiological-tremor band).
@@ -68,6 +71,7 @@ class DemonstratorParams:
     reaction_delay_s: float = 0.12
     kp_N_m: float = 2000.0
     kd_Ns_m: float = 400.0
+    ki_N_ms: float = 2000.0
     motor_noise_N: float = 0.02
     motor_noise_rel: float = 0.02
     motor_noise_cutoff_Hz: float = 8.0
@@ -79,6 +83,8 @@ class DemonstratorParams:
         for k in ("reaction_delay_s", "motor_noise_N", "motor_noise_rel", "speed_jitter", "depth_jitter", "dwell_s"):
             if not (math.isfinite(getattr(self, k)) and getattr(self, k) >= 0):
                 raise ValueError(f"demonstrator.{k} must be a finite number >= 0, got {getattr(self, k)!r}")
+        if not (math.isfinite(self.ki_N_ms) and self.ki_N_ms >= 0):
+            raise ValueError(f"demonstrator.ki_N_ms must be a finite number >= 0, got {self.ki_N_ms!r}")
         for k in ("kp_N_m", "kd_Ns_m", "motor_noise_cutoff_Hz"):
             if not (math.isfinite(getattr(self, k)) and getattr(self, k) > 0):
                 raise ValueError(f"demonstrator.{k} must be a finite number > 0, got {getattr(self, k)!r}")
@@ -207,7 +213,9 @@ def demonstrate(world: SculptWorld, plan, demonstrator: DemonstratorParams, rng:
         noise[k] = state
     hist_x = np.zeros((n, 2))
     hist_v = np.zeros((n, 2))
-    kp, kd = demonstrator.kp_N_m, demonstrator.kd_Ns_m
+    kp, kd, ki = demonstrator.kp_N_m, demonstrator.kd_Ns_m, demonstrator.ki_N_ms
+    integ = [0.0, 0.0]
+    leak = 0.5  # s, the correction fades (no wind-up), as a person re-plans
     s0, srel = demonstrator.motor_noise_N, demonstrator.motor_noise_rel
     xd_l, vd_l, ff_l, nz_l = x_des.tolist(), xd_des.tolist(), f_ff.tolist(), noise.tolist()
 
@@ -218,7 +226,9 @@ def demonstrate(world: SculptWorld, plan, demonstrator: DemonstratorParams, rng:
         px, pv = hist_x[j], hist_v[j]
         out = []
         for i in range(2):
-            f = ff_l[k][i] + kp * (xd_l[k][i] - px[i]) + kd * (vd_l[k][i] - pv[i])
+            e = xd_l[k][i] - px[i]
+            integ[i] += (e - integ[i] / leak) * dt
+            f = ff_l[k][i] + kp * e + kd * (vd_l[k][i] - pv[i]) + ki * integ[i]
             out.append(f + (s0 + srel * abs(f)) * nz_l[k][i])
         return out[0], out[1]
 

@@ -1,0 +1,99 @@
+"""End to end: the Snakemake workflow on the `ci` profile, in a copy of the repo."""
+
+import json
+import os
+import shutil
+import sqlite3
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.workflow
+
+
+def _copy_repo(dst: Path) -> Path:
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", ".venv", "results", ".snakemake", ".git", ".hypothesis", "*.egg-info")
+    for name in ("Snakefile", "conf", "workflow", "lfd", "pyproject.toml"):
+        src = REPO / name
+        if src.is_dir():
+            shutil.copytree(src, dst / name, ignore=ignore, symlinks=True)
+        else:
+            shutil.copy2(src, dst / name)
+    os.symlink("workflow/profiles", dst / "profiles")
+    (dst / "results").mkdir()
+    return dst
+
+
+def _snakemake(cwd: Path, *args, timeout=900):
+    env = dict(os.environ)
+    env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
+    cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", *args]
+    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def ci_run(tmp_path_factory):
+    wd = _copy_repo(tmp_path_factory.mktemp("wf"))
+    r = _snakemake(wd)
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
+    return wd
+
+
+def test_dry_run_lists_the_chain(tmp_path):
+    wd = _copy_repo(tmp_path)
+    r = _snakemake(wd, "-n")
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = r.stdout + r.stderr
+    for rule in ("tracking_init", "synth_sculpt", "align_sculpt", "table1_cell", "table1_aggregate"):
+        assert rule in out
+
+
+def test_table1_is_produced_and_finite(ci_run):
+    t = pd.read_csv(ci_run / "results/sculpt_table1/table1.csv")
+    assert set(t.direction) == {"normal", "parallel"} and len(t) == 6
+    assert np.all(np.isfinite(t["mean"])) and np.all(t["mean"] > 0)
+    cell = pd.read_csv(ci_run / "results/sculpt_table1/method=lr,seed=0/table1.csv", index_col=0)
+    assert cell.shape == (2, 3) and np.all(np.isfinite(cell.to_numpy()))
+    for f in ("fig3.png", "table1.md", "metrics.json"):
+        assert (ci_run / "results/sculpt_table1/method=lr,seed=0" / f).stat().st_size > 0
+    assert (ci_run / "results/demos/sculpt/seed=0/demos.png").exists()
+    assert (ci_run / "results/aligned/sculpt/seed=0/aligned.png").exists()
+
+
+def test_mlflow_holds_one_finished_run_per_cell(ci_run):
+    con = sqlite3.connect(ci_run / "results/mlflow.db")
+    rows = con.execute(
+        "select r.status, r.lifecycle_stage from runs r join tags t on t.run_uuid = r.run_uuid "
+        "where t.key = 'lfd.cell' and t.value = 'method=lr,seed=0'"
+    ).fetchall()
+    active = [r for r in rows if r[1] == "active"]
+    assert active == [("FINISHED", "active")]
+    metrics = dict(con.execute(
+        "select m.key, m.value from metrics m join tags t on t.run_uuid = m.run_uuid "
+        "join runs r on r.run_uuid = m.run_uuid where t.key='lfd.cell' and r.lifecycle_stage='active'"
+    ).fetchall())
+    assert "mse_normal_Demo1" in metrics and np.isfinite(metrics["mse_normal_Demo1"])
+    cell_metrics = json.loads((ci_run / "results/sculpt_table1/method=lr,seed=0/metrics.json").read_text())["metrics"]
+    assert metrics["mse_normal_Demo1"] == pytest.approx(cell_metrics["mse_normal_Demo1"])
+
+
+def test_second_run_is_a_noop_and_group_edit_reruns_only_dependents(ci_run):
+    r = _snakemake(ci_run, "-n")
+    assert r.returncode == 0
+    assert "Nothing to be done" in r.stdout + r.stderr
+    # editing the method group file reruns the policy cells, not synthesis or DTW
+    f = ci_run / "conf/method/lr.yaml"
+    text = f.read_text()
+    f.write_text(text + "\n# edited by the test\n")
+    try:
+        r = _snakemake(ci_run, "-n")
+        out = r.stdout + r.stderr
+        assert "table1_cell" in out and "table1_aggregate" in out
+        assert "synth_sculpt" not in out and "align_sculpt" not in out
+    finally:
+        f.write_text(text)
