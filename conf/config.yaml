@@ -12,19 +12,22 @@ defaults:
   - budget: full
   # task-specific sizes of a budget (e.g. budget_task/sculpt_ci.yaml), if any
   - optional budget_task: ${task}_${budget}
+  - optional budget_study: ${study}_${budget}
+  - optional budget_method: ${method}_${budget}
   - _self_
 
 seed: 0                 # demo seed of this cell (a study lists its seeds in study.seeds)
 results_dir: results    # everything the workflow writes lands here
 
 # Studies the default Snakemake target reproduces (`snakemake` = all of them).
-studies: [sculpt_table1]
+studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep]
 
 # Files each stage reads and writes (Snakemake reads the same templates).
 paths:
   demos_dir: ${results_dir}/demos/${task.name}/seed=${seed}
   aligned: ${results_dir}/aligned/${task.name}/seed=${seed}/aligned.npz
-  cell_dir: ${results_dir}/${study.name}/method=${method.name},seed=${seed}
+  cell_dir: ${results_dir}/${study.name}/${method.variant},seed=${seed}
+  policy_dir: ${results_dir}/policies/${task.name}/${method.variant},seed=${seed}
   study_dir: ${results_dir}/${study.name}
   tracking_init: ${results_dir}/mlflow/init.json
 

@@ -22,6 +22,8 @@ STAGES: dict[str, str] = {
     "synth": "synthesise demonstrations of task=<name> for seed=<n>",
     "align": "DTW-align the demos of one seed to the reference demo",
     "table1": "fit the force policy on the aligned demos; Table I of one cell",
+    "fit-policy": "CV-select and fit one method variant (method=..., seed=...) for the generalisation studies",
+    "generalize": "execute a fitted policy on the plans of study=<name>; tracking errors E_n, E_p",
     "aggregate": "study-level tables over seeds (study=<name>)",
 }
 
@@ -60,6 +62,14 @@ def _stage_fn(stage: str) -> Callable:
         from .stages.sculpt import table1
 
         return table1
+    if stage == "fit-policy":
+        from .stages.sculpt_generalize import fit_policy_stage
+
+        return fit_policy_stage
+    if stage == "generalize":
+        from .stages.sculpt_generalize import generalize
+
+        return generalize
     if stage == "aggregate":
         return _aggregate
     raise KeyError(stage)
@@ -78,6 +88,10 @@ def _aggregate(cfg, c):
         from .stages.sculpt import aggregate_table1
 
         return aggregate_table1(cfg, c)
+    if c.study.variants:
+        from .stages.sculpt_generalize import aggregate_generalize
+
+        return aggregate_generalize(cfg, c)
     raise StageError(f"study={c.study.name} has no aggregate step")
 
 

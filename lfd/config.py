@@ -183,6 +183,7 @@ class MethodConfig:
     """
 
     name: str = MISSING
+    variant: str = MISSING  # readable cell-name part, e.g. "method=gwdl,order=3"
     params: dict[str, Any] = field(default_factory=dict)
     cv_grid: dict[str, list[Any]] = field(default_factory=dict)
 
@@ -200,9 +201,19 @@ class StudyConfig:
     experiment: str = MISSING  # MLflow experiment name
     seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
     methods: list[str] = field(default_factory=lambda: ["lr"])
+    # generalisation studies: method variants (cell-name parts) and the plan grid
+    variants: list[str] = field(default_factory=list)
+    scales_n: list[float] = field(default_factory=lambda: [1.0])
+    scales_p: list[float] = field(default_factory=lambda: [1.0])
+    table: str = ""
     params: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
+        for key in ("scales_n", "scales_p"):
+            for i, v in enumerate(getattr(self, key)):
+                _positive(f"study.{key}[{i}]", v)
+        for v in self.variants:
+            parse_variant(v)
         if not self.seeds:
             raise ValueError("config key study.seeds must list at least one seed")
         for s in self.seeds:
@@ -243,6 +254,19 @@ class LfdConfig:
     def __post_init__(self):
         if self.seed < 0:
             raise ValueError(f"config key seed must be >= 0, got {self.seed}")
+
+
+def parse_variant(variant: str) -> list[str]:
+    """Hydra overrides of a method variant: ``"method=gwdl,order=3"`` ->
+    ``["method=gwdl", "method.params.order=3"]``."""
+    parts = [p for p in str(variant).split(",") if p]
+    kv = [p.split("=", 1) for p in parts]
+    if not kv or kv[0][0] != "method" or any(len(p) != 2 for p in kv):
+        raise ValueError(f"config key study.variants: {variant!r} is not of the form 'method=<name>[,key=value...]'")
+    known = {"lr", "lwr", "lwpr", "gwdl"}
+    if kv[0][1] not in known:
+        raise ValueError(f"config key study.variants: unknown method {kv[0][1]!r} in {variant!r}; known: {sorted(known)}")
+    return [f"method={kv[0][1]}"] + [f"method.params.{k}={v}" for k, v in kv[1:]]
 
 
 TASK_SCHEMAS: dict[str, type] = {"sculpt": SculptTaskConfig}

@@ -17,19 +17,7 @@ from lfd.policies import GWDL, LR, LWPR, LWR
 # ---------------------------------------------------------------- scikit-learn
 
 def test_check_estimator_lr():
-    """LR (lr.py / _base.py, not this module's files) fails three checks; reasons below."""
-    check_estimator(
-        LR(),
-        expected_failed_checks={
-            "check_n_features_in_after_fitting": "_base.validate_predict_data words the "
-            "wrong-width error 'was fitted with N features'; scikit-learn's check wants "
-            "'is expecting N features as input'",
-            "check_all_zero_sample_weights_error": "LR.fit accepts all-zero sample_weight "
-            "(lstsq then returns zeros) instead of raising ValueError",
-            "check_supervised_y_2d": "LR supports multi-output y but does not declare the "
-            "multi_output tag (__sklearn_tags__)",
-        },
-    )
+    check_estimator(LR())
 
 
 def test_check_estimator_lwr():
@@ -224,9 +212,9 @@ def test_gwdl_groups_labels_and_row_order():
     y = np.sin(X[:, 0]) + X[:, 1]
     ref = GWDL(order=2).fit(X, y, groups=g)
     labels = np.array(["c", "a", "b"])[g]
-    perm = np.random.default_rng(0).permutation(len(X))
-    # interleaving the demos keeps each demo's own row order
-    perm = np.concatenate([np.flatnonzero(g == k) for k in (2, 0, 1)])
+    # rows interleaved step by step (demo 2, 0, 1, 2, 0, 1, ...): each demo keeps its time order
+    N = len(X) // 3
+    perm = np.array([k * N + i for i in range(N) for k in (2, 0, 1)])
     m = GWDL(order=2).fit(X[perm], y[perm], groups=labels[perm])
     Q = X[::5] * 1.05
     np.testing.assert_allclose(m.predict(Q), ref.predict(Q), rtol=1e-10, atol=1e-12)

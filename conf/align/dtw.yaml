@@ -8,4 +8,4 @@ reference: -1            # the last demo (demo 3 in the paper's numbering)
 features: [x_m, f_N]     # channels that drive the alignment (z-normalised per channel)
 window: null             # Sakoe-Chiba half-width in samples, null = none
 znormalize: true
-n_samples: null          # null keeps the reference demo's length
+n_samples: 2000          # samples per aligned demo (null keeps the reference demo's length)

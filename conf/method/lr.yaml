@@ -4,6 +4,7 @@ defaults:
   - _self_
 
 name: lr
+variant: method=lr
 params:
   fit_intercept: true
   ridge: 0.0

@@ -89,3 +89,70 @@ def plot_force_estimation(t, targets, predictions, title: str = "Force estimatio
     fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+METHOD_COLORS = {"lr": "tab:green", "lwr": "tab:cyan", "lwpr": "tab:red", "gwdl": "tab:purple"}
+
+
+def plot_generalization(plan, executions: dict, demo_forces=None, demo_t=None, title: str = ""):
+    """Figs. 4-6 look-alike: forces (top) and realised positions (bottom) per method.
+
+    Parameters
+    ----------
+    plan : Plan
+        The desired plan (drawn in black).
+    executions : dict
+        label -> Execution.
+    demo_forces : ndarray, shape (K, T, 2), optional
+        Demonstrated forces (blue dashed).
+    """
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5), sharex=True)
+    if demo_forces is not None:
+        for k in range(demo_forces.shape[0]):
+            for j in range(2):
+                axes[0, j].plot(demo_t, demo_forces[k, :, j], "b--", lw=0.6, alpha=0.6, label="demonstrated" if k == 0 else None)
+    for label, ex in executions.items():
+        color = METHOD_COLORS.get(label.split("-")[0].lower(), None)
+        for j in range(2):
+            axes[0, j].plot(plan.t, ex.f_pred[:, j], lw=0.9, color=color, label=label)
+            axes[1, j].plot(plan.t, 1e3 * ex.x_hat[:, j], lw=0.9, color=color, label=label)
+    for j in range(2):
+        axes[1, j].plot(plan.t, 1e3 * plan.x[:, j], "k-", lw=1.4, label="desired")
+    axes[0, 0].set_ylabel("normal force [N]")
+    axes[0, 1].set_ylabel("parallel force [N]")
+    axes[1, 0].set_ylabel("normal position [mm]")
+    axes[1, 1].set_ylabel("parallel position [mm]")
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    axes[1, 0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_sweep_heatmaps(df, value: str = "E_n_mean", title: str = ""):
+    """One heat map per method variant of ``value`` over (scale_n, scale_p)."""
+    variants = list(dict.fromkeys(df["variant"]))
+    n = len(variants)
+    cols = min(3, n)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), squeeze=False)
+    vals = np.log10(df[value].clip(lower=1e-12))
+    vmin, vmax = float(vals.min()), float(vals.max())
+    for ax, v in zip(axes.flat, variants):
+        s = df[df.variant == v].pivot(index="scale_p", columns="scale_n", values=value)
+        im = ax.imshow(np.log10(s.to_numpy().clip(1e-12)), origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
+        ax.set_xticks(range(len(s.columns)), [f"{c:g}" for c in s.columns], fontsize=7)
+        ax.set_yticks(range(len(s.index)), [f"{c:g}" for c in s.index], fontsize=7)
+        ax.set_xlabel("scale_n")
+        ax.set_ylabel("scale_p")
+        ax.set_title(v, fontsize=9)
+        fig.colorbar(im, ax=ax, label=f"log10 {value} [m^2]")
+    for ax in list(axes.flat)[n:]:
+        ax.axis("off")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -26,8 +26,8 @@ def validate_predict_data(estimator, X, attributes=None):
     X = check_array(X, dtype=np.float64, ensure_all_finite=True)
     if X.shape[1] != estimator.n_features_in_:
         raise ValueError(
-            f"X has {X.shape[1]} features, but {type(estimator).__name__} was fitted "
-            f"with {estimator.n_features_in_} features; pass the same policy inputs "
+            f"X has {X.shape[1]} features, but {type(estimator).__name__} is expecting "
+            f"{estimator.n_features_in_} features as input; pass the same policy inputs "
             "used in fit (e.g. s_n = [x, xd, xdd] or s_p = [x_p, xd_p, xdd_p, x_n, xd_n])"
         )
     return X

@@ -62,6 +62,8 @@ class LR(RegressorMixin, BaseEstimator):
             sw = np.asarray(sample_weight, dtype=float)
             if sw.shape != (X.shape[0],) or np.any(sw < 0) or not np.all(np.isfinite(sw)):
                 raise ValueError("sample_weight must be finite, non-negative, of shape (n_samples,)")
+            if not np.any(sw > 0):
+                raise ValueError("sample_weight must not be all zero: no sample would be fitted")
             r = np.sqrt(sw)
             A, b = Phi * r[:, None], (y * r) if y.ndim == 1 else y * r[:, None]
         else:
@@ -81,6 +83,11 @@ class LR(RegressorMixin, BaseEstimator):
             self.coef_ = w.T
             self.intercept_ = 0.0 if w.ndim == 1 else np.zeros(w.shape[1])
         return self
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        return tags
 
     def predict(self, X):
         """Predict forces, shape (n_samples,) or (n_samples, n_outputs), in N."""

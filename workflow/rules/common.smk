@@ -81,3 +81,62 @@ def study_targets():
 
 # Each study file (workflow/rules/<stage>.smk) registers its final targets here.
 STUDY_TARGETS = {}
+
+
+def variant_overrides(variant):
+    """Hydra overrides of a method variant (``method=gwdl,order=3``)."""
+    from lfd.config import parse_variant
+
+    return parse_variant(variant)
+
+
+_VARIANT_CFG = {}
+
+
+def variant_cfg(variant, study=None):
+    """Composed config of one method variant (and study), cached."""
+    key = (variant, study)
+    if key not in _VARIANT_CFG:
+        extra = ["task=sculpt", *variant_overrides(variant)] + ([f"study={study}"] if study else [])
+        _VARIANT_CFG[key] = hydra_compose(extra)
+    return _VARIANT_CFG[key]
+
+
+def generalization_studies():
+    return [n for n, c in STUDIES.items() if c.study.variants]
+
+
+# --- generalisation studies (used by sculpt.smk; GEN_CELL is defined there)
+
+def fit_policy_conf(wildcards):
+    return conf_files(variant_cfg(wildcards.variant), "method")
+
+
+def generalize_conf(wildcards):
+    return conf_files(variant_cfg(wildcards.variant, wildcards.study), "study", "method", "sim")
+
+
+def fit_policy_overrides(wildcards):
+    return overrides("task=sculpt", *variant_overrides(wildcards.variant), f"seed={wildcards.seed}")
+
+
+def generalize_overrides(wildcards):
+    return overrides("task=sculpt", f"study={wildcards.study}", *variant_overrides(wildcards.variant), f"seed={wildcards.seed}")
+
+
+def study_cells(wildcards):
+    cfg = STUDIES[wildcards.study]
+    cell_errors = str(Path(GEN_CELL.replace("{study}", wildcards.study)) / "errors.csv")
+    return expand(
+        cell_errors,
+        variant=cfg.study.variants,
+        seed=cfg.study.seeds,
+    )
+
+
+def aggregate_overrides(wildcards):
+    return overrides("task=sculpt", f"study={wildcards.study}")
+
+
+def aggregate_conf(wildcards):
+    return conf_files(STUDIES[wildcards.study], "study")

@@ -1,0 +1,5 @@
+# @package _global_
+# The sweep on the ci budget: a 2 x 2 grid.
+study:
+  scales_n: [0.8, 1.2]
+  scales_p: [1.0, 1.1]

@@ -1,0 +1,216 @@
+"""Generalisation of force policies to new motion plans (paper 000, Sec. IV-D).
+
+For a new desired plan ``s'`` each policy predicts the force profile
+``f' = pi'(s')``; the device runs that profile open loop, in the same world and
+under the same admittance dynamics, and the realised positions ``x_hat`` are
+compared with the plan::
+
+    E_n = sum_i (x'_n,i - x_hat_n,i)^2,   E_p = sum_i (x'_p,i - x_hat_p,i)^2     [m^2]
+
+over the plan's samples at the device rate (1 kHz).
+
+Plans (Sec. IV-D): ``x'_n = scale_n * x_n^(3)`` and ``x'_p = scale_p * x_p^(3)``
+where ``x^(3)`` is the recorded (encoder) trajectory of the reference demo
+(demo 3); ``xd'`` and ``xdd'`` are computed from ``x'`` with the same
+estimator the device uses for recorded data. Table II: ``scale_n = 0.8``
+(interpolation); Table III: ``scale_n = 1.2`` (extrapolation); Fig. 6:
+``scale_n = 0.8, scale_p = 1.1``.
+
+Hyper-parameters (LWR bandwidth, LWPR ``init_D``, ...) are chosen per
+direction by leave-one-demonstration-out cross-validation of the force
+prediction error on the *training* demonstrations only: the test plans are
+never seen when choosing them.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .sculpt import DIRECTIONS, make_policy, policy_inputs, stack_training_data
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "Plan",
+    "make_plan",
+    "fit_direction",
+    "lodo_select",
+    "FittedPolicy",
+    "fit_policy",
+    "Execution",
+    "execute_plan",
+    "variant_name",
+]
+
+
+def variant_name(method: str, params: dict | None = None) -> str:
+    """Readable cell-name part of a method variant: ``method=gwdl,order=3``."""
+    if method == "gwdl":
+        return f"method=gwdl,order={int((params or {}).get('order', 1))}"
+    return f"method={method}"
+
+
+@dataclass
+class Plan:
+    """A desired motion plan ``s'`` at the device rate.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+    x, xd, xdd : ndarray, shape (N, 2)
+        Desired position (m), velocity, acceleration, ``[normal, parallel]``.
+    scale_n, scale_p : float
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    xd: np.ndarray
+    xdd: np.ndarray
+    scale_n: float
+    scale_p: float
+
+    def inputs(self, direction: str) -> np.ndarray:
+        return policy_inputs(self.x, self.xd, self.xdd, direction)
+
+
+def make_plan(t: np.ndarray, x_ref: np.ndarray, scale_n: float, scale_p: float, dt: float, cutoff_Hz: float) -> Plan:
+    """Scale the reference demo's recorded trajectory into a new plan.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Times of the reference demo (s).
+    x_ref : ndarray, shape (N, 2)
+        Its recorded positions (m).
+    scale_n, scale_p : float
+        Scale factors (> 0) of the normal and parallel positions.
+    """
+    from ..sim.sculpt_teacher import estimate_derivatives
+
+    for name, v in (("scale_n", scale_n), ("scale_p", scale_p)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+    x = np.asarray(x_ref, float) * np.array([scale_n, scale_p])
+    xd, xdd = estimate_derivatives(x, dt, cutoff_Hz)
+    return Plan(t=np.asarray(t, float), x=x, xd=xd, xdd=xdd, scale_n=float(scale_n), scale_p=float(scale_p))
+
+
+def _prepare_params(method: str, params: dict, X: np.ndarray, y: np.ndarray) -> dict:
+    p = dict(params)
+    # LWPR works in normalised units (norm_in/norm_out of the library); "auto"
+    # uses the training data's spread, known before any test plan is seen.
+    for key, data in (("norm_in", X), ("norm_out", y)):
+        if p.get(key) == "auto":
+            s = np.std(data, axis=0)
+            p[key] = np.where(s > 0, s, 1.0) if np.ndim(s) else (float(s) if s > 0 else 1.0)
+    return p
+
+
+def fit_direction(method: str, params: dict, X: np.ndarray, y: np.ndarray, groups: np.ndarray):
+    """Fit one direction's policy on ``(X, y)``; GWDL also gets ``groups``."""
+    est = make_policy(method, _prepare_params(method, params, X, y))
+    if method == "gwdl":
+        est.fit(X, y, groups=groups)
+    else:
+        est.fit(X, y)
+    return est
+
+
+def lodo_select(method: str, params: dict, grid: dict[str, list], channels: dict[str, np.ndarray], direction: str):
+    """Leave-one-demonstration-out choice of hyper-parameters for one direction.
+
+    Returns
+    -------
+    best : dict
+        ``params`` updated with the chosen grid values.
+    table : pandas.DataFrame
+        One row per candidate: its values and the mean held-out force MSE (N^2).
+    """
+    X, y, groups = stack_training_data(channels, direction)
+    K = int(groups.max()) + 1
+    if not grid:
+        return dict(params), pd.DataFrame()
+    if K < 2 or (method == "gwdl" and K < 3):
+        raise ValueError(f"leave-one-demo-out CV for {method} needs more demonstrations (have {K})")
+    keys = sorted(grid)
+    rows = []
+    for values in itertools.product(*(grid[k] for k in keys)):
+        cand = {**params, **dict(zip(keys, values))}
+        errs = []
+        for k in range(K):
+            tr, te = groups != k, groups == k
+            g = groups[tr]
+            g = np.searchsorted(np.unique(g), g)
+            try:
+                est = fit_direction(method, cand, X[tr], y[tr], g)
+                pred = np.asarray(est.predict(X[te]))
+                errs.append(float(np.mean((pred - y[te]) ** 2)))
+            except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
+                log.warning("CV candidate %s failed on fold %d: %s", cand, k, exc)
+                errs.append(np.inf)
+        rows.append({**dict(zip(keys, values)), "cv_mse_N2": float(np.mean(errs))})
+    table = pd.DataFrame(rows)
+    best_row = table.iloc[int(np.argmin(table["cv_mse_N2"].to_numpy()))]
+    if not np.isfinite(best_row["cv_mse_N2"]):
+        raise FloatingPointError(f"every CV candidate of {method} failed for the {direction} direction")
+    best = {**params, **{k: _py(best_row[k]) for k in keys}}
+    return best, table
+
+
+def _py(v):
+    return v.item() if isinstance(v, np.generic) else v
+
+
+@dataclass
+class FittedPolicy:
+    """One policy per direction, with the hyper-parameters chosen by CV."""
+
+    method: str
+    estimators: dict[str, Any]
+    params: dict[str, dict]
+    cv_tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+
+    def predict(self, plan: Plan) -> np.ndarray:
+        """Forces ``f' = pi'(s')`` of shape (N, 2) in N."""
+        f = np.column_stack([np.asarray(self.estimators[d].predict(plan.inputs(d))).reshape(-1) for d in DIRECTIONS])
+        if not np.all(np.isfinite(f)):
+            raise FloatingPointError(f"{self.method} predicted non-finite forces for the plan")
+        return f
+
+
+def fit_policy(method: str, params: dict, grid: dict[str, list], channels: dict[str, np.ndarray]) -> FittedPolicy:
+    """CV-select hyper-parameters and fit both directions on all training demos."""
+    ests, chosen, tables = {}, {}, {}
+    for d in DIRECTIONS:
+        best, table = lodo_select(method, params, grid, channels, d)
+        X, y, groups = stack_training_data(channels, d)
+        ests[d] = fit_direction(method, best, X, y, groups)
+        chosen[d], tables[d] = best, table
+        log.info("%s %s: chosen %s", method, d, {k: best[k] for k in grid} if grid else "(no CV grid)")
+    return FittedPolicy(method=method, estimators=ests, params=chosen, cv_tables=tables)
+
+
+@dataclass
+class Execution:
+    """The result of running a policy's force profile on the device."""
+
+    plan: Plan
+    f_pred: np.ndarray
+    x_hat: np.ndarray
+    E_n: float
+    E_p: float
+
+
+def execute_plan(world, policy: FittedPolicy, plan: Plan, label: str = "execution") -> Execution:
+    """Predict the forces of ``plan``, run them open loop, score the tracking."""
+    f = policy.predict(plan)
+    traj = world.execute(plan.t, f, label=label)
+    x_hat = np.column_stack([np.interp(plan.t, traj.t, traj.x[:, i]) for i in range(2)])
+    err = plan.x - x_hat
+    return Execution(plan=plan, f_pred=f, x_hat=x_hat, E_n=float(np.sum(err[:, 0] ** 2)), E_p=float(np.sum(err[:, 1] ** 2)))
