@@ -13,9 +13,11 @@ include: "workflow/rules/tracking.smk"
 include: "workflow/rules/synth.smk"
 include: "workflow/rules/align.smk"
 include: "workflow/rules/sculpt.smk"
+include: "workflow/rules/report.smk"
 
 
 rule all:
     default_target: True
     input:
         study_targets(),
+        rules.report_md.output,

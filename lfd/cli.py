@@ -25,6 +25,7 @@ STAGES: dict[str, str] = {
     "fit-policy": "CV-select and fit one method variant (method=..., seed=...) for the generalisation studies",
     "generalize": "execute a fitted policy on the plans of study=<name>; tracking errors E_n, E_p",
     "aggregate": "study-level tables over seeds (study=<name>)",
+    "report": "results/REPORT.md: every study's tables, claims, figures, wall time",
 }
 
 USAGE = """usage: python -m lfd <stage> [key=value ...] [hydra options]
@@ -72,6 +73,10 @@ def _stage_fn(stage: str) -> Callable:
         return generalize
     if stage == "aggregate":
         return _aggregate
+    if stage == "report":
+        from .stages.report import report
+
+        return report
     raise KeyError(stage)
 
 

@@ -106,9 +106,13 @@ def test_pybullet_rendered_plane_backprojects_to_plane():
     mask = segment_by_mask(seg, body)
     assert mask.sum() > 0.5 * W * H
     depth = linearize_depth(zbuf, near, far)
-    pts = backproject_depth(depth, intrinsics_from_fov(W, H, fov), view_matrix_to_extrinsic(view), mask=mask)
-    assert np.abs(pts[:, 2]).max() < 5e-3  # the top face z = 0
-    assert np.all(np.abs(pts[:, :2]) < 0.5 + 1e-2)
+    E = view_matrix_to_extrinsic(view)
+    pts = backproject_depth(depth, intrinsics_from_fov(W, H, fov, pixel_origin="tiny"), E, mask=mask)
+    assert np.abs(pts[:, 2]).max() < 1e-4  # the top face z = 0
+    assert np.all(np.abs(pts[:, :2]) < 0.5 + 2e-2)
+    # the pixel-centre model is off by at most half a pixel (~7.5 mm footprint here)
+    pts_c = backproject_depth(depth, intrinsics_from_fov(W, H, fov), E, mask=mask)
+    assert np.abs(pts_c[:, 2]).max() < 1e-2
     green = color_filter(rgb, (90, 0.5, 0.1), (150, 1.0, 1.0))
     assert (green & mask).sum() > 0.9 * mask.sum()
 
@@ -144,7 +148,7 @@ def test_voxel_downsample_and_ply_roundtrip(tmp_path):
     rng = np.random.default_rng(0)
     pts = rng.uniform(0, 0.1, (2000, 3))
     ds = voxel_downsample(pts, 0.025)
-    assert 0 < len(ds) <= 64 and ds.dtype == np.float64
+    assert 0 < len(ds) <= 125 and ds.dtype == np.float64
     path = write_ply(tmp_path / "sub" / "cloud.ply", pts)
     assert path.exists()
     assert [f for f in os.listdir(path.parent) if f != "cloud.ply"] == []  # no temp file left

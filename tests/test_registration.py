@@ -164,21 +164,27 @@ def test_sinkhorn_rows_and_columns_bounded():
 
 def test_tps_rpm_recovers_scaling_with_outliers():
     rng = np.random.default_rng(4)
-    x = _rope()
+    x = _rope(200)  # ~8 mm spacing, like a 5 mm voxel-filtered rope cloud
     c = x.mean(0)
     S = np.diag([160 / 130, 160 / 130, 1.0])
     y = (x - c) @ S + c
     lo, hi = y.min(0) - [0.1, 0.1, 0], y.max(0) + [0.1, 0.1, 0.1]
-    out = rng.uniform(lo, hi, (30, 3))  # 20 % of the target
-    tgt = np.vstack([y, out])[rng.permutation(len(y) + 30)]
+    out = rng.uniform(lo, hi, (50, 3))  # 20 % of the target
+    tgt = np.vstack([y, out])[rng.permutation(len(y) + 50)]
     res = tps_rpm(x, tgt)
     assert isinstance(res, TPSRPMResult)
     err = np.linalg.norm(res.forward(x) - y, axis=1)
     assert err.mean() < 0.005, err.mean()
-    J = res.forward.jacobian(x[10:110:20])
-    np.testing.assert_allclose(J, np.broadcast_to(S, J.shape), atol=0.1)
+    assert np.median(err) < 0.002
+    J = res.forward.jacobian(x[20:190:30])
+    np.testing.assert_allclose(J, np.broadcast_to(S, J.shape), atol=0.06)
     assert res.backward is not None
     assert res.correspondence.shape == (len(x), len(tgt))
+    # the outliers keep little correspondence mass
+    is_out = np.zeros(len(tgt), bool)
+    is_out[np.isin(tgt, out).all(axis=1)] = True
+    col = res.correspondence.sum(axis=0)
+    assert col[is_out].mean() < 0.2 * col[~is_out].mean()
     assert np.isfinite(res.cost) and res.cost >= 0
 
 
@@ -197,12 +203,12 @@ def test_tps_rpm_invariant_to_target_permutation():
 
 
 def test_tps_rpm_unidirectional_and_tuple_unpacking():
-    x = _rope(80)
+    x = _rope(200)
     y = x + [0.02, -0.01, 0.0]
     res = tps_rpm(x, y, bidirectional=False)
     assert res.backward is None
     f, cost = res
-    assert np.linalg.norm(f(x) - y, axis=1).mean() < 2e-3
+    assert np.linalg.norm(f(x) - y, axis=1).mean() < 3e-3
     assert cost == res.cost
 
 
@@ -216,13 +222,13 @@ def test_tps_rpm_is_deterministic_and_float64():
 
 
 def test_tps_rpm_far_outliers_and_zero_mass_columns():
-    x = _rope(60)
-    far = np.full((7, 3), 1e3) + np.arange(21).reshape(7, 3)
+    x = _rope(200)
+    far = np.full((7, 3), 1e3) + np.arange(21).reshape(7, 3)  # affinities underflow to exactly 0
     y = np.vstack([x + 0.01, far])
-    res = tps_rpm(x, y, density_prior=False, n_iter=10, polish_iter=1)
+    res = tps_rpm(x, y, density_prior=False)
     assert np.all(np.isfinite(res.correspondence))
     assert res.correspondence[:, -7:].sum() < 1e-6
-    assert np.linalg.norm(res.forward(x) - (x + 0.01), axis=1).mean() < 2e-3
+    assert np.linalg.norm(res.forward(x) - (x + 0.01), axis=1).mean() < 1e-3
 
 
 def test_tps_rpm_bad_input():

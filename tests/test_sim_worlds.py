@@ -29,6 +29,9 @@ def _truncate(plan: ControllerPlan, t_end: float) -> ControllerPlan:
 # ----------------------------------------------------------------------------------------------
 # rope
 # ----------------------------------------------------------------------------------------------
+ROPE_SHORT = {"reach_s": 0.6, "tighten_s": 1.5}  # CI: a quicker (still complete) demonstration
+
+
 def test_rope_metrics_straight_rope():
     nodes = np.c_[np.linspace(0, 1.3, 66), np.zeros(66), np.full(66, 0.005)]
     m = rope_metrics(nodes, 0.005)
@@ -125,7 +128,7 @@ def test_rope_seeds_differ_and_reproduce():
 @pytest.fixture(scope="module")
 def rope_demo(tmp_path_factory):
     out = tmp_path_factory.mktemp("rope")
-    paths = deformable.synthesize("rope", {}, seed=0, n_demos=1, out_dir=out)
+    paths = deformable.synthesize("rope", ROPE_SHORT, seed=0, n_demos=1, out_dir=out)
     return out, paths
 
 
@@ -154,7 +157,7 @@ def test_run_episode_replays_demo(rope_demo):
     _, paths = rope_demo
     d = load_demo(paths[0])
     plan = deformable.plan_from_demo(d, Kp=1500.0, with_force=True)
-    res = deformable.run_episode("rope", {}, d.meta["demo_seed"], plan)
+    res = deformable.run_episode("rope", ROPE_SHORT, d.meta["demo_seed"], plan)
     assert res["knotted"] == 1
     assert res["loop_diameter_m"] < res["initial_loop_diameter_m"]
 
@@ -241,3 +244,172 @@ def test_whiteboard_seeds_differ_and_reproduce():
             ch, _ = execute_plan(w, _truncate(whiteboard_teacher_plan(w, 4), 2.0))
             out.append((ch["pos_m"], w.ink.copy()))
     assert np.array_equal(out[0][0], out[1][0]) and np.array_equal(out[0][1], out[1][1])
+
+
+# ----------------------------------------------------------------------------------------------
+# towel (CI uses a 36 x 24 cm towel; the paper's 68 x 42 cm one runs under -m slow)
+# ----------------------------------------------------------------------------------------------
+from lfd.sim.towel import TowelWorld, coverage_raster, grid_mesh, towel_teacher_plan  # noqa: E402
+
+SMALL_TOWEL = {"width_m": 0.36, "height_m": 0.24}
+
+
+def test_towel_coverage_handmade():
+    V, F, nx, ny = grid_mesh(0.68, 0.42, 0.03)
+    assert nx * ny == 360
+    assert coverage_raster(V, F, 0.68 * 0.42) == pytest.approx(1.0, abs=0.01)
+    folded = V.copy()
+    folded[folded[:, 1] > 0, 1] *= -1  # fold the top half onto the bottom half
+    assert coverage_raster(folded, F, 0.68 * 0.42) == pytest.approx(0.5, abs=0.02)
+    heap = V * np.array([0.3, 0.3, 1.0])
+    assert coverage_raster(heap, F, 0.68 * 0.42) == pytest.approx(0.09, abs=0.01)
+
+
+def test_flat_towel_is_stable():
+    with TowelWorld({**SMALL_TOWEL, "crumple": False}, seed=0) as w:
+        w.settle(0.4)
+        nd = w.nodes()
+        assert nd[:, 2].max() < 0.01
+        assert w.metrics()["coverage"] == pytest.approx(1.0, abs=0.02)
+
+
+@pytest.fixture(scope="module")
+def small_towel_run():
+    with TowelWorld(SMALL_TOWEL, seed=0) as w:
+        nodes0 = w.nodes()
+        cloud = w.cloud()
+        before = w.metrics()
+        ch, info = execute_plan(w, towel_teacher_plan(w, 0))
+        after = w.metrics()
+        tris = w.tris
+    return dict(nodes0=nodes0, cloud=cloud, before=before, after=after, ch=ch, tris=tris)
+
+
+def test_towel_crumpled_and_teacher_straightens(small_towel_run):
+    r = small_towel_run
+    assert r["before"]["coverage"] < 0.7
+    assert r["after"]["coverage"] > r["before"]["coverage"] + 0.15
+    assert set(np.unique(r["ch"]["stage"])) == {0, 1, 2, 3}
+
+
+def test_towel_cloud_matches_mesh(small_towel_run):
+    from scipy.spatial import cKDTree
+
+    r = small_towel_run
+    bary = np.random.default_rng(0).dirichlet([1, 1, 1], size=50)
+    dense = np.einsum("mk,tkd->tmd", bary, r["nodes0"][r["tris"]]).reshape(-1, 3)
+    d, _ = cKDTree(dense).query(r["cloud"])
+    assert r["cloud"].shape[0] > 200
+    assert np.mean(d) < 0.005 and np.percentile(d, 95) < 0.01
+
+
+def test_towel_seeds_differ_and_reproduce(small_towel_run):
+    with TowelWorld(SMALL_TOWEL, seed=0) as w:
+        assert np.array_equal(w.nodes(), small_towel_run["nodes0"])
+    covs = []
+    for s in (1, 2):
+        with TowelWorld(SMALL_TOWEL, seed=s) as w:
+            nd = w.nodes()
+            assert np.abs(nd - small_towel_run["nodes0"]).max() > 0.01
+            covs.append(w.metrics()["coverage"])
+    assert all(c < 0.9 for c in covs)
+
+
+@pytest.mark.slow
+def test_towel_paper_size_five_demos(tmp_path):
+    paths = deformable.synthesize("towel", {}, seed=0, n_demos=5, out_dir=tmp_path)
+    ds = [load_demo(x, kind="towel") for x in paths]
+    before = np.array([d.meta["metrics_before"]["coverage"] for d in ds])
+    after = np.array([d.meta["metrics_after"]["coverage"] for d in ds])
+    assert np.mean(after) > np.mean(before) + 0.15
+    assert len({round(b, 6) for b in before}) == 5  # seeded crumples differ
+
+
+# ----------------------------------------------------------------------------------------------
+# pipe
+# ----------------------------------------------------------------------------------------------
+from lfd.sim.pipe import PipeWorld, pipe_metrics, pipe_teacher_plan  # noqa: E402
+
+
+def _wrap(radius, axis_z=0.2):
+    th = np.linspace(-np.pi / 2, 1.5 * np.pi, 80)
+    loop = np.c_[radius * np.cos(th), np.linspace(-0.01, 0.01, 80), axis_z + radius * np.sin(th)]
+    bottom = axis_z - radius
+    leg_in = np.c_[np.linspace(0.5, 0.01, 20), np.full(20, -0.01), np.full(20, bottom - 0.003)]
+    leg_out = np.c_[np.linspace(-0.01, 0.5, 20), np.full(20, 0.01), np.full(20, bottom + 0.003)]
+    return np.vstack([leg_in, loop, leg_out])
+
+
+def test_pipe_metrics_handmade():
+    axis = np.array([0.0, 0.2])
+    loose = pipe_metrics(_wrap(0.06), axis, 0.02, 0.005)
+    assert loose["wraps"] >= 1.0 and loose["on_pipe"] == 1
+    assert loose["slack_m"] == pytest.approx(0.06 - 0.025, abs=0.005)
+    assert loose["contact_fraction"] == 0.0
+    tight = pipe_metrics(_wrap(0.025), axis, 0.02, 0.005)
+    assert tight["on_pipe"] == 1 and tight["slack_m"] < 0.002 and tight["contact_fraction"] > 0.9
+    off = np.c_[np.linspace(0.3, 1.0, 30), np.zeros(30), np.zeros(30)]
+    m = pipe_metrics(off, axis, 0.02, 0.005)
+    assert m["on_pipe"] == 0 and math.isinf(m["slack_m"])
+
+
+def test_pipe_teacher_pulls_rope_taut():
+    with PipeWorld({}, seed=0) as w:
+        before = w.metrics()
+        assert before["on_pipe"] == 1 and before["tension_N"] == 0.0
+        execute_plan(w, pipe_teacher_plan(w, 0, {"reach_s": 0.6, "tighten_s": 1.2}))
+        after = w.metrics()
+    assert after["on_pipe"] == 1  # stays on
+    assert after["tension_N"] > 3.0  # and is taut
+    assert after["slack_m"] < 0.02
+
+
+# ----------------------------------------------------------------------------------------------
+# Panda (7-DOF, torque control) sharing the controller interface
+# ----------------------------------------------------------------------------------------------
+from lfd.sim.pybullet_util import connect, disconnect, min_jerk  # noqa: E402
+from lfd.sim.robot import PandaArms, PandaTaskSpace  # noqa: E402
+
+
+def test_panda_joint_space_holds_pose_under_gravity():
+    cid = connect(1e-3, 20)
+    try:
+        arm = PandaArms(cid, [[0, 0, 0]])
+        q0, _ = arm.joint_state()
+        target = q0 + 0.1
+        for _ in range(1500):
+            arm.step(target, np.zeros_like(q0), np.zeros_like(q0), 300.0, 10.0)
+        arm.check()
+        q, _ = arm.joint_state()
+        assert np.abs(q - target).max() < 0.02
+    finally:
+        disconnect(cid)
+
+
+def test_panda_task_space_tracks_and_senses_force():
+    cid = connect(1e-3, 20)
+    try:
+        r = PandaTaskSpace(cid, [[0.5, -0.6, 0.0]], [np.pi / 2], [[0.5, 0.0, 0.1]])
+        x0, _ = r.ee_pose()
+        assert np.linalg.norm(x0[0] - [0.5, 0.0, 0.1]) < 0.005
+        goal = x0 + np.array([[0.1, 0.1, 0.05]])
+        t = np.arange(0, 1.5, 1e-3)
+        traj = min_jerk(t, 0, 1.0, x0[0], goal[0])
+        for i in range(t.size):
+            r.step(traj[i][None], np.zeros((1, 3)), np.zeros((1, 3)), 1500.0, 80.0)
+        r.check()
+        x, _ = r.ee_pose()
+        assert np.linalg.norm(x - goal) < 0.01
+        F, _ = r.ee_wrench()
+        assert np.linalg.norm(F) < 2.0
+    finally:
+        disconnect(cid)
+
+
+@pytest.mark.slow
+def test_rope_panda_mode_tightens():
+    with RopeWorld({"mode": "panda"}, seed=0) as w:
+        before = w.metrics()
+        execute_plan(w, rope_teacher_plan(w, 0))
+        after = w.metrics()
+    assert after["loop_diameter_m"] < 0.5 * before["loop_diameter_m"]

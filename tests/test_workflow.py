@@ -17,7 +17,7 @@ pytestmark = pytest.mark.workflow
 
 
 def _copy_repo(dst: Path) -> Path:
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", ".venv", "results", ".snakemake", ".git", ".hypothesis", "*.egg-info")
+    ignore = shutil.ignore_patterns(".venv", "results", ".snakemake", ".git", ".hypothesis", "*.egg-info")
     for name in ("Snakefile", "conf", "workflow", "lfd", "pyproject.toml"):
         src = REPO / name
         if src.is_dir():
@@ -65,6 +65,27 @@ def test_table1_is_produced_and_finite(ci_run):
     assert (ci_run / "results/aligned/sculpt/seed=0/aligned.png").exists()
 
 
+def test_generalisation_studies_are_produced(ci_run):
+    res = ci_run / "results"
+    for study, table in (("sculpt_interp", "table2"), ("sculpt_extrap", "table3"), ("sculpt_both", "table_both")):
+        t = pd.read_csv(res / study / f"{table}.csv")
+        assert len(t) == 6  # LR, LWR, LWPR, GWDL-1..3
+        ok = t[t.n_ok > 0]
+        assert np.all(np.isfinite(ok[["E_n_mean", "E_p_mean"]].to_numpy()))
+        md = (res / study / f"{table}.md").read_text()
+        assert "## Ours" in md
+        assert (res / study / f"{table}_fig.png").stat().st_size > 0
+        claims = pd.read_csv(res / study / "claims.csv")
+        assert set(claims.held) <= {"held", "not held"} and len(claims) >= 1
+    assert "## Paper" in (res / "sculpt_interp/table2.md").read_text()
+    for e in ("E_n", "E_p"):
+        assert (res / f"sculpt_sweep/heatmap_{e}.png").exists()
+    sweep = pd.read_csv(res / "sculpt_sweep/summary.csv")
+    assert len(sweep) == 6 * 2 * 2  # variants x ci grid
+    chosen = json.loads((res / "policies/sculpt/method=lwr,seed=0/chosen.json").read_text())
+    assert "bandwidth" in chosen["chosen"]["normal"]  # chosen by CV on the training demos
+
+
 def test_mlflow_holds_one_finished_run_per_cell(ci_run):
     con = sqlite3.connect(ci_run / "results/mlflow.db")
     rows = con.execute(
@@ -78,6 +99,13 @@ def test_mlflow_holds_one_finished_run_per_cell(ci_run):
         "join runs r on r.run_uuid = m.run_uuid where t.key='lfd.cell' and r.lifecycle_stage='active'"
     ).fetchall())
     assert "mse_normal_Demo1" in metrics and np.isfinite(metrics["mse_normal_Demo1"])
+    exps = {r[0] for r in con.execute("select name from experiments where lifecycle_stage = 'active'")}
+    assert {"sculpt_table1", "sculpt_interp", "sculpt_extrap", "sculpt_both", "sculpt_sweep"} <= exps
+    n_cells = con.execute(
+        "select count(*) from runs r join tags t on t.run_uuid = r.run_uuid join experiments e on e.experiment_id = r.experiment_id "
+        "where t.key = 'lfd.role' and t.value = 'cell' and r.lifecycle_stage = 'active' and r.status = 'FINISHED' and e.name = 'sculpt_interp'"
+    ).fetchone()[0]
+    assert n_cells == 6
     cell_metrics = json.loads((ci_run / "results/sculpt_table1/method=lr,seed=0/metrics.json").read_text())["metrics"]
     assert metrics["mse_normal_Demo1"] == pytest.approx(cell_metrics["mse_normal_Demo1"])
 

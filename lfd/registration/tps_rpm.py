@@ -1,0 +1,375 @@
+"""TPS-RPM: thin plate spline robust point matching (paper 001, Sec. IV-A; Chui & Rangarajan).
+
+Alternates between a soft correspondence matrix and weighted TPS fits while
+a temperature (the correspondence length scale ``sigma``) and the bending
+coefficient ``lambda`` are annealed geometrically (deterministic annealing).
+
+Per annealing level ``k`` (``sigma_k``, ``lambda_k``):
+
+1. affinities ``A_ij = pi_i rho_j exp(-(||f(x_i) - y_j||^2 + ||x_i - g(y_j)||^2) / (4 sigma_k^2))``
+   (bidirectional; unidirectional: ``exp(-||f(x_i) - y_j||^2 / (2 sigma_k^2))``), where
+   ``pi``, ``rho`` are optional per-point inlier priors from local density;
+2. softassign with an outlier (slack) column and row of value ``outlier_prior``,
+   balanced by Sinkhorn iterations: every real row and column is normalised to
+   sum to 1 *including* its slack entry; the slack row/column themselves are
+   not normalised (each real point may be unmatched; RPM's partial matching);
+3. virtual targets ``x'_i = sum_j m_ij y_j / sum_j m_ij`` with weight
+   ``sum_j m_ij`` (and the mirror image for the backward warp ``g``);
+4. exact weighted TPS refits (:class:`lfd.registration.TPSFitter`).
+
+Differences from the Berkeley reference (rapprentice / rll-lfd), on purpose:
+
+* squared distances with ``sigma`` as a *length* in metres;
+* Sinkhorn and everything else in float64, no epsilon added to the matrix;
+  zero-mass rows/columns simply get weight 0 (no index bug);
+* an optional density prior (``density_prior=True``) that down-weights target
+  and source points far from their ``k`` nearest neighbours compared with the
+  cloud's typical spacing: isolated clutter cannot pull the warp during the
+  early, wide-``sigma`` levels;
+* initialisation by a robust translation and isotropic in-plane scale
+  (weighted medians and spreads) instead of bounding boxes;
+* ``polish_iter`` extra iterations at the final level.
+
+The defaults are in metres and were tuned on synthetic rope (1.3-2 m, ~200
+points) and towel (0.68 x 0.42 to 0.9 x 0.45 m, ~400 points) clouds; see
+``benchmarks/registration.py``.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .pointcloud import validate_cloud
+from .tps import TPS, TPSFitter, _rot_reg_vector
+
+__all__ = ["TPSRPMResult", "RegistrationError", "tps_rpm", "loglinspace", "sinkhorn"]
+
+log = logging.getLogger(__name__)
+
+_DENSITY_POWER = 4  # steepness of the density prior
+
+
+class RegistrationError(RuntimeError):
+    """TPS-RPM did not find an acceptable registration."""
+
+
+@dataclass
+class TPSRPMResult:
+    """Result of :func:`tps_rpm`.
+
+    Attributes
+    ----------
+    forward : TPS
+        Warp from the source (demonstration) scene to the target (test) scene.
+    backward : TPS or None
+        Warp from the target to the source (``None`` if not bidirectional).
+    correspondence : ndarray, shape (n_source, n_target)
+        Final soft correspondence matrix (rows and columns sum to <= 1; the
+        remainder is the outlier mass).
+    cost : float
+        Registration cost used to rank demonstrations (lower is closer), eq. (1)
+        evaluated at the final correspondences and ``lambda``, normalised by the
+        matched mass, averaged over the forward and backward warps:
+        ``(sum_i w_i ||x'_i - f(x_i)||^2 + lambda E_f) / sum_i w_i`` (m^2-like).
+    cost_terms : dict
+        ``residual_f``, ``bending_f`` (:meth:`TPS.bending_energy`), and the
+        ``_g`` counterparts, ``matched_fraction_source``, ``matched_fraction_target``.
+    n_iter : int
+        Number of correspondence/fit iterations run.
+    """
+
+    forward: TPS
+    backward: TPS | None
+    correspondence: np.ndarray
+    cost: float
+    cost_terms: dict = field(default_factory=dict)
+    n_iter: int = 0
+
+    # tuple-like convenience: ``f, cost = tps_rpm(...)``
+    def __iter__(self):
+        yield self.forward
+        yield self.cost
+
+
+def loglinspace(a: float, b: float, n: int) -> np.ndarray:
+    """``n`` geometrically spaced values from ``a`` to ``b`` (both included)."""
+    if n == 1:
+        return np.array([float(b)])
+    return np.exp(np.linspace(np.log(a), np.log(b), n))
+
+
+def sinkhorn(aff: np.ndarray, outlier_prior, n_iter: int = 10, outlier_prior_col=None):
+    """Balance an affinity matrix with an unnormalised outlier row and column.
+
+    Parameters
+    ----------
+    aff : ndarray, shape (n, m)
+        Non-negative affinities.
+    outlier_prior : float or ndarray, shape (n,)
+        Value of the slack entries (> 0) of the rows: a row or column whose
+        affinities sum to much less than this is treated as an outlier.
+    outlier_prior_col : float or ndarray, shape (m,), optional
+        Slack entries of the columns (default: ``outlier_prior`` if scalar).
+    n_iter : int
+        Number of (column, row) normalisation sweeps; rows are normalised last.
+
+    Returns
+    -------
+    corr : ndarray, shape (n, m)
+        ``diag(a) aff diag(b)``; each row sums to ``1 - a_i p`` and each
+        column to about ``1 - b_j p``.
+    """
+    n, m = aff.shape
+    p_row = np.broadcast_to(np.asarray(outlier_prior, dtype=np.float64), (n,))
+    if outlier_prior_col is None:
+        outlier_prior_col = outlier_prior if np.ndim(outlier_prior) == 0 else float(np.mean(outlier_prior))
+    p_col = np.broadcast_to(np.asarray(outlier_prior_col, dtype=np.float64), (m,))
+    a = np.ones(n)
+    b = np.ones(m)
+    for _ in range(n_iter):
+        b = 1.0 / (a @ aff + p_col)
+        a = 1.0 / (aff @ b + p_row)
+    return aff * a[:, None] * b[None, :]
+
+
+def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    d = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * (a @ b.T)
+    np.maximum(d, 0.0, out=d)
+    return d
+
+
+def _density_prior(x: np.ndarray, k: int, ratio: float) -> np.ndarray:
+    """Inlier prior in (0, 1] from the distance to the k-th nearest neighbour."""
+    n = x.shape[0]
+    k = min(k, n - 1)
+    if k < 1:
+        return np.ones(n)
+    d, _ = cKDTree(x).query(x, k=k + 1)
+    dk = d[:, -1]
+    ref = np.median(dk)
+    if ref <= 0:
+        return np.ones(n)
+    return 1.0 / (1.0 + (dk / (ratio * ref)) ** _DENSITY_POWER)
+
+
+def _params_only(d):
+    return {k: v for k, v in d.items() if k != "threadpool_limits"}
+
+
+def _weighted_median(x: np.ndarray, w: np.ndarray) -> np.ndarray:
+    out = np.empty(x.shape[1])
+    for d in range(x.shape[1]):
+        order = np.argsort(x[:, d])
+        cw = np.cumsum(w[order])
+        out[d] = x[order[np.searchsorted(cw, 0.5 * cw[-1])], d]
+    return out
+
+
+def _init_affine(x, y, wx, wy, init_scale: bool):
+    """Robust initial linear part and translation mapping x -> y."""
+    mx = _weighted_median(x, wx)
+    my = _weighted_median(y, wy)
+    s = 1.0
+    if init_scale:
+        # isotropic scale from the in-plane (x, y) spread: objects lie on a table
+        sx = np.sqrt(np.sum(wx[:, None] * (x[:, :2] - mx[:2]) ** 2) / wx.sum())
+        sy = np.sqrt(np.sum(wy[:, None] * (y[:, :2] - my[:2]) ** 2) / wy.sum())
+        if sx > 0 and sy > 0:
+            s = float(np.clip(sy / sx, 0.5, 2.0))
+    B = np.diag([s, s, 1.0])
+    return B, my - mx @ B
+
+
+def tps_rpm(
+    source,
+    target,
+    *,
+    bidirectional: bool = True,
+    n_iter: int = 30,
+    polish_iter: int = 5,
+    rad_init: float = 0.1,
+    rad_final: float = 0.003,
+    reg_init: float = 0.1,
+    reg_final: float = 1e-3,
+    rot_reg=(1e-4, 1e-4, 0.1),
+    outlier_prior: float = 0.1,
+    n_sinkhorn: int = 10,
+    density_prior: bool = True,
+    density_k: int = 4,
+    density_ratio: float = 1.5,
+    init_scale: bool = True,
+    min_matched_fraction: float = 0.25,
+    callback=None,
+    em_iter: int = 1,
+    coarse_iter: int = 0,
+    kernel: str = "laplace",
+    blas_threads: int | None = 1,
+) -> TPSRPMResult:
+    """Register ``source`` to ``target`` with (bidirectional) TPS-RPM.
+
+    Parameters
+    ----------
+    source : ndarray, shape (n, 3)
+        Demonstration-scene cloud (m).
+    target : ndarray, shape (m, 3)
+        Test-scene cloud (m).
+    bidirectional : bool, default True
+        Fit a forward warp f (source -> target) and a backward warp g
+        (target -> source) sharing one correspondence matrix (rapprentice's
+        ``tps_rpm_bij``); otherwise only f.
+    n_iter : int, default 30
+        Annealing levels.
+    polish_iter : int, default 5
+        Extra iterations at the final ``sigma`` and ``lambda``.
+    rad_init, rad_final : float, default 0.1, 0.003
+        Correspondence length scale sigma (m) at the first / last level.
+    reg_init, reg_final : float, default 0.1, 1e-4
+        TPS bending coefficient lambda at the first / last level (sum-of-
+        squares objective, see :meth:`TPS.fit`).
+    rot_reg : float or sequence of 3, default (1e-4, 1e-4, 0.1)
+        Per-axis penalty on ``B - I``; the default pins the vertical row, which
+        a thin object on a table cannot determine.
+    outlier_prior : float, default 0.01
+        Slack entry of the softassign (relative to the affinity 1 of a perfect
+        match).
+    n_sinkhorn : int, default 10
+        Sinkhorn sweeps per iteration.
+    density_prior : bool, default True
+        Down-weight points whose ``density_k``-th neighbour is more than
+        ``density_ratio`` times the cloud's median such distance.
+    init_scale : bool, default True
+        Initialise with an isotropic in-plane scale (clipped to [0.5, 2]).
+    min_matched_fraction : float, default 0.25
+        Raise :class:`RegistrationError` if less than this fraction of the
+        smaller cloud is matched at the end (no silent bad warp).
+    blas_threads : int or None, default 1
+        BLAS threads used inside the call (``threadpoolctl``); one thread is
+        fastest for clouds of a few hundred points, especially on a shared
+        machine.  ``None`` keeps the process setting.
+    callback : callable, optional
+        Called as ``callback(iteration, f, g, correspondence)`` after every
+        iteration (progress display, diagnostics).
+
+    Returns
+    -------
+    TPSRPMResult
+    """
+    if blas_threads is not None:
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:  # pragma: no cover - optional
+            threadpool_limits = None
+        if threadpool_limits is not None:
+            with threadpool_limits(limits=int(blas_threads), user_api="blas"):
+                return tps_rpm(**{**_params_only(locals()), "blas_threads": None})
+    x = validate_cloud(source, "source", min_points=5)
+    y = validate_cloud(target, "target", min_points=5)
+    for name, v in (("n_iter", n_iter), ("n_sinkhorn", n_sinkhorn)):
+        if int(v) < 1:
+            raise ValueError(f"{name} must be >= 1, got {v}")
+    if int(polish_iter) < 0:
+        raise ValueError(f"polish_iter must be >= 0, got {polish_iter}")
+    for name, v in (("rad_init", rad_init), ("rad_final", rad_final),
+                    ("reg_init", reg_init), ("reg_final", reg_final),
+                    ("outlier_prior", outlier_prior)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive number, got {v}")
+    if kernel not in ("laplace", "gaussian"):
+        raise ValueError(f"kernel must be 'laplace' or 'gaussian', got {kernel!r}")
+    if int(em_iter) < 1 or int(coarse_iter) < 0:
+        raise ValueError("em_iter must be >= 1 and coarse_iter >= 0")
+    rot = _rot_reg_vector(rot_reg)
+    n, m = x.shape[0], y.shape[0]
+
+    if density_prior:
+        pi_x = _density_prior(x, density_k, density_ratio)
+        pi_y = _density_prior(y, density_k, density_ratio)
+    else:
+        pi_x = np.ones(n)
+        pi_y = np.ones(m)
+
+    B0, t0 = _init_affine(x, y, pi_x, pi_y, init_scale)
+    fx = x @ B0 + t0
+    Binv = np.linalg.inv(B0)
+    gy = (y - t0) @ Binv
+
+    fit_f = TPSFitter(x)
+    fit_g = TPSFitter(y) if bidirectional else None
+    rads = np.r_[np.full(coarse_iter, rad_init), np.repeat(loglinspace(rad_init, rad_final, n_iter), em_iter),
+                 np.full(polish_iter, rad_final)]
+    regs = np.r_[np.full(coarse_iter, reg_init), np.repeat(loglinspace(reg_init, reg_final, n_iter), em_iter),
+                 np.full(polish_iter, reg_final)]
+    prior = pi_x[:, None] * pi_y[None, :]
+    p_row = p_col = float(outlier_prior)
+
+    f = TPS.affine(B0, t0)
+    g = TPS.affine(Binv, -t0 @ Binv) if bidirectional else None
+    corr = None
+    wf = np.zeros(n)
+    wg = np.zeros(m)
+    xt = fx
+    yt = gy
+    log_prior = np.log(np.maximum(prior, 1e-300))
+    for it, (rad, reg) in enumerate(zip(rads, regs)):
+        # eq. (1) correspondence step: affinity exp(-dist / temperature), then softassign
+        if kernel == "laplace":
+            d = np.sqrt(_sqdist(fx, y), out=None)
+            if bidirectional:
+                d += np.sqrt(_sqdist(x, gy))
+                d *= -1.0 / (2.0 * rad)
+            else:
+                d *= -1.0 / rad
+        else:
+            d = _sqdist(fx, y)
+            if bidirectional:
+                d += _sqdist(x, gy)
+                d *= -1.0 / (4.0 * rad * rad)
+            else:
+                d *= -1.0 / (2.0 * rad * rad)
+        d += log_prior
+        aff = np.exp(d, out=d)
+        corr = sinkhorn(aff, p_row, n_sinkhorn, p_col)
+        wf = corr.sum(axis=1)
+        xt = np.where(wf[:, None] > 1e-300, corr @ y / np.maximum(wf, 1e-300)[:, None], fx)
+        f = fit_f.fit(xt, wf, regularization=reg, rot_reg=rot)
+        fx = fit_f.last_values
+        if bidirectional:
+            wg = corr.sum(axis=0)
+            yt = np.where(wg[:, None] > 1e-300, corr.T @ x / np.maximum(wg, 1e-300)[:, None], gy)
+            g = fit_g.fit(yt, wg, regularization=reg, rot_reg=rot)
+            gy = fit_g.last_values
+        if callback is not None:
+            callback(it, f, g, corr)
+        if not (np.all(np.isfinite(fx)) and (not bidirectional or np.all(np.isfinite(gy)))):
+            raise RegistrationError(f"TPS-RPM diverged (non-finite warp) at iteration {it}")
+
+    lam = float(regs[-1])
+    mass = float(corr.sum())
+    frac_x = mass / n
+    frac_y = mass / m
+    if mass / min(n, m) < min_matched_fraction:
+        raise RegistrationError(
+            f"TPS-RPM matched only {mass:.1f} of min(n, m) = {min(n, m)} points "
+            f"(< min_matched_fraction={min_matched_fraction}); the clouds may show different "
+            "objects, be far apart, or rad_final/outlier_prior may be too small")
+
+    def _cost(tps, fitted, targets, w):
+        sw = max(float(w.sum()), 1e-300)
+        res = float(np.sum(w * np.sum((targets - fitted) ** 2, axis=1)))
+        be = tps.bending_energy()
+        return (res + lam * be) / sw, res / sw, be
+
+    c_f, r_f, b_f = _cost(f, fx, xt, wf)
+    terms = {"residual_f": r_f, "bending_f": b_f,
+             "matched_fraction_source": frac_x, "matched_fraction_target": frac_y}
+    cost = c_f
+    if bidirectional:
+        c_g, r_g, b_g = _cost(g, gy, yt, wg)
+        terms.update(residual_g=r_g, bending_g=b_g)
+        cost = 0.5 * (c_f + c_g)
+    return TPSRPMResult(forward=f, backward=g, correspondence=corr, cost=float(cost),
+                        cost_terms=terms, n_iter=len(rads))

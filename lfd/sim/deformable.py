@@ -1,0 +1,376 @@
+"""Entry points of the PyBullet deformable-object tasks (paper 001, Sec. VII).
+
+``python -m lfd synth task=rope`` calls :func:`synthesize`; a later study
+executes a learned plan with :func:`run_episode`.
+
+Tasks and stages
+----------------
+==============  ===============  ============================================================
+task            stages           world / teacher
+==============  ===============  ============================================================
+``rope``        ``tighten``      :mod:`lfd.sim.rope` (loose overhand knot, pull both ends)
+``whiteboard``  ``erase``        :mod:`lfd.sim.whiteboard` (eraser pressed along a raster path)
+``towel``       ``straighten``   :mod:`lfd.sim.towel` (crumpled cloth, deformable world)
+``pipe``        ``wrap``         :mod:`lfd.sim.pipe` (rope around a fixed pipe, pulled taut)
+==============  ===============  ============================================================
+
+``DEFAULTS[task]`` holds every world and teacher parameter of a task (flat,
+SI units; see the task modules for their meaning) plus ``record_dt_s``, the
+sampling period of the recorded demos.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from lfd.data import Demo, load_demo, save_demo
+from lfd.sim.pybullet_util import write_cloud_ply
+from lfd.sim.world import ControllerPlan, World, execute_plan
+
+log = logging.getLogger(__name__)
+
+__all__ = ["DEFAULTS", "STAGES", "TASKS", "synthesize", "plot_demos", "run_episode", "make_world",
+           "teacher_plan", "scene_cloud", "split_params", "demo_seed", "ControllerPlan"]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """How to build a task's world and teacher."""
+
+    world: Callable[..., World]
+    world_defaults: dict
+    teacher: Callable[..., ControllerPlan]
+    teacher_defaults: dict
+    stages: tuple[str, ...]
+    schema_kind: str
+
+
+def _tasks() -> dict[str, TaskSpec]:
+    from lfd.sim import rope
+
+    tasks = {
+        "rope": TaskSpec(rope.RopeWorld, rope.ROPE_DEFAULTS, rope.rope_teacher_plan, rope.ROPE_TEACHER_DEFAULTS,
+                         ("tighten",), "rope"),
+    }
+    try:
+        from lfd.sim import whiteboard
+
+        tasks["whiteboard"] = TaskSpec(whiteboard.WhiteboardWorld, whiteboard.BOARD_DEFAULTS,
+                                       whiteboard.whiteboard_teacher_plan, whiteboard.BOARD_TEACHER_DEFAULTS,
+                                       ("erase",), "whiteboard")
+    except ImportError as exc:  # pragma: no cover - module missing
+        log.debug("whiteboard task unavailable: %s", exc)
+    try:
+        from lfd.sim import towel
+
+        tasks["towel"] = TaskSpec(towel.TowelWorld, towel.TOWEL_DEFAULTS, towel.towel_teacher_plan,
+                                  towel.TOWEL_TEACHER_DEFAULTS, ("straighten",), "towel")
+    except ImportError as exc:  # pragma: no cover
+        log.debug("towel task unavailable: %s", exc)
+    try:
+        from lfd.sim import pipe
+
+        tasks["pipe"] = TaskSpec(pipe.PipeWorld, pipe.PIPE_DEFAULTS, pipe.pipe_teacher_plan,
+                                 pipe.PIPE_TEACHER_DEFAULTS, ("wrap",), "pipe")
+    except ImportError as exc:  # pragma: no cover
+        log.debug("pipe task unavailable: %s", exc)
+    return tasks
+
+
+TASKS: dict[str, TaskSpec] = _tasks()
+_COMMON = {"record_dt_s": 0.01}
+#: Flat per-task parameter defaults (world + teacher + ``record_dt_s``).
+DEFAULTS: dict[str, dict] = {
+    name: {**spec.world_defaults, **spec.teacher_defaults, **_COMMON} for name, spec in TASKS.items()
+}
+#: Stage names per task.
+STAGES: dict[str, tuple[str, ...]] = {name: spec.stages for name, spec in TASKS.items()}
+
+
+def _spec(task: str) -> TaskSpec:
+    try:
+        return TASKS[task]
+    except KeyError:
+        raise ValueError(f"unknown task {task!r}; known tasks: {sorted(TASKS)}") from None
+
+
+def split_params(task: str, params: dict | None) -> tuple[dict, dict, dict]:
+    """Split a flat parameter dict into ``(world, teacher, common)`` dicts.
+
+    Raises
+    ------
+    ValueError
+        On a key that is not in ``DEFAULTS[task]``; the message names it.
+    """
+    spec = _spec(task)
+    params = _plain(params)
+    unknown = sorted(set(params) - set(DEFAULTS[task]))
+    if unknown:
+        raise ValueError(f"unknown {task} parameter(s) {unknown}; known: {sorted(DEFAULTS[task])}")
+    world = {k: v for k, v in params.items() if k in spec.world_defaults}
+    teacher = {k: v for k, v in params.items() if k in spec.teacher_defaults}
+    common = dict(_COMMON)
+    common.update({k: v for k, v in params.items() if k in _COMMON})
+    return world, teacher, common
+
+
+def _plain(params) -> dict:
+    """A plain ``dict`` of JSON-able values (accepts OmegaConf ``DictConfig``; sequences become lists)."""
+    out = {}
+    for k, v in dict(params or {}).items():
+        if not isinstance(v, (str, bytes, int, float, bool, type(None))) and hasattr(v, "__iter__"):
+            v = [x for x in v]
+        out[str(k)] = v
+    return out
+
+
+def _stage(task: str, stage: str | None) -> str:
+    stages = _spec(task).stages
+    if stage is None:
+        return stages[0]
+    if stage not in stages:
+        raise ValueError(f"unknown stage {stage!r} for task {task!r}; known stages: {list(stages)}")
+    return stage
+
+
+def demo_seed(seed: int, k: int) -> int:
+    """Seed of demo ``k`` of a synthesis run with master ``seed``."""
+    return int(np.random.SeedSequence([int(seed), int(k)]).generate_state(1)[0])
+
+
+def make_world(task: str, params: dict | None, seed: int, stage: str | None = None) -> World:
+    """Build (and settle) the world of ``task`` for scene ``seed``."""
+    world_p, _, _ = split_params(task, params)
+    _stage(task, stage)
+    return _spec(task).world(world_p, seed=seed)
+
+
+def teacher_plan(task: str, world: World, seed: int, params: dict | None = None,
+                 stage: str | None = None) -> ControllerPlan:
+    """The scripted demonstrator's plan for ``world`` (privileged state)."""
+    _, teacher_p, _ = split_params(task, params)
+    _stage(task, stage)
+    return _spec(task).teacher(world, seed, teacher_p)
+
+
+def scene_cloud(task: str, params: dict | None, seed: int) -> np.ndarray:
+    """Rendered initial point cloud (P, 3) m of scene ``seed`` (what a learner registers to)."""
+    with make_world(task, params, seed) as world:
+        return world.cloud()
+
+
+def _record_every(world: World, common: dict) -> int:
+    return max(1, int(round(common["record_dt_s"] / world.dt)))
+
+
+def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir: Path,
+               stage: str | None = None) -> list[Path]:
+    """Record ``n_demos`` scripted demonstrations of ``task`` into ``out_dir``.
+
+    Demo ``k`` uses scene and teacher seed :func:`demo_seed` ``(seed, k)``, so
+    demos differ (object placement and shape, teacher speed, force and noise)
+    and the same call reproduces the same files.
+
+    Parameters
+    ----------
+    task : str
+        ``"rope"``, ``"whiteboard"``, ``"towel"`` or ``"pipe"``.
+    params : dict
+        Overrides of ``DEFAULTS[task]``; unknown keys raise ``ValueError``.
+    seed : int
+        Master seed.
+    n_demos : int
+        Number of demonstrations (the paper uses 5 per stage).
+    out_dir : path
+        Output directory; receives ``demo_{k}.npz`` and ``cloud_{k}.ply``.
+    stage : str, optional
+        Stage name (default: the task's first stage).
+
+    Returns
+    -------
+    list of Path
+        The ``demo_{k}.npz`` files, in order.
+    """
+    if int(n_demos) < 1:
+        raise ValueError(f"n_demos must be >= 1, got {n_demos}")
+    stage = _stage(task, stage)
+    spec = _spec(task)
+    world_p, teacher_p, common = split_params(task, params)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    try:
+        from tqdm import tqdm
+
+        it = tqdm(range(int(n_demos)), desc=f"synth {task}/{stage}", disable=None)
+    except ImportError:  # pragma: no cover
+        it = range(int(n_demos))
+    for k in it:
+        s = demo_seed(seed, k)
+        t0 = time.perf_counter()
+        with spec.world(world_p, seed=s) as world:
+            cloud = world.cloud()
+            before = world.metrics()
+            plan = spec.teacher(world, s, teacher_p)
+            ch, info = execute_plan(world, plan, record_every=_record_every(world, common))
+            after = world.metrics()
+        ch["cloud_m"] = cloud
+        meta = {
+            "task": task,
+            "stage": stage,
+            "stage_names": _stage_names(task, stage),
+            "seed": int(seed),
+            "demo_index": k,
+            "demo_seed": s,
+            "params": _plain({**DEFAULTS[task], **_plain(params)}),
+            "metrics_before": before,
+            "metrics_after": after,
+            "teacher": plan.meta,
+            "steps": info["steps"],
+            "steps_per_s": info["steps_per_s"],
+            "wall_s": time.perf_counter() - t0,
+        }
+        path = out_dir / f"demo_{k}.npz"
+        save_demo(path, Demo(kind=spec.schema_kind, channels=ch, meta=meta))
+        write_cloud_ply(out_dir / f"cloud_{k}.ply", cloud)
+        log.info("%s demo %d: %s -> %s (%.1f s wall, %.0f steps/s)", task, k, _fmt(before), _fmt(after),
+                 meta["wall_s"], info["steps_per_s"])
+        paths.append(path)
+    return paths
+
+
+def _stage_names(task: str, stage: str) -> list[str]:
+    return {"rope": ["reach", "tighten"], "whiteboard": ["reach", "erase"],
+            "towel": ["reach", "lift", "lay", "release"], "pipe": ["reach", "pull"]}.get(task, [stage])
+
+
+def _fmt(m: dict) -> str:
+    return ", ".join(f"{k}={v:.4g}" for k, v in m.items())
+
+
+def run_episode(task: str, params: dict | None, seed: int, controller_plan: ControllerPlan | dict,
+                stage: str | None = None, return_recording: bool = False) -> dict[str, Any]:
+    """Execute a (learned) plan in scene ``seed`` and return the task metrics.
+
+    The scene is rebuilt exactly as :func:`scene_cloud` / :func:`synthesize`
+    build it for the same ``task``, ``params`` and ``seed``, the plan is run by
+    the world's robot through ``step(q_des, qd_des, u_ff, Kp, Kv)``, and the
+    metrics are read from the final simulator state (independent of the
+    controller).
+
+    Parameters
+    ----------
+    task, params, seed, stage
+        As in :func:`synthesize` (``seed`` is the scene seed, e.g. a
+        :func:`demo_seed`).
+    controller_plan : ControllerPlan or dict
+        Mean trajectory, velocities, feed-forward forces, gains, grip and
+        stage per time step (see :class:`lfd.sim.world.ControllerPlan`); a dict
+        is passed to ``ControllerPlan.from_dict``.
+    return_recording : bool
+        Also return the recorded channels under ``"recording"``.
+
+    Returns
+    -------
+    dict
+        Final task metrics (e.g. ``loop_diameter_m``, ``coverage``,
+        ``erased_fraction``), ``initial_<metric>`` of the scene before the
+        plan, plus ``wall_s`` and ``steps_per_s``.
+
+    Raises
+    ------
+    lfd.sim.pybullet_util.SimulationDiverged
+        If the simulation blows up (never returned as a metric).
+    """
+    plan = controller_plan if isinstance(controller_plan, ControllerPlan) else ControllerPlan.from_dict(
+        dict(controller_plan))
+    _, _, common = split_params(task, params)
+    with make_world(task, params, seed, stage) as world:
+        before = world.metrics()
+        ch, info = execute_plan(world, plan, record_every=_record_every(world, common))
+        after = world.metrics()
+    out: dict[str, Any] = dict(after)
+    out.update({f"initial_{k}": v for k, v in before.items()})
+    out["wall_s"] = info["wall_s"]
+    out["steps_per_s"] = info["steps_per_s"]
+    if return_recording:
+        out["recording"] = ch
+    return out
+
+
+def plan_from_demo(demo: Demo, Kp: float = 1500.0, damping_ratio: float = 1.0, mass_kg: float = 0.1,
+                   with_force: bool = False) -> ControllerPlan:
+    """A replay plan from a recorded demo (positions, optionally its forces) with constant gains.
+
+    Useful as the "kinematic baseline" of the paper (high-gain PD on the
+    demonstrated trajectory) and for tests.
+    """
+    t = demo["t_s"] - demo["t_s"][0]
+    pos = demo["pos_m"]
+    vel = np.gradient(pos, t, axis=0)
+    n = pos.shape[1]
+    force = demo["force_N"] if with_force else np.zeros_like(pos)
+    kv = 2.0 * damping_ratio * math.sqrt(Kp * mass_kg)
+    grip = demo["grip"] if "grip" in demo else np.ones((t.size, n), int)
+    quat = demo["quat_xyzw"] if "quat_xyzw" in demo else None
+    return ControllerPlan(t, pos, vel, force, Kp, kv, grip, demo["stage"], quat)
+
+
+def plot_demos(paths, out_png) -> Path:
+    """Figure of recorded demos: trajectories over the initial cloud, forces over time.
+
+    One row per task kind found in ``paths``: (a) top-down view of the first
+    demo's initial cloud with every demo's end-effector paths, (b) force
+    magnitude per arm over time, (c) stage over time. Written atomically.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from lfd.data import atomic_path
+
+    demos = [load_demo(pth) for pth in paths]
+    if not demos:
+        raise ValueError("plot_demos needs at least one demo path")
+    kinds = sorted({d.kind for d in demos})
+    fig, axes = plt.subplots(len(kinds), 3, figsize=(15, 4.2 * len(kinds)), squeeze=False)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for r, kind in enumerate(kinds):
+        ds = [d for d in demos if d.kind == kind]
+        ax0, ax1, ax2 = axes[r]
+        cloud = ds[0]["cloud_m"]
+        ax0.scatter(cloud[:, 0], cloud[:, 1], s=1, c="0.6", label="initial cloud (demo 0)")
+        for i, d in enumerate(ds):
+            pos = d["pos_m"]
+            for a in range(pos.shape[1]):
+                ax0.plot(pos[:, a, 0], pos[:, a, 1], color=colors[i % len(colors)], lw=1,
+                         ls="-" if a == 0 else "--", label=f"demo {d.meta.get('demo_index', i)}" if a == 0 else None)
+            f = np.linalg.norm(d["force_N"], axis=-1)
+            for a in range(f.shape[1]):
+                ax1.plot(d.t, f[:, a], color=colors[i % len(colors)], lw=1, ls="-" if a == 0 else "--")
+            ax2.step(d.t, d["stage"], color=colors[i % len(colors)], where="post")
+        ax0.set_aspect("equal", adjustable="datalim")
+        ax0.set_xlabel("x (m)")
+        ax0.set_ylabel("y (m)")
+        ax0.set_title(f"{kind}: end-effector paths (arm 0 solid, arm 1 dashed)")
+        ax0.legend(fontsize=7, loc="best")
+        ax1.set_xlabel("t (s)")
+        ax1.set_ylabel("|force| (N)")
+        ax1.set_title(f"{kind}: end-effector force")
+        ax2.set_xlabel("t (s)")
+        ax2.set_ylabel("stage")
+        ax2.set_title(f"{kind}: stage")
+    fig.tight_layout()
+    out_png = Path(out_png)
+    with atomic_path(out_png, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return out_png

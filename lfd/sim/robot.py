@@ -1,0 +1,512 @@
+"""Robots: floating grippers (task-space) and Franka Panda arms (joint torque control).
+
+Both share one controller interface::
+
+    robot.step(q_des, qd_des, u_ff, Kp, Kv)
+
+which applies the impedance law of paper 001, eq. (13) style,
+
+    command = Kp (q_des - q) + Kv (qd_des - qd) + u_ff + gravity compensation,
+
+for one physics step and advances the simulation by ``dt``. For a
+:class:`FloatingGrippers` robot ``q`` is the end-effector position (m), the
+command a Cartesian force (N) applied at the body's centre of mass; for a
+:class:`PandaArms` robot ``q`` is the 7 joint angles (rad) and the command joint
+torques (N m).
+
+Floating gripper (fast mode)
+----------------------------
+A free rigid body of mass ``mass_kg`` (default 0.1 kg: the reference study's
+gripper mass, keeping the rope-segment to gripper mass ratio >= 1/25) driven by
+``applyExternalForce`` in ``WORLD_FRAME`` at its CoM, re-applied before every
+step (external forces are cleared after each ``stepSimulation``). Its
+orientation is held to ``quat_des`` by a critically-damped PD torque with
+natural frequency ``rot_omega_rad_s`` (30 rad/s), scaled by the body's inertia.
+
+Explicit PD on a light body is unstable when ``Kv dt / m`` >~ 1 or
+``Kp dt^2 / m`` >~ 1 (reference notes, pitfall 2); :meth:`FloatingGrippers.check`
+raises :class:`~lfd.sim.pybullet_util.SimulationDiverged` naming these numbers.
+
+End-effector force/torque sensing follows the paper (Sec. VII: the PR2 computed
+them from the motor torques): ``force_N`` is the commanded Cartesian force
+without the gravity-compensation term, ``torque_Nm`` the commanded torque.
+
+Grasping is a point-to-point constraint between the gripper's CoM and a point
+of the object (``maxForce`` 500 N, reference study).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+import pybullet_data
+
+from lfd.sim.pybullet_util import SimulationDiverged, as_gain_matrix, quat_error_rotvec
+
+__all__ = ["FloatingGrippers", "PandaArms", "PandaTaskSpace", "GRAVITY"]
+
+GRAVITY = 9.81
+
+
+@dataclass
+class _Grasp:
+    cid: int
+    body: int
+    link: int
+
+
+class FloatingGrippers:
+    """``n_arms`` free-floating end effectors under task-space impedance control.
+
+    Parameters
+    ----------
+    cid : int
+        Physics client.
+    start_pos : ndarray, shape (n_arms, 3)
+        Initial positions in m.
+    dt_s : float
+        Physics time step in s.
+    mass_kg : float
+        Mass of each gripper (kg).
+    half_extents_m : 3-sequence
+        Box half extents of the gripper body (m); sets its inertia.
+    collide : bool
+        Whether the gripper collides with the scene (False for rope/towel
+        grippers that hold the object by constraints, True for the eraser).
+    start_quat : ndarray, shape (n_arms, 4), optional
+        Initial orientations (xyzw); also the default ``quat_des``.
+    friction : float
+        Lateral friction of the gripper body (used when ``collide``).
+    rot_omega_rad_s : float
+        Natural frequency of the orientation-hold PD.
+    max_speed_m_s : float
+        Speed above which the simulation is declared diverged.
+    rgba : 4-sequence
+        Visual colour.
+    maximal : bool
+        Create the body in maximal coordinates (needed to anchor soft bodies in
+        the deformable world); default False (multibody, so grasp-constraint
+        forces can be read with ``getConstraintState``).
+    """
+
+    dof = 3
+
+    def __init__(self, cid, start_pos, dt_s, mass_kg=0.1, half_extents_m=(0.02, 0.02, 0.02), collide=False,
+                 start_quat=None, friction=0.5, rot_omega_rad_s=30.0, max_speed_m_s=10.0, rgba=(0.2, 0.2, 0.8, 1),
+                 maximal: bool = False):
+        self.cid = cid
+        self.dt = float(dt_s)
+        self.mass = float(mass_kg)
+        if self.mass <= 0:
+            raise ValueError(f"gripper mass_kg must be > 0, got {mass_kg}")
+        start_pos = np.atleast_2d(np.asarray(start_pos, float))
+        self.n_arms = start_pos.shape[0]
+        if start_quat is None:
+            start_quat = np.tile([0, 0, 0, 1.0], (self.n_arms, 1))
+        self.quat_des = np.array(start_quat, float).reshape(self.n_arms, 4)
+        he = np.asarray(half_extents_m, float)
+        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=he.tolist(), physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=he.tolist(), rgbaColor=list(rgba), physicsClientId=cid)
+        self.ids = []
+        for k in range(self.n_arms):
+            b = p.createMultiBody(self.mass, col, vis, start_pos[k].tolist(), self.quat_des[k].tolist(),
+                                  useMaximalCoordinates=bool(maximal), physicsClientId=cid)
+            p.changeDynamics(b, -1, linearDamping=0.0, angularDamping=0.0, lateralFriction=friction,
+                             physicsClientId=cid)
+            if not collide:
+                p.setCollisionFilterGroupMask(b, -1, 0, 0, physicsClientId=cid)
+            self.ids.append(b)
+        # body-frame principal inertia for the orientation PD
+        self.inertia = np.asarray(p.getDynamicsInfo(self.ids[0], -1, physicsClientId=cid)[2], float)
+        self.rot_omega = float(rot_omega_rad_s)
+        self.max_speed = float(max_speed_m_s)
+        self.grasps: list[_Grasp | None] = [None] * self.n_arms
+        self.last_force = np.zeros((self.n_arms, 3))
+        self.last_torque = np.zeros((self.n_arms, 3))
+        self._Kp_max = 0.0
+        self._Kv_max = 0.0
+
+    # -- state -----------------------------------------------------------------------------
+    def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Return ``(pos (n,3) m, quat (n,4) xyzw, vel (n,3) m/s, omega (n,3) rad/s)``."""
+        pos = np.empty((self.n_arms, 3))
+        quat = np.empty((self.n_arms, 4))
+        vel = np.empty((self.n_arms, 3))
+        om = np.empty((self.n_arms, 3))
+        for k, b in enumerate(self.ids):
+            x, q = p.getBasePositionAndOrientation(b, physicsClientId=self.cid)
+            v, w = p.getBaseVelocity(b, physicsClientId=self.cid)
+            pos[k], quat[k], vel[k], om[k] = x, q, v, w
+        return pos, quat, vel, om
+
+    def ee_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        pos, quat, _, _ = self.state()
+        return pos, quat
+
+    def ee_wrench(self) -> tuple[np.ndarray, np.ndarray]:
+        """Last commanded end-effector force (N) and torque (N m), without gravity compensation."""
+        return self.last_force.copy(), self.last_torque.copy()
+
+    # -- grasping --------------------------------------------------------------------------
+    def grasp(self, arm: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0), max_force_N: float = 500.0):
+        """Attach ``body`` (point ``local_pos`` in its link frame) to gripper ``arm``."""
+        self.release(arm)
+        c = p.createConstraint(self.ids[arm], -1, body, link, p.JOINT_POINT2POINT, [0, 0, 0], [0, 0, 0],
+                               list(local_pos), physicsClientId=self.cid)
+        p.changeConstraint(c, maxForce=max_force_N, physicsClientId=self.cid)
+        self.grasps[arm] = _Grasp(c, body, link)
+
+    def release(self, arm: int) -> None:
+        g = self.grasps[arm]
+        if g is not None:
+            p.removeConstraint(g.cid, physicsClientId=self.cid)
+            self.grasps[arm] = None
+
+    # -- control ---------------------------------------------------------------------------
+    def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
+        """Apply the impedance law for one step and advance the simulation.
+
+        Parameters
+        ----------
+        q_des, qd_des, u_ff : ndarray, shape (n_arms, 3)
+            Desired positions (m), velocities (m/s) and feed-forward forces (N).
+        Kp, Kv : ndarray, shape (n_arms, 3, 3) (or broadcastable: scalar, (3,), (3,3))
+            Stiffness (N/m) and damping (N s/m) matrices.
+        step_sim : bool
+            Call ``stepSimulation`` after applying the command.
+        """
+        n = self.n_arms
+        q_des = np.asarray(q_des, float).reshape(n, 3)
+        qd_des = np.asarray(qd_des, float).reshape(n, 3)
+        u_ff = np.asarray(u_ff, float).reshape(n, 3)
+        Kp = as_gain_matrix(Kp, n, 3)
+        Kv = as_gain_matrix(Kv, n, 3)
+        pos, quat, vel, om = self.state()
+        F = np.einsum("nij,nj->ni", Kp, q_des - pos) + np.einsum("nij,nj->ni", Kv, qd_des - vel) + u_ff
+        self.last_force = F
+        self._Kp_max = max(self._Kp_max, float(np.abs(Kp).max()))
+        self._Kv_max = max(self._Kv_max, float(np.abs(Kv).max()))
+        w2 = self.rot_omega**2
+        for k, b in enumerate(self.ids):
+            Fg = F[k] + np.array([0.0, 0.0, self.mass * GRAVITY])  # gravity compensation
+            p.applyExternalForce(b, -1, Fg.tolist(), pos[k].tolist(), p.WORLD_FRAME, physicsClientId=self.cid)
+            # orientation hold: tau = R I R^T (w^2 e - 2 w omega)
+            e = quat_error_rotvec(self.quat_des[k], quat[k])
+            R = np.asarray(p.getMatrixFromQuaternion(quat[k].tolist())).reshape(3, 3)
+            Iw = R @ np.diag(self.inertia) @ R.T
+            tau = Iw @ (w2 * e - 2.0 * self.rot_omega * om[k])
+            self.last_torque[k] = tau
+            p.applyExternalTorque(b, -1, tau.tolist(), p.WORLD_FRAME, physicsClientId=self.cid)
+        if step_sim:
+            p.stepSimulation(physicsClientId=self.cid)
+
+    def check(self) -> None:
+        """Raise :class:`SimulationDiverged` on NaN or runaway speed of a gripper."""
+        pos, _, vel, _ = self.state()
+        speed = np.linalg.norm(vel, axis=1)
+        if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))) or np.any(speed > self.max_speed):
+            bad = float(np.nanmax(np.where(np.isfinite(speed), speed, np.inf)))
+            raise SimulationDiverged(
+                f"floating gripper diverged (speed {bad:.3g} m/s > {self.max_speed} m/s or NaN) with dt={self.dt} s, "
+                f"gripper mass={self.mass} kg, max Kp={self._Kp_max:.4g} N/m, max Kv={self._Kv_max:.4g} N s/m "
+                f"(Kv*dt/m={self._Kv_max * self.dt / self.mass:.3g}, Kp*dt^2/m={self._Kp_max * self.dt ** 2 / self.mass:.3g}; "
+                "both must stay well below 1): lower the gains, lower dt_s or raise gripper_mass_kg"
+            )
+
+
+class PandaArms:
+    """``n_arms`` Franka Panda arms under joint torque control with gravity compensation.
+
+    Loaded from ``pybullet_data/franka_panda/panda.urdf`` with
+    ``URDF_USE_INERTIA_FROM_FILE`` (without it PyBullet recomputes inertias from
+    the collision meshes and gravity compensation fails; reference notes 2f).
+    The default velocity motors are disabled, then every step applies::
+
+        tau = Kp (q_des - q) + Kv (qd_des - qd) + u_ff + g(q)        (TORQUE_CONTROL)
+
+    with ``g(q)`` from ``calculateInverseDynamics`` at zero velocity and
+    acceleration. Task-space feed-forward forces are mapped by the Jacobian
+    transpose, ``u_ff = J^T f`` (paper 001, Sec. VI-D), see :meth:`jacobian`.
+    End-effector wrenches are estimated from the applied torques without the
+    gravity term as ``w = J^{+T} tau`` (the paper's PR2 method).
+
+    Parameters
+    ----------
+    cid : int
+        Physics client.
+    bases : ndarray, shape (n_arms, 3)
+        Base positions (m).
+    base_yaws : sequence of float
+        Base yaw angles (rad).
+    q0 : ndarray, shape (7,)
+        Initial joint angles (rad).
+    dt_s : float
+        Time step (s).
+    max_speed_rad_s : float
+        Joint speed above which the simulation is declared diverged.
+    """
+
+    dof = 7
+    EE_LINK = 11  # panda_grasptarget (fingertip centre)
+    ARM_JOINTS = list(range(7))
+    Q0 = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.8, 0.785])
+
+    def __init__(self, cid, bases, base_yaws=None, q0=None, dt_s=1e-3, max_speed_rad_s=20.0):
+        self.cid = cid
+        self.dt = float(dt_s)
+        bases = np.atleast_2d(np.asarray(bases, float))
+        self.n_arms = bases.shape[0]
+        base_yaws = np.zeros(self.n_arms) if base_yaws is None else np.asarray(base_yaws, float)
+        q0 = self.Q0 if q0 is None else np.asarray(q0, float)
+        path = pybullet_data.getDataPath() + "/franka_panda/panda.urdf"
+        self.ids = []
+        for k in range(self.n_arms):
+            b = p.loadURDF(path, bases[k].tolist(), p.getQuaternionFromEuler([0, 0, float(base_yaws[k])]),
+                           useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+            n_j = p.getNumJoints(b, physicsClientId=cid)
+            for j in range(n_j):
+                p.changeDynamics(b, j, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
+            for j, qj in zip(self.ARM_JOINTS, q0):
+                p.resetJointState(b, j, float(qj), 0.0, physicsClientId=cid)
+            for j in (9, 10):  # fingers: half open, held by position motors
+                p.resetJointState(b, j, 0.02, physicsClientId=cid)
+                p.setJointMotorControl2(b, j, p.POSITION_CONTROL, targetPosition=0.02, force=20, physicsClientId=cid)
+            p.setJointMotorControlArray(b, self.ARM_JOINTS, p.VELOCITY_CONTROL, forces=[0.0] * 7,
+                                        physicsClientId=cid)
+            self.ids.append(b)
+        self.n_joints = p.getNumJoints(self.ids[0], physicsClientId=cid)
+        self._base_R = [np.asarray(p.getMatrixFromQuaternion(p.getBasePositionAndOrientation(
+            b, physicsClientId=cid)[1])).reshape(3, 3) for b in self.ids]
+        self.max_speed = float(max_speed_rad_s)
+        self.grasps: list[_Grasp | None] = [None] * self.n_arms
+        self.last_tau = np.zeros((self.n_arms, 7))
+        self._Kp_max = 0.0
+        self._Kv_max = 0.0
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(q (n,7) rad, qd (n,7) rad/s)``."""
+        q = np.empty((self.n_arms, 7))
+        qd = np.empty((self.n_arms, 7))
+        for k, b in enumerate(self.ids):
+            st = p.getJointStates(b, self.ARM_JOINTS, physicsClientId=self.cid)
+            q[k] = [s[0] for s in st]
+            qd[k] = [s[1] for s in st]
+        return q, qd
+
+    def gravity(self, k: int, q: np.ndarray) -> np.ndarray:
+        """Gravity torques g(q) (N m) of arm ``k`` (fingers at their current opening)."""
+        b = self.ids[k]
+        fingers = [p.getJointState(b, j, physicsClientId=self.cid)[0] for j in (9, 10)]
+        qa = list(map(float, q)) + fingers
+        tau = p.calculateInverseDynamics(b, qa, [0.0] * 9, [0.0] * 9, physicsClientId=self.cid)
+        return np.asarray(tau[:7])
+
+    def jacobian(self, k: int, q: np.ndarray) -> np.ndarray:
+        """Geometric Jacobian (6, 7) of the fingertip centre in the world frame: rows [linear; angular]."""
+        b = self.ids[k]
+        fingers = [p.getJointState(b, j, physicsClientId=self.cid)[0] for j in (9, 10)]
+        qa = list(map(float, q)) + fingers
+        lin, ang = p.calculateJacobian(b, self.EE_LINK, [0, 0, 0], qa, [0.0] * 9, [0.0] * 9,
+                                       physicsClientId=self.cid)
+        # calculateJacobian answers in the base frame (measured: a yawed base rotates its columns)
+        R = self._base_R[k]
+        return np.vstack([R @ np.asarray(lin)[:, :7], R @ np.asarray(ang)[:, :7]])
+
+    def ee_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        pos = np.empty((self.n_arms, 3))
+        quat = np.empty((self.n_arms, 4))
+        for k, b in enumerate(self.ids):
+            ls = p.getLinkState(b, self.EE_LINK, computeForwardKinematics=True, physicsClientId=self.cid)
+            pos[k], quat[k] = ls[4], ls[5]
+        return pos, quat
+
+    def ee_wrench(self) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector force (N) and torque (N m) from the last motor torques minus gravity."""
+        q, _ = self.joint_state()
+        F = np.empty((self.n_arms, 3))
+        M = np.empty((self.n_arms, 3))
+        for k in range(self.n_arms):
+            J = self.jacobian(k, q[k])
+            w = np.linalg.lstsq(J.T, self.last_tau[k], rcond=None)[0]
+            F[k], M[k] = w[:3], w[3:]
+        return F, M
+
+    def inverse_kinematics(self, k: int, pos, quat=None, iters: int = 50) -> np.ndarray:
+        """Joint angles (7,) reaching ``pos`` (and ``quat``) with the fingertip centre."""
+        b = self.ids[k]
+        kw = dict(maxNumIterations=iters, residualThreshold=1e-5, physicsClientId=self.cid)
+        if quat is None:
+            sol = p.calculateInverseKinematics(b, self.EE_LINK, list(pos), **kw)
+        else:
+            sol = p.calculateInverseKinematics(b, self.EE_LINK, list(pos), list(quat), **kw)
+        return np.asarray(sol[:7])
+
+    def grasp(self, arm: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0), max_force_N: float = 500.0):
+        """Constraint grasp at the fingertips: fixes ``body``'s point to the fingertip centre."""
+        self.release(arm)
+        c = p.createConstraint(self.ids[arm], self.EE_LINK, body, link, p.JOINT_POINT2POINT, [0, 0, 0],
+                               [0, 0, 0], list(local_pos), physicsClientId=self.cid)
+        p.changeConstraint(c, maxForce=max_force_N, physicsClientId=self.cid)
+        self.grasps[arm] = _Grasp(c, body, link)
+
+    def release(self, arm: int) -> None:
+        g = self.grasps[arm]
+        if g is not None:
+            p.removeConstraint(g.cid, physicsClientId=self.cid)
+            self.grasps[arm] = None
+
+    def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
+        """Joint-space impedance law for one step (see class docstring).
+
+        Parameters
+        ----------
+        q_des, qd_des : ndarray, shape (n_arms, 7)
+            Desired joint angles (rad) and velocities (rad/s).
+        u_ff : ndarray, shape (n_arms, 7)
+            Feed-forward joint torques (N m), e.g. ``J^T f``.
+        Kp, Kv : ndarray, shape (n_arms, 7, 7) or broadcastable
+            Joint stiffness (N m/rad) and damping (N m s/rad).
+        """
+        n = self.n_arms
+        q_des = np.asarray(q_des, float).reshape(n, 7)
+        qd_des = np.asarray(qd_des, float).reshape(n, 7)
+        u_ff = np.asarray(u_ff, float).reshape(n, 7)
+        Kp = as_gain_matrix(Kp, n, 7)
+        Kv = as_gain_matrix(Kv, n, 7)
+        self._Kp_max = max(self._Kp_max, float(np.abs(Kp).max()))
+        self._Kv_max = max(self._Kv_max, float(np.abs(Kv).max()))
+        q, qd = self.joint_state()
+        for k, b in enumerate(self.ids):
+            tau = Kp[k] @ (q_des[k] - q[k]) + Kv[k] @ (qd_des[k] - qd[k]) + u_ff[k]
+            self.last_tau[k] = tau
+            tau_g = tau + self.gravity(k, q[k])
+            p.setJointMotorControlArray(b, self.ARM_JOINTS, p.TORQUE_CONTROL, forces=tau_g.tolist(),
+                                        physicsClientId=self.cid)
+        if step_sim:
+            p.stepSimulation(physicsClientId=self.cid)
+
+    def check(self) -> None:
+        q, qd = self.joint_state()
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.abs(qd).max() > self.max_speed:
+            raise SimulationDiverged(
+                f"Panda arm diverged (joint speed {np.nanmax(np.abs(qd)):.3g} rad/s > {self.max_speed} or NaN) "
+                f"with dt={self.dt} s, max Kp={self._Kp_max:.4g} N m/rad, max Kv={self._Kv_max:.4g} N m s/rad: "
+                "lower the joint gains or dt_s, and load the URDF with URDF_USE_INERTIA_FROM_FILE"
+            )
+
+
+class PandaTaskSpace:
+    """Task-space view of :class:`PandaArms` with the floating gripper's interface.
+
+    ``step(x_des, xd_des, u_ff, Kp, Kv)`` takes end-effector positions (m),
+    velocities, forces (N) and Cartesian gains, like
+    :class:`FloatingGrippers`, and maps them to joint torques by the Jacobian
+    transpose (paper 001, Sec. VI-D)::
+
+        f   = Kp (x_des - x) + Kv (xd_des - J_v qd) + u_ff
+        m   = R I_c (w^2 e_R - 2 w omega)                    (orientation hold)
+        tau = J_v^T f + J_w^T m + N K_n (q0 - q) - D_n qd     (N: null-space projector)
+
+    which is then applied through :meth:`PandaArms.step` with zero joint
+    stiffness and the posture term as feed-forward torque, so the shared
+    ``step(q_des, qd_des, u_ff, Kp, Kv)`` interface does the work. The arm
+    links do not collide with the scene (the arms act through the fingertip
+    grasp constraints only).
+
+    Parameters
+    ----------
+    cid : int
+        Physics client.
+    bases : ndarray, shape (n_arms, 3)
+        Arm base positions (m).
+    base_yaws : sequence of float
+        Base yaws (rad).
+    start_pos : ndarray, shape (n_arms, 3)
+        Initial fingertip positions; reached by IK at construction.
+    dt_s : float
+        Time step (s).
+    rot_stiffness_Nm_rad : float
+        Orientation-hold stiffness (N m/rad); damping is critical for 0.05 kg m^2.
+    null_stiffness_Nm_rad : float
+        Posture stiffness towards the start configuration (N m/rad).
+    joint_damping_Nms_rad : float
+        Joint damping ``D_n`` (N m s/rad).
+    """
+
+    dof = 3
+
+    def __init__(self, cid, bases, base_yaws, start_pos, dt_s=1e-3, rot_stiffness_Nm_rad=30.0,
+                 null_stiffness_Nm_rad=5.0, joint_damping_Nms_rad=2.0):
+        self.arms = PandaArms(cid, bases, base_yaws, dt_s=dt_s)
+        self.cid = cid
+        self.dt = float(dt_s)
+        self.n_arms = self.arms.n_arms
+        self.ids = self.arms.ids
+        self.mass = 1.0  # nominal Cartesian mass (kg) for default damping choices
+        down = p.getQuaternionFromEuler([math.pi, 0, 0])
+        self.quat_des = np.tile(np.asarray(down), (self.n_arms, 1))
+        for b in self.ids:
+            for j in range(-1, p.getNumJoints(b, physicsClientId=cid)):
+                p.setCollisionFilterGroupMask(b, j, 0, 0, physicsClientId=cid)
+        start_pos = np.atleast_2d(np.asarray(start_pos, float))
+        for k, b in enumerate(self.ids):
+            for _ in range(3):
+                q = self.arms.inverse_kinematics(k, start_pos[k], self.quat_des[k], iters=200)
+                for j, qj in enumerate(q):
+                    p.resetJointState(b, j, float(qj), 0.0, physicsClientId=cid)
+        self.q0, _ = self.arms.joint_state()
+        self.k_rot = float(rot_stiffness_Nm_rad)
+        self.d_rot = 2.0 * math.sqrt(self.k_rot * 0.05)
+        self.k_null = float(null_stiffness_Nm_rad)
+        self.d_joint = float(joint_damping_Nms_rad)
+        self.last_force = np.zeros((self.n_arms, 3))
+        self.last_torque = np.zeros((self.n_arms, 3))
+        self._Kp_max = 0.0
+
+    @property
+    def grasps(self):
+        return self.arms.grasps
+
+    def ee_pose(self):
+        return self.arms.ee_pose()
+
+    def ee_wrench(self):
+        """End-effector wrench estimated from the motor torques (the paper's PR2 method)."""
+        return self.arms.ee_wrench()
+
+    def grasp(self, arm, body, link=-1, local_pos=(0.0, 0.0, 0.0), max_force_N=500.0):
+        self.arms.grasp(arm, body, link, local_pos, max_force_N)
+
+    def release(self, arm):
+        self.arms.release(arm)
+
+    def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
+        """Cartesian impedance step (see class docstring); same signature as :meth:`FloatingGrippers.step`."""
+        n = self.n_arms
+        x_des = np.asarray(q_des, float).reshape(n, 3)
+        xd_des = np.asarray(qd_des, float).reshape(n, 3)
+        u = np.asarray(u_ff, float).reshape(n, 3)
+        Kp = as_gain_matrix(Kp, n, 3)
+        Kv = as_gain_matrix(Kv, n, 3)
+        self._Kp_max = max(self._Kp_max, float(np.abs(Kp).max()))
+        q, qd = self.arms.joint_state()
+        pos, quat = self.arms.ee_pose()
+        tau = np.empty((n, 7))
+        for k in range(n):
+            J = self.arms.jacobian(k, q[k])
+            xd = J[:3] @ qd[k]
+            w = J[3:] @ qd[k]
+            f = Kp[k] @ (x_des[k] - pos[k]) + Kv[k] @ (xd_des[k] - xd) + u[k]
+            m = self.k_rot * quat_error_rotvec(self.quat_des[k], quat[k]) - self.d_rot * w
+            self.last_force[k], self.last_torque[k] = f, m
+            # posture torque projected into the null space of the task Jacobian
+            Jp = np.linalg.pinv(J)
+            N = np.eye(7) - J.T @ Jp.T
+            tau[k] = J[:3].T @ f + J[3:].T @ m + N @ (self.k_null * (self.q0[k] - q[k]))
+        self.arms.step(q, np.zeros((n, 7)), tau, 0.0, self.d_joint, step_sim=step_sim)
+
+    def check(self) -> None:
+        self.arms.check()

@@ -1,0 +1,503 @@
+"""Rope world: a capsule chain on a table with a loose overhand knot, tightened by pulling both ends.
+
+Model (reference notes ``pybullet_deformables.md``, Sec. 2a and 4; bulletsim's
+``CapsuleRope`` used by Lee et al.)
+----------------------------------------------------------------------------
+* One rigid capsule per segment (``segment_m`` = 2 cm, ``radius_m`` = 5 mm,
+  the radius of Lee et al.'s ``ROPE_RADIUS``); the cylinder part is
+  ``segment_m - 2 radius_m`` so neighbouring tips meet at the joint.
+* Consecutive segments are joined by ``JOINT_POINT2POINT`` constraints at their
+  tips, ``maxForce`` = ``joint_max_force_N`` (200 N). Collisions between
+  segments ``i`` and ``i+1``, ``i+2`` are disabled (bent joints would fight the
+  constraint).
+* Line density ``line_density_kg_m`` = 0.2 kg/m (4 g per segment; the study's
+  value, a braided 1 cm rope), lateral friction 0.5, linear/angular damping
+  0.4 (1/s, PyBullet's velocity damping), all bodies multibodies
+  (``useMaximalCoordinates=False``) so constraint forces can be read back.
+* ``dt_s`` = 1 ms and 50 solver iterations (knots need 50; reference 4).
+* Grippers (``lfd.sim.robot.FloatingGrippers``) of 0.1 kg, non-colliding, hold
+  the rope by a p2p constraint at the end segment's outer tip (``maxForce``
+  500 N). Segment/gripper mass ratio 0.04 >= 1/25 (pitfall 3).
+* Divergence: a joint gap larger than ``(max_stretch_ratio - 1) * segment_m``
+  (ratio 1.3; a p2p chain stretches 25 % at 21 N), NaN, or a body faster than
+  10 m/s raises :class:`~lfd.sim.pybullet_util.SimulationDiverged`.
+
+Initial state
+-------------
+The state after the paper's first two knot-tying stages: a loose overhand knot
+lying on the table. It is built as an open trefoil (the trefoil knot
+``(sin t + 2 sin 2t, cos t - 2 cos 2t, -sin 3t)`` cut open at one outer lobe)
+scaled by ``knot_scale_m`` (loop size), with crossing heights of
+``knot_height_m``, whose two tails leave the knot side by side and then run
+straight along +x / -x. The seed jitters the knot scale, the tails' bend, the
+placement (position and yaw) and adds a smooth in-plane wobble; the rope is
+then dropped and settles for ``settle_s``.
+
+Metrics (:func:`rope_metrics`, independent of the controller)
+-------------------------------------------------------------
+* ``loop_diameter_m``: top-down crossings of the rope centre-line are found;
+  the loop is the stretch of rope between the first and last crossing; a
+  least-squares circle fit of its nodes gives a centre-line diameter ``D``.
+  The reported loop diameter is ``max(0, D - 2 d)`` with ``d`` the rope
+  diameter: a loop closed on the strand that passes through it has a
+  centre-line diameter of ``2 d``, so a fully tight knot reports 0 (Table I).
+  A rope without crossings (knot lost) reports ``inf`` and ``knotted = 0``.
+* ``tension_N``: magnitude of the grasp-constraint forces averaged over both
+  grippers and the last 0.1 s.
+* ``end_distance_m``: distance between the rope ends.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import pybullet as p
+
+from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk, render_cloud, smooth_noise
+from lfd.sim.robot import FloatingGrippers
+from lfd.sim.world import ControllerPlan, World, demo_schema
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "ROPE_DEFAULTS",
+    "ROPE_TEACHER_DEFAULTS",
+    "RopeWorld",
+    "overhand_knot_curve",
+    "resample_polyline",
+    "crossings_xy",
+    "circle_fit",
+    "loop_diameter",
+    "rope_metrics",
+    "rope_teacher_plan",
+    "ROPE_SCHEMA",
+]
+
+ROPE_SCHEMA = demo_schema("rope", "(rope only)")
+
+#: World parameters (SI units). Mirrored by the Hydra group ``conf/world/rope``.
+ROPE_DEFAULTS: dict = {
+    "length_m": 1.30,  # rope length (paper: 130 / 160 / 200 cm)
+    "segment_m": 0.02,  # capsule length, 2 cm
+    "radius_m": 0.005,  # capsule radius, 5 mm (Lee et al. ROPE_RADIUS)
+    "line_density_kg_m": 0.2,  # 4 g per 2 cm segment
+    "friction": 0.5,
+    "lin_damping": 0.4,
+    "ang_damping": 0.4,
+    "joint_max_force_N": 200.0,
+    "dt_s": 1e-3,
+    "solver_iterations": 50,
+    "gripper_mass_kg": 0.1,
+    "max_stretch_ratio": 1.3,
+    "knot_scale_m": 0.03,  # trefoil unit; loop ~ 4.4 x this
+    "knot_height_m": 0.012,  # crossing height amplitude
+    "settle_s": 0.5,
+    "mode": "floating",  # "floating" | "panda"
+    "camera_height_m": 1.0,
+    "image_width": 320,
+    "image_height": 240,
+}
+
+#: Teacher parameters (SI units). The demonstrator reaches both ends with a
+#: stiff position controller, closes the grippers, then pulls the ends apart
+#: with a soft spring and an outward feed-forward force (force-driven).
+ROPE_TEACHER_DEFAULTS: dict = {
+    "reach_s": 1.0,
+    "tighten_s": 2.5,
+    "hold_s": 0.3,
+    "grasp_Kp_N_m": 1500.0,
+    "pull_Kp_N_m": 40.0,
+    "pull_force_N": 5.0,
+    "pull_distance_m": 0.25,
+    "lift_m": 0.03,
+    "speed_jitter": 0.15,  # relative
+    "force_jitter": 0.15,  # relative
+    "noise_m": 0.004,  # hand wobble std
+}
+
+
+def resample_polyline(pts: np.ndarray, spacing: float) -> np.ndarray:
+    """Resample a polyline (n,3) at (nearly) constant arc-length ``spacing``."""
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(seg)]
+    n = max(1, int(round(s[-1] / spacing)))
+    q = np.linspace(0.0, s[-1], n + 1)
+    return np.stack([np.interp(q, s, pts[:, k]) for k in range(pts.shape[1])], 1)
+
+
+def _bezier(P0, P1, P2, P3, n=120):
+    s = np.linspace(0, 1, n)[:, None]
+    return (1 - s) ** 3 * P0 + 3 * (1 - s) ** 2 * s * P1 + 3 * (1 - s) * s**2 * P2 + s**3 * P3
+
+
+def overhand_knot_curve(length_m: float, scale_m: float, height_m: float, rng: np.random.Generator | None = None,
+                        segment_m: float = 0.02) -> np.ndarray:
+    """Centre-line of a loose open overhand knot with straight tails, nodes (N+1, 3).
+
+    The knot is centred near the origin, the tails run along +x (first node)
+    and -x (last node) at ``y = -5 scale_m``; z is relative to the rope axis
+    (add the radius to lay it on a table). Resampled at ``segment_m``.
+    """
+    rng = rng if rng is not None else np.random.default_rng(0)
+    a = 0.3 + rng.uniform(-0.05, 0.05)
+    t = np.linspace(np.pi + a, 3 * np.pi - a, 600)
+    K = np.stack([np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t), -np.sin(3 * t)], 1)
+    Ts = K[0] - K[1]
+    Ts[2] = 0
+    Ts /= np.linalg.norm(Ts)
+    Te = K[-1] - K[-2]
+    Te[2] = 0
+    Te /= np.linalg.norm(Te)
+    bend = 1.2 + rng.uniform(-0.2, 0.2)
+    drop = 5.0 + rng.uniform(-0.5, 0.5)
+    As = _bezier(K[0], K[0] + bend * Ts, np.array([2.5, -drop, 0]), np.array([4.5, -drop, 0]))
+    Ae = _bezier(K[-1], K[-1] + bend * Te, np.array([-2.5, -drop, 0]), np.array([-4.5, -drop, 0]))
+    pts = np.vstack([As[::-1][:-1], K, Ae[1:]])
+    pts[:, :2] *= scale_m
+    pts[:, 2] *= height_m
+    cur = np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()
+    ext = (length_m - cur) / 2
+    if ext < 2 * segment_m:
+        raise ValueError(
+            f"rope length_m={length_m} is too short for a knot of knot_scale_m={scale_m} "
+            f"(the knot alone needs {cur:.3f} m); use a longer rope or a smaller knot"
+        )
+    pts = np.vstack([pts[0] + [ext, 0, 0], pts, pts[-1] - [ext, 0, 0]])
+    return resample_polyline(pts, segment_m)
+
+
+# ------------------------------------------------------------------------------------------
+# metrics (pure numpy)
+# ------------------------------------------------------------------------------------------
+def crossings_xy(nodes: np.ndarray) -> list[tuple[int, int]]:
+    """Index pairs ``(i, j)``, ``i < j - 1``, of segments whose top-down projections cross."""
+    P = np.asarray(nodes, float)[:, :2]
+    a, b = P[:-1], P[1:]
+    n = a.shape[0]
+    d = b - a
+    # segment i vs j: solve a_i + s d_i = a_j + u d_j
+    A = a[:, None, :]
+    D = d[:, None, :]
+    B = a[None, :, :]
+    E = d[None, :, :]
+    den = D[..., 0] * E[..., 1] - D[..., 1] * E[..., 0]
+    diff = B - A
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (diff[..., 0] * E[..., 1] - diff[..., 1] * E[..., 0]) / den
+        u = (diff[..., 0] * D[..., 1] - diff[..., 1] * D[..., 0]) / den
+    ok = (np.abs(den) > 1e-15) & (s >= 0) & (s < 1) & (u >= 0) & (u < 1)
+    ii, jj = np.nonzero(np.triu(ok, k=2))
+    return [(int(i), int(j)) for i, j in zip(ii, jj) if j - i >= 2 and j < n]
+
+
+def circle_fit(xy: np.ndarray) -> tuple[np.ndarray, float]:
+    """Least-squares (Kasa) circle through points (n,2): ``(centre (2,), radius)``."""
+    xy = np.asarray(xy, float)
+    A = np.c_[2 * xy, np.ones(len(xy))]
+    b = (xy**2).sum(1)
+    sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+    c = sol[:2]
+    r = math.sqrt(max(sol[2] + c @ c, 0.0))
+    return c, r
+
+
+def loop_diameter(nodes: np.ndarray, rope_radius_m: float) -> tuple[float, int]:
+    """Knot loop diameter (m) and number of crossings; see module docstring.
+
+    Returns ``(inf, 0)`` when the rope has no crossing (no knot).
+    """
+    cr = crossings_xy(nodes)
+    if not cr:
+        return math.inf, 0
+    i0 = min(i for i, _ in cr)
+    i1 = max(j for _, j in cr) + 1
+    loop = np.asarray(nodes, float)[i0:i1 + 1, :2]
+    d = 2 * rope_radius_m
+    if loop.shape[0] < 4:
+        return 0.0, len(cr)
+    _, r = circle_fit(loop)
+    return max(0.0, 2 * r - 2 * d), len(cr)
+
+
+def rope_metrics(nodes: np.ndarray, rope_radius_m: float, tension_N: float = 0.0) -> dict[str, float]:
+    """Metrics of a rope state given its node positions (N+1, 3)."""
+    dia, n_cr = loop_diameter(nodes, rope_radius_m)
+    seg = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
+    return {
+        "loop_diameter_m": float(dia),
+        "n_crossings": float(n_cr),
+        "knotted": float(n_cr > 0),
+        "tension_N": float(tension_N),
+        "end_distance_m": float(np.linalg.norm(nodes[-1] - nodes[0])),
+        "length_m": float(seg.sum()),
+    }
+
+
+# ------------------------------------------------------------------------------------------
+# world
+# ------------------------------------------------------------------------------------------
+class RopeWorld(World):
+    """A capsule rope with a loose overhand knot on a table and two grippers.
+
+    Parameters
+    ----------
+    params : dict
+        World parameters, merged over :data:`ROPE_DEFAULTS` (unknown keys raise).
+    seed : int
+        Seeds the knot shape, placement and (in the teacher) the demonstrator.
+    build_knot : bool
+        If False the rope starts straight along x (for tests and calibration).
+    """
+
+    kind = "rope"
+    check_every = 20
+
+    defaults = ROPE_DEFAULTS
+
+    def __init__(self, params: dict | None = None, seed: int = 0, build_knot: bool = True, nodes=None):
+        from lfd.sim.world import check_params
+
+        self.params = prm = check_params(params, self.defaults, f"{self.kind} world")
+        if prm["mode"] not in ("floating", "panda"):
+            raise ValueError(f"rope mode must be 'floating' or 'panda', got {prm['mode']!r}")
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.dt = float(prm["dt_s"])
+        self.r = float(prm["radius_m"])
+        self.L = float(prm["segment_m"])
+        if self.L <= 2 * self.r:
+            raise ValueError(f"segment_m={self.L} must exceed the capsule diameter 2*radius_m={2 * self.r}")
+        self.cid = connect(self.dt, prm["solver_iterations"])
+        cid = self.cid
+        plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
+        self.table = p.createMultiBody(0, plane, -1, [0, 0, 0], physicsClientId=cid)
+        p.changeDynamics(self.table, -1, lateralFriction=prm["friction"], physicsClientId=cid)
+        self._build_static()
+        if nodes is None:
+            nodes = self._initial_nodes()
+        if nodes is None:
+            if build_knot:
+                nodes = overhand_knot_curve(prm["length_m"], prm["knot_scale_m"] * self.rng.uniform(0.9, 1.1),
+                                            prm["knot_height_m"], self.rng, self.L)
+                wob = smooth_noise(self.rng, np.linspace(0, 1, len(nodes)), 2, 0.003, max_freq_hz=2.0)
+                nodes[:, :2] += wob
+                yaw = self.rng.uniform(-0.15, 0.15)
+                off = np.r_[self.rng.uniform(-0.03, 0.03, 2), 0.0]
+            else:
+                n = max(1, int(round(prm["length_m"] / self.L)))
+                nodes = np.c_[np.linspace(prm["length_m"] / 2, -prm["length_m"] / 2, n + 1), np.zeros((n + 1, 2))]
+                yaw, off = 0.0, np.zeros(3)
+            c, s = math.cos(yaw), math.sin(yaw)
+            Rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+            nodes = nodes @ Rz.T + off
+            nodes[:, 2] += self.r - nodes[:, 2].min() + 0.001
+        self._build_chain(np.asarray(nodes, float))
+        ends = self.nodes()[[0, -1]]
+        start = ends + np.array([0, 0, 0.08])
+        if prm["mode"] == "panda":
+            from lfd.sim.robot import PandaTaskSpace
+
+            ctr = (ends[0] + ends[1]) / 2
+            bases = np.array([[ends[0, 0] - 0.05, ctr[1] - 0.55, 0.0], [ends[1, 0] + 0.05, ctr[1] - 0.55, 0.0]])
+            self.robot = PandaTaskSpace(cid, bases, [math.pi / 2, math.pi / 2], start, self.dt)
+        else:
+            self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["gripper_mass_kg"], collide=False)
+        self._tension: list[float] = []
+        if prm["settle_s"] > 0:
+            self.settle(prm["settle_s"])
+
+    # -- building ------------------------------------------------------------------------
+    def _build_static(self) -> None:
+        """Hook: add static scene bodies before the rope is created."""
+
+    def _initial_nodes(self):
+        """Hook: initial centre-line (N+1, 3) in world coordinates, or None for the knot."""
+        return None
+
+    def _build_chain(self, nodes: np.ndarray) -> None:
+        cid, prm = self.cid, self.params
+        n_seg = nodes.shape[0] - 1
+        m = prm["line_density_kg_m"] * self.L
+        col = p.createCollisionShape(p.GEOM_CAPSULE, radius=self.r, height=self.L - 2 * self.r, physicsClientId=cid)
+        vis = p.createVisualShape(p.GEOM_CAPSULE, radius=self.r, length=self.L - 2 * self.r,
+                                  rgbaColor=[0.85, 0.3, 0.1, 1], physicsClientId=cid)
+        self.segments = []
+        for i in range(n_seg):
+            a, b = nodes[i], nodes[i + 1]
+            ctr = (a + b) / 2
+            q = _quat_z_to(b - a)
+            sid = p.createMultiBody(m, col, vis, ctr.tolist(), q, useMaximalCoordinates=False, physicsClientId=cid)
+            p.changeDynamics(sid, -1, lateralFriction=prm["friction"], linearDamping=prm["lin_damping"],
+                             angularDamping=prm["ang_damping"], physicsClientId=cid)
+            self.segments.append(sid)
+        self.joints = []
+        for i in range(n_seg - 1):
+            j = p.createConstraint(self.segments[i], -1, self.segments[i + 1], -1, p.JOINT_POINT2POINT, [0, 0, 0],
+                                   [0, 0, self.L / 2], [0, 0, -self.L / 2], physicsClientId=cid)
+            p.changeConstraint(j, maxForce=prm["joint_max_force_N"], physicsClientId=cid)
+            self.joints.append(j)
+        for i in range(n_seg):
+            for k in (1, 2):
+                if i + k < n_seg:
+                    p.setCollisionFilterPair(self.segments[i], self.segments[i + k], -1, -1, 0, physicsClientId=cid)
+        self.segment_mass = m
+
+    # -- state ---------------------------------------------------------------------------
+    def hold_gains(self):
+        m = getattr(self.robot, "mass", 0.1)
+        return 500.0, 2.0 * math.sqrt(500.0 * m)
+
+    def segment_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centres (n,3) and unit axes (n,3) of the capsules."""
+        pos = np.empty((len(self.segments), 3))
+        ax = np.empty((len(self.segments), 3))
+        for k, s in enumerate(self.segments):
+            x, q = p.getBasePositionAndOrientation(s, physicsClientId=self.cid)
+            pos[k] = x
+            ax[k] = np.asarray(p.getMatrixFromQuaternion(q)).reshape(3, 3)[:, 2]
+        return pos, ax
+
+    def nodes(self) -> np.ndarray:
+        """Rope centre-line nodes (n_seg+1, 3): the ends and the joint points."""
+        c, ax = self.segment_poses()
+        lo = c - ax * self.L / 2
+        hi = c + ax * self.L / 2
+        out = np.empty((len(c) + 1, 3))
+        out[0] = lo[0]
+        out[-1] = hi[-1]
+        out[1:-1] = (hi[:-1] + lo[1:]) / 2
+        return out
+
+    def stretch_ratio(self) -> float:
+        """Largest (segment length + joint gap) / segment length."""
+        c, ax = self.segment_poses()
+        gap = np.linalg.norm((c[:-1] + ax[:-1] * self.L / 2) - (c[1:] - ax[1:] * self.L / 2), axis=1)
+        return float(1.0 + (gap.max() if gap.size else 0.0) / self.L)
+
+    # -- World hooks ---------------------------------------------------------------------
+    def grasp_target(self, arm: int, pos: np.ndarray):
+        """Grasp the nearest rope end within 4 cm (the outer tip of an end segment)."""
+        cand = [(self.segments[0], (0, 0, -self.L / 2)), (self.segments[-1], (0, 0, self.L / 2))]
+        nd = self.nodes()[[0, -1]]
+        d = np.linalg.norm(nd - pos, axis=1)
+        k = int(np.argmin(d))
+        if d[k] > 0.04:
+            return None
+        body, local = cand[k]
+        return body, -1, local
+
+    def post_step(self, step: int) -> None:
+        if step >= 0 and step % 10 == 0:
+            f = []
+            for g in self.robot.grasps:
+                if g is not None:
+                    f.append(float(np.linalg.norm(p.getConstraintState(g.cid, physicsClientId=self.cid)[:3])))
+            self._tension.append(float(np.mean(f)) if f else 0.0)
+            if len(self._tension) > max(1, int(0.1 / (10 * self.dt))):
+                self._tension.pop(0)
+
+    def check(self) -> None:
+        self.robot.check()
+        c, _ = self.segment_poses()
+        if not np.all(np.isfinite(c)):
+            raise SimulationDiverged(
+                f"rope positions became NaN with dt={self.dt} s, segment mass={self.segment_mass * 1e3:.2f} g, "
+                f"joint_max_force_N={self.params['joint_max_force_N']}: lower dt_s or the gripper gains")
+        ratio = self.stretch_ratio()
+        if ratio > self.params["max_stretch_ratio"]:
+            raise SimulationDiverged(
+                f"rope chain stretched to {ratio:.2f}x its segment length (> max_stretch_ratio="
+                f"{self.params['max_stretch_ratio']}) with dt={self.dt} s, segment mass={self.segment_mass * 1e3:.2f} g, "
+                f"solver_iterations={self.params['solver_iterations']}, max gripper Kp={self.robot._Kp_max:.4g} N/m: "
+                "the rope tension is too high (keep it below ~10 N): lower the pull force or gains, "
+                "raise line_density_kg_m or lower dt_s")
+
+    def metrics(self) -> dict[str, float]:
+        tension = float(np.mean(self._tension)) if self._tension else 0.0
+        return rope_metrics(self.nodes(), self.r, tension)
+
+    def camera(self) -> Camera:
+        nd = self.nodes()
+        ctr = (nd.min(0) + nd.max(0)) / 2
+        h = self.params["camera_height_m"]
+        return Camera(eye=(ctr[0], ctr[1] - 1e-3, h), target=(ctr[0], ctr[1], 0.0), up=(0, 1, 0),
+                      width=self.params["image_width"], height=self.params["image_height"])
+
+    def cloud(self) -> np.ndarray:
+        """Rendered top-down point cloud of the rope (table filtered out), (P, 3) m."""
+        return render_cloud(self.cid, self.camera(), self.segments, voxel_m=0.004)
+
+
+def _quat_z_to(v) -> list[float]:
+    """Quaternion (xyzw) rotating +z onto direction ``v``."""
+    v = np.asarray(v, float)
+    v = v / np.linalg.norm(v)
+    z = np.array([0.0, 0.0, 1.0])
+    c = float(z @ v)
+    if c < -0.999999:
+        return [1.0, 0.0, 0.0, 0.0]
+    axis = np.cross(z, v)
+    q = np.r_[axis, 1.0 + c]
+    return list(q / np.linalg.norm(q))
+
+
+# ------------------------------------------------------------------------------------------
+# teacher
+# ------------------------------------------------------------------------------------------
+def rope_teacher_plan(world: RopeWorld, seed: int, params: dict | None = None, sample_dt: float = 0.01
+                      ) -> ControllerPlan:
+    """Scripted demonstrator for knot tightening (privileged rope state).
+
+    Stage 0 (reach and grasp, position-driven): both grippers move on
+    minimum-jerk paths from their start poses to the two rope ends with a
+    stiff spring (``grasp_Kp_N_m``) and close at the end of the stage.
+    Stage 1 (tighten, force-driven): the targets move outward along the tail
+    directions by ``pull_distance_m`` and up by ``lift_m`` while the stiffness
+    drops to ``pull_Kp_N_m`` and an outward feed-forward force ramps to
+    ``pull_force_N``: the knot is tightened by the force, not the positions.
+    Stage 1 ends with ``hold_s`` of holding. Speed, force and a hand wobble
+    vary with ``seed``.
+    """
+    from lfd.sim.world import check_params
+
+    tp = check_params(params, ROPE_TEACHER_DEFAULTS, "rope teacher")
+    rng = np.random.default_rng(10_000 + int(seed))
+    m = world.robot.mass
+    speed = 1.0 + rng.uniform(-tp["speed_jitter"], tp["speed_jitter"])
+    t_reach = tp["reach_s"] * speed
+    t_pull = tp["tighten_s"] * speed
+    T = t_reach + t_pull + tp["hold_s"]
+    t = np.arange(0.0, T + 1e-9, sample_dt)
+    nd = world.nodes()
+    ends = nd[[0, -1]]
+    inner = nd[[3, -4]]
+    out_dir = ends - inner
+    out_dir[:, 2] = 0
+    out_dir /= np.linalg.norm(out_dir, axis=1, keepdims=True)
+    start, _ = world.robot.ee_pose()
+    grasp_pt = ends.copy()
+    pull_end = grasp_pt + out_dir * tp["pull_distance_m"] + np.array([0, 0, tp["lift_m"]])
+    n = 2
+    pos = np.empty((t.size, n, 3))
+    for k in range(n):
+        reach = min_jerk(t, 0.0, t_reach, start[k], grasp_pt[k])
+        pull = min_jerk(t, t_reach + 0.1, t_reach + t_pull, grasp_pt[k], pull_end[k])
+        pos[:, k] = np.where((t <= t_reach)[:, None], reach, pull)
+        pos[:, k] += smooth_noise(rng, t, 3, tp["noise_m"]) * np.clip(t / t_reach, 0, 1)[:, None] * (
+            1 - np.clip((t - t_reach + 0.3) / 0.3, 0, 1) * (t < t_reach + 0.3))[:, None]
+    vel = np.gradient(pos, t, axis=0)
+    s_pull = np.clip((t - t_reach - 0.1) / 0.5, 0.0, 1.0)  # ramp into the pull over 0.5 s
+    kp = tp["grasp_Kp_N_m"] + (tp["pull_Kp_N_m"] - tp["grasp_Kp_N_m"]) * s_pull
+    Kp = kp[:, None, None, None] * np.eye(3)[None, None] * np.ones((1, n, 1, 1))
+    Kv = 2.0 * np.sqrt(Kp * m) * 1.5  # 1.5 x critical damping of the gripper
+    Kv = Kv * np.eye(3)
+    Kp = np.array(Kp)
+    fmag = tp["pull_force_N"] * (1.0 + rng.uniform(-tp["force_jitter"], tp["force_jitter"], n))
+    force = s_pull[:, None, None] * (fmag[None, :, None] * out_dir[None])
+    grip = np.zeros((t.size, n), int)
+    grip[t >= t_reach] = 1
+    stage = (t >= t_reach).astype(int)
+    return ControllerPlan(t, pos, vel, force, Kp, Kv, grip, stage,
+                          meta={"teacher": "rope_tighten", "speed": speed, "pull_force_N": fmag.tolist()})

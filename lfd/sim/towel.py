@@ -1,0 +1,369 @@
+"""Towel world: a cloth in PyBullet's deformable world, crumpled by a seeded drop, to be straightened.
+
+Model (reference notes ``pybullet_deformables.md``, Sec. 2b and 4)
+----------------------------------------------------------------
+* ``p.resetSimulation(p.RESET_USE_DEFORMABLE_WORLD)`` before loading anything
+  (the only world where cloth coverage is a meaningful, non-saturated metric).
+* A generated grid ``.obj`` of ``width_m`` x ``height_m`` (paper: 68 x 42,
+  76 x 45, 90 x 42 cm) at ``spacing_m`` = 3 cm (360 nodes for 68 x 42; finer
+  meshes are 4x slower, pitfall 13).
+* Mass = ``areal_density_kg_m2`` (0.9 kg/m^2, a terry towel) x W x H.
+* Mass-spring model with bending springs, no NeoHookean; the elastic springs
+  are integrated explicitly, so the stiffness is set from the stability rule
+  ``k = stiffness_factor * m_node / dt^2`` with ``stiffness_factor`` = 0.85
+  (k ~ 150 N/m at dt = 2 ms); ``springDampingStiffness`` 0.1,
+  ``springDampingAllDirections`` 0, friction 0.8, collision margin = spacing/5,
+  self-collision off by default (``self_collision``; the study measured a 15 %
+  slow-down with it on).
+* ``dt_s`` = 2 ms (the deformable world needs >= 480 Hz).
+* Floor: ``pybullet_data/plane.urdf``. (A ``GEOM_PLANE`` made with
+  ``createCollisionShape`` makes a flat cloth bunch up on contact: measured
+  here, a towel dropped 3 cm onto it piled up 16 cm high.)
+* Grippers: 0.1 kg floating bodies in maximal coordinates without collisions;
+  grasping anchors the nearest cloth node (within 4 cm) with
+  ``createSoftBodyAnchor``; release with ``removeConstraint`` (works in this
+  world only).
+
+Crumpling (seeded): the flat towel is dropped from above onto a static sphere
+(radius 4 cm, top at ``drop_sphere_height_m`` ~ 0.5 m) under a random point
+of the cloth, drapes over it for ``drape_s``, the sphere is removed and the
+towel collapses into a heap for ``settle_s``. (``resetMeshData`` must not be
+used to crumple: it re-bases the rest shape.)
+
+Metric: ``coverage`` = top-down rasterised area of the mesh triangles on a
+5 mm grid (folded layers counted once) / (W H). A flat towel gives 1.0.
+Divergence: NaN nodes, nodes faster than 20 m/s or an edge stretched more
+than ``max_stretch_ratio`` (2.0) raise ``SimulationDiverged``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import tempfile
+
+import numpy as np
+import pybullet as p
+import pybullet_data
+
+from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk, render_cloud, smooth_noise
+from lfd.sim.robot import FloatingGrippers
+from lfd.sim.world import ControllerPlan, World, check_params, demo_schema
+
+__all__ = ["TOWEL_DEFAULTS", "TOWEL_TEACHER_DEFAULTS", "TowelWorld", "towel_teacher_plan", "coverage_raster",
+           "grid_mesh", "TOWEL_SCHEMA"]
+
+TOWEL_SCHEMA = demo_schema("towel", "(towel only)")
+
+#: World parameters (SI units).
+TOWEL_DEFAULTS: dict = {
+    "width_m": 0.68,
+    "height_m": 0.42,
+    "spacing_m": 0.03,
+    "areal_density_kg_m2": 0.9,
+    "stiffness_factor": 0.85,  # k = factor * m_node / dt^2
+    "damping_stiffness": 0.1,
+    "friction": 0.8,
+    "self_collision": False,
+    "dt_s": 2e-3,
+    "solver_iterations": 20,
+    "gripper_mass_kg": 0.1,
+    "crumple": True,
+    "drop_sphere_radius_m": 0.04,
+    "drop_sphere_height_m": 0.5,
+    "drape_s": 0.7,
+    "settle_s": 0.6,
+    "max_stretch_ratio": 2.0,
+    "mode": "floating",
+    "image_width": 320,
+    "image_height": 240,
+}
+
+#: Teacher parameters. Grasp the two corners of one long edge, lift and spread
+#: them (pulling outward with a soft spring and a stretching force), drag the
+#: hanging towel over the table while lowering, release.
+TOWEL_TEACHER_DEFAULTS: dict = {
+    "reach_s": 0.8,
+    "lift_s": 1.2,
+    "lay_s": 1.0,
+    "release_s": 0.4,
+    "hang_s": 0.4,  # hold the lifted edge still so the towel hangs straight
+    "lift_clearance_m": 0.08,  # lift height = towel height H + clearance
+    "lay_height_m": 0.03,
+    "grasp_Kp_N_m": 300.0,
+    "spread_Kp_N_m": 30.0,
+    "stretch_force_N": 1.5,
+    "spread_fraction": 0.9,  # target edge span / W
+    "speed_jitter": 0.1,
+    "force_jitter": 0.15,
+    "noise_m": 0.005,
+}
+
+
+def grid_mesh(width_m: float, height_m: float, spacing_m: float) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """Flat grid ``(vertices (n,3), triangles (m,3) int, nx, ny)`` centred at the origin, z = 0.
+
+    Vertex ``j * nx + i`` sits at column ``i`` (x) and row ``j`` (y).
+    """
+    nx = max(2, int(round(width_m / spacing_m)) + 1)
+    ny = max(2, int(round(height_m / spacing_m)) + 1)
+    xs = np.linspace(-width_m / 2, width_m / 2, nx)
+    ys = np.linspace(-height_m / 2, height_m / 2, ny)
+    X, Y = np.meshgrid(xs, ys)
+    V = np.c_[X.ravel(), Y.ravel(), np.zeros(nx * ny)]
+    tris = []
+    for j in range(ny - 1):
+        for i in range(nx - 1):
+            a = j * nx + i
+            b, c, d = a + 1, a + nx, a + nx + 1
+            tris += [(a, b, d), (a, d, c)]
+    return V, np.asarray(tris, int), nx, ny
+
+
+def _write_obj(path: str, V: np.ndarray, F: np.ndarray) -> None:
+    with open(path, "w") as fh:
+        for v in V:
+            fh.write(f"v {v[0]:.6f} {v[1]:.6f} {v[2]:.6f}\n")
+        for f in F:
+            fh.write(f"f {f[0] + 1} {f[1] + 1} {f[2] + 1}\n")
+
+
+def coverage_raster(nodes: np.ndarray, tris: np.ndarray, area_m2: float, cell_m: float = 0.005) -> float:
+    """Top-down covered area of the triangles (cells of ``cell_m`` whose centre lies in one) / ``area_m2``."""
+    xy = np.asarray(nodes, float)[:, :2]
+    lo = xy.min(0) - cell_m
+    n = np.ceil((xy.max(0) + cell_m - lo) / cell_m).astype(int)
+    grid = np.zeros((n[1], n[0]), bool)
+    T = xy[tris]  # (m,3,2)
+    for a, b, c in T:
+        mn = np.floor((np.minimum(np.minimum(a, b), c) - lo) / cell_m).astype(int)
+        mx = np.ceil((np.maximum(np.maximum(a, b), c) - lo) / cell_m).astype(int)
+        gx = lo[0] + (np.arange(mn[0], mx[0]) + 0.5) * cell_m
+        gy = lo[1] + (np.arange(mn[1], mx[1]) + 0.5) * cell_m
+        if gx.size == 0 or gy.size == 0:
+            continue
+        PX, PY = np.meshgrid(gx, gy)
+        v0, v1 = b - a, c - a
+        den = v0[0] * v1[1] - v0[1] * v1[0]
+        if abs(den) < 1e-14:
+            continue
+        dx, dy = PX - a[0], PY - a[1]
+        s = (dx * v1[1] - dy * v1[0]) / den
+        t = (v0[0] * dy - v0[1] * dx) / den
+        inside = (s >= -1e-9) & (t >= -1e-9) & (s + t <= 1 + 1e-9)
+        grid[mn[1]:mx[1], mn[0]:mx[0]] |= inside
+    return float(grid.sum() * cell_m**2 / area_m2)
+
+
+class TowelWorld(World):
+    """A towel (deformable-world mass-spring cloth) on the floor with two floating grippers."""
+
+    kind = "towel"
+    check_every = 10
+
+    def __init__(self, params: dict | None = None, seed: int = 0):
+        self.params = prm = check_params(params, TOWEL_DEFAULTS, "towel world")
+        if prm["mode"] != "floating":
+            raise NotImplementedError(f"towel mode {prm['mode']!r} is not implemented; use 'floating'")
+        self.seed = int(seed)
+        self.rng = rng = np.random.default_rng(self.seed)
+        self.dt = float(prm["dt_s"])
+        self.W, self.H = float(prm["width_m"]), float(prm["height_m"])
+        self.cid = cid = connect(self.dt, prm["solver_iterations"], deformable=True)
+        p.setPhysicsEngineParameter(sparseSdfVoxelSize=0.25, physicsClientId=cid)
+        # a GEOM_PLANE made with createCollisionShape lets cloth crumple up on contact (measured
+        # here: a flat towel dropped 3 cm bunches up to 16 cm); pybullet_data's plane.urdf does not
+        self.floor = p.loadURDF(pybullet_data.getDataPath() + "/plane.urdf", physicsClientId=cid)
+        p.changeDynamics(self.floor, -1, lateralFriction=prm["friction"], physicsClientId=cid)
+        V, F, self.nx, self.ny = grid_mesh(self.W, self.H, prm["spacing_m"])
+        self.tris = F
+        self.rest_nodes = V
+        e = np.vstack([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+        self.edges = np.unique(np.sort(e, axis=1), axis=0)
+        self.rest_len = np.linalg.norm(V[self.edges[:, 0]] - V[self.edges[:, 1]], axis=1)
+        self.rest_edge = prm["spacing_m"]
+        self.mass = prm["areal_density_kg_m2"] * self.W * self.H
+        m_node = self.mass / len(V)
+        self.k = prm["stiffness_factor"] * m_node / self.dt**2
+        self._tmp = tempfile.mkdtemp(prefix="lfd_towel_")
+        obj = os.path.join(self._tmp, "towel.obj")
+        _write_obj(obj, V, F)
+        if prm["crumple"]:
+            yaw = rng.uniform(-math.pi, math.pi)
+            hit = rng.uniform([-0.3 * self.W, -0.3 * self.H], [0.3 * self.W, 0.3 * self.H])
+            sph_h = prm["drop_sphere_height_m"] * rng.uniform(0.9, 1.1)
+            base = [float(-hit[0]), float(-hit[1]), sph_h + prm["drop_sphere_radius_m"] + 0.02]
+            orn = p.getQuaternionFromEuler([0, 0, yaw])
+            # rotate about the hit point so the sphere is under it
+            c, s = math.cos(yaw), math.sin(yaw)
+            base = [float(-(c * hit[0] - s * hit[1])), float(-(s * hit[0] + c * hit[1])), base[2]]
+        else:
+            base, orn = [0.0, 0.0, 0.005], [0, 0, 0, 1]
+        self.towel = p.loadSoftBody(
+            obj, basePosition=base, baseOrientation=orn, scale=1.0, mass=self.mass, useNeoHookean=0,
+            useBendingSprings=1, useMassSpring=1, springElasticStiffness=self.k,
+            springDampingStiffness=prm["damping_stiffness"], springDampingAllDirections=0,
+            useSelfCollision=int(bool(prm["self_collision"])), frictionCoeff=prm["friction"], useFaceContact=1,
+            collisionMargin=prm["spacing_m"] / 5, physicsClientId=cid)
+        p.changeVisualShape(self.towel, -1, rgbaColor=[0.2, 0.5, 0.9, 1], flags=0, physicsClientId=cid)
+        self._check_node_order(V, base, orn)
+        self.anchors: list[list[int]] = [[], []]
+        start = np.array([[-self.W / 2, -self.H / 2 - 0.1, 0.3], [self.W / 2, -self.H / 2 - 0.1, 0.3]])
+        self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["gripper_mass_kg"], collide=False,
+                                      maximal=True, half_extents_m=(0.015, 0.015, 0.015))
+        if prm["crumple"]:
+            r = prm["drop_sphere_radius_m"]
+            col = p.createCollisionShape(p.GEOM_SPHERE, radius=r, physicsClientId=cid)
+            self.sphere = p.createMultiBody(0, col, -1, [0.0, 0.0, sph_h], physicsClientId=cid)
+            p.changeDynamics(self.sphere, -1, lateralFriction=prm["friction"], physicsClientId=cid)
+            self.settle(prm["drape_s"])
+            p.removeBody(self.sphere, physicsClientId=cid)
+            self.sphere = None
+            self.settle(prm["settle_s"])
+        else:
+            self.settle(0.2)
+
+    def _check_node_order(self, V, base, orn):
+        R = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        expect = V @ R.T + np.asarray(base)
+        got = self.nodes()
+        if got.shape != expect.shape or np.abs(got - expect).max() > 1e-4:
+            raise RuntimeError("PyBullet reordered the towel mesh nodes; coverage would be wrong")
+
+    # -- state ---------------------------------------------------------------------------
+    def nodes(self) -> np.ndarray:
+        """Cloth node positions (n, 3) m (simulation mesh, obj vertex order)."""
+        _, pos = p.getMeshData(self.towel, -1, flags=p.MESH_DATA_SIMULATION_MESH, physicsClientId=self.cid)
+        return np.asarray(pos, float)
+
+    def corner_indices(self) -> tuple[int, int, int, int]:
+        """Node indices of the corners (row 0 left, row 0 right, last row left, last row right)."""
+        nx, ny = self.nx, self.ny
+        return 0, nx - 1, (ny - 1) * nx, ny * nx - 1
+
+    # -- World hooks ---------------------------------------------------------------------
+    def grasp(self, arm: int) -> bool:
+        """Pinch: anchor the nearest node (within 4 cm) and its rest-mesh neighbours (a ~3 cm pinch)."""
+        pos, _ = self.robot.ee_pose()
+        nd = self.nodes()
+        d = np.linalg.norm(nd - pos[arm], axis=1)
+        k = int(np.argmin(d))
+        if d[k] > 0.04:
+            return False
+        rest_d = np.linalg.norm(self.rest_nodes - self.rest_nodes[k], axis=1)
+        for j in np.nonzero(rest_d <= 1.01 * self.rest_edge)[0]:
+            a = p.createSoftBodyAnchor(self.towel, int(j), self.robot.ids[arm], -1, physicsClientId=self.cid)
+            self.anchors[arm].append(a)
+        return True
+
+    def release(self, arm: int) -> None:
+        for a in self.anchors[arm]:
+            p.removeConstraint(a, physicsClientId=self.cid)
+        self.anchors[arm] = []
+
+    def check(self) -> None:
+        self.robot.check()
+        nd = self.nodes()
+        if not np.all(np.isfinite(nd)):
+            raise SimulationDiverged(self._advice("towel nodes became NaN"))
+        e = self.edges
+        ratio = float((np.linalg.norm(nd[e[:, 0]] - nd[e[:, 1]], axis=1) / self.rest_len).max())
+        if ratio > self.params["max_stretch_ratio"]:
+            raise SimulationDiverged(self._advice(f"a towel edge stretched to {ratio:.2f}x its rest length"))
+
+    def _advice(self, what: str) -> str:
+        m_node = self.mass / self.nodes().shape[0]
+        return (f"{what} with dt={self.dt} s, spring k={self.k:.4g} N/m, node mass={m_node * 1e3:.3g} g "
+                f"(k*dt^2/m={self.k * self.dt ** 2 / m_node:.3g}, must stay <= ~0.85), max gripper "
+                f"Kp={self.robot._Kp_max:.4g} N/m: lower stiffness_factor or dt_s, raise areal_density_kg_m2, "
+                "or lower the gripper gains/forces")
+
+    def metrics(self) -> dict[str, float]:
+        nd = self.nodes()
+        return {
+            "coverage": coverage_raster(nd, self.tris, self.W * self.H),
+            "height_max_m": float(nd[:, 2].max()),
+        }
+
+    def camera(self) -> Camera:
+        nd = self.nodes()
+        ctr = (nd.min(0) + nd.max(0)) / 2
+        return Camera(eye=(ctr[0], ctr[1] - 1e-3, 1.2), target=(ctr[0], ctr[1], 0.0), up=(0, 1, 0),
+                      width=self.params["image_width"], height=self.params["image_height"])
+
+    def cloud(self) -> np.ndarray:
+        """Rendered top-down point cloud of the towel (floor filtered out), (P, 3) m."""
+        return render_cloud(self.cid, self.camera(), [self.towel], voxel_m=0.005)
+
+    def hold_gains(self):
+        return 300.0, 2.0 * math.sqrt(300.0 * self.robot.mass)
+
+    def close(self) -> None:
+        super().close()
+        if getattr(self, "_tmp", None):
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
+
+
+def towel_teacher_plan(world: TowelWorld, seed: int, params: dict | None = None,
+                       sample_dt: float = 0.01) -> ControllerPlan:
+    """Scripted straightening demonstrator (stage 1 of the towel task).
+
+    Stage 0 (reach, position-driven): move to the two corners of the first
+    long edge (node rows 0) and close. Stage 1 (lift, force-driven in x): lift
+    the edge to H + ``lift_clearance_m`` while spreading it to ``spread_fraction`` W
+    with a soft spring along the edge and an outward stretching force, and
+    hold it for ``hang_s``. Stage 2 (lay): move
+    by 0.9 H in the direction away from the heap while lowering to
+    ``lay_height_m``. Stage 3 (release): open and hold.
+    """
+    tp = check_params(params, TOWEL_TEACHER_DEFAULTS, "towel teacher")
+    rng = np.random.default_rng(30_000 + int(seed))
+    sp = 1.0 + rng.uniform(-tp["speed_jitter"], tp["speed_jitter"])
+    tr, tl, ty, trel = (tp["reach_s"] * sp, tp["lift_s"] * sp + tp["hang_s"], tp["lay_s"] * sp, tp["release_s"])
+    lift_h = world.H + tp["lift_clearance_m"]
+    T = tr + tl + ty + trel
+    t = np.arange(0.0, T + 1e-9, sample_dt)
+    nd = world.nodes()
+    c0, c1, _, _ = world.corner_indices()
+    corners = nd[[c0, c1]]
+    heap = nd.mean(0)
+    mid = np.r_[heap[:2], 0.0]
+    # spread axis: horizontal, from corner 0 to corner 1 (fallback x)
+    ax = corners[1] - corners[0]
+    ax[2] = 0
+    ax = ax / np.linalg.norm(ax) if np.linalg.norm(ax) > 1e-3 else np.array([1.0, 0, 0])
+    lay_dir = np.array([-ax[1], ax[0], 0.0])
+    half = 0.5 * tp["spread_fraction"] * world.W
+    lift = [mid - ax * half + [0, 0, lift_h], mid + ax * half + [0, 0, lift_h]]
+    lay_off = lay_dir * 0.9 * world.H
+    lay = [lift[k] + lay_off + [0, 0, tp["lay_height_m"] - lift_h] for k in range(2)]
+    start, _ = world.robot.ee_pose()
+    pos = np.empty((t.size, 2, 3))
+    for k in range(2):
+        a = min_jerk(t, 0, tr, start[k], corners[k] + [0, 0, 0.005])
+        b = min_jerk(t, tr + 0.05, tr + tl - tp["hang_s"], corners[k] + [0, 0, 0.005], lift[k])
+        c = min_jerk(t, tr + tl, tr + tl + ty, lift[k], lay[k])
+        pos[:, k] = np.where((t <= tr)[:, None], a, np.where((t <= tr + tl)[:, None], b, c))
+        pos[:, k] += smooth_noise(rng, t, 3, tp["noise_m"]) * ((t > tr + 0.2) & (t < tr + tl + ty))[:, None]
+    vel = np.gradient(pos, t, axis=0)
+    m = world.robot.mass
+    s_spread = np.clip((t - tr - 0.1) / 0.4, 0, 1) * (t < tr + tl + ty)
+    # stiffness along the spread axis drops (force-driven); other axes stay stiff
+    P_ax = np.outer(ax, ax)
+    kax = tp["grasp_Kp_N_m"] + (tp["spread_Kp_N_m"] - tp["grasp_Kp_N_m"]) * s_spread
+    Kp = (tp["grasp_Kp_N_m"] * (np.eye(3) - P_ax))[None] + kax[:, None, None] * P_ax[None]
+    Kp = np.repeat(Kp[:, None], 2, axis=1)
+    Kv = np.empty_like(Kp)
+    for i in range(t.size):  # damping 1.5 x critical along the principal axes of Kp
+        w, U = np.linalg.eigh(Kp[i, 0])
+        Kv[i, :] = (U * (3.0 * np.sqrt(np.maximum(w, 0) * m))) @ U.T
+    fmag = tp["stretch_force_N"] * (1 + rng.uniform(-tp["force_jitter"], tp["force_jitter"], 2))
+    force = np.zeros((t.size, 2, 3))
+    force[:, 0] = -(fmag[0] * s_spread)[:, None] * ax
+    force[:, 1] = (fmag[1] * s_spread)[:, None] * ax
+    grip = ((t >= tr) & (t < tr + tl + ty)).astype(int)[:, None] * np.ones((1, 2), int)
+    stage = np.searchsorted(np.array([tr, tr + tl, tr + tl + ty]), t, side="right")
+    return ControllerPlan(t, pos, vel, force, Kp, Kv, grip, stage,
+                          meta={"teacher": "towel_straighten", "speed": sp, "stretch_force_N": fmag.tolist()})

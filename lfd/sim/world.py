@@ -1,0 +1,310 @@
+"""Common machinery of the PyBullet worlds: controller plans, execution, recording.
+
+A :class:`ControllerPlan` is what both a scripted teacher and a learned policy
+hand to a world: per-time-step end-effector targets, feed-forward forces,
+stiffness and damping matrices and gripper open/close commands for every arm.
+:func:`execute_plan` runs it on a world with the robot's shared interface
+``robot.step(q_des, qd_des, u_ff, Kp, Kv)`` and records the demonstration
+channels of the task's schema (positions, orientations, forces, torques,
+stage), sampled every ``record_every`` physics steps.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from lfd.data import ChannelSpec, Schema, register_schema
+from lfd.sim.pybullet_util import as_gain_matrix, disconnect
+
+log = logging.getLogger(__name__)
+
+__all__ = ["ControllerPlan", "World", "execute_plan", "demo_schema", "check_params"]
+
+
+def demo_schema(kind: str, description: str = "") -> Schema:
+    """Register and return the demo schema shared by the PyBullet tasks.
+
+    =============  ==================  =====  =============================================
+    channel        shape               unit   meaning
+    =============  ==================  =====  =============================================
+    ``t_s``        (T,)                s      sample times
+    ``pos_m``      (T, n_arms, 3)      m      end-effector positions
+    ``quat_xyzw``  (T, n_arms, 4)      -      end-effector orientations (x, y, z, w)
+    ``force_N``    (T, n_arms, 3)      N      end-effector forces (from motor commands)
+    ``torque_Nm``  (T, n_arms, 3)      N m    end-effector torques (from motor commands)
+    ``stage``      (T,)                -      stage index within the demo (int)
+    ``grip``       (T, n_arms)         -      optional: 1 while the gripper holds (int)
+    ``cloud_m``    (P, 3)  static      m      initial scene point cloud (rendered, object only)
+    =============  ==================  =====  =============================================
+    """
+    return register_schema(
+        Schema(
+            kind=kind,
+            required=(
+                ChannelSpec("t_s", (), "s", "sample times"),
+                ChannelSpec("pos_m", (None, 3), "m", "end-effector positions"),
+                ChannelSpec("quat_xyzw", (None, 4), "-", "end-effector orientations (xyzw)"),
+                ChannelSpec("force_N", (None, 3), "N", "end-effector forces"),
+                ChannelSpec("torque_Nm", (None, 3), "N m", "end-effector torques"),
+                ChannelSpec("stage", (), "-", "stage index", dtype="int"),
+            ),
+            optional=(ChannelSpec("grip", (None,), "-", "gripper closed (1) or open (0)", dtype="int"),),
+            static=(ChannelSpec("cloud_m", (None, 3), "m", f"initial {kind} point cloud {description}".strip()),),
+        )
+    )
+
+
+def check_params(params: dict | None, defaults: dict, what: str) -> dict:
+    """Merge ``params`` over ``defaults``; unknown keys raise ``ValueError`` naming them."""
+    params = dict(params or {})
+    unknown = sorted(set(params) - set(defaults))
+    if unknown:
+        raise ValueError(f"unknown {what} parameter(s) {unknown}; known: {sorted(defaults)}")
+    out = dict(defaults)
+    out.update(params)
+    return out
+
+
+@dataclass
+class ControllerPlan:
+    """Time-indexed task-space command for ``n_arms`` end effectors.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (T,)
+        Plan times in s (strictly increasing, starting at 0).
+    pos_m : ndarray, shape (T, n_arms, 3)
+        Desired end-effector positions.
+    vel_m_s : ndarray, shape (T, n_arms, 3)
+        Desired end-effector velocities.
+    force_N : ndarray, shape (T, n_arms, 3)
+        Feed-forward forces ``u`` (applied by Jacobian transpose on an arm).
+    Kp : ndarray, shape (T, n_arms, 3, 3)
+        Position gains in N/m.
+    Kv : ndarray, shape (T, n_arms, 3, 3)
+        Velocity gains in N s/m.
+    grip : ndarray, shape (T, n_arms), int
+        1 = gripper closed (grasp the nearest graspable point on the rising
+        edge), 0 = open (release on the falling edge).
+    stage : ndarray, shape (T,), int
+        Stage index, copied into the recording.
+    quat_xyzw : ndarray, shape (T, n_arms, 4), optional
+        Desired orientations; ``None`` keeps the initial ones.
+    """
+
+    t_s: np.ndarray
+    pos_m: np.ndarray
+    vel_m_s: np.ndarray
+    force_N: np.ndarray
+    Kp: np.ndarray
+    Kv: np.ndarray
+    grip: np.ndarray
+    stage: np.ndarray
+    quat_xyzw: np.ndarray | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.t_s = np.asarray(self.t_s, float)
+        T = self.t_s.shape[0]
+        self.pos_m = np.asarray(self.pos_m, float)
+        n = self.pos_m.shape[1]
+        self.vel_m_s = np.asarray(self.vel_m_s, float)
+        self.force_N = np.asarray(self.force_N, float)
+        self.Kp = as_gain_matrix(self.Kp, n, 3, T) if np.ndim(self.Kp) < 4 else np.asarray(self.Kp, float)
+        self.Kv = as_gain_matrix(self.Kv, n, 3, T) if np.ndim(self.Kv) < 4 else np.asarray(self.Kv, float)
+        self.grip = np.asarray(self.grip, int)
+        self.stage = np.asarray(self.stage, int)
+        for name, shape in [("pos_m", (T, n, 3)), ("vel_m_s", (T, n, 3)), ("force_N", (T, n, 3)),
+                            ("Kp", (T, n, 3, 3)), ("Kv", (T, n, 3, 3)), ("grip", (T, n)), ("stage", (T,))]:
+            a = getattr(self, name)
+            if a.shape != shape:
+                raise ValueError(f"ControllerPlan.{name} has shape {a.shape}, expected {shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"ControllerPlan.{name} contains NaN/inf")
+        if self.quat_xyzw is not None:
+            self.quat_xyzw = np.asarray(self.quat_xyzw, float).reshape(T, n, 4)
+        if T < 2 or np.any(np.diff(self.t_s) <= 0):
+            raise ValueError("ControllerPlan.t_s must be strictly increasing with >= 2 samples")
+
+    @property
+    def n_arms(self) -> int:
+        return self.pos_m.shape[1]
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+    def sample(self, t: np.ndarray) -> "ControllerPlan":
+        """Resample at times ``t`` (linear for continuous fields, hold for grip/stage)."""
+        t = np.asarray(t, float)
+        idx = np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, self.t_s.size - 1)
+
+        def lin(a):
+            flat = a.reshape(a.shape[0], -1)
+            out = np.empty((t.size, flat.shape[1]))
+            for j in range(flat.shape[1]):
+                out[:, j] = np.interp(t, self.t_s, flat[:, j])
+            return out.reshape((t.size,) + a.shape[1:])
+
+        q = None
+        if self.quat_xyzw is not None:
+            q = lin(self.quat_xyzw)
+            q /= np.linalg.norm(q, axis=-1, keepdims=True)
+        return ControllerPlan(t, lin(self.pos_m), lin(self.vel_m_s), lin(self.force_N), lin(self.Kp), lin(self.Kv),
+                              self.grip[idx], self.stage[idx], q, dict(self.meta))
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ControllerPlan":
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown ControllerPlan field(s) {unknown}; known: {sorted(names)}")
+        return cls(**d)
+
+
+class World:
+    """Base class of the PyBullet task worlds.
+
+    Subclasses build the scene in ``__init__`` and set ``self.cid`` (client),
+    ``self.robot`` (shared controller interface), ``self.dt`` and
+    ``self.kind``; they implement :meth:`grasp_target`, :meth:`check`,
+    :meth:`metrics` and :meth:`cloud`, and may override :meth:`post_step`.
+    """
+
+    kind = "world"
+    cid: int | None = None
+    robot: Any = None
+    dt: float = 1e-3
+    check_every = 10
+
+    def grasp_target(self, arm: int, pos: np.ndarray):
+        """Return ``(body, link, local_pos)`` to grasp near ``pos`` or ``None``."""
+        return None
+
+    def grasp(self, arm: int) -> bool:
+        """Close gripper ``arm``: attach what :meth:`grasp_target` finds; True if something was grasped."""
+        pos, _ = self.robot.ee_pose()
+        tgt = self.grasp_target(arm, pos[arm])
+        if tgt is None:
+            return False
+        self.robot.grasp(arm, *tgt)
+        return True
+
+    def release(self, arm: int) -> None:
+        """Open gripper ``arm``."""
+        self.robot.release(arm)
+
+    def post_step(self, step: int) -> None:
+        """Called after every physics step (task-specific physics: ink wear, ...)."""
+
+    def check(self) -> None:
+        """Raise :class:`~lfd.sim.pybullet_util.SimulationDiverged` if the state is unphysical."""
+        self.robot.check()
+
+    def metrics(self) -> dict[str, float]:
+        raise NotImplementedError
+
+    def cloud(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def settle(self, duration_s: float) -> None:
+        """Let the scene come to rest with the robot holding its pose (not recorded)."""
+        pos, _ = self.robot.ee_pose()
+        zero = np.zeros_like(pos)
+        kp, kv = self.hold_gains()
+        for i in range(int(round(duration_s / self.dt))):
+            self.robot.step(pos, zero, zero, kp, kv)
+            self.post_step(-1)
+            if i % self.check_every == 0:
+                self.check()
+
+    def hold_gains(self) -> tuple[float, float]:
+        """Gains used to hold the grippers still while the scene settles."""
+        m = getattr(self.robot, "mass", 0.1)
+        kp = 500.0
+        return kp, 2.0 * math.sqrt(kp * m)
+
+    def close(self) -> None:
+        disconnect(self.cid)
+        self.cid = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def execute_plan(world: World, plan: ControllerPlan, record_every: int = 10,
+                 grip_default: int | None = None) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    """Run ``plan`` on ``world`` and record the end-effector channels.
+
+    Parameters
+    ----------
+    world : World
+        A freshly built world (its robot has ``plan.n_arms`` arms).
+    plan : ControllerPlan
+        Commands; resampled to the physics rate.
+    record_every : int
+        Record one sample every this many physics steps.
+
+    Returns
+    -------
+    channels : dict
+        ``t_s, pos_m, quat_xyzw, force_N, torque_Nm, stage, grip`` (see
+        :func:`demo_schema`).
+    info : dict
+        ``steps``, ``wall_s``, ``steps_per_s``.
+    """
+    robot = world.robot
+    if plan.n_arms != robot.n_arms:
+        raise ValueError(f"plan has {plan.n_arms} arms, the world's robot has {robot.n_arms}")
+    n_steps = int(round(plan.duration_s / world.dt)) + 1
+    t_sim = np.arange(n_steps) * world.dt
+    P = plan.sample(t_sim)
+    rec = {k: [] for k in ("t_s", "pos_m", "quat_xyzw", "force_N", "torque_Nm", "stage", "grip")}
+    grip_state = np.zeros(robot.n_arms, int)
+    t0 = time.perf_counter()
+    for i in range(n_steps):
+        for k in range(robot.n_arms):
+            g = int(P.grip[i, k])
+            if g and not grip_state[k]:
+                if not world.grasp(k):
+                    log.debug("arm %d closed at t=%.3f s with nothing to grasp", k, t_sim[i])
+            elif not g and grip_state[k]:
+                world.release(k)
+            grip_state[k] = g
+        if P.quat_xyzw is not None and hasattr(robot, "quat_des"):
+            robot.quat_des = P.quat_xyzw[i]
+        robot.step(P.pos_m[i], P.vel_m_s[i], P.force_N[i], P.Kp[i], P.Kv[i])
+        world.post_step(i)
+        if i % world.check_every == 0:
+            world.check()
+        if i % record_every == 0:
+            pos, quat = robot.ee_pose()
+            F, M = robot.ee_wrench()
+            rec["t_s"].append(t_sim[i])
+            rec["pos_m"].append(pos)
+            rec["quat_xyzw"].append(quat)
+            rec["force_N"].append(F)
+            rec["torque_Nm"].append(M)
+            rec["stage"].append(int(P.stage[i]))
+            rec["grip"].append(grip_state.copy())
+    world.check()
+    wall = time.perf_counter() - t0
+    ch = {k: np.asarray(v) for k, v in rec.items()}
+    ch["stage"] = ch["stage"].astype(np.int64)
+    ch["grip"] = ch["grip"].astype(np.int64)
+    return ch, {"steps": n_steps, "wall_s": wall, "steps_per_s": n_steps / max(wall, 1e-9)}
