@@ -36,14 +36,6 @@ def _snakemake(cwd: Path, *args, timeout=900):
     return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.fixture(scope="module")
-def ci_run(tmp_path_factory):
-    wd = _copy_repo(tmp_path_factory.mktemp("wf"))
-    r = _snakemake(wd)
-    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
-    return wd
-
-
 def test_dry_run_lists_the_chain(tmp_path):
     wd = _copy_repo(tmp_path)
     r = _snakemake(wd, "-n")

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from tqdm.auto import tqdm
 
 from .sculpt import DIRECTIONS, make_policy, policy_inputs, stack_training_data
 
@@ -140,7 +141,8 @@ def lodo_select(method: str, params: dict, grid: dict[str, list], channels: dict
         raise ValueError(f"leave-one-demo-out CV for {method} needs more demonstrations (have {K})")
     keys = sorted(grid)
     rows = []
-    for values in itertools.product(*(grid[k] for k in keys)):
+    cands = list(itertools.product(*(grid[k] for k in keys)))
+    for values in tqdm(cands, desc=f"LODO CV {method} {direction}", disable=None, unit="candidate"):
         cand = {**params, **dict(zip(keys, values))}
         errs = []
         for k in range(K):

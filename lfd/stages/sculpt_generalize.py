@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 from omegaconf import DictConfig, OmegaConf
+from tqdm.auto import tqdm
 
 from .. import tracking
 from ..config import LfdConfig, config_hash, flatten, parse_variant
@@ -104,50 +105,53 @@ def generalize(cfg: DictConfig, c: LfdConfig) -> Path:
     ref_demo = load_demo(demo_paths(cfg.paths.demos_dir, c.task.n_demos)[ref], kind="sculpt")
     world = _world(c)
     dt = c.sim.device.dt_s
-    rows, xs, fs = [], [], []
     grid = list(itertools.product(c.study.scales_n, c.study.scales_p))
-    for i, (sn, sp) in enumerate(grid):
-        plan = make_plan(ref_demo["t_s"], ref_demo["x_m"], sn, sp, dt, c.task.sensors.filter_cutoff_Hz)
-        try:
-            ex = execute_plan(world, pol, plan, label=f"{c.method.variant} on plan scale_n={sn:g}, scale_p={sp:g}")
-            rows.append({"scale_n": sn, "scale_p": sp, "E_n": ex.E_n, "E_p": ex.E_p, "status": "ok"})
-            xs.append(ex.x_hat)
-            fs.append(ex.f_pred)
-        except (SimulationDiverged, FloatingPointError) as exc:
-            # a policy whose forces blow up the device failed the task: that is a
-            # result, recorded as such (never as a number)
-            log.warning("%s", exc)
-            rows.append({"scale_n": sn, "scale_p": sp, "E_n": np.nan, "E_p": np.nan, "status": "diverged"})
-            xs.append(np.zeros_like(plan.x))
-            fs.append(np.zeros_like(plan.x))
-        if (i + 1) % 6 == 0 or i + 1 == len(grid):
-            log.info("executed %d/%d plans", i + 1, len(grid))
-    df = pd.DataFrame(rows)
-    cell = Path(cfg.paths.cell_dir)
-    atomic_write_text(cell / "errors.csv", df.to_csv(index=False, float_format="%.8g"))
-    save_arrays(
-        cell / "executions.npz",
-        {"t_s": ref_demo["t_s"], "x_ref_m": ref_demo["x_m"], "x_hat_m": np.stack(xs), "f_pred_N": np.stack(fs), "scales": np.array(grid, float)},
-        {"variant": c.method.variant, "seed": c.seed, "status": list(df.status)},
-    )
-    ok = df[df.status == "ok"]
-    metrics = {}
-    for r in ok.itertuples():
-        tag = "" if len(grid) == 1 else f"_sn{r.scale_n:g}_sp{r.scale_p:g}"
-        metrics[f"E_n{tag}"] = r.E_n
-        metrics[f"E_p{tag}"] = r.E_p
-    metrics["n_diverged"] = float((df.status != "ok").sum())
     h = config_hash(cfg)
-    atomic_write_text(cell / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h}, indent=2, sort_keys=True))
-    if c.tracking.enabled:
-        info = tracking.read_init(cfg.paths.tracking_init, c.study.name)
-        params = flatten(cfg)
-        params.update({f"chosen.{d}.{k}": v for d, p in chosen["chosen"].items() for k, v in p.items() if k in (cfg.method.cv_grid or {})})
-        with tracking.cell_run(c.tracking, c.study.experiment, c.study.name, f"{c.method.variant},seed={c.seed}", params, h, parent_run_id=info.get("parent_run_id")) as ml:
+    cell = Path(cfg.paths.cell_dir)
+    info = tracking.read_init(cfg.paths.tracking_init, c.study.name) if c.tracking.enabled else {}
+    params = flatten(cfg)
+    params.update({f"chosen.{d}.{k}": v for d, p in chosen["chosen"].items() for k, v in p.items() if k in (cfg.method.cv_grid or {})})
+    with tracking.cell_run(c.tracking, c.study.experiment, c.study.name, f"{c.method.variant},seed={c.seed}", params, h, parent_run_id=info.get("parent_run_id")) as ml:
+        rows, xs, fs = [], [], []
+        for i, (sn, sp) in enumerate(tqdm(grid, desc=f"{c.study.name} {c.method.variant} seed {c.seed}", disable=None, unit="plan")):
+            plan = make_plan(ref_demo["t_s"], ref_demo["x_m"], sn, sp, dt, c.task.sensors.filter_cutoff_Hz)
+            try:
+                ex = execute_plan(world, pol, plan, label=f"{c.method.variant} on plan scale_n={sn:g}, scale_p={sp:g}")
+                rows.append({"scale_n": sn, "scale_p": sp, "E_n": ex.E_n, "E_p": ex.E_p, "status": "ok"})
+                xs.append(ex.x_hat)
+                fs.append(ex.f_pred)
+            except (SimulationDiverged, FloatingPointError) as exc:
+                # a policy whose forces blow up the device failed the task: that is a
+                # result, recorded as such (never as a number)
+                log.warning("%s", exc)
+                rows.append({"scale_n": sn, "scale_p": sp, "E_n": np.nan, "E_p": np.nan, "status": "diverged"})
+                xs.append(np.zeros_like(plan.x))
+                fs.append(np.zeros_like(plan.x))
+            if ml is not None and len(grid) > 1:
+                ml.log_metric("plans_done", i + 1, step=i + 1)  # live progress in the UI
+            if (i + 1) % 6 == 0 or i + 1 == len(grid):
+                log.info("executed %d/%d plans", i + 1, len(grid))
+        df = pd.DataFrame(rows)
+        atomic_write_text(cell / "errors.csv", df.to_csv(index=False, float_format="%.8g"))
+        save_arrays(
+            cell / "executions.npz",
+            {"t_s": ref_demo["t_s"], "x_ref_m": ref_demo["x_m"], "x_hat_m": np.stack(xs), "f_pred_N": np.stack(fs), "scales": np.array(grid, float)},
+            {"variant": c.method.variant, "seed": c.seed, "status": list(df.status)},
+        )
+        ok = df[df.status == "ok"]
+        metrics = {}
+        for r in ok.itertuples():
+            tag = "" if len(grid) == 1 else f"_sn{r.scale_n:g}_sp{r.scale_p:g}"
+            metrics[f"E_n{tag}"] = r.E_n
+            metrics[f"E_p{tag}"] = r.E_p
+        metrics["n_diverged"] = float((df.status != "ok").sum())
+        if ml is not None:
             ml.log_metrics(metrics)
             ml.log_table(df, artifact_file="tables/errors.json")
             ml.log_artifact(str(cell / "errors.csv"), artifact_path="files")
             ml.log_artifact(str(Path(cfg.paths.policy_dir) / "chosen.json"), artifact_path="files")
+        # written last: its presence marks the cell as finished
+        atomic_write_text(cell / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h}, indent=2, sort_keys=True))
     log.info("errors of %s seed %d:\n%s", c.method.variant, c.seed, df.to_string())
     return cell / "errors.csv"
 

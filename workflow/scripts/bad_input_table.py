@@ -28,7 +28,8 @@ def main() -> int:
                 cause = getattr(exc, "__cause__", None)
                 if cause is not None and str(cause) not in text:
                     text += f" ({str(cause)})"
-                msg = " ".join(ln.strip() for ln in text.replace(tmp, "<dir>").splitlines() if ln.strip())
+                text = text.replace(tmp, "<dir>").replace(str(REPO), "<repo>").split("Config search path")[0]
+                msg = " ".join(ln.strip() for ln in text.splitlines() if ln.strip())
         msg = msg.replace("|", "\\|")
         if len(msg) > 300:
             msg = msg[:297] + "..."

@@ -29,6 +29,14 @@ if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then
   fi
 fi
 
+# Optional: Debian's chromium for the MLflow-UI browser test (skipped without it).
+if [ "${LFD_WITH_BROWSER:-1}" = "1" ] && ! command -v chromium >/dev/null 2>&1 \
+   && [ "$(id -u)" = "0" ] && command -v apt-get >/dev/null 2>&1; then
+  echo "bootstrap: installing Debian package chromium (for the MLflow UI browser test; LFD_WITH_BROWSER=0 skips)"
+  { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } \
+    || echo "bootstrap: warning: chromium could not be installed; the browser test will be skipped" >&2
+fi
+
 STAMP=.venv/.lfd-installed
 if [ ! -x .venv/bin/python ]; then
   echo "bootstrap: creating .venv with $PYTHON"

@@ -1,0 +1,91 @@
+"""MLflow browsing as a user would: `mlflow server` on loopback + headless Chromium.
+
+Runs where Debian's `chromium` is installed (bootstrap installs it when run as
+root); skips with a reason elsewhere.
+"""
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.workflow,
+    pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium; bootstrap does it as root)"),
+]
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _get(url, data=None):
+    req = urllib.request.Request(url, data=json.dumps(data).encode() if data is not None else None, headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=30) as r:
+        return r.read().decode()
+
+
+@pytest.fixture
+def mlflow_server(ci_run):
+    port = _free_port()
+    db = ci_run / "results/mlflow.db"
+    env = dict(os.environ, MLFLOW_DISABLE_TELEMETRY="true")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mlflow", "server", "--backend-store-uri", f"sqlite:///{db}", "--host", "127.0.0.1", "--port", str(port), "--workers", "1"],
+        cwd=ci_run, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+    )
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            try:
+                if _get(base + "/health").strip() == "OK":
+                    break
+            except OSError:
+                time.sleep(0.5)
+        else:
+            pytest.fail("mlflow server did not become healthy within 120 s")
+        yield base
+    finally:
+        os.killpg(proc.pid, signal.SIGTERM)  # the whole group: the CLI and its uvicorn worker
+        try:
+            proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+
+
+def test_runs_params_and_metrics_through_rest_and_browser(mlflow_server, tmp_path):
+    base = mlflow_server
+    exp = json.loads(_get(base + "/api/2.0/mlflow/experiments/get-by-name?experiment_name=sculpt_interp"))["experiment"]
+    runs = json.loads(_get(base + "/api/2.0/mlflow/runs/search", {"experiment_ids": [exp["experiment_id"]], "max_results": 100}))["runs"]
+    cells = {r["info"]["run_name"]: r for r in runs if any(t["key"] == "lfd.role" and t["value"] == "cell" for t in r["data"].get("tags", []))}
+    assert "method=lwpr,seed=0" in cells and len(cells) == 6
+    run = cells["method=lwpr,seed=0"]
+    metrics = {m["key"]: m["value"] for m in run["data"]["metrics"]}
+    params = {p["key"]: p["value"] for p in run["data"]["params"]}
+    assert "E_n" in metrics and "E_p" in metrics
+    assert params["method.name"] == "lwpr" and "chosen.normal.init_D" in params
+    # the page a user opens
+    shot = REPO / "results" / "mlflow_ui_sculpt_interp.png"
+    shot.parent.mkdir(exist_ok=True)
+    url = f"{base}/#/experiments/{exp['experiment_id']}/runs"
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+             "--disable-sync", "--no-first-run", "--disable-dev-shm-usage", f"--user-data-dir={tmp_path / 'chrome'}",
+             "--window-size=1400,900", "--virtual-time-budget=25000", "--hide-scrollbars"]
+    dom = subprocess.run([CHROMIUM, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=180).stdout
+    subprocess.run([CHROMIUM, *flags, f"--screenshot={shot}", url], capture_output=True, text=True, timeout=180)
+    assert "method=lwpr,seed=0" in dom or "sculpt_interp" in dom, dom[:2000]
+    assert shot.exists() and shot.stat().st_size > 10_000
