@@ -4,10 +4,10 @@
 SHELL := /bin/bash
 VENV  := .venv
 RUN   := PATH="$(CURDIR)/$(VENV)/bin:$$PATH" TQDM_MININTERVAL=30
-PYTEST_ARGS ?= -m "not slow and not slurm"
+PYTEST_ARGS ?= -m "not slow"
 SNAKEMAKE_ARGS ?=
 
-.PHONY: setup reproduce test test-all ci-workflow lint mlflow-ui clean-results
+.PHONY: setup reproduce test test-all ci-workflow lint mlflow-ui clean-results slurm-up slurm-down readme
 
 setup:
 	bash workflow/scripts/bootstrap.sh
@@ -19,7 +19,7 @@ test: setup
 	$(RUN) python -m pytest $(PYTEST_ARGS)
 
 test-all: setup
-	$(RUN) python -m pytest -m "not slurm"
+	$(RUN) python -m pytest
 
 ci-workflow: setup
 	$(RUN) snakemake --workflow-profile workflow/profiles/ci $(SNAKEMAKE_ARGS)
@@ -32,3 +32,13 @@ mlflow-ui: setup
 
 clean-results:
 	rm -rf results/* .snakemake && git checkout -- results/README.md
+
+slurm-up:
+	bash workflow/scripts/slurm_sandbox.sh start
+
+slurm-down:
+	bash workflow/scripts/slurm_sandbox.sh stop
+
+readme: setup
+	$(RUN) python workflow/scripts/bad_input_table.py
+	$(RUN) python workflow/scripts/update_readme.py

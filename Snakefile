@@ -8,6 +8,9 @@
 # composes it (Hydra compose API) to find the cells of every study.
 
 
+report: "workflow/report/workflow.rst"
+
+
 include: "workflow/rules/common.smk"
 include: "workflow/rules/tracking.smk"
 include: "workflow/rules/synth.smk"

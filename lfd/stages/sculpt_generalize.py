@@ -288,6 +288,19 @@ def aggregate_generalize(cfg: DictConfig, c: LfdConfig) -> Path:
         files.append(study_dir / "claims.csv")
     atomic_write_text(study_dir / f"{name}.md", "\n".join(lines) + "\n")
     files.append(study_dir / f"{name}.md")
+    # study-independent names for the Snakemake report: the headline figure and table
+    import shutil
+
+    main_fig = study_dir / (f"{name}_fig.png" if single else "heatmap_E_n.png")
+    if main_fig.exists():
+        with atomic_path(study_dir / "figure.png") as tmp:
+            shutil.copyfile(main_fig, tmp)
+    else:  # every variant diverged on the first seed: say so in the figure slot
+        from ..plots.sculpt import plt, save_figure as _save
+
+        fig = plt.figure(figsize=(4, 2))
+        fig.text(0.5, 0.5, "no successful execution to plot", ha="center")
+        _save(fig, study_dir / "figure.png")
     if c.tracking.enabled:
         with tracking.study_parent_run(c.tracking, cfg.paths.tracking_init, c.study.name) as ml:
             ml.log_metrics({re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"{e}_mean.{r.label}.sn{r.scale_n:g}.sp{r.scale_p:g}"): float(getattr(r, f"{e}_mean")) for r in summary.itertuples() for e in ("E_n", "E_p") if np.isfinite(getattr(r, f"{e}_mean"))})

@@ -37,7 +37,7 @@ rule table1_aggregate:
         cells=expand(f"{T1_CELL}/table1.csv", seed=T1.study.seeds, method=T1.study.methods),
         conf=conf_files(T1, "study"),
     output:
-        table=f"{T1_DIR}/table1.csv",
+        table=report(f"{T1_DIR}/table1.csv", caption="../report/table1.rst", category="Sculpting (paper 000)", subcategory="sculpt_table1"),
         md=f"{T1_DIR}/table1.md",
     conda:
         "../envs/lfd.yaml"
@@ -129,7 +129,18 @@ rule generalize_aggregate:
         aligned=expand(rules.align_sculpt.output.aligned, seed=0),
         conf=aggregate_conf,
     output:
-        summary=f"{RESULTS}/{{study}}/summary.csv",
+        summary=report(
+            f"{RESULTS}/{{study}}/summary.csv",
+            caption="../report/generalize_table.rst",
+            category="Sculpting (paper 000)",
+            subcategory="{study}",
+        ),
+        figure=report(
+            f"{RESULTS}/{{study}}/figure.png",
+            caption="../report/generalize_figure.rst",
+            category="Sculpting (paper 000)",
+            subcategory="{study}",
+        ),
     conda:
         "../envs/lfd.yaml"
     log:
