@@ -13,7 +13,7 @@ numpy/scipy only (open3d, lazily, for point-cloud I/O and voxel filtering).
 
 from .tps import TPS, TPSFitter, tps_kernel
 from .tps_rpm import RegistrationError, TPSRPMResult, loglinspace, sinkhorn, tps_rpm
-from .warp import orthonormalize, warp_forces, warp_poses, warp_trajectory
+from .warp import WarpedTrajectory, orthonormalize, warp_forces, warp_poses, warp_trajectory
 from . import pointcloud
 from .pointcloud import (
     CameraIntrinsics,
@@ -32,7 +32,7 @@ from .pointcloud import (
 __all__ = [
     "TPS", "TPSFitter", "tps_kernel",
     "tps_rpm", "TPSRPMResult", "RegistrationError", "loglinspace", "sinkhorn",
-    "warp_poses", "warp_forces", "warp_trajectory", "orthonormalize",
+    "warp_poses", "warp_forces", "warp_trajectory", "WarpedTrajectory", "orthonormalize",
     "pointcloud", "CameraIntrinsics", "backproject_depth", "color_filter",
     "intrinsics_from_fov", "linearize_depth", "read_ply", "segment_by_mask",
     "validate_cloud", "view_matrix_to_extrinsic", "voxel_downsample", "write_ply",

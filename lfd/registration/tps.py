@@ -79,7 +79,8 @@ class TPSFitter:
 
     Precomputes the null-space basis of the affine constraint and the kernel
     products once, so that each :meth:`fit` with new targets, weights and
-    ``regularization`` costs one ``n x n`` product and one Cholesky solve.
+    ``regularization`` costs one n x n Cholesky solve (plus one n x n product when
+    the centres are coplanar).
     Used by :func:`lfd.registration.tps_rpm`; :meth:`TPS.fit` uses it too.
 
     Parameters
@@ -189,31 +190,28 @@ class TPSFitter:
         self.last_values = M @ theta  # f(centres), (n, 3)
         return tps
 
-
-def _fit_fast_impl(self, y, w, lam, r):
-    P = self.P
-    key = tuple(r)
-    if key not in self._sr_cache:
-        Pa = P[1:4]
-        SR = Pa.T @ (r[:, None] * Pa)
-        self._sr_cache = {key: (0.5 * (SR + SR.T), (Pa * r[:, None]).T)}
-    SR, C = self._sr_cache[key]
-    H = SR + lam * self.SK
-    H[np.diag_indices_from(H)] += w
-    u = _solve_psd(H, w[:, None] * y + C)
-    theta = P @ u
-    B = theta[1:4]
-    W = self.N @ theta[4:]
-    t = theta[0] - self.mean @ B
-    tps = TPS._from_params(self.centers, W, B, t)
-    tps.regularization_ = lam
-    tps.rot_reg_ = r
-    tps.weights_ = w
-    self.last_values = u
-    return tps
-
-
-TPSFitter._fit_fast = _fit_fast_impl
+    def _fit_fast(self, y, w, lam, r) -> "TPS":
+        """Fit in the fitted-value parameterisation u = f(X) (see ``__init__``)."""
+        P = self.P
+        key = tuple(r)
+        if key not in self._sr_cache:
+            Pa = P[1:4]
+            SR = Pa.T @ (r[:, None] * Pa)
+            self._sr_cache = {key: (0.5 * (SR + SR.T), (Pa * r[:, None]).T)}
+        SR, C = self._sr_cache[key]
+        H = SR + lam * self.SK
+        H[np.diag_indices_from(H)] += w
+        u = _solve_psd(H, w[:, None] * y + C)
+        theta = P @ u
+        B = theta[1:4]
+        W = self.N @ theta[4:]
+        t = theta[0] - self.mean @ B
+        tps = TPS._from_params(self.centers, W, B, t)
+        tps.regularization_ = lam
+        tps.rot_reg_ = r
+        tps.weights_ = w
+        self.last_values = u
+        return tps
 
 
 def _solve_psd(H: np.ndarray, rhs: np.ndarray) -> np.ndarray:

@@ -4,35 +4,45 @@ Alternates between a soft correspondence matrix and weighted TPS fits while
 a temperature (the correspondence length scale ``sigma``) and the bending
 coefficient ``lambda`` are annealed geometrically (deterministic annealing).
 
-Per annealing level ``k`` (``sigma_k``, ``lambda_k``):
+Per annealing level ``k`` (``r_k``, ``lambda_k``):
 
-1. affinities ``A_ij = pi_i rho_j exp(-(||f(x_i) - y_j||^2 + ||x_i - g(y_j)||^2) / (4 sigma_k^2))``
-   (bidirectional; unidirectional: ``exp(-||f(x_i) - y_j||^2 / (2 sigma_k^2))``), where
-   ``pi``, ``rho`` are optional per-point inlier priors from local density;
+1. affinities (default ``kernel="laplace"``, Euclidean distances as in
+   rapprentice's ``tps_rpm_bij``)
+   ``A_ij = pi_i rho_j exp(-(||f(x_i) - y_j|| + ||x_i - g(y_j)||) / (2 r_k))``
+   (unidirectional: ``exp(-||f(x_i) - y_j|| / r_k)``; ``kernel="gaussian"``:
+   squared distances over ``4 r_k^2`` / ``2 r_k^2``), where ``pi``, ``rho`` are
+   per-point inlier priors from local density (see ``density_prior``);
 2. softassign with an outlier (slack) column and row of value ``outlier_prior``,
-   balanced by Sinkhorn iterations: every real row and column is normalised to
-   sum to 1 *including* its slack entry; the slack row/column themselves are
-   not normalised (each real point may be unmatched; RPM's partial matching);
+   balanced by Sinkhorn iterations (:func:`sinkhorn`): every real row and
+   column is normalised to sum to 1 *including* its slack entry; the slack
+   row/column themselves are not normalised (each real point may be
+   unmatched: RPM's partial matching);
 3. virtual targets ``x'_i = sum_j m_ij y_j / sum_j m_ij`` with weight
-   ``sum_j m_ij`` (and the mirror image for the backward warp ``g``);
-4. exact weighted TPS refits (:class:`lfd.registration.TPSFitter`).
+   ``w_i = sum_j m_ij`` (and the mirror image for the backward warp ``g``);
+4. exact weighted TPS refits, eq. (1) with weights (:class:`TPSFitter`).
 
 Differences from the Berkeley reference (rapprentice / rll-lfd), on purpose:
 
-* squared distances with ``sigma`` as a *length* in metres;
-* Sinkhorn and everything else in float64, no epsilon added to the matrix;
-  zero-mass rows/columns simply get weight 0 (no index bug);
-* an optional density prior (``density_prior=True``) that down-weights target
-  and source points far from their ``k`` nearest neighbours compared with the
-  cloud's typical spacing: isolated clutter cannot pull the warp during the
-  early, wide-``sigma`` levels;
+* everything in float64, no epsilon added to the matrix; zero-mass rows and
+  columns simply get weight 0 (no index bug, no tuple returns);
+* a density prior (``density_prior=True``): a point whose ``density_k``-th
+  nearest neighbour is farther than ``density_ratio`` times the cloud's median
+  such distance gets the prior ``1 / (1 + (d_k / (ratio * median))^4)``, so
+  isolated clutter cannot pull the warp during the early, wide levels (this
+  is what brings the 20 %-outlier errors down from 21 / 5.7 mm to a few mm);
 * initialisation by a robust translation and isotropic in-plane scale
-  (weighted medians and spreads) instead of bounding boxes;
-* ``polish_iter`` extra iterations at the final level.
+  (density-weighted medians and spreads) instead of bounding boxes;
+* ``polish_iter`` extra iterations at the final level, final ``lambda`` 1e-3
+  (as rapprentice) but final ``r`` 3 mm (rapprentice: 5 mm);
+* the registration cost is eq. (1) at the final correspondences, normalised
+  by the matched mass (see :class:`TPSRPMResult`).
 
 The defaults are in metres and were tuned on synthetic rope (1.3-2 m, ~200
-points) and towel (0.68 x 0.42 to 0.9 x 0.45 m, ~400 points) clouds; see
-``benchmarks/registration.py``.
+points, ~7 mm spacing) and towel (0.68 x 0.42 to 0.9 x 0.45 m, ~400 points)
+clouds; see ``benchmarks/registration.py``.  Known limitation: along a thin
+object (rope) tangential sliding is nearly free; with sparse clouds (spacing
+above ~1.5 cm) or clutter, f(x) may land on the right curve but shifted by
+about one point spacing along it.
 """
 
 from __future__ import annotations
@@ -226,21 +236,24 @@ def tps_rpm(
     polish_iter : int, default 5
         Extra iterations at the final ``sigma`` and ``lambda``.
     rad_init, rad_final : float, default 0.1, 0.003
-        Correspondence length scale sigma (m) at the first / last level.
-    reg_init, reg_final : float, default 0.1, 1e-4
+        Correspondence length scale (temperature) ``r`` (m) at the first /
+        last level, geometric in between.
+    reg_init, reg_final : float, default 0.1, 1e-3
         TPS bending coefficient lambda at the first / last level (sum-of-
         squares objective, see :meth:`TPS.fit`).
     rot_reg : float or sequence of 3, default (1e-4, 1e-4, 0.1)
         Per-axis penalty on ``B - I``; the default pins the vertical row, which
         a thin object on a table cannot determine.
-    outlier_prior : float, default 0.01
+    outlier_prior : float, default 0.1
         Slack entry of the softassign (relative to the affinity 1 of a perfect
-        match).
+        match): with the Laplace kernel a pair farther apart than about
+        ``r ln(1 / outlier_prior)`` goes to the outlier row/column.
     n_sinkhorn : int, default 10
         Sinkhorn sweeps per iteration.
     density_prior : bool, default True
-        Down-weight points whose ``density_k``-th neighbour is more than
-        ``density_ratio`` times the cloud's median such distance.
+        Down-weight points whose ``density_k``-th neighbour (default 4) is more
+        than ``density_ratio`` (default 1.5) times the cloud's median such
+        distance (isolated clutter).
     init_scale : bool, default True
         Initialise with an isotropic in-plane scale (clipped to [0.5, 2]).
     min_matched_fraction : float, default 0.25
@@ -253,6 +266,12 @@ def tps_rpm(
     callback : callable, optional
         Called as ``callback(iteration, f, g, correspondence)`` after every
         iteration (progress display, diagnostics).
+    em_iter : int, default 1
+        Correspondence/fit iterations per annealing level.
+    coarse_iter : int, default 0
+        Extra iterations at ``rad_init`` / ``reg_init`` before annealing.
+    kernel : {"laplace", "gaussian"}, default "laplace"
+        Affinity on Euclidean or squared distances (see module docstring).
 
     Returns
     -------
@@ -304,7 +323,6 @@ def tps_rpm(
     regs = np.r_[np.full(coarse_iter, reg_init), np.repeat(loglinspace(reg_init, reg_final, n_iter), em_iter),
                  np.full(polish_iter, reg_final)]
     prior = pi_x[:, None] * pi_y[None, :]
-    p_row = p_col = float(outlier_prior)
 
     f = TPS.affine(B0, t0)
     g = TPS.affine(Binv, -t0 @ Binv) if bidirectional else None
@@ -332,7 +350,7 @@ def tps_rpm(
                 d *= -1.0 / (2.0 * rad * rad)
         d += log_prior
         aff = np.exp(d, out=d)
-        corr = sinkhorn(aff, p_row, n_sinkhorn, p_col)
+        corr = sinkhorn(aff, outlier_prior, n_sinkhorn)
         wf = corr.sum(axis=1)
         xt = np.where(wf[:, None] > 1e-300, corr @ y / np.maximum(wf, 1e-300)[:, None], fx)
         f = fit_f.fit(xt, wf, regularization=reg, rot_reg=rot)
@@ -371,5 +389,7 @@ def tps_rpm(
         c_g, r_g, b_g = _cost(g, gy, yt, wg)
         terms.update(residual_g=r_g, bending_g=b_g)
         cost = 0.5 * (c_f + c_g)
+    log.debug("tps_rpm: n=%d m=%d iterations=%d cost=%.3g matched=%.2f/%.2f", n, m, len(rads),
+              cost, frac_x, frac_y)
     return TPSRPMResult(forward=f, backward=g, correspondence=corr, cost=float(cost),
                         cost_terms=terms, n_iter=len(rads))

@@ -1,0 +1,406 @@
+"""Accuracy and speed benchmark of :func:`lfd.registration.tps_rpm`.
+
+Synthetic rope (S-curve, 1.30 m, 200 points) and towel (68 x 42 cm height
+field, 25 x 16 grid = 400 points) clouds under known warps with analytic
+Jacobians (rope: length scaling 130 -> 160 / 200 cm, in-plane arc bend R = 0.6 m,
+scale + bend; towel: 76 x 45, 90 x 42, cylindrical drape R = 0.4 m, scale +
+drape) and five target variants (clean, 2 mm noise, 20 % uniform outliers,
+resampled to another point count, all combined); every target is row-permuted.
+Constructed as described in ``shared/reference/tpsrpm_reference_notes.md`` (the
+reference's own case data are not available, so numbers are comparable, not
+identical).
+
+Printed per case: mean / max error ``||f(x_i) - phi(x_i)||`` against the
+known warp (mm), mean distance of ``f(x_i)`` to the true deformed object
+(surface distance, mm), Jacobian errors (relative ``||dJ v|| / ||J v||`` along
+the object and normal to it, at 7 query points: 5 on the object, 2 5 cm above
+it), and time (single BLAS thread, median of ``--repeat`` calls: wall and process
+CPU time; goals are judged on CPU time because wall time on a shared machine
+also counts the other jobs).  Then a
+summary against the goals of issue 4.
+
+Run::
+
+    .venv/bin/python benchmarks/registration.py            # all 40 cases
+    .venv/bin/python benchmarks/registration.py --quick    # clean + outliers only
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+from scipy.spatial import cKDTree  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from lfd.registration import tps_rpm  # noqa: E402
+
+SEED = 20150526
+
+# ----------------------------------------------------------------- objects
+ROPE_L = 1.30
+ROPE_C = np.array([0.60, 0.0])
+TOWEL_W, TOWEL_H = 0.68, 0.42
+
+
+class Rope:
+    """S-curve centre line (u, 0.18 sin 2 pi u) scaled to 1.30 m arclength."""
+
+    def __init__(self):
+        u = np.linspace(0.0, 1.0, 20001)
+        xy = np.c_[u, 0.18 * np.sin(2 * np.pi * u)]
+        seg = np.linalg.norm(np.diff(xy, axis=0), axis=1)
+        s = np.r_[0.0, np.cumsum(seg)]
+        self.scale = ROPE_L / s[-1]
+        self._u, self._s = u, s * self.scale  # arclength table
+
+    def param_from_arclength(self, s):
+        return np.interp(s, self._s, self._u)
+
+    def point(self, u):
+        u = np.asarray(u, dtype=float)
+        x = u * self.scale
+        y = 0.18 * np.sin(2 * np.pi * u) * self.scale
+        z = 0.005 + 0.002 * np.sin(2 * np.pi * 3.0 * u)
+        c = np.array([0.5 * self.scale, 0.0])
+        return np.c_[x - c[0] + ROPE_C[0], y + ROPE_C[1], z]
+
+    def tangent(self, u):
+        h = 1e-6
+        d = self.point(np.asarray(u) + h) - self.point(np.asarray(u) - h)
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def normal(self, u):
+        return np.tile([0.0, 0.0, 1.0], (np.size(u), 1))
+
+    def sample(self, n, offset=0.0):
+        s = (np.arange(n) + offset) / (n - 1 + 2 * offset) * ROPE_L if offset else np.linspace(0, ROPE_L, n)
+        return self.param_from_arclength(s)
+
+
+class Towel:
+    """68 x 42 cm height field: 3 mm + 6 Gaussian bumps (6-15 mm) + 3 mm wrinkle."""
+
+    def __init__(self, rng):
+        self.bc = np.c_[rng.uniform(-0.3, 0.3, 6), rng.uniform(-0.18, 0.18, 6)]
+        self.ba = rng.uniform(0.006, 0.015, 6)
+        self.bs = rng.uniform(0.04, 0.09, 6)
+        self.c = np.array([0.60, 0.0])
+
+    def height(self, u, v):
+        u = np.asarray(u, dtype=float)[..., None]
+        v = np.asarray(v, dtype=float)[..., None]
+        bumps = self.ba * np.exp(-((u - self.bc[:, 0]) ** 2 + (v - self.bc[:, 1]) ** 2) / (2 * self.bs ** 2))
+        u, v = u[..., 0], v[..., 0]
+        return 0.003 + bumps.sum(-1) + 0.003 * np.sin(2 * np.pi * u / 0.17 + 1.3 * v)
+
+    def point(self, uv):
+        uv = np.atleast_2d(uv)
+        u, v = uv[:, 0], uv[:, 1]
+        return np.c_[u + self.c[0], v + self.c[1], self.height(u, v)]
+
+    def tangent(self, uv):
+        h = 1e-6
+        d = self.point(uv + [h, 0]) - self.point(uv - [h, 0])
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def normal(self, uv):
+        h = 1e-6
+        du = self.point(uv + [h, 0]) - self.point(uv - [h, 0])
+        dv = self.point(uv + [0, h]) - self.point(uv - [0, h])
+        nrm = np.cross(du, dv)
+        return nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+
+    def grid(self, nu=25, nv=16):
+        U, V = np.meshgrid(np.linspace(-TOWEL_W / 2, TOWEL_W / 2, nu), np.linspace(-TOWEL_H / 2, TOWEL_H / 2, nv))
+        return np.c_[U.ravel(), V.ravel()]
+
+
+# ------------------------------------------------------------------- warps
+@dataclass
+class Warp:
+    name: str
+    c: np.ndarray  # centre (source centroid)
+    S: np.ndarray  # (3,) diagonal scale applied first
+    bend: str | None = None  # "arc" (rope, in-plane) or "drape" (towel)
+    R: float = 0.6
+
+    def _bend(self, p):
+        if self.bend is None:
+            return p, np.broadcast_to(np.eye(3), (len(p), 3, 3)).copy()
+        out = p.copy()
+        J = np.broadcast_to(np.eye(3), (len(p), 3, 3)).copy()
+        R = self.R
+        if self.bend == "arc":  # x-axis -> arc of radius R curving towards +y
+            u, v = p[:, 0], p[:, 1]
+            th = u / R
+            rho = R - v
+            out[:, 0] = rho * np.sin(th)
+            out[:, 1] = R - rho * np.cos(th)
+            J[:, 0, 0] = rho / R * np.cos(th)
+            J[:, 0, 1] = -np.sin(th)
+            J[:, 1, 0] = rho / R * np.sin(th)
+            J[:, 1, 1] = np.cos(th)
+        else:  # drape about a y-parallel axis at height -R
+            u, w = p[:, 0], p[:, 2]
+            th = u / R
+            rho = R + w
+            out[:, 0] = rho * np.sin(th)
+            out[:, 2] = rho * np.cos(th) - R
+            J[:, 0, 0] = rho / R * np.cos(th)
+            J[:, 0, 2] = np.sin(th)
+            J[:, 2, 0] = -rho / R * np.sin(th)
+            J[:, 2, 2] = np.cos(th)
+        return out, J
+
+    def __call__(self, x):
+        p = (np.asarray(x) - self.c) * self.S
+        out, _ = self._bend(p)
+        return out + self.c
+
+    def jacobian(self, x):
+        p = (np.asarray(x) - self.c) * self.S
+        _, J = self._bend(p)
+        return J * self.S[None, None, :]
+
+
+def make_warps(obj: str, c: np.ndarray):
+    if obj == "rope":
+        s160, s200 = 160 / 130, 200 / 130
+        return [Warp("scale_160cm", c, np.array([s160, s160, 1.0])),
+                Warp("scale_200cm", c, np.array([s200, s200, 1.0])),
+                Warp("bend", c, np.ones(3), "arc", 0.6),
+                Warp("bend_scale_160cm", c, np.array([s160, s160, 1.0]), "arc", 0.6)]
+    return [Warp("scale_76x45", c, np.array([76 / 68, 45 / 42, 1.0])),
+            Warp("scale_90x42", c, np.array([90 / 68, 1.0, 1.0])),
+            Warp("bend", c, np.ones(3), "drape", 0.4),
+            Warp("bend_scale_76x45", c, np.array([76 / 68, 45 / 42, 1.0]), "drape", 0.4)]
+
+
+# ------------------------------------------------------------------- cases
+@dataclass
+class Case:
+    name: str
+    obj: str
+    variant: str
+    src: np.ndarray
+    tgt: np.ndarray
+    warp: Warp
+    surf_fn: object  # maps f(x) (k,3) -> distance to the true deformed object (k,)
+    queries: np.ndarray
+    q_tan: np.ndarray
+    q_nor: np.ndarray
+
+
+def _surface_distance_fn(obj, shape, warp):
+    """Distance to phi(object): dense nearest neighbour then Gauss-Newton refinement."""
+    if obj == "rope":
+        u = np.linspace(-0.02, 1.02, 40001)
+        dense = warp(shape.point(u))
+        tree = cKDTree(dense)
+
+        def fn(p):
+            _, idx = tree.query(p)
+            uu = u[idx].copy()
+            for _ in range(6):
+                h = 1e-6
+                q = warp(shape.point(uu))
+                dq = (warp(shape.point(uu + h)) - warp(shape.point(uu - h))) / (2 * h)
+                r = q - p
+                uu -= np.sum(r * dq, 1) / np.maximum(np.sum(dq * dq, 1), 1e-300)
+            return np.linalg.norm(warp(shape.point(uu)) - p, axis=1)
+        return fn
+    gu, gv = np.meshgrid(np.linspace(-0.37, 0.37, 300), np.linspace(-0.23, 0.23, 190))
+    uv0 = np.c_[gu.ravel(), gv.ravel()]
+    tree = cKDTree(warp(shape.point(uv0)))
+
+    def fn(p):
+        _, idx = tree.query(p)
+        uv = uv0[idx].copy()
+        h = 1e-6
+        for _ in range(6):
+            q = warp(shape.point(uv))
+            du = (warp(shape.point(uv + [h, 0])) - warp(shape.point(uv - [h, 0]))) / (2 * h)
+            dv = (warp(shape.point(uv + [0, h])) - warp(shape.point(uv - [0, h]))) / (2 * h)
+            r = q - p
+            Jm = np.stack([du, dv], axis=2)  # (k,3,2)
+            JtJ = np.einsum("kai,kaj->kij", Jm, Jm)
+            Jtr = np.einsum("kai,ka->ki", Jm, r)
+            uv -= np.linalg.solve(JtJ + 1e-18 * np.eye(2), Jtr[..., None])[..., 0]
+        return np.linalg.norm(warp(shape.point(uv)) - p, axis=1)
+    return fn
+
+
+def _outliers(rng, pts, k):
+    lo = pts.min(0) - [0.1, 0.1, 0.0]
+    hi = pts.max(0) + [0.1, 0.1, 0.1]
+    return rng.uniform(lo, hi, (k, 3))
+
+
+VARIANTS = ("clean", "noise2mm", "outliers20", "resampled", "combined")
+
+
+def make_cases(variants=VARIANTS):
+    cases = []
+    for oi, obj in enumerate(("rope", "towel")):
+        rng_obj = np.random.default_rng(SEED + 1000 * oi)
+        if obj == "rope":
+            shape = Rope()
+            us = shape.sample(200)
+            src = shape.point(us)
+            uq = np.array([0.1, 0.3, 0.5, 0.7, 0.9, 0.25, 0.6])
+            q = shape.point(uq)
+            q[5:, 2] += 0.05
+            q_tan, q_nor = shape.tangent(uq), shape.normal(uq)
+            resamp = shape.point(shape.sample(260, offset=0.37))
+        else:
+            shape = Towel(rng_obj)
+            src = shape.point(shape.grid())
+            uvq = np.array([[-0.25, -0.1], [-0.1, 0.12], [0.0, 0.0], [0.15, -0.05], [0.27, 0.15],
+                            [-0.15, 0.05], [0.2, -0.1]])
+            q = shape.point(uvq)
+            q[5:, 2] += 0.05
+            q_tan, q_nor = shape.tangent(uvq), shape.normal(uvq)
+            ruv = np.c_[rng_obj.uniform(-TOWEL_W / 2, TOWEL_W / 2, 520), rng_obj.uniform(-TOWEL_H / 2, TOWEL_H / 2, 520)]
+            resamp = shape.point(ruv)
+        c = src.mean(0)
+        for wi, warp in enumerate(make_warps(obj, c)):
+            surf = _surface_distance_fn(obj, shape, warp)
+            for var in variants:
+                vi = VARIANTS.index(var)  # seeds do not depend on which variants are run
+                rng = np.random.default_rng(SEED + 1000 * oi + 100 * wi + vi)
+                base = warp(resamp) if var in ("resampled", "combined") else warp(src)
+                tgt = base.copy()
+                if var in ("noise2mm", "combined"):
+                    tgt = tgt + rng.normal(0, 0.002, tgt.shape)
+                if var in ("outliers20", "combined"):
+                    k = int(round(len(tgt) / 4))  # 20 % of the final target
+                    tgt = np.vstack([tgt, _outliers(rng, base, k)])
+                tgt = tgt[rng.permutation(len(tgt))]
+                cases.append(Case(f"{obj}__{warp.name}__{var}", obj, var, src, tgt, warp, surf,
+                                  q, q_tan, q_nor))
+    return cases
+
+
+# ------------------------------------------------------------------ metrics
+def evaluate(case: Case, kwargs, repeat: int):
+    times, cpu = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        c0 = time.process_time()
+        res = tps_rpm(case.src, case.tgt, **kwargs)
+        times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    f = res.forward
+    fx = f(case.src)
+    err = np.linalg.norm(fx - case.warp(case.src), axis=1)
+    surf = case.surf_fn(fx)
+    Je = f.jacobian(case.queries)
+    Jt = case.warp.jacobian(case.queries)
+
+    def rel(v):
+        a = np.einsum("mga,ma->mg", Je, v)
+        b = np.einsum("mga,ma->mg", Jt, v)
+        return float(np.mean(np.linalg.norm(a - b, axis=1) / np.linalg.norm(b, axis=1)))
+
+    frob = float(np.mean(np.linalg.norm(Je - Jt, axis=(1, 2)) / np.linalg.norm(Jt, axis=(1, 2))))
+    return dict(case=case.name, obj=case.obj, variant=case.variant,
+                err_mean_mm=1e3 * float(err.mean()), err_max_mm=1e3 * float(err.max()),
+                surf_mm=1e3 * float(surf.mean()), J_frob=frob, J_tan=rel(case.q_tan), J_nor=rel(case.q_nor),
+                time_s=float(np.median(times)), cpu_s=float(np.median(cpu)), cost=res.cost)
+
+
+GOALS = [  # (object, variant, metric, limit, time limit (s) or None, description)
+    ("rope", "clean", "err_mean_mm", 1.3, 0.16, "rope clean <= 1.3 mm, <= 0.16 s"),
+    ("towel", "clean", "err_mean_mm", 0.10, 0.85, "towel clean <= 0.10 mm, <= 0.85 s"),
+    ("rope", "outliers20", "err_mean_mm", 5.0, None, "rope 20% outliers <= 5 mm"),
+    ("towel", "outliers20", "err_mean_mm", 2.0, None, "towel 20% outliers <= 2 mm"),
+    ("rope", "resampled", "surf_mm", 0.2, None, "rope resampled surface distance <= 0.2 mm"),
+    ("towel", "resampled", "surf_mm", 0.2, None, "towel resampled surface distance <= 0.2 mm"),
+]
+REFERENCE = {  # Berkeley reference (RJ-bij, notes Table A): err_mean (surf) mm
+    ("rope", "clean"): (1.34, 0.14), ("rope", "noise2mm"): (2.68, 1.48), ("rope", "outliers20"): (21.14, 6.05),
+    ("rope", "resampled"): (4.36, 0.13), ("rope", "combined"): (16.08, 2.19),
+    ("towel", "clean"): (0.10, 0.04), ("towel", "noise2mm"): (3.01, 1.55), ("towel", "outliers20"): (5.67, 3.78),
+    ("towel", "resampled"): (27.50, 0.22), ("towel", "combined"): (26.85, 3.72),
+}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="clean and outliers20 variants only")
+    ap.add_argument("--variants", nargs="*", default=None)
+    ap.add_argument("--repeat", type=int, default=3, help="calls per case for the median time")
+    ap.add_argument("--params", default="{}", help="JSON dict of tps_rpm keyword overrides")
+    ap.add_argument("--json", default=None, help="write all rows to this JSON file")
+    args = ap.parse_args(argv)
+    variants = args.variants or (("clean", "outliers20") if args.quick else
+                                 ("clean", "noise2mm", "outliers20", "resampled", "combined"))
+    kwargs = json.loads(args.params)
+    cases = make_cases(variants)
+    tps_rpm(cases[0].src, cases[0].tgt, **kwargs)  # warm-up
+    rows = []
+    hdr = f"{'case':38s} {'n':>4s} {'m':>4s} {'err mean':>8s} {'err max':>8s} {'surf':>7s} {'J frob':>7s} {'J tan':>6s} {'J nor':>6s} {'wall s':>7s} {'cpu s':>6s}"
+    print(hdr)
+    print("-" * len(hdr))
+    for case in cases:
+        r = evaluate(case, kwargs, args.repeat)
+        rows.append(r)
+        print(f"{r['case']:38s} {len(case.src):4d} {len(case.tgt):4d} {r['err_mean_mm']:8.3f} {r['err_max_mm']:8.2f} "
+              f"{r['surf_mm']:7.3f} {r['J_frob']:7.3f} {r['J_tan']:6.3f} {r['J_nor']:6.3f} {r['time_s']:7.3f} {r['cpu_s']:6.3f}",
+              flush=True)
+
+    print("\nMean over the 4 warps (mm): ours err_mean (surf) | reference RJ-bij err_mean (surf) | worst cpu s")
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["obj"], r["variant"]), []).append(r)
+    for key, rs in groups.items():
+        e = np.mean([r["err_mean_mm"] for r in rs])
+        s = np.mean([r["surf_mm"] for r in rs])
+        ref = REFERENCE.get(key)
+        reft = f"{ref[0]:6.2f} ({ref[1]:.2f})" if ref else ""
+        print(f"  {key[0]:5s} {key[1]:11s} {e:7.3f} ({s:.3f}) | {reft} | {max(r['cpu_s'] for r in rs):.3f}")
+    jt = np.mean([r["J_tan"] for r in rows])
+    jn = np.mean([r["J_nor"] for r in rows])
+    print(f"\nJacobian rel. error over all cases: tangent {jt:.3f}, normal {jn:.3f} "
+          "(reference RJ-bij: 0.197 / 0.286)")
+
+    print("\nGoals (issue 4):")
+    n_unmet = 0
+    for obj, var, metric, lim, tlim, desc in GOALS:
+        rs = groups.get((obj, var))
+        if not rs:
+            print(f"  [skip] {desc} (variant not run)")
+            continue
+        val = float(np.mean([r[metric] for r in rs]))
+        ok = val <= lim
+        msg = f"{metric.split('_')[0]} {val:.3f} mm"
+        if tlim is not None:
+            # goal time is the reference's single-threaded time on the bend case; we judge on the
+            # process CPU time (one BLAS thread), which the other jobs on a shared machine inflate less
+            tb = [r for r in rs if "__bend__" in r["case"]] or rs
+            t, tw = tb[0]["cpu_s"], tb[0]["time_s"]
+            ok_t = t <= tlim
+            msg += f", bend-case time {t:.3f} s cpu ({tw:.3f} s wall)"
+            ok = ok and ok_t
+        n_unmet += not ok
+        print(f"  [{'MET' if ok else 'NOT MET'}] {desc}: {msg}")
+    print("All goals met." if n_unmet == 0 else f"{n_unmet} goal(s) not met yet.")
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1))
+    return rows
+
+
+if __name__ == "__main__":
+    main()
