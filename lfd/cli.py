@@ -117,6 +117,30 @@ def _run(stage: str, cfg) -> None:
         sys.exit(1)
 
 
+_VALUE_FLAGS = {"--cfg", "-c", "--package", "-p", "--config-path", "-cp", "--config-name", "-cn",
+                "--config-dir", "-cd", "--experimental-rerun", "--shell-completion"}
+
+
+def _order_args(args: list[str]) -> list[str]:
+    """Hydra flags first, then the overrides (argparse cannot interleave them)."""
+    flags, overrides = [], []
+    i = 0
+    while i < len(args):
+        a = args[i]
+        if a.startswith("-"):
+            flags.append(a)
+            if a in _VALUE_FLAGS and i + 1 < len(args):
+                flags.append(args[i + 1])
+                i += 1
+            elif a in ("--info", "-i") and i + 1 < len(args) and "=" not in args[i + 1] and not args[i + 1].startswith("-"):
+                flags.append(args[i + 1])
+                i += 1
+        else:
+            overrides.append(a)
+        i += 1
+    return flags + overrides
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m lfd`` and the ``lfd`` script."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -138,6 +162,6 @@ def main(argv: list[str] | None = None) -> int:
     def _app(cfg):
         _run(stage, cfg)
 
-    sys.argv = [f"lfd {stage}", f"hydra.job.name={stage}", *argv[1:]]
+    sys.argv = [f"lfd {stage}", *_order_args(argv[1:]), f"hydra.job.name={stage}"]
     _app()
     return 0

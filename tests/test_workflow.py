@@ -102,10 +102,22 @@ def test_mlflow_holds_one_finished_run_per_cell(ci_run):
     assert metrics["mse_normal_Demo1"] == pytest.approx(cell_metrics["mse_normal_Demo1"])
 
 
+def _snapshot(wd):
+    files = {p: p.stat().st_mtime_ns for p in (wd / "results").rglob("*") if p.is_file()}
+    con = sqlite3.connect(wd / "results/mlflow.db")
+    n_runs = con.execute("select count(*) from runs").fetchone()[0]
+    con.close()
+    return files, n_runs
+
+
 def test_second_run_is_a_noop_and_group_edit_reruns_only_dependents(ci_run):
     r = _snakemake(ci_run, "-n")
     assert r.returncode == 0
     assert "Nothing to be done" in r.stdout + r.stderr
+    before = _snapshot(ci_run)
+    r = _snakemake(ci_run)  # a real second run: no new MLflow runs, no rewritten files
+    assert r.returncode == 0 and "Nothing to be done" in r.stdout + r.stderr
+    assert _snapshot(ci_run) == before
     # editing the method group file reruns the policy cells, not synthesis or DTW
     f = ci_run / "conf/method/lr.yaml"
     text = f.read_text()
