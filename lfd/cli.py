@@ -85,7 +85,9 @@ def _synth(cfg, c):
         from .stages.sculpt import synth_sculpt
 
         return synth_sculpt(cfg, c)
-    raise StageError(f"task={c.task.name} has no synthesiser yet")
+    from .stages.deformable import synth_deformable
+
+    return synth_deformable(cfg, c)
 
 
 def _aggregate(cfg, c):

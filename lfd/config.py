@@ -269,7 +269,100 @@ def parse_variant(variant: str) -> list[str]:
     return [f"method={kv[0][1]}"] + [f"method.params.{k}={v}" for k, v in kv[1:]]
 
 
+def _quiet_import_pybullet() -> None:
+    """Import pybullet with its C-level "build time" banner kept off stdout
+    (so ``--cfg job`` prints clean YAML)."""
+    import os
+    import sys
+
+    if "pybullet" in sys.modules:
+        return
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            import pybullet  # noqa: F401
+
+            try:  # the banner sits in C's stdio buffer: flush it into /dev/null
+                import ctypes
+
+                ctypes.CDLL(None).fflush(None)
+            except (OSError, AttributeError):
+                pass
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _deformable_task_schema(task: str) -> type:
+    """A structured config for a PyBullet task, generated from its defaults.
+
+    Field types come from ``lfd.sim.deformable.DEFAULTS[task]`` (so a size given
+    as a string fails, naming the key) and ranges are checked in
+    ``__post_init__``: a parameter whose default is positive must stay > 0, one
+    whose default is 0 must stay >= 0.
+    """
+    import dataclasses
+
+    _quiet_import_pybullet()
+    from .sim.deformable import DEFAULTS, STAGES
+
+    defaults = DEFAULTS[task]
+
+    def _ftype(v):
+        if isinstance(v, bool):
+            return bool
+        if isinstance(v, int):
+            return int
+        if isinstance(v, float):
+            return float
+        if isinstance(v, (list, tuple)):
+            return list[float]
+        return str
+
+    fields = []
+    for k, v in defaults.items():
+        default = list(v) if isinstance(v, (list, tuple)) else v
+        if isinstance(default, list):
+            fields.append((k, _ftype(v), field(default_factory=lambda d=default: list(d))))
+        else:
+            fields.append((k, _ftype(v), field(default=v)))
+
+    def _post(self):
+        for k, v in defaults.items():
+            val = getattr(self, k)
+            if isinstance(v, bool) or isinstance(v, str):
+                continue
+            vals = val if isinstance(val, (list, tuple)) else [val]
+            refs = v if isinstance(v, (list, tuple)) else [v]
+            for i, (x, r) in enumerate(zip(vals, refs)):
+                key = f"task.params.{k}" + (f"[{i}]" if isinstance(val, (list, tuple)) else "")
+                if r > 0:
+                    _positive(key, x)
+                elif r == 0:
+                    _positive(key, x, allow_zero=True)
+
+    params_cls = dataclasses.make_dataclass(f"{task.capitalize()}Params", fields, namespace={"__post_init__": _post})
+    stages = STAGES[task]
+
+    def _task_post(self):
+        if self.n_demos < 1:
+            raise ValueError(f"config key task.n_demos must be >= 1, got {self.n_demos}")
+        if self.stage is not None and self.stage not in stages:
+            raise ValueError(f"config key task.stage is {self.stage!r}; {task} has stages {list(stages)}")
+
+    return dataclasses.make_dataclass(
+        f"{task.capitalize()}TaskConfig",
+        [("name", str, field(default=task)), ("n_demos", int, field(default=5)), ("stage", Optional[str], field(default=None)),
+         ("params", params_cls, field(default_factory=params_cls))],
+        namespace={"__post_init__": _task_post},
+    )
+
+
 TASK_SCHEMAS: dict[str, type] = {"sculpt": SculptTaskConfig}
+for _t in ("rope", "towel", "whiteboard", "pipe"):
+    TASK_SCHEMAS[_t] = _deformable_task_schema(_t)
 SIM_SCHEMAS: dict[str, type] = {"sculpt": SculptSimConfig}
 
 

@@ -413,3 +413,24 @@ def test_rope_panda_mode_tightens():
         execute_plan(w, rope_teacher_plan(w, 0))
         after = w.metrics()
     assert after["loop_diameter_m"] < 0.5 * before["loop_diameter_m"]
+
+
+def test_towel_fold_error_handmade():
+    from lfd.sim.towel import fold_error
+
+    V, F, nx, ny = grid_mesh(0.68, 0.42, 0.03)
+    folded = V.copy()
+    folded[folded[:, 1] < 0, 1] *= -1  # near half folded onto the far half
+    assert fold_error(folded, nx, ny) == pytest.approx(0.0, abs=1e-12)
+    # flat: mirrored rows are 2|y| apart; mean over the near half rows
+    rows = np.linspace(-0.21, 0.21, ny)[: ny // 2]
+    assert fold_error(V, nx, ny) == pytest.approx(np.mean(2 * np.abs(rows)), rel=1e-9)
+
+
+@pytest.mark.slow
+def test_towel_fold_stage(tmp_path):
+    paths = deformable.synthesize("towel", SMALL_TOWEL, seed=0, n_demos=1, out_dir=tmp_path, stage="fold")
+    d = load_demo(paths[0])
+    assert d.meta["stage"] == "fold"
+    assert d.meta["metrics_after"]["fold_error_m"] < 0.5 * d.meta["metrics_before"]["fold_error_m"]
+    assert d.meta["metrics_after"]["coverage"] < 0.7

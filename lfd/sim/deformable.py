@@ -10,13 +10,19 @@ task            stages           world / teacher
 ==============  ===============  ============================================================
 ``rope``        ``tighten``      :mod:`lfd.sim.rope` (loose overhand knot, pull both ends)
 ``whiteboard``  ``erase``        :mod:`lfd.sim.whiteboard` (eraser pressed along a raster path)
-``towel``       ``straighten``   :mod:`lfd.sim.towel` (crumpled cloth, deformable world)
+``towel``       ``straighten``,  :mod:`lfd.sim.towel` (crumpled cloth, deformable world;
+                ``fold``         stage 2 starts flat and folds it in half)
 ``pipe``        ``wrap``         :mod:`lfd.sim.pipe` (rope around a fixed pipe, pulled taut)
 ==============  ===============  ============================================================
 
 ``DEFAULTS[task]`` holds every world and teacher parameter of a task (flat,
 SI units; see the task modules for their meaning) plus ``record_dt_s``, the
 sampling period of the recorded demos.
+
+Robot modes (``mode``): ``"floating"`` (task-space floating grippers, all
+tasks) and ``"panda"`` (two 7-DOF Pandas under joint torque control driven
+through the same ``step(q_des, qd_des, u_ff, Kp, Kv)`` interface by
+:class:`lfd.sim.robot.PandaTaskSpace`; rope and pipe only so far).
 """
 
 from __future__ import annotations
@@ -71,7 +77,7 @@ def _tasks() -> dict[str, TaskSpec]:
         from lfd.sim import towel
 
         tasks["towel"] = TaskSpec(towel.TowelWorld, towel.TOWEL_DEFAULTS, towel.towel_teacher_plan,
-                                  towel.TOWEL_TEACHER_DEFAULTS, ("straighten",), "towel")
+                                  towel.TOWEL_TEACHER_DEFAULTS, ("straighten", "fold"), "towel")
     except ImportError as exc:  # pragma: no cover
         log.debug("towel task unavailable: %s", exc)
     try:
@@ -146,10 +152,13 @@ def demo_seed(seed: int, k: int) -> int:
 
 
 def make_world(task: str, params: dict | None, seed: int, stage: str | None = None) -> World:
-    """Build (and settle) the world of ``task`` for scene ``seed``."""
+    """Build (and settle) the world of ``task`` (at ``stage``) for scene ``seed``."""
     world_p, _, _ = split_params(task, params)
-    _stage(task, stage)
-    return _spec(task).world(world_p, seed=seed)
+    st = _stage(task, stage)
+    spec = _spec(task)
+    if len(spec.stages) > 1:
+        return spec.world(world_p, seed=seed, stage=st)
+    return spec.world(world_p, seed=seed)
 
 
 def teacher_plan(task: str, world: World, seed: int, params: dict | None = None,
@@ -160,9 +169,9 @@ def teacher_plan(task: str, world: World, seed: int, params: dict | None = None,
     return _spec(task).teacher(world, seed, teacher_p)
 
 
-def scene_cloud(task: str, params: dict | None, seed: int) -> np.ndarray:
+def scene_cloud(task: str, params: dict | None, seed: int, stage: str | None = None) -> np.ndarray:
     """Rendered initial point cloud (P, 3) m of scene ``seed`` (what a learner registers to)."""
-    with make_world(task, params, seed) as world:
+    with make_world(task, params, seed, stage) as world:
         return world.cloud()
 
 
@@ -202,7 +211,7 @@ def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir:
         raise ValueError(f"n_demos must be >= 1, got {n_demos}")
     stage = _stage(task, stage)
     spec = _spec(task)
-    world_p, teacher_p, common = split_params(task, params)
+    _, teacher_p, common = split_params(task, params)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
@@ -215,7 +224,7 @@ def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir:
     for k in it:
         s = demo_seed(seed, k)
         t0 = time.perf_counter()
-        with spec.world(world_p, seed=s) as world:
+        with make_world(task, params, s, stage) as world:
             cloud = world.cloud()
             before = world.metrics()
             plan = spec.teacher(world, s, teacher_p)
@@ -247,6 +256,8 @@ def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir:
 
 
 def _stage_names(task: str, stage: str) -> list[str]:
+    if task == "towel" and stage == "fold":
+        return ["reach", "fold", "release"]
     return {"rope": ["reach", "tighten"], "whiteboard": ["reach", "erase"],
             "towel": ["reach", "lift", "lay", "release"], "pipe": ["reach", "pull"]}.get(task, [stage])
 

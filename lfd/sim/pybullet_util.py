@@ -36,12 +36,9 @@ __all__ = [
 ]
 
 
-class SimulationDiverged(RuntimeError):
-    """A simulation produced NaN, a runaway velocity or an over-stretched body.
-
-    The message names the parameters involved (time step, gains, masses, ...)
-    and what to change. A diverged run is never returned as a metric.
-    """
+# One class for every simulator: the CLI catches lfd.sim.errors.SimulationDiverged (a
+# RuntimeError). Re-exported here so ``lfd.sim.pybullet_util.SimulationDiverged`` is the same class.
+from lfd.sim.errors import SimulationDiverged  # noqa: E402
 
 
 def connect(dt_s: float, solver_iterations: int, deformable: bool = False, gravity: float = -9.81) -> int:

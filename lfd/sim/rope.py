@@ -18,6 +18,10 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2a and 4; bulletsim's
 * Grippers (``lfd.sim.robot.FloatingGrippers``) of 0.1 kg, non-colliding, hold
   the rope by a p2p constraint at the end segment's outer tip (``maxForce``
   500 N). Segment/gripper mass ratio 0.04 >= 1/25 (pitfall 3).
+* ``mode="panda"``: the grippers are replaced by two Franka Pandas (bases
+  55 cm in front of the rope ends) under Cartesian impedance through joint
+  torques (:class:`lfd.sim.robot.PandaTaskSpace`), grasping at the
+  fingertips by the same p2p constraint; about 4x slower than "floating".
 * Divergence: a joint gap larger than ``(max_stretch_ratio - 1) * segment_m``
   (ratio 1.3; a p2p chain stretches 25 % at 21 N), NaN, or a body faster than
   10 m/s raises :class:`~lfd.sim.pybullet_util.SimulationDiverged`.

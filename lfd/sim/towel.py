@@ -30,7 +30,11 @@ of the cloth, drapes over it for ``drape_s``, the sphere is removed and the
 towel collapses into a heap for ``settle_s``. (``resetMeshData`` must not be
 used to crumple: it re-bases the rest shape.)
 
-Metric: ``coverage`` = top-down rasterised area of the mesh triangles on a
+Stages: ``straighten`` (stage 1, from the crumpled heap) and ``fold``
+(stage 2, from a flat towel at a seeded pose; the teacher folds the near long
+edge onto the far one). Metrics: ``fold_error_m`` = mean top-down distance
+between mirrored node pairs across the middle row (0 for a perfect fold);
+``coverage`` = top-down rasterised area of the mesh triangles on a
 5 mm grid (folded layers counted once) / (W H). A flat towel gives 1.0.
 Divergence: NaN nodes, nodes faster than 20 m/s or an edge stretched more
 than ``max_stretch_ratio`` (2.0) raise ``SimulationDiverged``.
@@ -51,7 +55,8 @@ from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk,
 from lfd.sim.robot import FloatingGrippers
 from lfd.sim.world import ControllerPlan, World, check_params, demo_schema
 
-__all__ = ["TOWEL_DEFAULTS", "TOWEL_TEACHER_DEFAULTS", "TowelWorld", "towel_teacher_plan", "coverage_raster",
+__all__ = ["TOWEL_DEFAULTS", "TOWEL_TEACHER_DEFAULTS", "TowelWorld", "towel_teacher_plan", "towel_fold_plan",
+           "towel_straighten_plan", "fold_error", "coverage_raster",
            "grid_mesh", "TOWEL_SCHEMA"]
 
 TOWEL_SCHEMA = demo_schema("towel", "(towel only)")
@@ -156,14 +161,28 @@ def coverage_raster(nodes: np.ndarray, tris: np.ndarray, area_m2: float, cell_m:
     return float(grid.sum() * cell_m**2 / area_m2)
 
 
+def fold_error(nodes: np.ndarray, nx: int, ny: int) -> float:
+    """Fold quality of stage 2: mean top-down distance (m) between each node of the
+    first half of the rows and its mirror node across the middle row (0 for a
+    perfect fold of the long edge onto the opposite long edge)."""
+    P = np.asarray(nodes, float).reshape(ny, nx, 3)[..., :2]
+    h = ny // 2
+    return float(np.linalg.norm(P[:h] - P[::-1][:h], axis=-1).mean())
+
+
 class TowelWorld(World):
     """A towel (deformable-world mass-spring cloth) on the floor with two floating grippers."""
 
     kind = "towel"
     check_every = 10
 
-    def __init__(self, params: dict | None = None, seed: int = 0):
+    def __init__(self, params: dict | None = None, seed: int = 0, stage: str = "straighten"):
         self.params = prm = check_params(params, TOWEL_DEFAULTS, "towel world")
+        if stage not in ("straighten", "fold"):
+            raise ValueError(f"towel stage must be 'straighten' or 'fold', got {stage!r}")
+        self.stage = stage
+        if stage == "fold":  # stage 2 starts from the straightened (flat) towel, seeded pose
+            prm = dict(prm, crumple=False)
         if prm["mode"] != "floating":
             raise NotImplementedError(f"towel mode {prm['mode']!r} is not implemented; use 'floating'")
         self.seed = int(seed)
@@ -199,7 +218,10 @@ class TowelWorld(World):
             c, s = math.cos(yaw), math.sin(yaw)
             base = [float(-(c * hit[0] - s * hit[1])), float(-(s * hit[0] + c * hit[1])), base[2]]
         else:
-            base, orn = [0.0, 0.0, 0.005], [0, 0, 0, 1]
+            jit = stage == "fold"
+            off = rng.uniform(-0.03, 0.03, 2) if jit else np.zeros(2)
+            base = [float(off[0]), float(off[1]), 0.005]
+            orn = p.getQuaternionFromEuler([0, 0, rng.uniform(-0.15, 0.15) if jit else 0.0])
         self.towel = p.loadSoftBody(
             obj, basePosition=base, baseOrientation=orn, scale=1.0, mass=self.mass, useNeoHookean=0,
             useBendingSprings=1, useMassSpring=1, springElasticStiffness=self.k,
@@ -284,6 +306,7 @@ class TowelWorld(World):
         return {
             "coverage": coverage_raster(nd, self.tris, self.W * self.H),
             "height_max_m": float(nd[:, 2].max()),
+            "fold_error_m": fold_error(nd, self.nx, self.ny),
         }
 
     def camera(self) -> Camera:
@@ -308,6 +331,66 @@ class TowelWorld(World):
 
 def towel_teacher_plan(world: TowelWorld, seed: int, params: dict | None = None,
                        sample_dt: float = 0.01) -> ControllerPlan:
+    """Scripted demonstrator for the world's stage (``straighten`` or ``fold``)."""
+    if world.stage == "fold":
+        return towel_fold_plan(world, seed, params, sample_dt)
+    return towel_straighten_plan(world, seed, params, sample_dt)
+
+
+def towel_fold_plan(world: TowelWorld, seed: int, params: dict | None = None,
+                    sample_dt: float = 0.01) -> ControllerPlan:
+    """Scripted folding demonstrator (stage 2): fold the near long edge onto the far one.
+
+    Stage 0 (reach, position-driven): the two corners of row 0. Stage 1 (fold):
+    lift them by ``0.35 H`` on a half-circle-like path over the towel and put
+    them down on the two corners of the last row, with a soft spring along the
+    edge and a small outward force keeping the edge stretched (force-driven).
+    Stage 2 (release): open and hold.
+    """
+    tp = check_params(params, TOWEL_TEACHER_DEFAULTS, "towel teacher")
+    rng = np.random.default_rng(31_000 + int(seed))
+    sp = 1.0 + rng.uniform(-tp["speed_jitter"], tp["speed_jitter"])
+    tr, tf, trel = tp["reach_s"] * sp, (tp["lift_s"] + tp["lay_s"]) * sp, tp["release_s"]
+    t = np.arange(0.0, tr + tf + trel + 1e-9, sample_dt)
+    nd = world.nodes()
+    c0, c1, c2, c3 = world.corner_indices()
+    src, dst = nd[[c0, c1]], nd[[c2, c3]]
+    ax = src[1] - src[0]
+    ax[2] = 0
+    ax /= np.linalg.norm(ax)
+    start, _ = world.robot.ee_pose()
+    pos = np.empty((t.size, 2, 3))
+    s = np.clip((t - tr) / tf, 0, 1)
+    h = 10 * s**3 - 15 * s**4 + 6 * s**5
+    for k in range(2):
+        a = min_jerk(t, 0, tr, start[k], src[k] + [0, 0, 0.005])
+        arc = src[k] + (dst[k] - src[k]) * h[:, None]
+        arc[:, 2] = src[k][2] + 0.005 + 0.35 * world.H * np.sin(np.pi * h) + (dst[k][2] - src[k][2] + 0.01) * h
+        pos[:, k] = np.where((t <= tr)[:, None], a, arc)
+        pos[:, k] += smooth_noise(rng, t, 3, tp["noise_m"]) * ((t > tr + 0.2) & (t < tr + tf - 0.2))[:, None]
+    vel = np.gradient(pos, t, axis=0)
+    m = world.robot.mass
+    ramp = np.clip((t - tr) / 0.3, 0, 1) * (t < tr + tf)
+    P_ax = np.outer(ax, ax)
+    kax = tp["grasp_Kp_N_m"] + (tp["spread_Kp_N_m"] - tp["grasp_Kp_N_m"]) * ramp
+    Kp = (tp["grasp_Kp_N_m"] * (np.eye(3) - P_ax))[None] + kax[:, None, None] * P_ax[None]
+    Kp = np.repeat(Kp[:, None], 2, axis=1)
+    Kv = np.empty_like(Kp)
+    for i in range(t.size):
+        w, U = np.linalg.eigh(Kp[i, 0])
+        Kv[i, :] = (U * (3.0 * np.sqrt(np.maximum(w, 0) * m))) @ U.T
+    fmag = 0.5 * tp["stretch_force_N"] * (1 + rng.uniform(-tp["force_jitter"], tp["force_jitter"], 2))
+    force = np.zeros((t.size, 2, 3))
+    force[:, 0] = -(fmag[0] * ramp)[:, None] * ax
+    force[:, 1] = (fmag[1] * ramp)[:, None] * ax
+    grip = ((t >= tr) & (t < tr + tf)).astype(int)[:, None] * np.ones((1, 2), int)
+    stage = np.searchsorted(np.array([tr, tr + tf]), t, side="right")
+    return ControllerPlan(t, pos, vel, force, Kp, Kv, grip, stage,
+                          meta={"teacher": "towel_fold", "speed": sp, "stretch_force_N": fmag.tolist()})
+
+
+def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = None,
+                          sample_dt: float = 0.01) -> ControllerPlan:
     """Scripted straightening demonstrator (stage 1 of the towel task).
 
     Stage 0 (reach, position-driven): move to the two corners of the first

@@ -1,0 +1,74 @@
+"""Speed benchmark of the PyBullet worlds (issue 6): steps/s and wall time of one episode.
+
+Run: ``.venv/bin/python benchmarks/sim_worlds.py [--quick] [--json out.json]``
+
+For every world it builds the scene (including the seeded crumple / settle),
+renders the initial cloud, runs the scripted teacher's full episode and
+reports build time, episode physics steps, steps per second, episode wall
+time and the task metric before and after. Step rates on a shared 2-core VM
+fluctuate by +-40 % with background load (reference notes, pitfall 14):
+run it alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from lfd.sim import deformable
+from lfd.sim.world import execute_plan
+
+CASES = [
+    ("rope", {"length_m": 1.30}, "loop_diameter_m"),
+    ("rope", {"length_m": 1.60}, "loop_diameter_m"),
+    ("rope", {"length_m": 2.00}, "loop_diameter_m"),
+    ("rope", {"length_m": 1.30, "mode": "panda"}, "loop_diameter_m"),
+    ("pipe", {}, "tension_N"),
+    ("whiteboard", {}, "erased_fraction"),
+    ("towel", {"width_m": 0.68, "height_m": 0.42}, "coverage"),
+    ("towel", {"width_m": 0.76, "height_m": 0.45}, "coverage"),
+    ("towel", {"width_m": 0.90, "height_m": 0.42}, "coverage"),
+]
+QUICK = [CASES[0], CASES[4], CASES[5], CASES[6]]
+
+
+def run_case(task: str, params: dict, metric: str, seed: int = 0) -> dict:
+    t0 = time.perf_counter()
+    world = deformable.make_world(task, params, seed)
+    t_build = time.perf_counter() - t0
+    try:
+        t1 = time.perf_counter()
+        world.cloud()
+        t_cloud = time.perf_counter() - t1
+        before = world.metrics()[metric]
+        plan = deformable.teacher_plan(task, world, seed, {k: v for k, v in params.items()
+                                                          if k in deformable.TASKS[task].teacher_defaults})
+        _, info = execute_plan(world, plan)
+        after = world.metrics()[metric]
+    finally:
+        world.close()
+    return {"task": task, "params": params, "build_s": round(t_build, 2), "cloud_s": round(t_cloud, 3),
+            "sim_s": round(plan.duration_s, 2), "steps": info["steps"], "steps_per_s": round(info["steps_per_s"]),
+            "episode_wall_s": round(info["wall_s"], 2), "total_wall_s": round(time.perf_counter() - t0, 2),
+            "metric": metric, "before": round(before, 4), "after": round(after, 4)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="one case per world")
+    ap.add_argument("--json", help="write the results to this JSON file")
+    args = ap.parse_args()
+    rows = [run_case(*c) for c in (QUICK if args.quick else CASES)]
+    hdr = f"{'task':<11}{'params':<42}{'build s':>8}{'steps':>7}{'steps/s':>9}{'episode s':>10}{'total s':>8}  metric"
+    print(hdr)
+    for r in rows:
+        print(f"{r['task']:<11}{json.dumps(r['params']):<42}{r['build_s']:>8}{r['steps']:>7}{r['steps_per_s']:>9}"
+              f"{r['episode_wall_s']:>10}{r['total_wall_s']:>8}  {r['metric']} {r['before']} -> {r['after']}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,44 @@
+# Rope around a pipe (paper 001 Fig. 6): wrap the rope round a fixed pipe and pull it taut.
+# Every parameter is documented (with its unit and source) in lfd/sim/pipe.py.
+defaults:
+  - pipe_schema
+  - _self_
+
+name: pipe
+n_demos: 5               # the paper records 5 demonstrations per stage
+stage: null              # null = the task's first stage
+params:
+  length_m: 1.3
+  segment_m: 0.02
+  radius_m: 0.005
+  line_density_kg_m: 0.2
+  friction: 0.5
+  lin_damping: 0.4
+  ang_damping: 0.4
+  joint_max_force_N: 200.0
+  dt_s: 0.001
+  solver_iterations: 50
+  gripper_mass_kg: 0.1
+  max_stretch_ratio: 1.3
+  settle_s: 0.5
+  mode: "floating"
+  camera_height_m: 1.0
+  image_width: 320
+  image_height: 240
+  pipe_radius_m: 0.02
+  pipe_height_m: 0.12
+  pipe_length_m: 0.4
+  wrap_radius_m: 0.1
+  wrap_pitch_m: 0.03
+  reach_s: 1.0
+  tighten_s: 2.5
+  hold_s: 0.3
+  grasp_Kp_N_m: 1500.0
+  pull_Kp_N_m: 40.0
+  pull_force_N: 5.0
+  pull_distance_m: 0.35
+  lift_m: 0.1
+  speed_jitter: 0.15
+  force_jitter: 0.15
+  noise_m: 0.004
+  record_dt_s: 0.01
