@@ -28,7 +28,7 @@ lint: setup
 	$(RUN) snakemake --lint
 
 mlflow-ui: setup
-	$(RUN) mlflow ui --backend-store-uri sqlite:///results/mlflow.db --port 5000
+	$(RUN) MLFLOW_SERVER_ENABLE_JOB_EXECUTION=false mlflow ui --backend-store-uri sqlite:///results/mlflow.db --port 5000
 
 clean-results:
 	rm -rf results/* .snakemake && git checkout -- results/README.md

@@ -88,7 +88,7 @@ def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
     server = subprocess.Popen(
         [sys.executable, "-m", "mlflow", "server", "--backend-store-uri", f"sqlite:///{remote}/results/mlflow_server.db",
          "--host", "127.0.0.1", "--port", str(port), "--workers", "1"],
-        cwd=remote, env=dict(cluster, MLFLOW_DISABLE_TELEMETRY="true"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+        cwd=remote, env=dict(cluster, MLFLOW_DISABLE_TELEMETRY="true", MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
     )
     uri = f"http://127.0.0.1:{port}"
     try:
@@ -126,5 +126,9 @@ def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
                 b = np.load(local / f"results/demos/sculpt/seed={seed}/demo_{k}.npz")
                 np.testing.assert_array_equal(a["f_N"], b["f_N"])
     finally:
-        os.killpg(server.pid, signal.SIGTERM)
-        server.wait(timeout=30)
+        os.killpg(server.pid, signal.SIGTERM)  # the CLI and its uvicorn worker
+        try:
+            server.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(server.pid, signal.SIGKILL)
+            server.wait(timeout=30)
