@@ -34,8 +34,8 @@ params:
   tighten_s: 2.5
   hold_s: 0.3
   grasp_Kp_N_m: 1500.0
-  pull_Kp_N_m: 20.0
-  pull_force_N: 3.0
+  pull_Kp_N_m: 40.0
+  pull_force_N: 5.0
   pull_distance_m: 0.35
   lift_m: 0.1
   speed_jitter: 0.15

@@ -52,9 +52,7 @@ PIPE_DEFAULTS: dict = {
     "wrap_pitch_m": 0.03,
 }
 
-# The pull is softer than for the knot: round the pipe the rope is taut early, and a
-# 40 N/m spring over 0.35 m plus 5 N stretched the p2p chain beyond 1.3x (tension > 10 N).
-PIPE_TEACHER_DEFAULTS: dict = {**ROPE_TEACHER_DEFAULTS, "pull_distance_m": 0.35, "lift_m": 0.1, "pull_force_N": 3.0, "pull_Kp_N_m": 20.0}
+PIPE_TEACHER_DEFAULTS: dict = {**ROPE_TEACHER_DEFAULTS, "pull_distance_m": 0.35, "lift_m": 0.1}
 
 
 def pipe_metrics(nodes: np.ndarray, axis_xz: np.ndarray, pipe_radius_m: float, rope_radius_m: float,
