@@ -28,7 +28,7 @@ def test_default_config_is_valid():
 
 def test_ci_budget_shrinks_the_study():
     c = validate(_compose("budget=ci"))
-    assert c.study.seeds == [0] and c.align.n_samples == 600 and max(c.task.depths_m) < 0.01
+    assert c.study.seeds == [0] and c.align.n_samples == 400 and max(c.task.depths_m) < 0.01
 
 
 @pytest.mark.parametrize(
