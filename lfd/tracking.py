@@ -57,11 +57,27 @@ def git_revision(default: str = "unknown") -> str:
         return default
 
 
-def _client(uri: str):
+def _set_tracking_uri(uri: str) -> None:
+    """``mlflow.set_tracking_uri`` without its side effect on ``os.environ``.
+
+    MLflow also exports the URI as ``MLFLOW_TRACKING_URI``, which child
+    processes (Snakemake jobs started from the same process, test runs)
+    would inherit and silently log to the wrong store.
+    """
     import mlflow
+
+    prev = os.environ.get("MLFLOW_TRACKING_URI")
+    mlflow.set_tracking_uri(uri)
+    if prev is None:
+        os.environ.pop("MLFLOW_TRACKING_URI", None)
+    else:
+        os.environ["MLFLOW_TRACKING_URI"] = prev
+
+
+def _client(uri: str):
     from mlflow.tracking import MlflowClient
 
-    mlflow.set_tracking_uri(uri)
+    _set_tracking_uri(uri)
     return MlflowClient(tracking_uri=uri)
 
 
@@ -175,7 +191,7 @@ def study_parent_run(tracking: Any, init_file: str | os.PathLike, study: str) ->
 
     info = read_init(init_file, study)
     uri = resolve_uri(tracking.tracking_uri)
-    mlflow.set_tracking_uri(uri)
+    _set_tracking_uri(uri)
     with mlflow.start_run(run_id=info["parent_run_id"]):
         yield mlflow
 

@@ -6,6 +6,18 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 import pytest  # noqa: E402
 
+_USER_TRACKING_URI = os.environ.get("MLFLOW_TRACKING_URI")
+
+
+@pytest.fixture(autouse=True)
+def _no_leaked_tracking_uri():
+    """No test may leave MLFLOW_TRACKING_URI behind for the next one's subprocesses."""
+    yield
+    if _USER_TRACKING_URI is None:
+        os.environ.pop("MLFLOW_TRACKING_URI", None)
+    else:
+        os.environ["MLFLOW_TRACKING_URI"] = _USER_TRACKING_URI
+
 
 @pytest.fixture(scope="session")
 def ci_run(tmp_path_factory):

@@ -82,7 +82,8 @@ def test_mlflow_holds_one_finished_run_per_cell(ci_run):
     con = sqlite3.connect(ci_run / "results/mlflow.db")
     rows = con.execute(
         "select r.status, r.lifecycle_stage from runs r join tags t on t.run_uuid = r.run_uuid "
-        "where t.key = 'lfd.cell' and t.value = 'method=lr,seed=0'"
+        "join tags s on s.run_uuid = r.run_uuid "
+        "where t.key = 'lfd.cell' and t.value = 'method=lr,seed=0' and s.key = 'lfd.study' and s.value = 'sculpt_table1'"
     ).fetchall()
     active = [r for r in rows if r[1] == "active"]
     assert active == [("FINISHED", "active")]
