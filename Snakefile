@@ -16,6 +16,7 @@ include: "workflow/rules/tracking.smk"
 include: "workflow/rules/synth.smk"
 include: "workflow/rules/align.smk"
 include: "workflow/rules/sculpt.smk"
+include: "workflow/rules/deformable.smk"
 include: "workflow/rules/report.smk"
 
 

@@ -20,7 +20,14 @@ seed: 0                 # demo seed of this cell (a study lists its seeds in stu
 results_dir: results    # everything the workflow writes lands here
 
 # Studies the default Snakemake target reproduces (`snakemake` = all of them).
-studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep]
+studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep,
+          rope_tighten, rope_pipe, towel_flatten, whiteboard_erase,
+          rope_length_sweep, towel_width_sweep, rope_sigma_sweep, rope_prior_sweep]
+
+# Test scene of a deformable-object cell: overrides of task.params as
+# "param=value[,param=value]" (e.g. scene='length_m=1.6'); "default" is the
+# task's default size. study.scenes lists a study's scenes.
+scene: default
 
 # Files each stage reads and writes (Snakemake reads the same templates).
 paths:
@@ -30,6 +37,9 @@ paths:
   policy_dir: ${results_dir}/policies/${task.name}/${method.variant},seed=${seed}
   study_dir: ${results_dir}/${study.name}
   tracking_init: ${results_dir}/mlflow/init.json
+  # deformable tasks: demos warped into one test scene (per stage), and one cell
+  warped_dir: ${results_dir}/warped/${task.name}/${scene_label:${scene}},seed=${seed}
+  scene_cell_dir: ${results_dir}/${study.name}/${scene_label:${scene}},${method.variant},seed=${seed}
 
 hydra:
   job:

@@ -24,6 +24,8 @@ STAGES: dict[str, str] = {
     "table1": "fit the force policy on the aligned demos; Table I of one cell",
     "fit-policy": "CV-select and fit one method variant (method=..., seed=...) for the generalisation studies",
     "generalize": "execute a fitted policy on the plans of study=<name>; tracking errors E_n, E_p",
+    "warp": "deformable tasks: register, warp and DTW-align the demos into a test scene (task=, scene=, seed=)",
+    "execute": "deformable tasks: run one method in one test scene (study=, task=, method=, scene=, seed=)",
     "aggregate": "study-level tables over seeds (study=<name>)",
     "report": "results/REPORT.md: every study's tables, claims, figures, wall time",
 }
@@ -71,6 +73,14 @@ def _stage_fn(stage: str) -> Callable:
         from .stages.sculpt_generalize import generalize
 
         return generalize
+    if stage == "warp":
+        from .stages.deformable import warp_stage
+
+        return warp_stage
+    if stage == "execute":
+        from .stages.deformable import execute_stage
+
+        return execute_stage
     if stage == "aggregate":
         return _aggregate
     if stage == "report":
@@ -95,6 +105,10 @@ def _aggregate(cfg, c):
         from .stages.sculpt import aggregate_table1
 
         return aggregate_table1(cfg, c)
+    if c.study.task:
+        from .stages.deformable import aggregate_deformable
+
+        return aggregate_deformable(cfg, c)
     if c.study.variants:
         from .stages.sculpt_generalize import aggregate_generalize
 

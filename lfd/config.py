@@ -174,6 +174,10 @@ class AlignConfig:
 
 
 # ------------------------------------------------------------------- method
+#: Force-policy methods of paper 000 and the execution methods of paper 001.
+KNOWN_METHODS = ("lr", "lwr", "lwpr", "gwdl", "ours", "force_default_gains", "kinematic")
+
+
 @dataclass
 class MethodConfig:
     """A force-policy method: estimator name, fixed params, and a CV grid.
@@ -188,7 +192,7 @@ class MethodConfig:
     cv_grid: dict[str, list[Any]] = field(default_factory=dict)
 
     def __post_init__(self):
-        known = {"lr", "lwr", "lwpr", "gwdl"}
+        known = set(KNOWN_METHODS)
         if self.name != MISSING and self.name not in known:
             raise ValueError(f"config key method.name is {self.name!r}; known methods: {sorted(known)}")
 
@@ -207,8 +211,19 @@ class StudyConfig:
     scales_p: list[float] = field(default_factory=lambda: [1.0])
     table: str = ""
     params: dict[str, Any] = field(default_factory=dict)
+    # deformable-object studies (paper 001): the task, its test scenes (each a
+    # set of task.params overrides, "key=value[,key=value]"), the stages run
+    # per episode and the voxel size of the clouds given to TPS-RPM
+    task: str = ""
+    scenes: list[str] = field(default_factory=list)
+    stages: list[str] = field(default_factory=list)
+    voxel_m: Optional[float] = None
 
     def __post_init__(self):
+        for i, sc in enumerate(self.scenes):
+            parse_scene(sc, f"study.scenes[{i}]")
+        if self.voxel_m is not None:
+            _positive("study.voxel_m", self.voxel_m)
         for key in ("scales_n", "scales_p"):
             for i, v in enumerate(getattr(self, key)):
                 _positive(f"study.{key}[{i}]", v)
@@ -235,6 +250,8 @@ class TrackingConfig:
 class BudgetConfig:
     name: str = "full"
     description: str = ""
+    # studies this budget reproduces (None: every study in the top-level ``studies``)
+    studies: Optional[list[str]] = None
 
 
 @dataclass
@@ -249,11 +266,57 @@ class LfdConfig:
     seed: int = 0
     results_dir: str = "results"
     studies: list[str] = field(default_factory=lambda: ["sculpt_table1"])
+    scene: str = "default"
     paths: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):
+        parse_scene(self.scene, "scene")
+        if self.budget.studies is not None:
+            unknown = sorted(set(self.budget.studies) - set(self.studies))
+            if unknown:
+                raise ValueError(f"config key budget.studies names {unknown}, which are not in studies: {self.studies}")
         if self.seed < 0:
             raise ValueError(f"config key seed must be >= 0, got {self.seed}")
+
+
+def parse_scene(scene: Any, key: str = "scene") -> dict[str, float]:
+    """Task-parameter overrides of a test scene: ``"width_m=0.76,height_m=0.45"`` ->
+    ``{"width_m": 0.76, "height_m": 0.45}``; a mapping is checked and returned.
+
+    Values must be numbers (a size given as a string fails, naming the key).
+    """
+    if isinstance(scene, str):
+        if scene in ("", "default"):
+            return {}
+        out = {}
+        for part in scene.split(","):
+            k, sep, v = part.partition("=")
+            if not sep or not k:
+                raise ValueError(f"config key {key}: {scene!r} is not of the form 'param=value[,param=value]'")
+            try:
+                out[k.strip()] = float(v)
+            except ValueError:
+                raise ValueError(f"config key {key}: value of {k!r} must be a number, got {v!r}") from None
+        return out
+    items = dict(scene or {})
+    for k, v in items.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ValueError(f"config key {key}.{k} must be a number, got {v!r}")
+    return {str(k): float(v) for k, v in items.items()}
+
+
+def scene_override(label: str) -> str:
+    """Hydra override of a scene label: ``length_m=1.6`` -> ``scene='length_m=1.6'``."""
+    parse_scene(label)
+    return f"scene='{label}'"
+
+
+def scene_label(scene: Any) -> str:
+    """Directory-name part of a scene: ``{"length_m": 1.6}`` -> ``length_m=1.6``; ``{}`` -> ``default``."""
+    if isinstance(scene, str) and scene.startswith("{") and scene.endswith("}"):
+        return scene  # a Snakemake wildcard ("{scene}") passes through path templates
+    d = parse_scene(scene)
+    return ",".join(f"{k}={v:g}" for k, v in d.items()) or "default"
 
 
 def parse_variant(variant: str) -> list[str]:
@@ -263,7 +326,7 @@ def parse_variant(variant: str) -> list[str]:
     kv = [p.split("=", 1) for p in parts]
     if not kv or kv[0][0] != "method" or any(len(p) != 2 for p in kv):
         raise ValueError(f"config key study.variants: {variant!r} is not of the form 'method=<name>[,key=value...]'")
-    known = {"lr", "lwr", "lwpr", "gwdl"}
+    known = set(KNOWN_METHODS)
     if kv[0][1] not in known:
         raise ValueError(f"config key study.variants: unknown method {kv[0][1]!r} in {variant!r}; known: {sorted(known)}")
     return [f"method={kv[0][1]}"] + [f"method.params.{k}={v}" for k, v in kv[1:]]
@@ -368,6 +431,8 @@ SIM_SCHEMAS: dict[str, type] = {"sculpt": SculptSimConfig}
 
 def register_configs() -> None:
     """Register the schemas with Hydra's ConfigStore (idempotent)."""
+    if not OmegaConf.has_resolver("scene_label"):
+        OmegaConf.register_new_resolver("scene_label", scene_label)
     cs = ConfigStore.instance()
     cs.store(name="lfd_schema", node=LfdConfig)
     for name, node in TASK_SCHEMAS.items():

@@ -8,5 +8,7 @@ defaults:
 budget:
   name: ci
   description: tiny sizes for CI (seconds)
+  # every sculpting study and the two fast deformable ones
+  studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep, rope_tighten, whiteboard_erase]
 study:
   seeds: [0]

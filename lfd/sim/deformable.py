@@ -43,7 +43,7 @@ from lfd.sim.world import ControllerPlan, World, execute_plan
 log = logging.getLogger(__name__)
 
 __all__ = ["DEFAULTS", "STAGES", "TASKS", "synthesize", "plot_demos", "run_episode", "make_world",
-           "teacher_plan", "scene_cloud", "split_params", "demo_seed", "ControllerPlan"]
+           "teacher_plan", "scene_cloud", "split_params", "demo_seed", "ControllerPlan", "render_rgb"]
 
 
 @dataclass(frozen=True)
@@ -267,7 +267,8 @@ def _fmt(m: dict) -> str:
 
 
 def run_episode(task: str, params: dict | None, seed: int, controller_plan: ControllerPlan | dict,
-                stage: str | None = None, return_recording: bool = False) -> dict[str, Any]:
+                stage: str | None = None, return_recording: bool = False,
+                joint_space: bool = False, return_images: bool = False) -> dict[str, Any]:
     """Execute a (learned) plan in scene ``seed`` and return the task metrics.
 
     The scene is rebuilt exactly as :func:`scene_cloud` / :func:`synthesize`
@@ -287,6 +288,15 @@ def run_episode(task: str, params: dict | None, seed: int, controller_plan: Cont
         is passed to ``ControllerPlan.from_dict``.
     return_recording : bool
         Also return the recorded channels under ``"recording"``.
+    return_images : bool
+        Also return top-down RGB renders (TinyRenderer) of the scene before and
+        after the plan under ``"images"`` (``{"before", "after"}``, (H, W, 3) uint8).
+    joint_space : bool
+        Execute by joint-space variable impedance (paper 001, Sec. VI-D:
+        IK-optimised joint trajectory, ``Kθ = Jᵀ K J + Kθ,pd``; see
+        :func:`lfd.sim.joint_execution.execute_joint_plan`) instead of the
+        task-space controller. Needs the Panda arms (``mode: panda``, rope and
+        pipe); other worlds raise ``ValueError``.
 
     Returns
     -------
@@ -302,18 +312,49 @@ def run_episode(task: str, params: dict | None, seed: int, controller_plan: Cont
     """
     plan = controller_plan if isinstance(controller_plan, ControllerPlan) else ControllerPlan.from_dict(
         dict(controller_plan))
-    _, _, common = split_params(task, params)
+    world_p, _, common = split_params(task, params)
+    if joint_space:
+        mode = {**_spec(task).world_defaults, **world_p}.get("mode", "floating")
+        if mode != "panda":
+            raise ValueError(f"run_episode(joint_space=True) needs the Panda arms: set params mode: panda for task "
+                             f"{task!r} (got mode: {mode}; only tasks with a 'mode' parameter support it)")
+        from lfd.sim.joint_execution import execute_joint_plan
+    images = {}
     with make_world(task, params, seed, stage) as world:
         before = world.metrics()
-        ch, info = execute_plan(world, plan, record_every=_record_every(world, common))
+        if return_images:
+            images["before"] = render_rgb(world)
+        run = execute_joint_plan if joint_space else execute_plan
+        ch, info = run(world, plan, record_every=_record_every(world, common))
         after = world.metrics()
+        if return_images:
+            images["after"] = render_rgb(world)
     out: dict[str, Any] = dict(after)
+    if return_images:
+        out["images"] = images
     out.update({f"initial_{k}": v for k, v in before.items()})
     out["wall_s"] = info["wall_s"]
     out["steps_per_s"] = info["steps_per_s"]
     if return_recording:
         out["recording"] = ch
     return out
+
+
+def render_rgb(world: World, width: int = 400, height: int = 300) -> np.ndarray:
+    """Top-down RGB image (H, W, 3) uint8 of a world (its own camera if it has one)."""
+    import pybullet as p
+
+    from lfd.sim.pybullet_util import Camera
+
+    if hasattr(world, "camera"):
+        cam = world.camera()
+    else:  # the whiteboard: look down at the board centre
+        cam = Camera(eye=(0.0, -1e-3, 1.0), target=(0.0, 0.0, 0.0), up=(0, 1, 0))
+    cam = Camera(eye=tuple(cam.eye), target=tuple(cam.target), up=tuple(cam.up), width=width, height=height,
+                 fov_deg=cam.fov_deg, near=cam.near, far=cam.far)
+    img = p.getCameraImage(width, height, cam.view(), cam.projection(), renderer=p.ER_TINY_RENDERER,
+                           physicsClientId=world.cid)
+    return np.asarray(img[2], np.uint8).reshape(height, width, 4)[:, :, :3]
 
 
 def plan_from_demo(demo: Demo, Kp: float = 1500.0, damping_ratio: float = 1.0, mass_kg: float = 0.1,

@@ -71,6 +71,7 @@ __all__ = [
     "RopeWorld",
     "overhand_knot_curve",
     "resample_polyline",
+    "chord_resample",
     "crossings_xy",
     "circle_fit",
     "loop_diameter",
@@ -129,6 +130,37 @@ def resample_polyline(pts: np.ndarray, spacing: float) -> np.ndarray:
     n = max(1, int(round(s[-1] / spacing)))
     q = np.linspace(0.0, s[-1], n + 1)
     return np.stack([np.interp(q, s, pts[:, k]) for k in range(pts.shape[1])], 1)
+
+
+def chord_resample(pts: np.ndarray, chord: float) -> np.ndarray:
+    """Nodes along a polyline (n,3) whose consecutive Euclidean distances all equal ``chord``.
+
+    Arc-length resampling (:func:`resample_polyline`) cuts corners: across a
+    sharp bend two nodes end up closer than a segment length, and a chain of
+    rigid capsules built on them starts with open joints (the solver then
+    snaps them shut violently). Walking the polyline and placing each node at
+    exactly ``chord`` from the previous one avoids that; the last node lies
+    within ``chord`` of the polyline's end.
+    """
+    pts = np.asarray(pts, float)
+    out = [pts[0]]
+    cur = pts[0]
+    i, u0 = 0, 0.0  # position on the polyline: segment pts[i] -> pts[i+1], parameter u0
+    while i < len(pts) - 1:
+        a, b = pts[i], pts[i + 1]
+        d = b - a
+        A = float(d @ d)
+        if A > 0.0 and np.linalg.norm(b - cur) >= chord:
+            # |a + u d - cur| = chord has a root in [u0, 1]: take the largest one
+            f = a - cur
+            B, C = 2.0 * float(f @ d), float(f @ f) - chord * chord
+            u = (-B + math.sqrt(max(B * B - 4 * A * C, 0.0))) / (2 * A)
+            u0 = min(max(u, u0), 1.0)
+            cur = a + u0 * d
+            out.append(cur)
+        else:
+            i, u0 = i + 1, 0.0
+    return np.asarray(out)
 
 
 def _bezier(P0, P1, P2, P3, n=120):
@@ -322,6 +354,9 @@ class RopeWorld(World):
 
     def _build_chain(self, nodes: np.ndarray) -> None:
         cid, prm = self.cid, self.params
+        chords = np.linalg.norm(np.diff(nodes, axis=0), axis=1)
+        if np.max(np.abs(chords - self.L)) > 0.01 * self.L:
+            nodes = chord_resample(nodes, self.L)  # capsule joints must start closed
         n_seg = nodes.shape[0] - 1
         m = prm["line_density_kg_m"] * self.L
         col = p.createCollisionShape(p.GEOM_CAPSULE, radius=self.r, height=self.L - 2 * self.r, physicsClientId=cid)

@@ -43,7 +43,7 @@ def report(cfg: DictConfig, c: LfdConfig) -> Path:
         "Browse every run: `mlflow ui --backend-store-uri sqlite:///results/mlflow.db`.",
     ]
     bench = res / "benchmarks"
-    for study in c.studies:
+    for study in (c.budget.studies if c.budget.studies is not None else c.studies):
         node = OmegaConf.load(CONF_DIR / "study" / f"{study}.yaml")
         sdir = res / study
         name = node.get("table", "") or ("table1" if study == "sculpt_table1" else "table")

@@ -29,7 +29,9 @@ def hydra_compose(extra=()):
 
 BASE = hydra_compose()
 RESULTS = str(BASE.results_dir)
-STUDIES = {name: hydra_compose([f"study={name}"]) for name in BASE.studies}
+# the budget may reproduce a subset (budget=ci: the fast studies)
+STUDY_NAMES = list(BASE.budget.studies if BASE.budget.get("studies") is not None else BASE.studies)
+STUDIES = {name: hydra_compose([f"study={name}"]) for name in STUDY_NAMES}
 
 
 def conf_files(cfg, *groups):
@@ -103,7 +105,7 @@ def variant_cfg(variant, study=None):
 
 
 def generalization_studies():
-    return [n for n, c in STUDIES.items() if c.study.variants]
+    return [n for n, c in STUDIES.items() if c.study.variants and not c.study.task]
 
 
 # --- generalisation studies (used by sculpt.smk; GEN_CELL is defined there)

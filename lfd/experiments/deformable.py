@@ -1,0 +1,300 @@
+"""Warp-plus-gain executions on the deformable-object tasks (paper 001, Fig. 3, Sec. VII).
+
+One *cell* of a study is a test scene (a task at a size, a scene seed) and a
+method. The pipeline per test scene is:
+
+1. render the test scene's initial point cloud (:func:`lfd.sim.deformable.scene_cloud`);
+2. register every demonstration's initial cloud to it with TPS-RPM, warp the
+   demonstrated end-effector positions and forces, order the demos by
+   registration cost and DTW-align them to the closest one
+   (:func:`lfd.warped_demos.warp_and_align`) -- :func:`warp_to_scene`;
+3. build the controller plan of the method (:func:`controller_plan`):
+
+   ``ours``                 mean trajectory, mean force ``ū_t`` and the
+                            time-varying gains of the inverse-Wishart model
+                            (:func:`lfd.impedance.fit_variable_impedance`;
+                            K0p = 100, K0v = 20, wp = 0.1, wv = 10, σ = 1 s);
+   ``force_default_gains``  the same mean trajectory and ``ū_t`` with the
+                            robot's fixed default PD gains;
+   ``kinematic``            the mean trajectory with the default PD gains and
+                            no force term (the paper's prior, kinematics-only
+                            trajectory transfer);
+
+4. execute it in the rebuilt test scene (:func:`lfd.sim.deformable.run_episode`)
+   and read the task metrics from the final simulator state.
+
+Gripper commands (``grip``) and stage labels come from the reference (closest)
+demonstration, whose time axis the aligned demos share.
+
+Robot default gains
+-------------------
+The floating grippers (0.1 kg) have one standard position gain, ``1500 N/m``
+with critical damping (``2 sqrt(Kp m)`` = 24.5 N s/m): the stiffness the
+scripted teachers use for position-driven reaching on the rope, the pipe and
+the whiteboard. It plays the role of the PR2's standard high PD gains.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from ..data import Demo
+from ..impedance import ImpedancePlan, fit_variable_impedance
+from ..warped_demos import WarpedDemos, warp_and_align
+
+log = logging.getLogger(__name__)
+
+__all__ = ["METHODS", "LearnerSettings", "WarpResult", "warp_to_scene", "fit_plan", "controller_plan",
+           "scene_seed", "PRIMARY_METRICS"]
+
+#: Methods of the deformable studies, in table order.
+METHODS = ("ours", "force_default_gains", "kinematic")
+#: Labels used in tables.
+METHOD_LABELS = {"ours": "ours (learned gains + force)", "force_default_gains": "default gains + force",
+                 "kinematic": "kinematic only"}
+
+#: Headline metric(s) per task and stage: (metric key, table label, unit scale, unit, lower is better).
+PRIMARY_METRICS: dict[str, list[tuple[str, str, str, float, str, bool]]] = {
+    "rope": [("tighten", "loop_diameter_m", "final loop diameter", 100.0, "cm", True),
+             ("tighten", "tension_N", "rope tension", 1.0, "N", False)],
+    "pipe": [("wrap", "on_pipe", "stays on the pipe", 1.0, "fraction of seeds", False),
+             ("wrap", "slack_m", "slack", 100.0, "cm", True),
+             ("wrap", "contact_fraction", "contact with the pipe", 1.0, "-", False),
+             ("wrap", "tension_N", "rope tension", 1.0, "N", False)],
+    "towel": [("straighten", "coverage", "coverage after stage 1", 1.0, "-", False),
+              ("fold", "fold_error_m", "fold error after stage 2", 100.0, "cm", True)],
+    "whiteboard": [("erase", "erased_fraction", "erased fraction", 1.0, "-", False)],
+}
+
+
+def scene_seed(seed: int) -> int:
+    """Scene seed of the test scene of study seed ``seed`` (disjoint from the demo seeds)."""
+    from ..sim.deformable import demo_seed
+
+    return demo_seed(int(seed), 1000)
+
+
+@dataclass
+class LearnerSettings:
+    """Settings of the method and its baselines (defaults: the paper's, Sec. VII).
+
+    Parameters
+    ----------
+    sigma : float
+        Temporal window of the covariance estimate, s.
+    K0p, K0v : float
+        Prior position (N/m) and velocity (N s/m) gains.
+    wp, wv : float
+        Prior weights.
+    nu : float or None
+        Inverse-Wishart degrees of freedom (``None``: the library default).
+    default_Kp_N_m : float
+        The robot's standard position gain (baselines), N/m.
+    damping_ratio : float
+        Damping ratio of the default gains (``Kv = 2 ζ sqrt(Kp m)``).
+    robot_mass_kg : float
+        Mass of a floating gripper, kg (for the default damping).
+    """
+
+    sigma: float = 1.0
+    K0p: float = 100.0
+    K0v: float = 20.0
+    wp: float = 0.1
+    wv: float = 10.0
+    nu: float | None = None
+    default_Kp_N_m: float = 1500.0
+    damping_ratio: float = 1.0
+    robot_mass_kg: float = 0.1
+
+    def __post_init__(self):
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise ValueError(f"method parameter {f.name} must be a finite number, got {v!r}")
+            if f.name in ("sigma", "default_Kp_N_m", "robot_mass_kg", "damping_ratio") and v <= 0:
+                raise ValueError(f"method parameter {f.name} must be > 0, got {v}")
+            if v < 0:
+                raise ValueError(f"method parameter {f.name} must be >= 0, got {v}")
+
+    @classmethod
+    def from_dict(cls, d: dict | None) -> "LearnerSettings":
+        d = dict(d or {})
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown method parameter(s) {unknown}; known: {sorted(names)}")
+        return cls(**d)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class WarpResult:
+    """Demonstrations warped into one test scene and aligned (see :func:`warp_to_scene`).
+
+    Attributes
+    ----------
+    warped : WarpedDemos
+        Aligned warped positions ``q`` (D, T, 3 n_arms) m and forces ``u`` N.
+    grip : ndarray, shape (T, n_arms), int
+        Gripper commands of the reference demo.
+    stage : ndarray, shape (T,), int
+        Stage labels of the reference demo.
+    test_cloud : ndarray, shape (P, 3)
+        The test scene's (full-resolution) cloud.
+    demo_clouds : list of ndarray
+        The demos' initial clouds, input order.
+    demo_pos : list of ndarray
+        The demos' raw end-effector positions (T_d, n_arms, 3), input order.
+    n_arms : int
+    """
+
+    warped: WarpedDemos
+    grip: np.ndarray
+    stage: np.ndarray
+    test_cloud: np.ndarray
+    demo_clouds: list
+    demo_pos: list
+    n_arms: int
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        w = self.warped
+        out = {"t_s": w.t, "q_m": w.q, "u_N": w.u, "order": w.order, "costs": w.costs, "grip": self.grip,
+               "stage": self.stage, "test_cloud_m": self.test_cloud}
+        for k, (c, p) in enumerate(zip(self.demo_clouds, self.demo_pos)):
+            out[f"demo_cloud_{k}"] = c
+            out[f"demo_pos_{k}"] = p
+            out[f"warped_demo_cloud_{k}"] = w.warps[k].forward(c) if w.warps else c
+        return out
+
+    @classmethod
+    def from_arrays(cls, a: dict[str, np.ndarray]) -> "WarpResult":
+        D = a["q_m"].shape[0]
+        t = a["t_s"]
+        wd = WarpedDemos(t=t, q=a["q_m"], qd=np.gradient(a["q_m"], t, axis=1), u=a["u_N"], order=a["order"],
+                         costs=a["costs"], warps=[])
+        n_arms = a["q_m"].shape[2] // 3
+        return cls(wd, a["grip"].astype(int), a["stage"].astype(int), a["test_cloud_m"],
+                   [a[f"demo_cloud_{k}"] for k in range(D) if f"demo_cloud_{k}" in a],
+                   [a[f"demo_pos_{k}"] for k in range(D) if f"demo_pos_{k}" in a], n_arms)
+
+
+def _downsample(cloud: np.ndarray, voxel_m: float | None) -> np.ndarray:
+    if not voxel_m:
+        return cloud
+    from ..registration.pointcloud import voxel_downsample
+
+    return voxel_downsample(cloud, voxel_m)
+
+
+def warp_to_scene(demos: list[Demo], test_cloud: np.ndarray, *, registration: dict | None = None,
+                  voxel_m: float | None = None, window: int | None = None) -> WarpResult:
+    """Register, warp and align ``demos`` into the scene of ``test_cloud`` (Fig. 3, left half).
+
+    Parameters
+    ----------
+    demos : list of Demo
+        Demonstrations of one stage (``t_s``, ``pos_m`` (T, n_arms, 3),
+        ``force_N``, ``cloud_m``, ``grip``, ``stage``).
+    test_cloud : ndarray, shape (P, 3)
+        Test scene cloud, m.
+    registration : dict, optional
+        Keyword arguments of :func:`lfd.registration.tps_rpm`.
+    voxel_m : float, optional
+        Voxel size the clouds are downsampled to before registration (m);
+        the towel's dense cloud needs it, a rope's does not.
+    window : int, optional
+        Sakoe-Chiba band of the DTW (samples).
+
+    Returns
+    -------
+    WarpResult
+    """
+    if len(demos) < 2:
+        raise ValueError(f"need at least 2 demonstrations to learn gains, got {len(demos)}")
+    arms = {d["pos_m"].shape[1] for d in demos}
+    if len(arms) != 1:
+        raise ValueError(f"demonstrations have different numbers of arms: {sorted(arms)}")
+    n_arms = arms.pop()
+    test_cloud = np.asarray(test_cloud, float)
+    small = [{"t_s": d["t_s"], "pos_m": d["pos_m"], "force_N": d["force_N"],
+              "cloud_m": _downsample(d["cloud_m"], voxel_m)} for d in demos]
+    wd = warp_and_align(small, _downsample(test_cloud, voxel_m), window=window, registration=registration)
+    ref = demos[int(wd.order[0])]
+    T = wd.t.shape[0]
+    grip = ref["grip"] if "grip" in ref else np.ones((T, n_arms), int)
+    stage = ref["stage"]
+    if grip.shape[0] != T or stage.shape[0] != T:
+        raise ValueError(f"reference demo has {grip.shape[0]} grip / {stage.shape[0]} stage samples, the aligned "
+                         f"demos {T}")
+    return WarpResult(wd, np.asarray(grip, int), np.asarray(stage, int), test_cloud,
+                      [np.asarray(d["cloud_m"], float) for d in demos], [np.asarray(d["pos_m"], float) for d in demos],
+                      n_arms)
+
+
+def fit_plan(warp: WarpResult, settings: LearnerSettings) -> ImpedancePlan:
+    """Mean trajectory, mean force and time-varying gains (Sec. VI) of the warped demos."""
+    kw: dict[str, Any] = dict(sigma=settings.sigma, K0p=settings.K0p, K0v=settings.K0v, wp=settings.wp,
+                              wv=settings.wv)
+    if settings.nu is not None:
+        kw["nu"] = settings.nu
+    return fit_variable_impedance(warp.warped.as_mapping(), **kw)
+
+
+def _arm_blocks(K: np.ndarray, n_arms: int) -> np.ndarray:
+    """(T, 3n, 3n) -> (T, n, 3, 3): the per-arm diagonal blocks (no cross-arm coupling)."""
+    T = K.shape[0]
+    out = np.empty((T, n_arms, 3, 3))
+    for a in range(n_arms):
+        out[:, a] = K[:, 3 * a:3 * a + 3, 3 * a:3 * a + 3]
+    return out
+
+
+def controller_plan(warp: WarpResult, method: str, settings: LearnerSettings,
+                    impedance: ImpedancePlan | None = None):
+    """The :class:`~lfd.sim.world.ControllerPlan` of ``method`` for one warped scene.
+
+    Parameters
+    ----------
+    warp : WarpResult
+    method : {"ours", "force_default_gains", "kinematic"}
+    settings : LearnerSettings
+    impedance : ImpedancePlan, optional
+        A plan already fitted by :func:`fit_plan` (fitted here if omitted).
+
+    Returns
+    -------
+    plan : ControllerPlan
+    impedance : ImpedancePlan
+        The fitted model (its mean trajectory is shared by all methods).
+    """
+    from ..sim.world import ControllerPlan
+
+    if method not in METHODS:
+        raise ValueError(f"unknown deformable method {method!r}; known: {list(METHODS)}")
+    imp = impedance if impedance is not None else fit_plan(warp, settings)
+    n = warp.n_arms
+    T = imp.n_steps
+    t = imp.t - imp.t[0]
+    pos = imp.q_mean.reshape(T, n, 3)
+    vel = imp.qd_mean.reshape(T, n, 3)
+    if method == "ours":
+        force = imp.u_mean.reshape(T, n, 3)
+        Kp, Kv = _arm_blocks(imp.Kp, n), _arm_blocks(imp.Kv, n)
+    else:
+        force = imp.u_mean.reshape(T, n, 3) if method == "force_default_gains" else np.zeros((T, n, 3))
+        kp = settings.default_Kp_N_m
+        kv = 2.0 * settings.damping_ratio * math.sqrt(kp * settings.robot_mass_kg)
+        Kp = np.broadcast_to(kp * np.eye(3), (T, n, 3, 3)).copy()
+        Kv = np.broadcast_to(kv * np.eye(3), (T, n, 3, 3)).copy()
+    plan = ControllerPlan(t, pos, vel, force, Kp, Kv, warp.grip, warp.stage,
+                          meta={"method": method, **settings.to_dict()})
+    return plan, imp

@@ -1,0 +1,129 @@
+"""Figures of the deformable-object studies (paper 001): Fig. 2 and Fig. 5 look-alikes, sweeps, images."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg", force=False)
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .sculpt import save_figure  # noqa: E402,F401  (atomic save, shared)
+
+__all__ = ["plot_gains", "plot_warped", "plot_metric_sweep", "plot_before_after", "placeholder", "save_figure"]
+
+AXES = "xyz"
+
+
+def plot_gains(arrays: dict, stage: str, title: str = ""):
+    """Fig. 5 look-alike: learned stiffness Kp over time per axis and arm, stages shaded.
+
+    ``arrays`` holds ``<stage>.t_s`` (T,), ``<stage>.Kp`` (T, 3 n_arms) N/m (the
+    diagonal of the learned gains) and ``<stage>.stage`` (T,) (an ``execute`` cell's ``plan.npz``).
+    """
+    t = np.asarray(arrays[f"{stage}.t_s"])
+    t = t - t[0]
+    kp = np.asarray(arrays[f"{stage}.Kp"])
+    st = np.asarray(arrays[f"{stage}.stage"])
+    n_arms = kp.shape[1] // 3
+    fig, axes = plt.subplots(n_arms, 1, figsize=(8, 2.6 * n_arms), sharex=True, squeeze=False)
+    for a in range(n_arms):
+        ax = axes[a, 0]
+        for j in range(3):
+            ax.plot(t, kp[:, 3 * a + j], label=f"Kp {AXES[j]}")
+        edges = np.flatnonzero(np.diff(st)) + 1
+        for e in edges:
+            ax.axvline(t[e], color="k", ls="--", lw=0.8)
+        for s in np.unique(st):
+            idx = np.flatnonzero(st == s)
+            ax.text(t[idx].mean(), ax.get_ylim()[1] * 0.92 if ax.get_ylim()[1] > 0 else 1, f"stage {s}",
+                    ha="center", fontsize=8)
+        ax.set_ylabel(f"arm {a}: Kp (N/m)")
+        ax.legend(fontsize=8, loc="upper right")
+    axes[-1, 0].set_xlabel("t (s)")
+    fig.suptitle(title or "learned stiffness over time")
+    fig.tight_layout()
+    return fig
+
+
+def plot_warped(arrays: dict, title: str = ""):
+    """Fig. 2 look-alike: demo clouds and trajectories, and the same warped into the test scene (top view).
+
+    ``arrays`` is a ``warp`` output (``test_cloud_m``, ``demo_cloud_k``,
+    ``warped_demo_cloud_k``, ``demo_pos_k``, ``q_m`` (D, T, 3 n_arms), ``order``).
+    """
+    fig, (a0, a1) = plt.subplots(1, 2, figsize=(12, 5))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    k = 0
+    while f"demo_cloud_{k}" in arrays:
+        c = arrays[f"demo_cloud_{k}"]
+        a0.scatter(c[:, 0], c[:, 1], s=1, color=colors[k % len(colors)], alpha=0.4)
+        pos = arrays[f"demo_pos_{k}"]
+        for arm in range(pos.shape[1]):
+            a0.plot(pos[:, arm, 0], pos[:, arm, 1], color=colors[k % len(colors)], lw=1, ls="-" if arm == 0 else "--")
+        if f"warped_demo_cloud_{k}" in arrays:
+            wc = arrays[f"warped_demo_cloud_{k}"]
+            a1.scatter(wc[:, 0], wc[:, 1], s=1, color=colors[k % len(colors)], alpha=0.25)
+        k += 1
+    tc = arrays["test_cloud_m"]
+    a1.scatter(tc[:, 0], tc[:, 1], s=2, color="0.2", label="test scene cloud")
+    q = arrays["q_m"]
+    order = arrays["order"]
+    n_arms = q.shape[2] // 3
+    for d in range(q.shape[0]):
+        col = colors[int(order[d]) % len(colors)]
+        for arm in range(n_arms):
+            a1.plot(q[d, :, 3 * arm], q[d, :, 3 * arm + 1], color=col, lw=1, ls="-" if arm == 0 else "--",
+                    label=f"demo {int(order[d])} warped" if arm == 0 else None)
+    for ax, ttl in ((a0, "demonstrations (their own scenes)"), (a1, "warped into the test scene")):
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_title(ttl)
+    a1.legend(fontsize=7, loc="best")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_metric_sweep(summary, column: str, title: str = "", scale: float = 1.0, unit: str = "",
+                      variant_order=None):
+    """Metric (mean ± sd over seeds) against the scene, one line per method variant."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    variants = variant_order or list(dict.fromkeys(summary.variant))
+    scenes = list(dict.fromkeys(summary.scene))
+
+    def _x(sc):
+        vals = [float(p.split("=")[1]) for p in sc.split(",") if "=" in p]
+        return vals[0] if vals else 0.0
+
+    xs = np.array([_x(s) for s in scenes])
+    for v in variants:
+        sub = summary[summary.variant == v].set_index("scene").reindex(scenes)
+        m = sub[f"{column}.mean"].to_numpy(float) * scale
+        sd = sub[f"{column}.sd"].to_numpy(float) * scale
+        ax.errorbar(xs, m, yerr=sd, marker="o", capsize=3, label=v.replace("method=", ""))
+    ax.set_xlabel(scenes[0].split("=")[0] if scenes and "=" in scenes[0] else "scene")
+    ax.set_ylabel(f"{column} ({unit})")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_before_after(before: np.ndarray, after: np.ndarray, title: str = ""):
+    """Two rendered RGB images side by side."""
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    for ax, img, ttl in zip(axes, (before, after), ("before", "after")):
+        ax.imshow(img)
+        ax.set_title(ttl)
+        ax.axis("off")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def placeholder(text: str):
+    fig = plt.figure(figsize=(4, 2))
+    fig.text(0.5, 0.5, text, ha="center", va="center")
+    return fig

@@ -1,0 +1,585 @@
+"""Joint-space execution of a task-space variable-impedance plan on Panda arms (paper 001, Sec. VI-D).
+
+A learned (or scripted) :class:`~lfd.sim.world.ControllerPlan` holds a mean
+end-effector trajectory ``x̄_t``, velocities, feed-forward forces ``ū_t`` and
+time-varying task-space gains ``Kp_t``, ``Kv_t``. The paper does not follow it
+by Jacobian-transpose control (which can drive the arm into singularities) but
+
+1. optimises a joint trajectory ``Θ = [θ_1 ... θ_T]`` that reproduces ``x̄_t``
+   within the joint limits (:func:`joint_trajectory`: damped-least-squares IK
+   warm-started along the path, then a smoothing Gauss-Newton pass),
+2. converts the gains with the Jacobian at the planned angles (Sec. VI-D)::
+
+       Kθp_t = J(θ_t)ᵀ Kp_t J(θ_t) + Kθp,pd
+       Kθv_t = J(θ_t)ᵀ Kv_t J(θ_t) + Kθv,pd
+
+   (:func:`joint_plan`, through :func:`lfd.impedance.to_joint_space`), and
+3. applies, every physics step (:func:`execute_joint_plan`)::
+
+       τ = Kθp_t (θ_t − θ) + Kθv_t (θ̇_t − θ̇) + J(θ)ᵀ ū_t        (+ g(θ) by PandaArms.step)
+
+   with the feed-forward mapped at the *observed* angles θ, as in
+   :func:`lfd.impedance.joint_torque`.
+
+Our plans command positions only, so ``J`` is the 3x7 linear (fingertip
+position) Jacobian; the orientation and the one redundant degree of freedom
+are held by the low PD gains ``Kθ·,pd`` around a θ_t whose IK target included
+the orientation (the plan's ``quat_xyzw`` or the robot's ``quat_des``,
+fingers down).
+
+Default PD gains
+----------------
+The paper sets ``Kθ·,pd`` to "1 % of the robot's defaults". For the Franka
+Panda we take as defaults the joint impedance of libfranka's
+``joint_impedance_control`` example, ``K = [600, 600, 600, 600, 250, 150, 50]``
+N m/rad and ``D = [50, 50, 50, 50, 30, 25, 15]`` N m s/rad, so
+``Kθp,pd = [6, 6, 6, 6, 2.5, 1.5, 0.5]`` N m/rad and
+``Kθv,pd = [0.5, 0.5, 0.5, 0.5, 0.3, 0.25, 0.15]`` N m s/rad
+(:data:`DEFAULT_KP_PD`, :data:`DEFAULT_KV_PD`). In simulation gravity is
+compensated exactly by the model, so these gains only have to hold the null
+space and the wrist orientation against inertial coupling, and they do: with
+zero task gains the arms hold their pose to < 1 µm over 1 s (without gravity
+compensation the same gains let them sag by ~0.8 m); on the full rope teacher
+plan (seed 0) the fingertip orientation deviates by up to 0.14 rad from
+fingers-down during the pull (the task-space controller's 30 N m/rad
+orientation hold: 0.07 rad), the reach tracks within 4 mm and the knot
+tightens like under task-space control (loop 0.099 -> 0.015 m vs 0.018 m).
+We therefore keep the paper's 1 %.
+
+Units are SI (m, rad, s, N, N m).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from lfd.impedance import ImpedancePlan, to_joint_space
+from lfd.sim.pybullet_util import quat_error_rotvec
+from lfd.sim.robot import PandaArms
+from lfd.sim.world import ControllerPlan, World
+
+log = logging.getLogger(__name__)
+
+__all__ = [
+    "PANDA_DEFAULT_KP",
+    "PANDA_DEFAULT_KV",
+    "DEFAULT_KP_PD",
+    "DEFAULT_KV_PD",
+    "JointPlan",
+    "joint_limits",
+    "joint_trajectory",
+    "joint_plan",
+    "execute_joint_plan",
+    "panda_arms_of",
+]
+
+#: Franka Panda joint stiffness of libfranka's joint impedance example, N m/rad.
+PANDA_DEFAULT_KP = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
+#: Franka Panda joint damping of libfranka's joint impedance example, N m s/rad.
+PANDA_DEFAULT_KV = np.array([50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0])
+#: Null-space / orientation PD stiffness Kθp,pd: 1 % of the defaults (paper 001, Sec. VI-D), N m/rad.
+DEFAULT_KP_PD = 0.01 * PANDA_DEFAULT_KP
+#: Null-space / orientation PD damping Kθv,pd: 1 % of the defaults, N m s/rad.
+DEFAULT_KV_PD = 0.01 * PANDA_DEFAULT_KV
+
+
+# ------------------------------------------------------------------------------------------
+# kinematics helpers
+# ------------------------------------------------------------------------------------------
+def joint_limits(arms: PandaArms) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper limits (7,) rad of the arm joints, read from the URDF (``p.getJointInfo``)."""
+    lo = np.empty(7)
+    hi = np.empty(7)
+    for i, j in enumerate(arms.ARM_JOINTS):
+        info = p.getJointInfo(arms.ids[0], j, physicsClientId=arms.cid)
+        lo[i], hi[i] = info[8], info[9]
+    return lo, hi
+
+
+class _ScratchKinematics:
+    """Forward kinematics of ``arms`` at candidate joint angles, on the world's own client.
+
+    :meth:`fk` resets the arm's joints to the candidate angles
+    (``resetJointStatesMultiDof``) and reads the fingertip frame; on exit the
+    positions and velocities of every joint of every arm (fingers included)
+    are restored exactly (float64), so the simulation continues as if nothing
+    happened (the arms have no contacts; the rope and constraints are
+    untouched). Loading kinematic copies on a second client would cost a
+    URDF load per call (~1 s) and ``getBasePositionAndOrientation`` reports
+    the base's inertial frame, not its URDF frame. PyBullet reports link
+    states in single precision (~1e-7 m here), far below the IK tolerances.
+    """
+
+    def __init__(self, arms: PandaArms):
+        self.arms = arms
+        self.cid = arms.cid
+        self.ee = arms.EE_LINK
+        self._saved = []
+        for b in arms.ids:
+            js = [j for j in range(p.getNumJoints(b, physicsClientId=self.cid))
+                  if p.getJointInfo(b, j, physicsClientId=self.cid)[2] != p.JOINT_FIXED]
+            st = p.getJointStates(b, js, physicsClientId=self.cid)
+            self._saved.append((b, js, [s[0] for s in st], [s[1] for s in st]))
+        self._arm_joints = list(arms.ARM_JOINTS)
+
+    def fk(self, k: int, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Fingertip position (3,) m and orientation (4,) xyzw of arm ``k`` at joint angles ``q`` (7,)."""
+        b = self.arms.ids[k]
+        p.resetJointStatesMultiDof(b, self._arm_joints, [[float(v)] for v in q], physicsClientId=self.cid)
+        ls = p.getLinkState(b, self.ee, computeForwardKinematics=True, physicsClientId=self.cid)
+        return np.asarray(ls[4]), np.asarray(ls[5])
+
+    def close(self) -> None:
+        """Restore the saved joint positions and velocities."""
+        for b, js, q, qd in self._saved:
+            for j, qj, vj in zip(js, q, qd):
+                p.resetJointState(b, j, qj, vj, physicsClientId=self.cid)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _third_difference(t: np.ndarray) -> sp.csr_matrix:
+    """Sparse (T-3, T) operator mapping samples on a (non-uniform) grid ``t`` to third derivatives (jerk)."""
+    h = np.diff(t)
+    h0, h1 = h[:-1], h[1:]
+    rows = np.repeat(np.arange(t.size - 2), 3)
+    cols = (np.arange(t.size - 2)[:, None] + np.arange(3)[None]).ravel()
+    c = 2.0 / (h0 + h1)
+    vals = np.stack([c / h0, -c * (1.0 / h0 + 1.0 / h1), c / h1], 1).ravel()
+    D2 = sp.csr_matrix((vals, (rows, cols)), shape=(t.size - 2, t.size))  # second derivative at t[1:-1]
+    tm = t[1:-1]
+    D1 = sp.diags([-1.0 / np.diff(tm), 1.0 / np.diff(tm)], [0, 1], shape=(tm.size - 1, tm.size))
+    return (D1 @ D2).tocsr()
+
+
+# ------------------------------------------------------------------------------------------
+# IK trajectory optimisation
+# ------------------------------------------------------------------------------------------
+def joint_trajectory(arms: PandaArms, pos_m, quat_xyzw, t_s, q_start, *, tol_m: float = 0.02,
+                     rot_weight_m: float = 0.2, smooth_s: float = 0.015, lever_m: float = 0.5,
+                     damping_m: float = 0.01, max_iters: int = 100, limit_margin_rad: float = 0.2,
+                     limit_gain: float = 0.05, gn_iters: int = 3, return_info: bool = False):
+    """Joint trajectory reproducing an end-effector path within the joint limits (IK optimisation).
+
+    Two passes per arm:
+
+    1. **Per-step damped least squares IK**, warm-started from the previous
+       step's solution (``q_start`` for the first): iterate
+       ``Δθ = Aᵀ (A Aᵀ + λ² I)⁻¹ e + N α g``, where ``A`` stacks the linear
+       Jacobian rows and the angular rows scaled by ``rot_weight_m`` (from
+       :meth:`PandaArms.jacobian`), ``e`` the position error and the scaled
+       rotation-vector error (forward kinematics on the world's client with
+       the joint states restored afterwards, see :class:`_ScratchKinematics`),
+       ``λ = damping_m``, ``N = I − A⁺A`` the null-space projector and ``g`` a joint-limit repulsion active within
+       ``limit_margin_rad`` of a URDF limit; the result is clipped to the
+       limits.
+    2. **Smoothing**: ``gn_iters`` Gauss-Newton steps on
+       ``Σ_t ||W (x̄_t − FK(θ_t))||² + (lever_m smooth_s³)² Σ_t ||d³θ/dt³||²``
+       (jerk by third differences on ``t_s``; a small Levenberg-Marquardt
+       term keeps each step local and pins θ_0 where the robot starts), each
+       linearised at the current θ and followed by clipping to the limits.
+       ``W`` weights the position rows by 1 and the rotation rows by
+       ``rot_weight_m``; ``lever_m`` converts joint to end-effector motion (a
+       typical Panda lever arm). For a task-space signal this is a low-pass
+       ``1 / (1 + (ω smooth_s)⁶)`` with cut-off ``1/smooth_s`` rad/s (about
+       10 Hz for the default 15 ms); a jerk rather than an acceleration
+       penalty keeps the pass band flatter (fast reaches lag less) for the
+       same suppression of per-sample jitter. Measured on a 21 cm
+       minimum-jerk reach sampled at 10 ms: in 1 s, FK error 3e-5 m and the
+       same peak joint acceleration as per-step IK (4.2 rad/s²); with 0.3 mm
+       white jitter on the targets, per-step IK reaches 100 rad/s², the
+       smoothed trajectory 5 rad/s² (FK error 0.9 mm); in 0.2 s (1.6 m/s
+       peak), FK error 2.7 mm. ``smooth_s = 0`` skips the pass.
+
+    Parameters
+    ----------
+    arms : PandaArms
+        The arms; forward kinematics is evaluated on their client, whose joint
+        states are restored on return.
+    pos_m : ndarray, shape (T, n_arms, 3)
+        Target fingertip positions, m.
+    quat_xyzw : ndarray, shape (T, n_arms, 4), or None
+        Target orientations (x, y, z, w); ``None`` solves for positions only.
+    t_s : ndarray, shape (T,)
+        Strictly increasing times, s.
+    q_start : ndarray, shape (n_arms, 7)
+        Joint angles (rad) the first IK step starts from (the arm's current ones).
+    tol_m : float
+        Largest acceptable position error |FK(θ_t) − x̄_t|, m.
+    rot_weight_m : float
+        Weight of a 1 rad orientation error relative to 1 m of position error, m/rad.
+    smooth_s : float
+        Smoothing time scale, s (0: no smoothing pass).
+    lever_m : float
+        Lever arm converting joint accelerations into task-space ones, m/rad.
+    damping_m : float
+        DLS damping λ, m.
+    max_iters : int
+        IK iterations per time step.
+    limit_margin_rad : float
+        Distance to a joint limit below which the null-space repulsion acts, rad.
+    limit_gain : float
+        Step (rad per iteration) of the null-space repulsion at the limit.
+    gn_iters : int
+        Gauss-Newton iterations of the smoothing pass.
+    return_info : bool
+        Also return a dict with ``fk_error_m`` (T, n_arms) m, ``max_fk_error_m``,
+        ``rot_error_rad`` (T, n_arms) (NaN without ``quat_xyzw``) and
+        ``ik_iters`` (total IK iterations).
+
+    Returns
+    -------
+    theta : ndarray, shape (T, n_arms, 7)
+        Joint angles, rad, within the URDF limits.
+    info : dict
+        Only with ``return_info``.
+
+    Raises
+    ------
+    ValueError
+        On bad shapes, or when a target cannot be reached within ``tol_m``
+        (message names the arm, the time and the error).
+    """
+    pos_m = np.asarray(pos_m, float)
+    t_s = np.asarray(t_s, float)
+    if pos_m.ndim != 3 or pos_m.shape[1:] != (arms.n_arms, 3):
+        raise ValueError(f"pos_m must have shape (T, {arms.n_arms}, 3), got {pos_m.shape}")
+    T = pos_m.shape[0]
+    if t_s.shape != (T,) or T < 2 or np.any(np.diff(t_s) <= 0):
+        raise ValueError(f"t_s must be strictly increasing with shape ({T},), got shape {t_s.shape}")
+    quat = None if quat_xyzw is None else np.asarray(quat_xyzw, float).reshape(T, arms.n_arms, 4)
+    q_start = np.asarray(q_start, float).reshape(arms.n_arms, 7)
+    for name, a in (("pos_m", pos_m), ("q_start", q_start)) + ((("quat_xyzw", quat),) if quat is not None else ()):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} contains NaN/inf")
+    lo, hi = joint_limits(arms)
+    eps = 1e-4
+    lo_c, hi_c = lo + eps, hi - eps
+    n_rows = 3 if quat is None else 6
+    W = np.r_[np.ones(3), np.full(n_rows - 3, rot_weight_m)]
+    theta = np.empty((T, arms.n_arms, 7))
+    total_iters = 0
+
+    def residual(sh, k, t, q):
+        x, qu = sh.fk(k, q)
+        e = pos_m[t, k] - x
+        if quat is not None:
+            e = np.r_[e, quat_error_rotvec(quat[t, k], qu)]
+        return e
+
+    with _ScratchKinematics(arms) as sh:
+        for k in range(arms.n_arms):
+            q = np.clip(q_start[k], lo_c, hi_c)
+            for t in range(T):
+                for it in range(max_iters):
+                    e = residual(sh, k, t, q)
+                    d_lo, d_hi = q - lo, hi - q
+                    g = (np.clip(limit_margin_rad - d_lo, 0, None) - np.clip(limit_margin_rad - d_hi, 0, None))
+                    g /= limit_margin_rad
+                    # converged on the task; near a limit, take at least one null-space step first
+                    if np.linalg.norm(e[:3]) < 1e-5 and (n_rows == 3 or np.linalg.norm(e[3:]) < 1e-4) \
+                            and (it > 0 or not g.any()):
+                        break
+                    J = arms.jacobian(k, q)[:n_rows]
+                    A = W[:, None] * J
+                    We = W * e
+                    AAt = A @ A.T
+                    dq = A.T @ np.linalg.solve(AAt + damping_m**2 * np.eye(n_rows), We)
+                    if g.any():
+                        N = np.eye(7) - np.linalg.pinv(A) @ A
+                        dq += N @ (limit_gain * g)
+                    step = np.abs(dq).max()
+                    if step > 0.2:
+                        dq *= 0.2 / step
+                    q = np.clip(q + dq, lo_c, hi_c)
+                    if step < 1e-9:
+                        break
+                total_iters += it + 1
+                err = float(np.linalg.norm(residual(sh, k, t, q)[:3]))
+                if err > tol_m:
+                    raise ValueError(
+                        f"joint_trajectory: target of arm {k} at t={t_s[t]:.3f} s is unreachable: "
+                        f"IK position error {err:.4f} m > tol_m={tol_m} m (target {np.round(pos_m[t, k], 4).tolist()} "
+                        f"m); move the target into the Panda's workspace (~0.85 m from its base) or raise tol_m"
+                    )
+                theta[t, k] = q
+
+            if smooth_s > 0 and T >= 4:
+                theta[:, k] = _smooth(arms, sh, k, theta[:, k], t_s, residual, W, n_rows,
+                                      lever_m * smooth_s**3, gn_iters, lo_c, hi_c)
+
+        fk_err = np.empty((T, arms.n_arms))
+        rot_err = np.full((T, arms.n_arms), np.nan)
+        for k in range(arms.n_arms):
+            for t in range(T):
+                e = residual(sh, k, t, theta[t, k])
+                fk_err[t, k] = np.linalg.norm(e[:3])
+                if quat is not None:
+                    rot_err[t, k] = np.linalg.norm(e[3:])
+    worst = np.unravel_index(int(np.argmax(fk_err)), fk_err.shape)
+    if fk_err[worst] > tol_m:
+        raise ValueError(
+            f"joint_trajectory: target of arm {worst[1]} at t={t_s[worst[0]]:.3f} s is unreachable after "
+            f"smoothing: position error {fk_err[worst]:.4f} m > tol_m={tol_m} m; lower smooth_s or raise tol_m"
+        )
+    log.info("joint_trajectory: %d steps x %d arms, max FK error %.2e m, %d IK iterations", T, arms.n_arms,
+             fk_err.max(), total_iters)
+    if return_info:
+        return theta, {"fk_error_m": fk_err, "max_fk_error_m": float(fk_err.max()), "rot_error_rad": rot_err,
+                       "ik_iters": int(total_iters)}
+    return theta
+
+
+def _smooth(arms, sh, k, th, t_s, residual, W, n_rows, jerk_scale, gn_iters, lo_c, hi_c):
+    """Gauss-Newton smoothing of one arm's joint trajectory ``th`` (T, 7); see :func:`joint_trajectory`."""
+    T = th.shape[0]
+    D = _third_difference(t_s) * jerk_scale  # (m s^3 / rad) * rad/s^3 -> m
+    S = sp.kron(D.T @ D, sp.identity(7), format="csr")
+    lm = np.full(T, 1e-6)
+    lm[0] = 1e3  # pin θ_0 (the robot starts there)
+    L = sp.diags(np.repeat(lm, 7))
+    th = th.copy()
+    for _ in range(gn_iters):
+        blocks, rhs = [], np.empty(T * 7)
+        for t in range(T):
+            e = residual(sh, k, t, th[t])
+            A = W[:, None] * arms.jacobian(k, th[t])[:n_rows]
+            blocks.append(A.T @ A)
+            rhs[7 * t: 7 * t + 7] = A.T @ (W * e)
+        H = sp.block_diag(blocks, format="csr") + S + L
+        rhs -= S @ th.ravel()
+        delta = spla.spsolve(H.tocsc(), rhs).reshape(T, 7)
+        th = np.clip(th + delta, lo_c, hi_c)
+    return th
+
+
+# ------------------------------------------------------------------------------------------
+# joint plan
+# ------------------------------------------------------------------------------------------
+@dataclass
+class JointPlan:
+    """A task-space plan converted to joint space (Sec. VI-D).
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (T,)
+        Plan times, s.
+    theta : ndarray, shape (T, n_arms, 7)
+        Planned joint angles θ_t, rad.
+    thetad : ndarray, shape (T, n_arms, 7)
+        Planned joint velocities θ̇_t (``np.gradient`` of θ over ``t_s``), rad/s.
+    Kp_theta : ndarray, shape (T, n_arms, 7, 7)
+        Joint stiffness ``J(θ_t)ᵀ Kp_t J(θ_t) + Kθp,pd``, N m/rad.
+    Kv_theta : ndarray, shape (T, n_arms, 7, 7)
+        Joint damping ``J(θ_t)ᵀ Kv_t J(θ_t) + Kθv,pd``, N m s/rad.
+    force_N : ndarray, shape (T, n_arms, 3)
+        Task-space feed-forward force ū_t, N (mapped by ``J(θ)ᵀ`` at execution).
+    grip : ndarray, shape (T, n_arms), int
+        Gripper commands.
+    stage : ndarray, shape (T,), int
+        Stage indices.
+    fk_error_m : ndarray, shape (T, n_arms)
+        |FK(θ_t) − x̄_t|, m.
+    jacobian : ndarray, shape (T, n_arms, 3, 7)
+        Linear fingertip Jacobians ``J(θ_t)``, m/rad.
+    """
+
+    t_s: np.ndarray
+    theta: np.ndarray
+    thetad: np.ndarray
+    Kp_theta: np.ndarray
+    Kv_theta: np.ndarray
+    force_N: np.ndarray
+    grip: np.ndarray
+    stage: np.ndarray
+    fk_error_m: np.ndarray
+    jacobian: np.ndarray
+
+    @property
+    def max_fk_error_m(self) -> float:
+        """Largest |FK(θ_t) − x̄_t| over time and arms, m."""
+        return float(np.max(self.fk_error_m))
+
+
+def panda_arms_of(world: World) -> PandaArms:
+    """The :class:`PandaArms` of ``world``'s robot; ``ValueError`` unless the world runs in ``mode: panda``."""
+    arms = getattr(world.robot, "arms", None)
+    if not isinstance(arms, PandaArms):
+        raise ValueError(
+            f"joint-space execution needs Franka Panda arms, but {type(world).__name__}'s robot is "
+            f"{type(world.robot).__name__}: build the world with params {{'mode': 'panda'}} (mode: panda)"
+        )
+    return arms
+
+
+def joint_plan(world: World, plan: ControllerPlan, kp_pd=DEFAULT_KP_PD, kv_pd=DEFAULT_KV_PD,
+               **ik_kw) -> JointPlan:
+    """Convert a task-space plan into a joint-space impedance plan for ``world``'s Panda arms.
+
+    θ_t comes from :func:`joint_trajectory` started at the arms' current joint
+    angles, with the plan's ``quat_xyzw`` as orientation targets, else the
+    robot's ``quat_des`` (fingers down); θ̇_t = ``np.gradient(θ, t_s)``; the
+    gains follow Sec. VI-D, ``Kθp_t = J(θ_t)ᵀ Kp_t J(θ_t) + Kθp,pd`` and
+    ``Kθv_t = J(θ_t)ᵀ Kv_t J(θ_t) + Kθv,pd``, computed per arm by
+    :func:`lfd.impedance.to_joint_space` with the linear 3x7 Jacobian.
+
+    Parameters
+    ----------
+    world : World
+        A world in ``mode: panda`` (its robot a :class:`~lfd.sim.robot.PandaTaskSpace`).
+    plan : ControllerPlan
+        Task-space plan (T samples).
+    kp_pd : float or ndarray, shape (7,) or (7, 7)
+        Joint PD stiffness Kθp,pd, N m/rad (default :data:`DEFAULT_KP_PD`, 1 % of the Panda defaults).
+    kv_pd : float or ndarray, shape (7,) or (7, 7)
+        Joint PD damping Kθv,pd, N m s/rad (default :data:`DEFAULT_KV_PD`).
+    **ik_kw
+        Passed to :func:`joint_trajectory` (``tol_m``, ``smooth_s``, ...).
+
+    Returns
+    -------
+    JointPlan
+    """
+    arms = panda_arms_of(world)
+    n = arms.n_arms
+    if plan.n_arms != n:
+        raise ValueError(f"plan has {plan.n_arms} arms, the world's robot has {n}")
+    T = plan.t_s.size
+    if plan.quat_xyzw is not None:
+        quat = plan.quat_xyzw
+    else:
+        quat = np.broadcast_to(np.asarray(world.robot.quat_des, float).reshape(1, n, 4), (T, n, 4))
+    q_start, _ = arms.joint_state()
+    theta, info = joint_trajectory(arms, plan.pos_m, quat, plan.t_s, q_start, return_info=True, **ik_kw)
+    thetad = np.gradient(theta, plan.t_s, axis=0)
+    J = np.empty((T, n, 3, 7))
+    for t in range(T):
+        for k in range(n):
+            J[t, k] = arms.jacobian(k, theta[t, k])[:3]
+    Kp_theta = np.empty((T, n, 7, 7))
+    Kv_theta = np.empty((T, n, 7, 7))
+    for k in range(n):
+        ip = ImpedancePlan(t=plan.t_s, q_mean=plan.pos_m[:, k], qd_mean=plan.vel_m_s[:, k],
+                           u_mean=plan.force_N[:, k], Kp=plan.Kp[:, k], Kv=plan.Kv[:, k], Kp_raw=plan.Kp[:, k],
+                           Kv_raw=plan.Kv[:, k], cov=np.zeros((T, 3, 3, 3)))
+        Kp_theta[:, k], Kv_theta[:, k] = to_joint_space(ip, J[:, k], kp_pd, kv_pd)  # Sec. VI-D
+    return JointPlan(plan.t_s.copy(), theta, thetad, Kp_theta, Kv_theta, plan.force_N.copy(), plan.grip.copy(),
+                     plan.stage.copy(), info["fk_error_m"], J)
+
+
+# ------------------------------------------------------------------------------------------
+# execution
+# ------------------------------------------------------------------------------------------
+def execute_joint_plan(world: World, plan: ControllerPlan, record_every: int = 10,
+                       grip_default: int | None = None, jplan: JointPlan | None = None,
+                       **kw) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    """Run ``plan`` on ``world``'s Panda arms by joint-space impedance (Sec. VI-D) and record it.
+
+    Same contract as :func:`lfd.sim.world.execute_plan` (grasp on the rising
+    grip edge, release on the falling edge, ``world.post_step`` after every
+    step, ``world.check`` every ``world.check_every`` steps, the same recorded
+    channels and info keys), but every physics step applies::
+
+        τ = Kθp_t (θ_t − θ) + Kθv_t (θ̇_t − θ̇) + J(θ)ᵀ ū_t      (+ g(θ))
+
+    through ``world.robot.arms.step(θ_t, θ̇_t, J(θ)ᵀ ū_t, Kθp_t, Kθv_t)``
+    with ``J(θ)`` the linear Jacobian at the observed angles. θ_t, θ̇_t and
+    the gains are interpolated linearly from the plan times to the physics
+    rate; ū_t, grip and stage come from ``plan.sample`` as in ``execute_plan``.
+
+    Parameters
+    ----------
+    world : World
+        A freshly built world in ``mode: panda``.
+    plan : ControllerPlan
+        Task-space commands.
+    record_every : int
+        Record one sample every this many physics steps.
+    grip_default : None
+        Unused; accepted for signature compatibility with ``execute_plan``.
+    jplan : JointPlan, optional
+        A precomputed :func:`joint_plan` of ``plan`` for this world (else computed here).
+    **kw
+        Passed to :func:`joint_plan` (``kp_pd``, ``kv_pd``, IK options).
+
+    Returns
+    -------
+    channels : dict
+        ``t_s, pos_m, quat_xyzw, force_N, torque_Nm, stage, grip`` (see
+        :func:`lfd.sim.world.demo_schema`).
+    info : dict
+        ``steps``, ``wall_s``, ``steps_per_s`` (of the physics loop, excluding the IK).
+    """
+    robot = world.robot
+    arms = panda_arms_of(world)
+    if plan.n_arms != robot.n_arms:
+        raise ValueError(f"plan has {plan.n_arms} arms, the world's robot has {robot.n_arms}")
+    jp = joint_plan(world, plan, **kw) if jplan is None else jplan
+    if jp.theta.shape[:2] != (plan.t_s.size, robot.n_arms):
+        raise ValueError(f"jplan.theta has shape {jp.theta.shape}, expected ({plan.t_s.size}, {robot.n_arms}, 7)")
+    n_steps = int(round(plan.duration_s / world.dt)) + 1
+    t_sim = np.arange(n_steps) * world.dt
+    P = plan.sample(t_sim)
+    # linear interpolation weights from the plan times to the physics steps
+    i0 = np.clip(np.searchsorted(jp.t_s, t_sim, side="right") - 1, 0, jp.t_s.size - 2)
+    w = np.clip((t_sim - jp.t_s[i0]) / (jp.t_s[i0 + 1] - jp.t_s[i0]), 0.0, 1.0)
+    n = robot.n_arms
+    rec = {k: [] for k in ("t_s", "pos_m", "quat_xyzw", "force_N", "torque_Nm", "stage", "grip")}
+    grip_state = np.zeros(n, int)
+    u_ff = np.zeros((n, 7))
+    t0 = time.perf_counter()
+    for i in range(n_steps):
+        for k in range(n):
+            g = int(P.grip[i, k])
+            if g and not grip_state[k]:
+                if not world.grasp(k):
+                    log.debug("arm %d closed at t=%.3f s with nothing to grasp", k, t_sim[i])
+            elif not g and grip_state[k]:
+                world.release(k)
+            grip_state[k] = g
+        if P.quat_xyzw is not None and hasattr(robot, "quat_des"):
+            robot.quat_des = P.quat_xyzw[i]
+        a, b = i0[i], i0[i] + 1
+        wa, wb = 1.0 - w[i], w[i]
+        th = wa * jp.theta[a] + wb * jp.theta[b]
+        thd = wa * jp.thetad[a] + wb * jp.thetad[b]
+        Kp = wa * jp.Kp_theta[a] + wb * jp.Kp_theta[b]
+        Kv = wa * jp.Kv_theta[a] + wb * jp.Kv_theta[b]
+        f = P.force_N[i]
+        if np.any(f):
+            q, _ = arms.joint_state()
+            for k in range(n):
+                u_ff[k] = arms.jacobian(k, q[k])[:3].T @ f[k]  # J(θ)ᵀ ū_t at the observed θ
+        else:
+            u_ff[:] = 0.0
+        arms.step(th, thd, u_ff, Kp, Kv)
+        world.post_step(i)
+        if i % world.check_every == 0:
+            world.check()
+        if i % record_every == 0:
+            pos, quat = robot.ee_pose()
+            F, M = robot.ee_wrench()
+            rec["t_s"].append(t_sim[i])
+            rec["pos_m"].append(pos)
+            rec["quat_xyzw"].append(quat)
+            rec["force_N"].append(F)
+            rec["torque_Nm"].append(M)
+            rec["stage"].append(int(P.stage[i]))
+            rec["grip"].append(grip_state.copy())
+    world.check()
+    wall = time.perf_counter() - t0
+    ch = {k: np.asarray(v) for k, v in rec.items()}
+    ch["stage"] = ch["stage"].astype(np.int64)
+    ch["grip"] = ch["grip"].astype(np.int64)
+    return ch, {"steps": n_steps, "wall_s": wall, "steps_per_s": n_steps / max(wall, 1e-9)}
