@@ -106,7 +106,7 @@ def _aggregate(cfg, c):
 
         return aggregate_table1(cfg, c)
     if c.study.task:
-        from .stages.deformable import aggregate_deformable
+        from .stages.deformable_report import aggregate_deformable
 
         return aggregate_deformable(cfg, c)
     if c.study.variants:

@@ -12,7 +12,8 @@ variants: [method=ours, method=force_default_gains, method=kinematic]
 scenes: ["length_m=1.3", "length_m=1.6", "length_m=2.0"]
 table: table1
 params:
-  paper:                 # final loop diameter, cm (Table I)
+  paper:
+    scenes: ["length_m=1.3", "length_m=1.6", "length_m=2.0"]                 # final loop diameter, cm (Table I)
     unit: cm
     ours: [0.0, 0.0, 3.5]
     force_default_gains: [3.0, 6.0, 11.0]

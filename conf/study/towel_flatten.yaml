@@ -17,6 +17,7 @@ voxel_m: 0.02
 table: towel
 params:
   paper:
+    scenes: ["width_m=0.68,height_m=0.42", "width_m=0.76,height_m=0.45", "width_m=0.9,height_m=0.42"]
     unit: "qualitative"
     ours: ["straightened and folded", "straightened and folded", "straightened and folded"]
     force_default_gains: ["-", "-", "-"]

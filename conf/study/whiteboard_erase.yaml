@@ -13,6 +13,7 @@ scenes: ["default"]
 table: whiteboard
 params:
   paper:
+    scenes: ["default"]
     unit: "qualitative"
     ours: ["board clean"]
     force_default_gains: ["-"]

@@ -58,14 +58,15 @@ METHODS = ("ours", "force_default_gains", "kinematic")
 METHOD_LABELS = {"ours": "ours (learned gains + force)", "force_default_gains": "default gains + force",
                  "kinematic": "kinematic only"}
 
-#: Headline metric(s) per task and stage: (metric key, table label, unit scale, unit, lower is better).
+#: Headline metric(s) per task and stage: (stage, metric key, table label, unit scale, unit,
+#: True = lower is better / False = higher is better / None = context, no direction).
 PRIMARY_METRICS: dict[str, list[tuple[str, str, str, float, str, bool]]] = {
     "rope": [("tighten", "loop_diameter_m", "final loop diameter", 100.0, "cm", True),
-             ("tighten", "tension_N", "rope tension", 1.0, "N", False)],
+             ("tighten", "tension_N", "rope tension", 1.0, "N", None)],
     "pipe": [("wrap", "on_pipe", "stays on the pipe", 1.0, "fraction of seeds", False),
              ("wrap", "slack_m", "slack", 100.0, "cm", True),
              ("wrap", "contact_fraction", "contact with the pipe", 1.0, "-", False),
-             ("wrap", "tension_N", "rope tension", 1.0, "N", False)],
+             ("wrap", "tension_N", "rope tension", 1.0, "N", None)],
     "towel": [("straighten", "coverage", "coverage after stage 1", 1.0, "-", False),
               ("fold", "fold_error_m", "fold error after stage 2", 100.0, "cm", True)],
     "whiteboard": [("erase", "erased_fraction", "erased fraction", 1.0, "-", False)],

@@ -7,8 +7,8 @@
 ``execute``    (study x scene x method variant x seed): fit the gains (ours), build
                the controller plan of the method, run it in the test scene, record
                the task metrics (MLflow run per cell).
-``aggregate``  (study): mean +- sd over seeds, the paper's numbers beside ours, the
-               claims table, Fig. 2 / Fig. 5 look-alikes, before/after images.
+``aggregate``  (study, :mod:`lfd.stages.deformable_report`): mean +- sd over seeds, the
+               paper's numbers beside ours, the claims table, Fig. 2 / Fig. 5 look-alikes.
 
 A test scene is ``task.params`` overridden by ``scene`` (e.g. ``scene=length_m=1.6``);
 its scene seed is :func:`lfd.experiments.deformable.scene_seed` of ``seed``, the
@@ -27,14 +27,13 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from .. import tracking
-from ..config import CONF_DIR, LfdConfig, config_hash, flatten, parse_scene, parse_variant, scene_label
+from ..config import LfdConfig, config_hash, flatten, parse_scene, scene_label
 from ..data import atomic_write_text, load_arrays, load_demo, save_arrays
 from ..sim.errors import SimulationDiverged
 
 log = logging.getLogger(__name__)
 
-__all__ = ["synth_deformable", "warp_stage", "execute_stage", "aggregate_deformable", "stage_demo_dir",
-           "demo_files"]
+__all__ = ["synth_deformable", "warp_stage", "execute_stage", "stage_demo_dir", "demo_files"]
 
 
 def _stages(task: str) -> tuple[str, ...]:
@@ -192,177 +191,3 @@ def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
                                                             indent=2, sort_keys=True))
     log.info("%s:\n%s", label, df.drop(columns=["message"]).to_string())
     return cell / "metrics.json"
-
-
-# ------------------------------------------------------------------ aggregate
-def _claims_file(study: str) -> Path:
-    return CONF_DIR / "claims" / f"{study}.yaml"
-
-
-def load_claims(study: str) -> list[dict]:
-    """Claims of the paper checked by a study (``conf/claims/<study>.yaml``; read by aggregate only)."""
-    f = _claims_file(study)
-    if not f.exists():
-        return []
-    return list(OmegaConf.to_container(OmegaConf.load(f), resolve=True).get("claims", []))
-
-
-def _fmt(m: float, sd: float, scale: float, n_ok: int, n: int) -> str:
-    if n_ok == 0:
-        return f"failed {n}/{n}"
-    s = f"{m * scale:.3g} ± {(0.0 if not np.isfinite(sd) else sd) * scale:.2g}"
-    if n_ok < n:
-        s += f" ({n - n_ok}/{n} failed)"
-    return s
-
-
-def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
-    """Study table (mean ± sd over seeds), paper numbers, claims, figures."""
-    from ..experiments.deformable import METHOD_LABELS, PRIMARY_METRICS
-    from ..plots.deformable import plot_gains, plot_metric_sweep, plot_warped, save_figure
-
-    study_dir = Path(cfg.paths.study_dir)
-    task = c.study.task
-    frames = []
-    for sc in c.study.scenes:
-        for v in c.study.variants:
-            for s in c.study.seeds:
-                p = study_dir / f"{scene_label(parse_scene(sc))},{v},seed={s}" / "results.csv"
-                if not p.exists():
-                    raise FileNotFoundError(f"{p} is missing: run `python -m lfd execute study={c.study.name} "
-                                            f"task={task} {' '.join(parse_variant(v))} scene='{sc}' "
-                                            f"seed={s}` first")
-                frames.append(pd.read_csv(p).assign(scene=scene_label(parse_scene(sc)), variant=v, seed=s))
-    df = pd.concat(frames, ignore_index=True)
-    atomic_write_text(study_dir / "all_cells.csv", df.drop(columns=["message"], errors="ignore").to_csv(
-        index=False, float_format="%.8g"))
-    metrics = [m for m in PRIMARY_METRICS[task] if m[0] in (c.study.stages or _stages(task))]
-    rows = []
-    for (sc, v), g in df.groupby(["scene", "variant"], sort=False):
-        row = {"scene": sc, "variant": v, "n_seeds": int(g.seed.nunique())}
-        for stage, key, *_ in metrics:
-            gs = g[g.stage == stage]
-            ok = gs[gs.status == "ok"]
-            vals = ok[key].astype(float) if key in ok else pd.Series(dtype=float)
-            row[f"{stage}.{key}.mean"] = float(vals.mean()) if len(vals) else np.nan
-            row[f"{stage}.{key}.sd"] = float(vals.std()) if len(vals) > 1 else 0.0
-            row[f"{stage}.n_ok"] = int(len(ok))
-        rows.append(row)
-    summary = pd.DataFrame(rows)
-    atomic_write_text(study_dir / "summary.csv", summary.to_csv(index=False, float_format="%.6g"))
-    name = c.study.table or "table"
-    lines = [f"# {c.study.paper}: {c.study.name}", "",
-             f"Task `{task}`, test scenes {list(c.study.scenes)}, demos at the default size; mean ± sd over seeds "
-             f"{list(c.study.seeds)} (scene and demo seeds). A failed cell is one whose simulation diverged "
-             "(e.g. a stiff controller pulling the rope far past its length): counted, never averaged."]
-    files = [study_dir / "summary.csv"]
-    for stage, key, title, scale, unit, lower in metrics:
-        tab = summary.pivot(index="scene", columns="variant", values=f"{stage}.{key}.mean")
-        cells = pd.DataFrame(index=tab.index, columns=tab.columns, dtype=object)
-        for r in summary.itertuples(index=False):
-            rd = r._asdict() if hasattr(r, "_asdict") else dict(zip(summary.columns, r))
-            rd = dict(zip(summary.columns, r))
-            cells.loc[rd["scene"], rd["variant"]] = _fmt(rd[f"{stage}.{key}.mean"], rd[f"{stage}.{key}.sd"], scale,
-                                                        rd[f"{stage}.n_ok"], rd["n_seeds"])
-        cells = cells[[v for v in c.study.variants if v in cells.columns]]
-        cells.columns = [METHOD_LABELS.get(parse_variant(v)[0].split("=")[1], v) + _variant_suffix(v) for v in cells.columns]
-        lines += ["", f"## {title} [{unit}] ({'lower' if lower else 'higher'} is better)", "",
-                  cells.rename_axis("scene").to_markdown()]
-    paper = (c.study.params or {}).get("paper")
-    if paper:
-        unit = paper.get("unit", "")
-        ptab = pd.DataFrame({METHOD_LABELS.get(k, k): v for k, v in paper.items() if k not in ("unit", "note")},
-                            index=[str(s) for s in c.study.scenes])
-        lines += ["", f"## Paper [{unit}]", "", ptab.rename_axis("scene").to_markdown()]
-        if paper.get("note"):
-            lines += ["", str(paper["note"])]
-    # claims: evaluated from the summary only
-    from .sculpt_generalize import evaluate_claim
-
-    claims_rows = []
-    for cl in load_claims(c.study.name):
-        sc = scene_label(parse_scene(cl.get("scene", "")))
-        col = f"{cl['stage']}.{cl['metric']}.mean"
-        sub = summary[summary.scene == sc]
-        means = {}
-        for r in sub.itertuples(index=False):
-            rd = dict(zip(summary.columns, r))
-            tok = parse_variant(rd["variant"])[0].split("=")[1]
-            val = rd[col]
-            means[tok] = -val if cl.get("higher_is_better") else val
-        held, ours = evaluate_claim(cl["relation"], means, approx=float(cl.get("approx", 1.5)))
-        if cl.get("higher_is_better"):
-            ours = re.sub(r"\((-?[0-9.e+-]+)\)", lambda m: f"({-float(m.group(1)):.3g})", ours)
-        claims_rows.append({"claim": cl["text"], "scene": sc, "metric": f"{cl['stage']}.{cl['metric']}",
-                            "paper": cl["relation"], "ours": ours, "held": "held" if held else "not held"})
-    if claims_rows:
-        claims = pd.DataFrame(claims_rows)
-        atomic_write_text(study_dir / "claims.csv", claims.to_csv(index=False))
-        lines += ["", "## Claims of the paper", "", claims.to_markdown(index=False)]
-        files.append(study_dir / "claims.csv")
-    # figures
-    s0 = c.study.seeds[0]
-    if len(c.study.scenes) > 1 and len(metrics):
-        stage, key, title, scale, unit, lower = metrics[0]
-        fig = plot_metric_sweep(summary, f"{stage}.{key}", title=f"{c.study.name}: {title} (mean ± sd over seeds)",
-                                scale=scale, unit=unit, variant_order=list(c.study.variants))
-        files.append(save_figure(fig, study_dir / "sweep.png"))
-    warped = Path(str(cfg.paths.results_dir)) / "warped" / task
-    sc0 = scene_label(parse_scene(c.study.scenes[-1]))
-    first_stage = (c.study.stages or _stages(task))[0]
-    wfile = warped / f"{sc0},seed={s0}" / f"{first_stage}.npz"
-    if wfile.exists():
-        a, _ = load_arrays(wfile)
-        files.append(save_figure(plot_warped(a, title=f"{task} ({sc0}, seed {s0}): demos warped into the test scene"),
-                                 study_dir / "warped_demos.png"))
-    ours_v = [v for v in c.study.variants if v.startswith("method=ours")]
-    if ours_v:
-        pfile = study_dir / f"{sc0},{ours_v[0]},seed={s0}" / "plan.npz"
-        if pfile.exists():
-            a, _ = load_arrays(pfile)
-            files.append(save_figure(plot_gains(a, first_stage, title=f"{task} ({sc0}, seed {s0}): learned Kp over time"),
-                                     study_dir / "gains.png"))
-    # headline figure for the Snakemake report
-    import shutil
-
-    from ..data import atomic_path
-
-    main = study_dir / ("sweep.png" if (study_dir / "sweep.png").exists() else "gains.png")
-    if not main.exists():
-        main = study_dir / "warped_demos.png"
-    if main.exists():
-        with atomic_path(study_dir / "figure.png") as tmp:
-            shutil.copyfile(main, tmp)
-    else:
-        from ..plots.deformable import placeholder
-
-        save_figure(placeholder("no figure: no warped demos or plans found"), study_dir / "figure.png")
-    lines += ["", "Figures: " + ", ".join(f"[{f.name}]({f.name})" for f in files if f.suffix == ".png")]
-    ba = [study_dir / f"{sc0},{v},seed={s0}" / f"{st}_before_after.png" for v in c.study.variants
-          for st in (c.study.stages or _stages(task))]
-    ba = [f for f in ba if f.exists()]
-    if ba:
-        lines += ["", "Before/after renders (seed " + str(s0) + ", " + sc0 + "): " + ", ".join(
-            f"[{f.parent.name.split(',seed=')[0].split(',', sc0.count(',') + 1)[-1]} {f.stem.split('_')[0]}]"
-            f"({f.relative_to(study_dir)})" for f in ba)]
-    atomic_write_text(study_dir / f"{name}.md", "\n".join(lines) + "\n")
-    files.append(study_dir / f"{name}.md")
-    if c.tracking.enabled:
-        with tracking.study_parent_run(c.tracking, cfg.paths.tracking_init, c.study.name) as ml:
-            mets = {}
-            for r in summary.itertuples(index=False):
-                rd = dict(zip(summary.columns, r))
-                for stage, key, *_ in metrics:
-                    v = rd[f"{stage}.{key}.mean"]
-                    if np.isfinite(v):
-                        mets[re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"{stage}.{key}.{rd['scene']}.{rd['variant']}")] = float(v)
-            ml.log_metrics(mets)
-            for f in files:
-                ml.log_artifact(str(f), artifact_path="files")
-    log.info("wrote %s", study_dir / f"{name}.md")
-    return study_dir / f"{name}.md"
-
-
-def _variant_suffix(v: str) -> str:
-    extra = parse_variant(v)[1:]
-    return (" (" + ", ".join(e.split(".")[-1] for e in extra) + ")") if extra else ""

@@ -8,7 +8,7 @@ T1_DIR = path_template(T1, "study_dir")
 rule table1_cell:
     input:
         aligned=rules.align_sculpt.output.aligned,
-        init=rules.tracking_init.output,
+        init=ancient(rules.tracking_init.output),  # experiment ids only: a new study must not rerun cells
         conf=conf_files(T1, "study", "method"),
         code=code_files("policies/*.py", "experiments/sculpt.py", "stages/sculpt.py"),
     output:
@@ -100,7 +100,7 @@ rule generalize_cell:
     input:
         policy=rules.fit_policy.output.policy,
         demos=rules.synth_sculpt.output.demos,
-        init=rules.tracking_init.output,
+        init=ancient(rules.tracking_init.output),  # experiment ids only: a new study must not rerun cells
         conf=generalize_conf,
         code=code_files("sim/sculpt.py", "experiments/sculpt_generalize.py", "stages/sculpt_generalize.py"),
     output:

@@ -1,0 +1,214 @@
+"""The ``aggregate`` stage of the deformable-object studies (paper 001): tables, claims, figures.
+
+Kept apart from :mod:`lfd.stages.deformable` (synth, warp, execute) so that editing how a
+study is summarised does not rerun its simulations (Snakemake tracks each job's code files).
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from omegaconf import DictConfig, OmegaConf
+
+from .. import tracking
+from ..config import CONF_DIR, LfdConfig, parse_scene, parse_variant, scene_label
+from ..data import load_arrays
+from .deformable import _stages
+
+log = logging.getLogger(__name__)
+
+__all__ = ["aggregate_deformable", "load_claims"]
+
+
+# ------------------------------------------------------------------ aggregate
+def _write(path, text):
+    from ..data import atomic_write_text
+
+    atomic_write_text(path, text)
+
+
+def _path_for(cfg: DictConfig, key: str, **updates) -> str:
+    """``cfg.paths.<key>`` resolved with some top-level values replaced (e.g. another seed)."""
+    d = OmegaConf.to_container(cfg, resolve=False)
+    d.pop("hydra", None)
+    d.update(updates)
+    return str(OmegaConf.create(d).paths[key])
+
+
+def _claims_file(study: str) -> Path:
+    return CONF_DIR / "claims" / f"{study}.yaml"
+
+
+def load_claims(study: str) -> list[dict]:
+    """Claims of the paper checked by a study (``conf/claims/<study>.yaml``; read by aggregate only)."""
+    f = _claims_file(study)
+    if not f.exists():
+        return []
+    return list(OmegaConf.to_container(OmegaConf.load(f), resolve=True).get("claims", []))
+
+
+def _fmt(m: float, sd: float, scale: float, n_ok: int, n: int) -> str:
+    if n_ok == 0:
+        return f"failed {n}/{n}"
+    s = f"{m * scale:.3g} ± {(0.0 if not np.isfinite(sd) else sd) * scale:.2g}"
+    if n_ok < n:
+        s += f" ({n - n_ok}/{n} failed)"
+    return s
+
+
+def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
+    """Study table (mean ± sd over seeds), paper numbers, claims, figures."""
+    from ..experiments.deformable import METHOD_LABELS, PRIMARY_METRICS
+    from ..plots.deformable import plot_gains, plot_metric_sweep, plot_warped, save_figure
+
+    study_dir = Path(cfg.paths.study_dir)
+    task = c.study.task
+    frames = []
+    for sc in c.study.scenes:
+        for v in c.study.variants:
+            for s in c.study.seeds:
+                p = study_dir / f"{scene_label(parse_scene(sc))},{v},seed={s}" / "results.csv"
+                if not p.exists():
+                    raise FileNotFoundError(f"{p} is missing: run `python -m lfd execute study={c.study.name} "
+                                            f"task={task} {' '.join(parse_variant(v))} scene='{sc}' "
+                                            f"seed={s}` first")
+                frames.append(pd.read_csv(p).assign(scene=scene_label(parse_scene(sc)), variant=v, seed=s))
+    df = pd.concat(frames, ignore_index=True)
+    _write(study_dir / "all_cells.csv", df.drop(columns=["message"], errors="ignore").to_csv(
+        index=False, float_format="%.8g"))
+    metrics = [m for m in PRIMARY_METRICS[task] if m[0] in (c.study.stages or _stages(task))]
+    rows = []
+    for (sc, v), g in df.groupby(["scene", "variant"], sort=False):
+        row = {"scene": sc, "variant": v, "n_seeds": int(g.seed.nunique())}
+        for stage, key, *_ in metrics:
+            gs = g[g.stage == stage]
+            ok = gs[gs.status == "ok"]
+            vals = ok[key].astype(float) if key in ok else pd.Series(dtype=float)
+            row[f"{stage}.{key}.mean"] = float(vals.mean()) if len(vals) else np.nan
+            row[f"{stage}.{key}.sd"] = float(vals.std()) if len(vals) > 1 else 0.0
+            row[f"{stage}.n_ok"] = int(len(ok))
+        rows.append(row)
+    summary = pd.DataFrame(rows)
+    _write(study_dir / "summary.csv", summary.to_csv(index=False, float_format="%.6g"))
+    name = c.study.table or "table"
+    lines = [f"# {c.study.paper}: {c.study.name}", "",
+             f"Task `{task}`, test scenes {list(c.study.scenes)}, demos at the default size; mean ± sd over seeds "
+             f"{list(c.study.seeds)} (scene and demo seeds). A failed cell is one whose simulation diverged "
+             "(e.g. a stiff controller pulling the rope far past its length): counted, never averaged."]
+    files = [study_dir / "summary.csv"]
+    for stage, key, title, scale, unit, lower in metrics:
+        tab = summary.pivot(index="scene", columns="variant", values=f"{stage}.{key}.mean")
+        cells = pd.DataFrame(index=tab.index, columns=tab.columns, dtype=object)
+        for r in summary.itertuples(index=False):
+            rd = r._asdict() if hasattr(r, "_asdict") else dict(zip(summary.columns, r))
+            rd = dict(zip(summary.columns, r))
+            cells.loc[rd["scene"], rd["variant"]] = _fmt(rd[f"{stage}.{key}.mean"], rd[f"{stage}.{key}.sd"], scale,
+                                                        rd[f"{stage}.n_ok"], rd["n_seeds"])
+        cells = cells[[v for v in c.study.variants if v in cells.columns]]
+        cells.columns = [METHOD_LABELS.get(parse_variant(v)[0].split("=")[1], v) + _variant_suffix(v) for v in cells.columns]
+        better = {True: " (lower is better)", False: " (higher is better)", None: ""}[lower]
+        lines += ["", f"## {title} [{unit}]{better}", "",
+                  cells.rename_axis("scene").to_markdown()]
+    paper = (c.study.params or {}).get("paper")
+    if paper:
+        unit = paper.get("unit", "")
+        pscenes = [str(x) for x in paper.get("scenes", c.study.scenes)]
+        ptab = pd.DataFrame({METHOD_LABELS.get(k, k): v for k, v in paper.items() if k not in ("unit", "note", "scenes")},
+                            index=pscenes)
+        lines += ["", f"## Paper [{unit}]", "", ptab.rename_axis("scene").to_markdown()]
+        if paper.get("note"):
+            lines += ["", str(paper["note"])]
+    # claims: evaluated from the summary only
+    from .sculpt_generalize import evaluate_claim
+
+    claims_rows = []
+    for cl in load_claims(c.study.name):
+        sc = scene_label(parse_scene(cl.get("scene", "")))
+        col = f"{cl['stage']}.{cl['metric']}.mean"
+        sub = summary[summary.scene == sc]
+        if sub.empty:
+            continue  # scene not run on this budget
+        means = {}
+        for r in sub.itertuples(index=False):
+            rd = dict(zip(summary.columns, r))
+            means[parse_variant(rd["variant"])[0].split("=")[1]] = rd[col]
+        held, ours = evaluate_claim(cl["relation"], means, approx=float(cl.get("approx", 1.5)))
+        named = set(re.findall(r"[a-z_]+", cl["relation"]))
+        failed = sorted(m for m in named if not np.isfinite(means.get(m, np.nan)))
+        verdict = "held" if held else (f"undecided: {', '.join(failed)} failed in every seed" if failed else "not held")
+        claims_rows.append({"claim": cl["text"], "scene": sc, "metric": f"{cl['stage']}.{cl['metric']}",
+                            "paper": cl["relation"], "ours": ours, "held": verdict})
+    if claims_rows:
+        claims = pd.DataFrame(claims_rows)
+        _write(study_dir / "claims.csv", claims.to_csv(index=False))
+        lines += ["", "## Claims of the paper", "", claims.to_markdown(index=False)]
+        files.append(study_dir / "claims.csv")
+    # figures
+    s0 = c.study.seeds[0]
+    if len(c.study.scenes) > 1 and len(metrics):
+        stage, key, title, scale, unit, lower = metrics[0]
+        fig = plot_metric_sweep(summary, f"{stage}.{key}", title=f"{c.study.name}: {title} (mean ± sd over seeds)",
+                                scale=scale, unit=unit, variant_order=list(c.study.variants))
+        files.append(save_figure(fig, study_dir / "sweep.png"))
+    sc0 = scene_label(parse_scene(c.study.scenes[-1]))
+    first_stage = (c.study.stages or _stages(task))[0]
+    wfile = Path(_path_for(cfg, "warped_dir", scene=sc0, seed=s0)) / f"{first_stage}.npz"
+    if wfile.exists():
+        a, _ = load_arrays(wfile)
+        files.append(save_figure(plot_warped(a, title=f"{task} ({sc0}, seed {s0}): demos warped into the test scene"),
+                                 study_dir / "warped_demos.png"))
+    ours_v = [v for v in c.study.variants if v.startswith("method=ours")]
+    if ours_v:
+        pfile = study_dir / f"{sc0},{ours_v[0]},seed={s0}" / "plan.npz"
+        if pfile.exists():
+            a, _ = load_arrays(pfile)
+            files.append(save_figure(plot_gains(a, first_stage, title=f"{task} ({sc0}, seed {s0}): learned Kp over time"),
+                                     study_dir / "gains.png"))
+    # headline figure for the Snakemake report
+    import shutil
+
+    from ..data import atomic_path
+
+    main = study_dir / ("sweep.png" if (study_dir / "sweep.png").exists() else "gains.png")
+    if not main.exists():
+        main = study_dir / "warped_demos.png"
+    if main.exists():
+        with atomic_path(study_dir / "figure.png") as tmp:
+            shutil.copyfile(main, tmp)
+    else:
+        from ..plots.deformable import placeholder
+
+        save_figure(placeholder("no figure: no warped demos or plans found"), study_dir / "figure.png")
+    lines += ["", "Figures: " + ", ".join(f"[{f.name}]({f.name})" for f in files if f.suffix == ".png")]
+    ba = [study_dir / f"{sc0},{v},seed={s0}" / f"{st}_before_after.png" for v in c.study.variants
+          for st in (c.study.stages or _stages(task))]
+    ba = [f for f in ba if f.exists()]
+    if ba:
+        lines += ["", "Before/after renders (seed " + str(s0) + ", " + sc0 + "): " + ", ".join(
+            f"[{f.parent.name.split(',seed=')[0].split(',', sc0.count(',') + 1)[-1]} {f.stem.split('_')[0]}]"
+            f"({f.relative_to(study_dir)})" for f in ba)]
+    _write(study_dir / f"{name}.md", "\n".join(lines) + "\n")
+    files.append(study_dir / f"{name}.md")
+    if c.tracking.enabled:
+        with tracking.study_parent_run(c.tracking, cfg.paths.tracking_init, c.study.name) as ml:
+            mets = {}
+            for r in summary.itertuples(index=False):
+                rd = dict(zip(summary.columns, r))
+                for stage, key, *_ in metrics:
+                    v = rd[f"{stage}.{key}.mean"]
+                    if np.isfinite(v):
+                        mets[re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"{stage}.{key}.{rd['scene']}.{rd['variant']}")] = float(v)
+            ml.log_metrics(mets)
+            for f in files:
+                ml.log_artifact(str(f), artifact_path="files")
+    log.info("wrote %s", study_dir / f"{name}.md")
+    return study_dir / f"{name}.md"
+
+
+def _variant_suffix(v: str) -> str:
+    extra = parse_variant(v)[1:]
+    return (" (" + ", ".join(e.split(".")[-1] for e in extra) + ")") if extra else ""
