@@ -195,6 +195,13 @@ class MethodConfig:
         known = set(KNOWN_METHODS)
         if self.name != MISSING and self.name not in known:
             raise ValueError(f"config key method.name is {self.name!r}; known methods: {sorted(known)}")
+        if self.name in ("ours", "force_default_gains", "kinematic"):
+            from .experiments.deformable import LearnerSettings
+
+            try:
+                LearnerSettings.from_dict(dict(self.params))
+            except ValueError as exc:
+                raise ValueError(f"config key method.params ({self.name}): {exc}") from None
 
 
 # -------------------------------------------------------------------- study

@@ -34,6 +34,20 @@ def _compose_validate(*overrides):
         validate(compose("config", overrides=list(overrides)))
 
 
+def _warp_without_demos(tmp: Path):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from lfd.config import CONF_DIR, register_configs, validate
+    from lfd.stages.deformable import warp_stage
+
+    register_configs()
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=["task=rope", f"results_dir={tmp}", "tracking=off"])
+    warp_stage(cfg, validate(cfg))
+
+
 def _demo(tmp: Path, n=50):
     from lfd.data import Demo
 
@@ -138,4 +152,10 @@ CASES = [
     Case("DTW on an empty sequence", _dtw_empty, "a is empty (0 samples)"),
     Case("an empty point cloud", _empty_cloud, "points is empty"),
     Case("a force profile that blows up the device", _diverging, "diverged at t ="),
+    Case("rope length 0: `task=rope task.params.length_m=0`", lambda t: _compose_validate("task=rope", "task.params.length_m=0"), "task.params.length_m"),
+    Case("towel size as a string: `task=towel task.params.width_m=wide`", lambda t: _compose_validate("task=towel", "task.params.width_m=wide"), "task.params.width_m"),
+    Case("unknown method in a deformable study: `study=rope_tighten \"study.variants=['method=magic']\"`", lambda t: _compose_validate("study=rope_tighten", "study.variants=['method=magic']"), "unknown method 'magic'"),
+    Case("a test scene size that is not a number: `scene='length_m=long'`", lambda t: _compose_validate("scene='length_m=long'"), "config key scene: value of 'length_m' must be a number"),
+    Case("a negative prior weight: `method=ours method.params.wp=-0.1`", lambda t: _compose_validate("method=ours", "method.params.wp=-0.1"), "method parameter wp must be >= 0"),
+    Case("warping before the demos exist: `python -m lfd warp task=rope`", _warp_without_demos, "missing: run `python -m lfd synth task=rope task.stage=tighten seed=0` first"),
 ]

@@ -364,6 +364,25 @@ def test_pipe_teacher_pulls_rope_taut():
     assert after["slack_m"] < 0.02
 
 
+def test_chord_resample_keeps_segment_length_across_a_kink():
+    from lfd.sim.rope import chord_resample
+
+    # a 150 degree hairpin: arc-length resampling would put two nodes closer than a segment
+    pts = np.array([[0.5, 0.0, 0.0], [0.0, 0.0, 0.0], [0.43, 0.25, 0.0]])
+    nd = chord_resample(pts, 0.02)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(nd, axis=0), axis=1), 0.02, atol=1e-12)
+    assert segment_polyline_distance(nd, pts).max() < 1e-9  # every node on the polyline
+    assert len(nd) >= 48  # ~ (0.5 + 0.5) / 0.02, minus what the corner cuts
+
+
+def test_pipe_worlds_of_the_default_demos_settle():
+    """The five demo scenes of seed 0 build and settle with closed joints (demo 1 used to diverge)."""
+    for k in range(5):
+        with PipeWorld({"settle_s": 0.3}, seed=deformable.demo_seed(0, k)) as w:
+            assert w.stretch_ratio() < 1.05
+            assert w.metrics()["on_pipe"] == 1
+
+
 # ----------------------------------------------------------------------------------------------
 # Panda (7-DOF, torque control) sharing the controller interface
 # ----------------------------------------------------------------------------------------------

@@ -78,6 +78,33 @@ def test_generalisation_studies_are_produced(ci_run):
     assert "bandwidth" in chosen["chosen"]["normal"]  # chosen by CV on the training demos
 
 
+def test_deformable_studies_are_produced(ci_run):
+    """The ci budget runs Table I of paper 001 on one rope length and the whiteboard, one seed."""
+    res = ci_run / "results"
+    t = pd.read_csv(res / "rope_tighten/summary.csv")
+    assert list(t.scene) == ["length_m=1.6"] * 3
+    assert set(t.variant) == {"method=ours", "method=force_default_gains", "method=kinematic"}
+    ours = t[t.variant == "method=ours"].iloc[0]
+    # the learned plan runs and tightens the knot (demos start with a ~8-10 cm loop)
+    assert ours["tighten.n_ok"] == 1 and 0.0 <= ours["tighten.loop_diameter_m.mean"] < 0.05
+    md = (res / "rope_tighten/table1.md").read_text()
+    assert "## Paper [cm]" in md and "## Claims of the paper" in md
+    for f in ("warped_demos.png", "gains.png", "figure.png"):
+        assert (res / "rope_tighten" / f).stat().st_size > 0
+    assert (res / "rope_tighten/length_m=1.6,method=ours,seed=0/tighten_before_after.png").exists()
+    w = pd.read_csv(res / "whiteboard_erase/summary.csv").set_index("variant")
+    # kinematic-only has no pressing force and cannot erase (paper: it leaves the board dirty)
+    assert w.loc["method=kinematic", "erase.erased_fraction.mean"] < 0.05
+    assert w.loc["method=ours", "erase.erased_fraction.mean"] > 0.3
+    con = sqlite3.connect(res / "mlflow.db")
+    n = con.execute(
+        "select count(*) from runs r join experiments e on e.experiment_id = r.experiment_id join tags t on "
+        "t.run_uuid = r.run_uuid where e.name = 'rope_tighten' and t.key = 'lfd.role' and t.value = 'cell' "
+        "and r.status = 'FINISHED' and r.lifecycle_stage = 'active'").fetchone()[0]
+    assert n == 3
+    assert "rope_tighten" in (res / "REPORT.md").read_text()
+
+
 def test_mlflow_holds_one_finished_run_per_cell(ci_run):
     con = sqlite3.connect(ci_run / "results/mlflow.db")
     rows = con.execute(

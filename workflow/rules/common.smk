@@ -193,9 +193,15 @@ def execute_inputs(wc):
     return [def_warped(task).format(scene=wc.scene, seed=wc.seed, stage=s) for s in study_stages(wc.dstudy)]
 
 
+_EXEC_CONF = {}
+
+
 def execute_conf(wc):
-    cfg = STUDIES[wc.dstudy]
-    return conf_files(hydra_compose([f"study={wc.dstudy}", f"task={cfg.study.task}", *variant_overrides(wc.variant)]), "study", "task", "method")
+    key = (wc.dstudy, wc.variant)
+    if key not in _EXEC_CONF:
+        cfg = STUDIES[wc.dstudy]
+        _EXEC_CONF[key] = conf_files(hydra_compose([f"study={wc.dstudy}", f"task={cfg.study.task}", *variant_overrides(wc.variant)]), "study", "task", "method")
+    return _EXEC_CONF[key]
 
 
 def execute_overrides(wc):
