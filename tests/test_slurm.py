@@ -41,7 +41,7 @@ def _can_run():
     return None
 
 
-pytestmark = [pytest.mark.slurm, pytest.mark.skipif(_can_run() is not None, reason=str(_can_run()))]
+pytestmark = [pytest.mark.slurm, pytest.mark.slow, pytest.mark.skipif(_can_run() is not None, reason=str(_can_run()))]
 
 
 @pytest.fixture(scope="module")

@@ -23,10 +23,16 @@ REPO = Path(__file__).resolve().parents[2]
 BLOCK = re.compile(r"(<!-- BEGIN file:(?P<path>[^ ]+) -->\n)(?P<body>.*?)(<!-- END file:(?P=path) -->)", re.S)
 
 
+LINK = re.compile(r"\]\((?!https?://|/|#)([^)]+)\)")
+
+
 def render(path: Path) -> str:
+    """The file's Markdown, headings demoted, relative links rewritten to work from the README."""
+    rel = path.parent.resolve().relative_to(REPO).as_posix()
     lines = path.read_text().splitlines()
     out = []
     for line in lines:
+        line = LINK.sub(lambda m: f"]({rel}/{m.group(1)})", line)
         if line.startswith("# "):
             continue
         if line.startswith("#"):
