@@ -112,7 +112,9 @@ def test_rope_seeds_differ_and_reproduce():
             firsts.append(w.nodes())
     for a in range(5):
         for b in range(a + 1, 5):
-            assert np.abs(firsts[a] - firsts[b]).max() > 1e-3
+            n = min(len(firsts[a]), len(firsts[b]))  # exact-chord building may drop the last segment
+            assert np.abs(firsts[a][:n] - firsts[b][:n]).max() > 1e-3
+    assert all(abs(len(f) - 66) <= 1 for f in firsts)  # 1.3 m of 2 cm segments, within one segment
     with RopeWorld({"settle_s": 0.0}, seed=3) as w:
         assert np.array_equal(w.nodes(), firsts[3])
     recs = []
