@@ -206,7 +206,10 @@ def execute_conf(wc):
 
 def execute_overrides(wc):
     cfg = STUDIES[wc.dstudy]
-    return overrides(f"study={wc.dstudy}", f"task={cfg.study.task}", *variant_overrides(wc.variant), scene_override(wc.scene), f"seed={wc.seed}")
+    # method.variant names the cell (a sweep variant such as method=ours,sigma=0.3 is not the group file's)
+    ov = variant_overrides(wc.variant)
+    name = [f"method.variant='{wc.variant}'"] if len(ov) > 1 else []
+    return overrides(f"study={wc.dstudy}", f"task={cfg.study.task}", *ov, *name, scene_override(wc.scene), f"seed={wc.seed}")
 
 
 def deformable_cells(wc):
