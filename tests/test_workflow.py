@@ -45,6 +45,16 @@ def test_dry_run_lists_the_chain(tmp_path):
         assert rule in out
 
 
+def test_sweep_variants_get_their_own_cells(tmp_path):
+    """A method variant with parameters (method=ours,sigma=0.1) runs in, and names, its own cell."""
+    wd = _copy_repo(tmp_path)
+    r = _snakemake(wd, "-n", "-p", "--config", 'overrides=["budget=full"]', "--", "results/rope_sigma_sweep/summary.csv")
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out[-3000:]
+    assert "results/rope_sigma_sweep/length_m=1.6,method=ours,sigma=0.1,seed=0/results.csv" in out
+    assert "method.params.sigma=0.1" in out and "method.variant='\"'\"'method=ours,sigma=0.1'\"'\"''" in out
+
+
 def test_table1_is_produced_and_finite(ci_run):
     t = pd.read_csv(ci_run / "results/sculpt_table1/table1.csv")
     assert set(t.direction) == {"normal", "parallel"} and len(t) == 6
