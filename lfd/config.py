@@ -274,6 +274,8 @@ class LfdConfig:
     results_dir: str = "results"
     studies: list[str] = field(default_factory=lambda: ["sculpt_table1"])
     scene: str = "default"
+    # aggregate a study over the cells that exist so far (its tables then say "incomplete")
+    aggregate_partial: bool = False
     paths: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self):

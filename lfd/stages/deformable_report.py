@@ -68,15 +68,21 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
     study_dir = Path(cfg.paths.study_dir)
     task = c.study.task
     frames = []
+    missing = []
     for sc in c.study.scenes:
         for v in c.study.variants:
             for s in c.study.seeds:
                 p = study_dir / f"{scene_label(parse_scene(sc))},{v},seed={s}" / "results.csv"
+                if not p.exists() and c.aggregate_partial:
+                    missing.append(p.parent.name)
+                    continue
                 if not p.exists():
                     raise FileNotFoundError(f"{p} is missing: run `python -m lfd execute study={c.study.name} "
                                             f"task={task} {' '.join(parse_variant(v))} scene='{sc}' "
                                             f"seed={s}` first")
                 frames.append(pd.read_csv(p).assign(scene=scene_label(parse_scene(sc)), variant=v, seed=s))
+    if not frames:
+        raise FileNotFoundError(f"no cell of study {c.study.name} has finished yet (looked in {study_dir})")
     df = pd.concat(frames, ignore_index=True)
     _write(study_dir / "all_cells.csv", df.drop(columns=["message"], errors="ignore").to_csv(
         index=False, float_format="%.8g"))
@@ -99,15 +105,20 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
              f"Task `{task}`, test scenes {list(c.study.scenes)}, demos at the default size; mean ± sd over seeds "
              f"{list(c.study.seeds)} (scene and demo seeds). A failed cell is one whose simulation diverged "
              "(e.g. a stiff controller pulling the rope far past its length): counted, never averaged."]
+    if missing:
+        lines += ["", f"**Incomplete: {len(missing)} of {len(missing) + len(frames)} cells have not run yet** "
+                  f"(aggregated with `aggregate_partial=true`; the n of each entry is in `summary.csv`). "
+                  f"Missing: {', '.join(missing[:12])}{' …' if len(missing) > 12 else ''}."]
     files = [study_dir / "summary.csv"]
     for stage, key, title, scale, unit, lower in metrics:
         tab = summary.pivot(index="scene", columns="variant", values=f"{stage}.{key}.mean")
-        cells = pd.DataFrame(index=tab.index, columns=tab.columns, dtype=object)
+        cells = pd.DataFrame("not run", index=tab.index, columns=tab.columns, dtype=object)
         for r in summary.itertuples(index=False):
-            rd = r._asdict() if hasattr(r, "_asdict") else dict(zip(summary.columns, r))
             rd = dict(zip(summary.columns, r))
-            cells.loc[rd["scene"], rd["variant"]] = _fmt(rd[f"{stage}.{key}.mean"], rd[f"{stage}.{key}.sd"], scale,
-                                                        rd[f"{stage}.n_ok"], rd["n_seeds"])
+            txt = _fmt(rd[f"{stage}.{key}.mean"], rd[f"{stage}.{key}.sd"], scale, rd[f"{stage}.n_ok"], rd["n_seeds"])
+            if rd["n_seeds"] < len(c.study.seeds):
+                txt += f" [n={rd['n_seeds']}]"
+            cells.loc[rd["scene"], rd["variant"]] = txt
         cells = cells[[v for v in c.study.variants if v in cells.columns]]
         cells.columns = [METHOD_LABELS.get(parse_variant(v)[0].split("=")[1], v) + _variant_suffix(v) for v in cells.columns]
         better = {True: " (lower is better)", False: " (higher is better)", None: ""}[lower]
