@@ -306,12 +306,20 @@ def parse_scene(scene: Any, key: str = "scene") -> dict[str, float]:
                 out[k.strip()] = float(v)
             except ValueError:
                 raise ValueError(f"config key {key}: value of {k!r} must be a number, got {v!r}") from None
-        return out
+        return _positive_sizes(out, key)
     items = dict(scene or {})
     for k, v in items.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ValueError(f"config key {key}.{k} must be a number, got {v!r}")
-    return {str(k): float(v) for k, v in items.items()}
+    return _positive_sizes({str(k): float(v) for k, v in items.items()}, key)
+
+
+def _positive_sizes(d: dict[str, float], key: str) -> dict[str, float]:
+    """A scene's overrides are sizes: each must be a finite number > 0."""
+    for k, v in d.items():
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"config key {key}: {k} must be a size > 0, got {v:g}")
+    return d
 
 
 def scene_override(label: str) -> str:

@@ -156,6 +156,7 @@ CASES = [
     Case("towel size as a string: `task=towel task.params.width_m=wide`", lambda t: _compose_validate("task=towel", "task.params.width_m=wide"), "task.params.width_m"),
     Case("unknown method in a deformable study: `study=rope_tighten \"study.variants=['method=magic']\"`", lambda t: _compose_validate("study=rope_tighten", "study.variants=['method=magic']"), "unknown method 'magic'"),
     Case("a test scene size that is not a number: `scene='length_m=long'`", lambda t: _compose_validate("scene='length_m=long'"), "config key scene: value of 'length_m' must be a number"),
+    Case("a negative test-scene size: `scene='length_m=-1.6'`", lambda t: _compose_validate("scene='length_m=-1.6'"), "config key scene: length_m must be a size > 0, got -1.6"),
     Case("a negative prior weight: `method=ours method.params.wp=-0.1`", lambda t: _compose_validate("method=ours", "method.params.wp=-0.1"), "method parameter wp must be >= 0"),
     Case("warping before the demos exist: `python -m lfd warp task=rope`", _warp_without_demos, "missing: run `python -m lfd synth task=rope task.stage=tighten seed=0` first"),
 ]

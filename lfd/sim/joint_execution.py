@@ -535,19 +535,13 @@ def execute_joint_plan(world: World, plan: ControllerPlan, record_every: int = 1
     i0 = np.clip(np.searchsorted(jp.t_s, t_sim, side="right") - 1, 0, jp.t_s.size - 2)
     w = np.clip((t_sim - jp.t_s[i0]) / (jp.t_s[i0 + 1] - jp.t_s[i0]), 0.0, 1.0)
     n = robot.n_arms
-    rec = {k: [] for k in ("t_s", "pos_m", "quat_xyzw", "force_N", "torque_Nm", "stage", "grip")}
-    grip_state = np.zeros(n, int)
+    from lfd.sim.world import Recorder
+
+    recorder = Recorder(world)
     u_ff = np.zeros((n, 7))
     t0 = time.perf_counter()
     for i in range(n_steps):
-        for k in range(n):
-            g = int(P.grip[i, k])
-            if g and not grip_state[k]:
-                if not world.grasp(k):
-                    log.debug("arm %d closed at t=%.3f s with nothing to grasp", k, t_sim[i])
-            elif not g and grip_state[k]:
-                world.release(k)
-            grip_state[k] = g
+        recorder.update_grips(P.grip[i], t_sim[i])
         if P.quat_xyzw is not None and hasattr(robot, "quat_des"):
             robot.quat_des = P.quat_xyzw[i]
         a, b = i0[i], i0[i] + 1
@@ -568,18 +562,8 @@ def execute_joint_plan(world: World, plan: ControllerPlan, record_every: int = 1
         if i % world.check_every == 0:
             world.check()
         if i % record_every == 0:
-            pos, quat = robot.ee_pose()
-            F, M = robot.ee_wrench()
-            rec["t_s"].append(t_sim[i])
-            rec["pos_m"].append(pos)
-            rec["quat_xyzw"].append(quat)
-            rec["force_N"].append(F)
-            rec["torque_Nm"].append(M)
-            rec["stage"].append(int(P.stage[i]))
-            rec["grip"].append(grip_state.copy())
+            recorder.sample(t_sim[i], P.stage[i])
     world.check()
     wall = time.perf_counter() - t0
-    ch = {k: np.asarray(v) for k, v in rec.items()}
-    ch["stage"] = ch["stage"].astype(np.int64)
-    ch["grip"] = ch["grip"].astype(np.int64)
+    ch = recorder.channels()
     return ch, {"steps": n_steps, "wall_s": wall, "steps_per_s": n_steps / max(wall, 1e-9)}

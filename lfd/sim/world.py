@@ -24,7 +24,7 @@ from lfd.sim.pybullet_util import as_gain_matrix, disconnect
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ControllerPlan", "World", "execute_plan", "demo_schema", "check_params"]
+__all__ = ["ControllerPlan", "World", "Recorder", "execute_plan", "demo_schema", "check_params"]
 
 
 def demo_schema(kind: str, description: str = "") -> Schema:
@@ -247,6 +247,43 @@ class World:
             pass
 
 
+class Recorder:
+    """Demo channels sampled during an execution (see :func:`demo_schema`), and the gripper edges.
+
+    Shared by :func:`execute_plan` and :func:`lfd.sim.joint_execution.execute_joint_plan`.
+    """
+
+    KEYS = ("t_s", "pos_m", "quat_xyzw", "force_N", "torque_Nm", "stage", "grip")
+
+    def __init__(self, world: "World"):
+        self.world = world
+        self.grip_state = np.zeros(world.robot.n_arms, int)
+        self.rec: dict[str, list] = {k: [] for k in self.KEYS}
+
+    def update_grips(self, grip_cmd: np.ndarray, t: float) -> None:
+        """Grasp on a rising edge of ``grip_cmd`` (n_arms,), release on a falling one."""
+        for k, g in enumerate(np.asarray(grip_cmd, int)):
+            if g and not self.grip_state[k]:
+                if not self.world.grasp(k):
+                    log.debug("arm %d closed at t=%.3f s with nothing to grasp", k, t)
+            elif not g and self.grip_state[k]:
+                self.world.release(k)
+            self.grip_state[k] = g
+
+    def sample(self, t: float, stage: int) -> None:
+        robot = self.world.robot
+        pos, quat = robot.ee_pose()
+        F, M = robot.ee_wrench()
+        for k, v in zip(self.KEYS, (t, pos, quat, F, M, int(stage), self.grip_state.copy())):
+            self.rec[k].append(v)
+
+    def channels(self) -> dict[str, np.ndarray]:
+        ch = {k: np.asarray(v) for k, v in self.rec.items()}
+        ch["stage"] = ch["stage"].astype(np.int64)
+        ch["grip"] = ch["grip"].astype(np.int64)
+        return ch
+
+
 def execute_plan(world: World, plan: ControllerPlan, record_every: int = 10,
                  grip_default: int | None = None) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     """Run ``plan`` on ``world`` and record the end-effector channels.
@@ -274,18 +311,10 @@ def execute_plan(world: World, plan: ControllerPlan, record_every: int = 10,
     n_steps = int(round(plan.duration_s / world.dt)) + 1
     t_sim = np.arange(n_steps) * world.dt
     P = plan.sample(t_sim)
-    rec = {k: [] for k in ("t_s", "pos_m", "quat_xyzw", "force_N", "torque_Nm", "stage", "grip")}
-    grip_state = np.zeros(robot.n_arms, int)
+    recorder = Recorder(world)
     t0 = time.perf_counter()
     for i in range(n_steps):
-        for k in range(robot.n_arms):
-            g = int(P.grip[i, k])
-            if g and not grip_state[k]:
-                if not world.grasp(k):
-                    log.debug("arm %d closed at t=%.3f s with nothing to grasp", k, t_sim[i])
-            elif not g and grip_state[k]:
-                world.release(k)
-            grip_state[k] = g
+        recorder.update_grips(P.grip[i], t_sim[i])
         if P.quat_xyzw is not None and hasattr(robot, "quat_des"):
             robot.quat_des = P.quat_xyzw[i]
         robot.step(P.pos_m[i], P.vel_m_s[i], P.force_N[i], P.Kp[i], P.Kv[i])
@@ -293,18 +322,8 @@ def execute_plan(world: World, plan: ControllerPlan, record_every: int = 10,
         if i % world.check_every == 0:
             world.check()
         if i % record_every == 0:
-            pos, quat = robot.ee_pose()
-            F, M = robot.ee_wrench()
-            rec["t_s"].append(t_sim[i])
-            rec["pos_m"].append(pos)
-            rec["quat_xyzw"].append(quat)
-            rec["force_N"].append(F)
-            rec["torque_Nm"].append(M)
-            rec["stage"].append(int(P.stage[i]))
-            rec["grip"].append(grip_state.copy())
+            recorder.sample(t_sim[i], P.stage[i])
     world.check()
     wall = time.perf_counter() - t0
-    ch = {k: np.asarray(v) for k, v in rec.items()}
-    ch["stage"] = ch["stage"].astype(np.int64)
-    ch["grip"] = ch["grip"].astype(np.int64)
+    ch = recorder.channels()
     return ch, {"steps": n_steps, "wall_s": wall, "steps_per_s": n_steps / max(wall, 1e-9)}
