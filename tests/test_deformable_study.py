@@ -103,9 +103,11 @@ def test_scene_strings():
 def test_scene_seed_is_disjoint_from_demo_seeds():
     from lfd.sim.deformable import demo_seed
 
-    for s in range(5):
-        assert scene_seed(s) not in {demo_seed(s, k) for k in range(5)}
-        assert scene_seed(s) == scene_seed(s)
+    demo_seeds = {demo_seed(s, k) for s in range(5) for k in range(5)}
+    scene_seeds = [scene_seed(s) for s in range(5)]
+    # no test scene is any study seed's demo scene, and the five test scenes differ
+    assert not demo_seeds & set(scene_seeds)
+    assert len(set(scene_seeds)) == 5
 
 
 def test_whiteboard_warp_and_execute(tmp_path):

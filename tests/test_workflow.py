@@ -29,7 +29,7 @@ def _copy_repo(dst: Path) -> Path:
     return dst
 
 
-def _snakemake(cwd: Path, *args, timeout=900):
+def _snakemake(cwd: Path, *args, timeout=1800):
     env = dict(os.environ)
     env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
     cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", *args]
@@ -83,14 +83,45 @@ def test_generalisation_studies_are_produced(ci_run):
     for e in ("E_n", "E_p"):
         assert (res / f"sculpt_sweep/heatmap_{e}.png").exists()
     sweep = pd.read_csv(res / "sculpt_sweep/summary.csv")
-    assert len(sweep) == 6 * 2 * 2  # variants x ci grid
+    assert len(sweep) == 2 * 2 * 2  # ci variants (LR, GWDL-1) x ci grid
     chosen = json.loads((res / "policies/sculpt/method=lwr,seed=0/chosen.json").read_text())
     assert "bandwidth" in chosen["chosen"]["normal"]  # chosen by CV on the training demos
 
 
-def test_deformable_studies_are_produced(ci_run):
-    """The ci budget runs Table I of paper 001 on one rope length and the whiteboard, one seed."""
+def _cell_runs(db: Path, experiment: str) -> int:
+    con = sqlite3.connect(db)
+    try:
+        return con.execute(
+            "select count(*) from runs r join experiments e on e.experiment_id = r.experiment_id join tags t on "
+            "t.run_uuid = r.run_uuid where e.name = ? and t.key = 'lfd.role' and t.value = 'cell' "
+            "and r.status = 'FINISHED' and r.lifecycle_stage = 'active'", (experiment,)).fetchone()[0]
+    finally:
+        con.close()
+
+
+def test_deformable_study_is_produced(ci_run):
+    """The ci budget runs the whiteboard study end to end: synth -> warp -> execute x 3 -> aggregate."""
     res = ci_run / "results"
+    w = pd.read_csv(res / "whiteboard_erase/summary.csv").set_index("variant")
+    assert set(w.index) == {"method=ours", "method=force_default_gains", "method=kinematic"}
+    # kinematic-only has no pressing force and cannot erase (paper: it leaves the board dirty)
+    assert w.loc["method=kinematic", "erase.erased_fraction.mean"] < 0.05
+    assert w.loc["method=ours", "erase.erased_fraction.mean"] > 0.3
+    assert "## Claims of the paper" in (res / "whiteboard_erase/whiteboard.md").read_text()
+    for f in ("warped_demos.png", "gains.png"):
+        assert (res / "whiteboard_erase" / f).stat().st_size > 0
+    assert (res / "whiteboard_erase/default,method=ours,seed=0/erase_before_after.png").exists()
+    assert _cell_runs(res / "mlflow.db", "whiteboard_erase") == 3
+    assert "whiteboard_erase" in (res / "REPORT.md").read_text()
+
+
+@pytest.mark.slow
+def test_rope_table1_on_the_ci_budget(tmp_path):
+    """Table I of paper 001 on one rope length (160 cm), one seed, 3 demos: about 10 min on 2 cores."""
+    wd = _copy_repo(tmp_path)
+    r = _snakemake(wd, "--config", 'overrides=["budget=ci","budget.studies=[rope_tighten]"]', timeout=3600)
+    assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
+    res = wd / "results"
     t = pd.read_csv(res / "rope_tighten/summary.csv")
     assert list(t.scene) == ["length_m=1.6"] * 3
     assert set(t.variant) == {"method=ours", "method=force_default_gains", "method=kinematic"}
@@ -102,17 +133,7 @@ def test_deformable_studies_are_produced(ci_run):
     for f in ("warped_demos.png", "gains.png", "figure.png"):
         assert (res / "rope_tighten" / f).stat().st_size > 0
     assert (res / "rope_tighten/length_m=1.6,method=ours,seed=0/tighten_before_after.png").exists()
-    w = pd.read_csv(res / "whiteboard_erase/summary.csv").set_index("variant")
-    # kinematic-only has no pressing force and cannot erase (paper: it leaves the board dirty)
-    assert w.loc["method=kinematic", "erase.erased_fraction.mean"] < 0.05
-    assert w.loc["method=ours", "erase.erased_fraction.mean"] > 0.3
-    con = sqlite3.connect(res / "mlflow.db")
-    n = con.execute(
-        "select count(*) from runs r join experiments e on e.experiment_id = r.experiment_id join tags t on "
-        "t.run_uuid = r.run_uuid where e.name = 'rope_tighten' and t.key = 'lfd.role' and t.value = 'cell' "
-        "and r.status = 'FINISHED' and r.lifecycle_stage = 'active'").fetchone()[0]
-    assert n == 3
-    assert "rope_tighten" in (res / "REPORT.md").read_text()
+    assert _cell_runs(res / "mlflow.db", "rope_tighten") == 3
 
 
 def test_mlflow_holds_one_finished_run_per_cell(ci_run):

@@ -8,7 +8,9 @@ defaults:
 budget:
   name: ci
   description: tiny sizes for CI (seconds)
-  # every sculpting study and the two fast deformable ones
-  studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep, rope_tighten, whiteboard_erase]
+  # every sculpting study and the fastest deformable one (the whiteboard); the
+  # rope's Table I on this budget is a slow test (tests/test_workflow.py):
+  # budget.studies=[rope_tighten]
+  studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep, whiteboard_erase]
 study:
   seeds: [0]
