@@ -131,3 +131,13 @@ def test_whiteboard_warp_and_execute(tmp_path):
     plan2, _ = controller_plan(w2, "ours", st)
     np.testing.assert_allclose(plan2.Kp, plan.Kp)
     np.testing.assert_allclose(plan2.pos_m, plan.pos_m)
+
+
+def test_max_gripper_span_is_the_largest_distance():
+    from lfd.stages.deformable_report import _max_span_m
+
+    t = np.linspace(0.0, 1.0, 11)
+    pos = np.zeros((t.size, 2, 3))
+    pos[:, 1, 0] = 0.5 + 0.3 * np.sin(np.pi * t)  # grippers 0.5 m apart, 0.8 m at t = 0.5
+    pos[:, :, 2] = 0.1
+    assert _max_span_m(pos) == pytest.approx(0.8)

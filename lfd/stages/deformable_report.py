@@ -133,6 +133,9 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
         lines += ["", f"## Paper [{unit}]", "", ptab.rename_axis("scene").to_markdown()]
         if paper.get("note"):
             lines += ["", str(paper["note"])]
+    span = _span_lines(cfg, c, study_dir)
+    if span:
+        lines += span
     # claims: evaluated from the summary only
     from .sculpt_generalize import evaluate_claim
 
@@ -218,6 +221,59 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
                 ml.log_artifact(str(f), artifact_path="files")
     log.info("wrote %s", study_dir / f"{name}.md")
     return study_dir / f"{name}.md"
+
+
+def _max_span_m(pos: np.ndarray) -> float:
+    """Largest distance between the two grippers over a trajectory ``pos`` of shape (T, 2, 3) [m]."""
+    return float(np.max(np.linalg.norm(pos[:, 0] - pos[:, 1], axis=-1)))
+
+
+def _span_lines(cfg: DictConfig, c: LfdConfig, study_dir: Path) -> list[str]:
+    """Diagnostic for two-gripper rope tasks: how far apart the commanded grippers go, per rope length.
+
+    The ratio max_t |p_1(t) - p_2(t)| / L of the executed plan (the warped mean trajectory, the
+    same for every method of a cell's scene and seed) against the same ratio of the reference
+    demos. A ratio near or above 1 commands the ends further apart than the rope allows, so a
+    stiff controller must stretch the chain. Read from each cell's ``plan.npz``.
+    """
+    rows = []
+    for sc in c.study.scenes:
+        scene = parse_scene(sc)
+        if "length_m" not in scene:
+            return []
+        label = scene_label(scene)
+        ratios = []
+        for s in c.study.seeds:
+            for v in c.study.variants:
+                pfile = study_dir / f"{label},{v},seed={s}" / "plan.npz"
+                if pfile.exists():
+                    a, _ = load_arrays(pfile)
+                    pos = [a[k] for k in a if k.endswith(".pos_m") and a[k].ndim == 3 and a[k].shape[1] == 2]
+                    if pos:
+                        ratios.append(max(_max_span_m(x) for x in pos) / float(scene["length_m"]))
+                    break  # one plan per scene and seed: the mean trajectory is shared by the methods
+        if ratios:
+            rows.append({"scene": label, "rope length [m]": float(scene["length_m"]),
+                         "max gripper span / length (plan)": f"{np.mean(ratios):.3g} ± {np.std(ratios, ddof=1) if len(ratios) > 1 else 0.0:.2g}",
+                         "n seeds": len(ratios)})
+    demo_ratios = []
+    for s in c.study.seeds:
+        ddir = Path(_path_for(cfg, "demos_dir", seed=s))
+        for f in sorted(ddir.glob("*/demo_*.npz")):
+            a, meta = load_arrays(f)
+            L = (meta or {}).get("params", {}).get("length_m") if isinstance(meta, dict) else None
+            if "pos_m" in a and a["pos_m"].ndim == 3 and a["pos_m"].shape[1] == 2 and L:
+                demo_ratios.append(_max_span_m(a["pos_m"]) / float(L))
+    if not rows:
+        return []
+    out = ["", "## Diagnostic: commanded gripper span", "",
+           "Largest distance between the two grippers along the executed plan (the warped mean trajectory, "
+           "shared by the three methods) divided by the test rope's length, mean ± sd over seeds."]
+    if demo_ratios:
+        out += [f"The teachers' demos reach {np.mean(demo_ratios):.3g} ± {np.std(demo_ratios, ddof=1):.2g} "
+                f"(n = {len(demo_ratios)} demos)."]
+    out += ["", pd.DataFrame(rows).to_markdown(index=False)]
+    return out
 
 
 def _variant_suffix(v: str) -> str:
