@@ -198,12 +198,19 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
 
         save_figure(placeholder("no figure: no warped demos or plans found"), study_dir / "figure.png")
     lines += ["", "Figures: " + ", ".join(f"[{f.name}]({f.name})" for f in files if f.suffix == ".png")]
-    ba = [study_dir / f"{sc0},{v},seed={s0}" / f"{st}_before_after.png" for v in c.study.variants
-          for st in (c.study.stages or _stages(task))]
-    ba = [f for f in ba if f.exists()]
-    if ba:
-        lines += ["", "Before/after renders (seed " + str(s0) + ", " + sc0 + "): " + ", ".join(
-            f"[{f.parent.name.split(',seed=')[0].split(',', sc0.count(',') + 1)[-1]} {f.stem.split('_')[0]}]"
+    # before/after renders: the first seed's cells write them; show the scene where most exist
+    # (a diverged cell has none)
+    best = []
+    for sc in [sc0] + [scene_label(parse_scene(x)) for x in c.study.scenes]:
+        ba = [study_dir / f"{sc},{v},seed={s0}" / f"{st}_before_after.png" for v in c.study.variants
+              for st in (c.study.stages or _stages(task))]
+        ba = [f for f in ba if f.exists()]
+        if len(ba) > len(best[1] if best else []):
+            best = [sc, ba]
+    if best:
+        sc_ba, ba = best
+        lines += ["", "Before/after renders (seed " + str(s0) + ", " + sc_ba + "): " + ", ".join(
+            f"[{f.parent.name.split(',seed=')[0].split(',', sc_ba.count(',') + 1)[-1]} {f.stem.split('_')[0]}]"
             f"({f.relative_to(study_dir)})" for f in ba)]
     _write(study_dir / f"{name}.md", "\n".join(lines) + "\n")
     files.append(study_dir / f"{name}.md")
