@@ -133,6 +133,7 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
         lines += ["", f"## Paper [{unit}]", "", ptab.rename_axis("scene").to_markdown()]
         if paper.get("note"):
             lines += ["", str(paper["note"])]
+    lines += _teacher_lines(cfg, c, metrics)
     span = _span_lines(cfg, c, study_dir)
     if span:
         lines += span
@@ -150,8 +151,11 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
         for r in sub.itertuples(index=False):
             rd = dict(zip(summary.columns, r))
             means[parse_variant(rd["variant"])[0].split("=")[1]] = rd[col]
-        held, ours = evaluate_claim(cl["relation"], means, approx=float(cl.get("approx", 1.5)))
+        held, _ = evaluate_claim(cl["relation"], means, approx=float(cl.get("approx", 1.5)))
         named = set(re.findall(r"[a-z_]+", cl["relation"]))
+        # our ordering, smallest first; methods that failed in every seed last, by name (deterministic)
+        order = sorted(sorted(named), key=lambda m: means[m] if np.isfinite(means.get(m, np.nan)) else np.inf)
+        ours = " < ".join(f"{m} ({means[m]:.3g})" if np.isfinite(means.get(m, np.nan)) else f"{m} (failed)" for m in order)
         failed = sorted(m for m in named if not np.isfinite(means.get(m, np.nan)))
         verdict = "held" if held else (f"undecided: {', '.join(failed)} failed in every seed" if failed else "not held")
         claims_rows.append({"claim": cl["text"], "scene": sc, "metric": f"{cl['stage']}.{cl['metric']}",
@@ -228,6 +232,30 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
                 ml.log_artifact(str(f), artifact_path="files")
     log.info("wrote %s", study_dir / f"{name}.md")
     return study_dir / f"{name}.md"
+
+
+def _teacher_lines(cfg: DictConfig, c: LfdConfig, metrics) -> list[str]:
+    """The headline metrics the scripted teachers reached in their own demos (demo size, all seeds).
+
+    Read from each demo's ``metrics_after`` (the world's metrics at the end of the demo), so a
+    table can be read against what the demonstrations themselves achieved.
+    """
+    rows = []
+    for stage, key, title, scale, unit, _lower in metrics:
+        vals = []
+        for s in c.study.seeds:
+            for f in sorted((Path(_path_for(cfg, "demos_dir", seed=s)) / stage).glob("demo_*.npz")):
+                _, meta = load_arrays(f)
+                v = ((meta or {}).get("metrics_after") or {}).get(key)
+                if v is not None and np.isfinite(float(v)):
+                    vals.append(float(v))
+        if vals:
+            sd = np.std(vals, ddof=1) if len(vals) > 1 else 0.0
+            rows.append({"metric": f"{title} [{unit}]", "teachers' demos": f"{np.mean(vals) * scale:.3g} ± {sd * scale:.2g}",
+                         "range": f"{min(vals) * scale:.3g} – {max(vals) * scale:.3g}", "n demos": len(vals)})
+    if not rows:
+        return []
+    return ["", "## The teachers' own demos (demo size, mean ± sd)", "", pd.DataFrame(rows).to_markdown(index=False)]
 
 
 def _max_span_m(pos: np.ndarray) -> float:
