@@ -36,13 +36,22 @@ def _snakemake(cwd: Path, *args, timeout=1800):
     return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 
+def _job_lines(out: str) -> list[str]:
+    return sorted(ln.strip() for ln in out.splitlines() if ln.strip().startswith(("input:", "output:", "Shell command:")))
+
+
 def test_dry_run_lists_the_chain(tmp_path):
     wd = _copy_repo(tmp_path)
-    r = _snakemake(wd, "-n")
+    r = _snakemake(wd, "-n", "-p")
     assert r.returncode == 0, r.stderr[-3000:]
     out = r.stdout + r.stderr
     for rule in ("tracking_init", "synth_sculpt", "align_sculpt", "table1_cell", "table1_aggregate"):
         assert rule in out
+    # the second DAG is built from the composed configs cached in .snakemake/lfd-compose: same jobs
+    assert list((wd / ".snakemake/lfd-compose").glob("*/*.yaml"))
+    again = _snakemake(wd, "-n", "-p")
+    assert again.returncode == 0, again.stderr[-3000:]
+    assert _job_lines(again.stdout + again.stderr) == _job_lines(out)
 
 
 def test_sweep_variants_get_their_own_cells(tmp_path):

@@ -8,7 +8,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
-from lfd.config import register_configs
+from lfd.config import register_configs, scene_label
 
 REPO = Path(workflow.current_basedir).resolve().parents[1]
 CONF = REPO / "conf"
@@ -17,15 +17,49 @@ CONF = REPO / "conf"
 OVERRIDES = [str(o) for o in config.get("overrides", [])]
 
 
+def _source_hash():
+    """Digest of everything a composed config depends on: the YAML tree and the package's schemas."""
+    import hashlib
+
+    import hydra
+
+    h = hashlib.sha256(hydra.__version__.encode())
+    for f in sorted([*CONF.rglob("*.yaml"), *(REPO / "lfd").rglob("*.py")]):
+        h.update(str(f.relative_to(REPO)).encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+# Composing one config takes 1-2 s and a DAG needs dozens, so composed configs are cached (as
+# unresolved YAML) under .snakemake/, keyed by the overrides and a digest of conf/ and lfd/ (any edit there
+# starts a fresh cache). Set LFD_COMPOSE_CACHE=0 to compose everything afresh.
+_COMPOSE_CACHE = REPO / ".snakemake" / "lfd-compose" / _source_hash()[:16]
+
+
 def hydra_compose(extra=()):
+    import hashlib
+
+    ov = OVERRIDES + list(extra)
+    use_cache = os.environ.get("LFD_COMPOSE_CACHE", "1") != "0"
+    f = _COMPOSE_CACHE / (hashlib.sha256("\0".join(ov).encode()).hexdigest()[:24] + ".yaml")
+    if use_cache and f.exists():
+        try:
+            if not OmegaConf.has_resolver("scene_label"):
+                OmegaConf.register_new_resolver("scene_label", scene_label)
+            cfg = OmegaConf.load(f)
+            OmegaConf.set_struct(cfg, True)  # like the composed config: unknown keys are errors
+            return cfg
+        except Exception:  # a damaged cache entry: compose afresh
+            pass
     register_configs()
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3", job_name="snakemake"):
-        return compose(
-            config_name="config",
-            overrides=OVERRIDES + list(extra),
-            return_hydra_config=True,
-        )
+        cfg = compose(config_name="config", overrides=ov, return_hydra_config=True)
+    if use_cache:
+        f.parent.mkdir(parents=True, exist_ok=True)
+        tmp = f.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(OmegaConf.to_yaml(cfg, resolve=False))
+        os.replace(tmp, f)
+    return cfg
 
 
 BASE = hydra_compose()
