@@ -25,7 +25,9 @@ def _source_hash():
 
     h = hashlib.sha256(hydra.__version__.encode())
     for f in sorted([*CONF.rglob("*.yaml"), *(REPO / "lfd").rglob("*.py")]):
-        h.update(str(f.relative_to(REPO)).encode() + b"\0" + f.read_bytes() + b"\0")
+        for part in (str(f.relative_to(REPO)).encode(), f.read_bytes()):
+            h.update(len(part).to_bytes(8, "little"))
+            h.update(part)
     return h.hexdigest()
 
 
