@@ -264,13 +264,15 @@ def _max_span_m(pos: np.ndarray) -> float:
 
 
 def _span_lines(cfg: DictConfig, c: LfdConfig, study_dir: Path) -> list[str]:
-    """Diagnostic for two-gripper rope tasks: how far apart the commanded grippers go, per rope length.
+    """Diagnostic for knot tightening: how far apart the commanded grippers go, per rope length.
 
     The ratio max_t |p_1(t) - p_2(t)| / L of the executed plan (the warped mean trajectory, the
     same for every method of a cell's scene and seed) against the same ratio of the reference
     demos. A ratio near or above 1 commands the ends further apart than the rope allows, so a
     stiff controller must stretch the chain. Read from each cell's ``plan.npz``.
     """
+    if c.study.task != "rope":  # only in knot tightening do the two grippers pull the rope's ends apart
+        return []
     rows = []
     for sc in c.study.scenes:
         scene = parse_scene(sc)
