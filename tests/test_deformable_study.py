@@ -141,3 +141,14 @@ def test_max_gripper_span_is_the_largest_distance():
     pos[:, 1, 0] = 0.5 + 0.3 * np.sin(np.pi * t)  # grippers 0.5 m apart, 0.8 m at t = 0.5
     pos[:, :, 2] = 0.1
     assert _max_span_m(pos) == pytest.approx(0.8)
+
+
+def test_cloud_extent_along_the_principal_axis():
+    from lfd.stages.deformable_report import _extent_m
+
+    rng = np.random.default_rng(0)
+    u = np.linspace(-0.6, 0.6, 200)  # a 1.2 m line at 30 degrees, with 5 mm of noise across it
+    d = np.array([math.cos(math.pi / 6), math.sin(math.pi / 6)])
+    xy = u[:, None] * d + rng.normal(0, 0.005, (200, 1)) * np.array([-d[1], d[0]])
+    cloud = np.c_[xy + 0.3, np.full(200, 0.01)]
+    assert _extent_m(cloud) == pytest.approx(1.2, abs=0.01)

@@ -258,6 +258,17 @@ def _teacher_lines(cfg: DictConfig, c: LfdConfig, metrics) -> list[str]:
     return ["", "## The teachers' own demos (demo size, mean ± sd)", "", pd.DataFrame(rows).to_markdown(index=False)]
 
 
+def _pm(vals) -> str:
+    return f"{np.mean(vals):.3g} ± {np.std(vals, ddof=1) if len(vals) > 1 else 0.0:.2g}"
+
+
+def _extent_m(cloud: np.ndarray) -> float:
+    """Extent [m] of a cloud (N, 3) along its principal axis in the table plane (x, y)."""
+    xy = cloud[:, :2] - cloud[:, :2].mean(axis=0)
+    axis = np.linalg.svd(xy, full_matrices=False)[2][0]
+    return float(np.ptp(xy @ axis))
+
+
 def _max_span_m(pos: np.ndarray) -> float:
     """Largest distance between the two grippers over a trajectory ``pos`` of shape (T, 2, 3) [m]."""
     return float(np.max(np.linalg.norm(pos[:, 0] - pos[:, 1], axis=-1)))
@@ -289,9 +300,18 @@ def _span_lines(cfg: DictConfig, c: LfdConfig, study_dir: Path) -> list[str]:
                     if pos:
                         ratios.append(max(_max_span_m(x) for x in pos) / float(scene["length_m"]))
                     break  # one plan per scene and seed: the mean trajectory is shared by the methods
+        spread = []
+        for s in c.study.seeds:
+            wfile = Path(_path_for(cfg, "warped_dir", scene=sc, seed=s)) / f"{(c.study.stages or _stages(c.study.task))[0]}.npz"
+            if wfile.exists():
+                a, _ = load_arrays(wfile)
+                demo = [_extent_m(a[k]) for k in a if re.fullmatch(r"demo_cloud_\d+", k)]
+                if demo and "test_cloud_m" in a:
+                    spread.append(_extent_m(a["test_cloud_m"]) / float(np.mean(demo)))
         if ratios:
             rows.append({"scene": label, "rope length [m]": float(scene["length_m"]),
-                         "max gripper span / length (plan)": f"{np.mean(ratios):.3g} ± {np.std(ratios, ddof=1) if len(ratios) > 1 else 0.0:.2g}",
+                         "max gripper span / length (plan)": _pm(ratios),
+                         "test / demo cloud extent": _pm(spread) if spread else "-",
                          "n seeds": len(ratios)})
     demo_ratios = []
     for s in c.study.seeds:
@@ -305,7 +325,9 @@ def _span_lines(cfg: DictConfig, c: LfdConfig, study_dir: Path) -> list[str]:
         return []
     out = ["", "## Diagnostic: commanded gripper span", "",
            "Largest distance between the two grippers along the executed plan (the warped mean trajectory, "
-           "shared by the three methods) divided by the test rope's length, mean ± sd over seeds."]
+           "shared by the three methods) divided by the test rope's length, mean ± sd over seeds; and the "
+           "extent of the test scene's cloud along its principal axis over the mean extent of the demo clouds "
+           "(a rough measure of how much TPS-RPM stretches the demonstrated motion; the demo rope is 1.3 m)."]
     if demo_ratios:
         out += [f"The teachers' demos reach {np.mean(demo_ratios):.3g} ± {np.std(demo_ratios, ddof=1):.2g} "
                 f"(n = {len(demo_ratios)} demos)."]
