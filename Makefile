@@ -7,7 +7,7 @@ RUN   := PATH="$(CURDIR)/$(VENV)/bin:$$PATH" TQDM_MININTERVAL=30
 PYTEST_ARGS ?= -m "not slow"
 SNAKEMAKE_ARGS ?=
 
-.PHONY: setup reproduce test test-all ci-workflow lint mlflow-ui clean-results slurm-up slurm-down readme
+.PHONY: setup reproduce test test-all ci-workflow lint mlflow-ui mlflow-check clean-results slurm-up slurm-down readme
 
 setup:
 	bash workflow/scripts/bootstrap.sh
@@ -29,6 +29,9 @@ lint: setup
 
 mlflow-ui: setup
 	$(RUN) MLFLOW_SERVER_ENABLE_JOB_EXECUTION=false mlflow ui --backend-store-uri sqlite:///results/mlflow.db --port 5000
+
+mlflow-check: setup
+	$(RUN) python workflow/scripts/mlflow_check.py
 
 clean-results:
 	rm -rf results/* .snakemake && git checkout -- results/README.md
