@@ -89,3 +89,13 @@ def test_runs_params_and_metrics_through_rest_and_browser(mlflow_server, tmp_pat
     subprocess.run([CHROMIUM, *flags, f"--screenshot={shot}", url], capture_output=True, text=True, timeout=180)
     assert "method=lwpr,seed=0" in dom or "sculpt_interp" in dom, dom[:2000]
     assert shot.exists() and shot.stat().st_size > 10_000
+
+
+def test_store_check_script_agrees_with_the_cells_on_disk(ci_run):
+    """`make mlflow-check` on the ci store: every study's finished cell runs match its cells on disk."""
+    r = subprocess.run([sys.executable, str(REPO / "workflow/scripts/mlflow_check.py"), "--results", str(ci_run / "results"),
+                        "--no-browser"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = {ln.split()[0]: ln.split()[1:3] for ln in r.stdout.splitlines()[1:] if ln.strip()}
+    assert rows["whiteboard_erase"] == ["3", "3"] and rows["sculpt_interp"] == ["6", "6"]
+    assert "whiteboard.md" in next(ln for ln in r.stdout.splitlines() if ln.startswith("whiteboard_erase"))
