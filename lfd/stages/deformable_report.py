@@ -133,6 +133,7 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
         lines += ["", f"## Paper [{unit}]", "", ptab.rename_axis("scene").to_markdown()]
         if paper.get("note"):
             lines += ["", str(paper["note"])]
+    lines += _initial_lines(df, metrics, list(c.study.variants))
     lines += _teacher_lines(cfg, c, metrics)
     span = _span_lines(cfg, c, study_dir)
     if span:
@@ -232,6 +233,28 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
                 ml.log_artifact(str(f), artifact_path="files")
     log.info("wrote %s", study_dir / f"{name}.md")
     return study_dir / f"{name}.md"
+
+
+def _initial_lines(df: pd.DataFrame, metrics, variants: list[str]) -> list[str]:
+    """The test scenes before the plan: mean ± sd of ``initial_<metric>`` over the cells that finished.
+
+    Read next to the table, it says whether a method improved the scene or made it worse.
+    """
+    from ..experiments.deformable import METHOD_LABELS
+
+    lines = []
+    for stage, key, title, scale, unit, _lower in metrics:
+        col = f"initial_{key}"
+        ok = df[(df.stage == stage) & (df.status == "ok")] if "status" in df else df.iloc[:0]
+        if col not in ok or ok[col].isna().all():
+            continue
+        tab = ok.groupby(["scene", "variant"], sort=False)[col].agg(
+            lambda v: f"{v.mean() * scale:.3g} ± {(v.std() if len(v) > 1 else 0.0) * scale:.2g} (n={len(v)})").unstack()
+        tab = tab[[v for v in variants if v in tab.columns]]
+        tab.columns = [METHOD_LABELS.get(parse_variant(v)[0].split("=")[1], v) + _variant_suffix(v) for v in tab.columns]
+        lines += ["", f"## Before the plan: {title} [{unit}] of the test scenes (cells that finished)", "",
+                  tab.fillna("-").rename_axis("scene").to_markdown()]
+    return lines
 
 
 def _teacher_lines(cfg: DictConfig, c: LfdConfig, metrics) -> list[str]:
