@@ -4,18 +4,14 @@ Runs where Debian's `chromium` is installed (bootstrap installs it when run as
 root); skips with a reason elsewhere.
 """
 
-import json
-import os
 import shutil
-import signal
-import socket
 import subprocess
 import sys
-import time
-import urllib.request
 from pathlib import Path
 
 import pytest
+
+from lfd.mlflow_server import get_json, headless_chromium_flags, loopback_server
 
 REPO = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -26,51 +22,19 @@ pytestmark = [
 ]
 
 
-def _free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _get(url, data=None):
-    req = urllib.request.Request(url, data=json.dumps(data).encode() if data is not None else None, headers={"Content-Type": "application/json"})
-    with urllib.request.urlopen(req, timeout=30) as r:
-        return r.read().decode()
-
-
 @pytest.fixture
 def mlflow_server(ci_run):
-    port = _free_port()
-    db = ci_run / "results/mlflow.db"
-    env = dict(os.environ, MLFLOW_DISABLE_TELEMETRY="true", MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "mlflow", "server", "--backend-store-uri", f"sqlite:///{db}", "--host", "127.0.0.1", "--port", str(port), "--workers", "1"],
-        cwd=ci_run, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
-    )
-    base = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            try:
-                if _get(base + "/health").strip() == "OK":
-                    break
-            except OSError:
-                time.sleep(0.5)
-        else:
-            pytest.fail("mlflow server did not become healthy within 120 s")
-        yield base
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)  # the whole group: the CLI and its uvicorn worker
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
+        with loopback_server(f"sqlite:///{ci_run / 'results/mlflow.db'}", cwd=ci_run, timeout_s=120) as base:
+            yield base
+    except RuntimeError as exc:
+        pytest.fail(str(exc))
 
 
 def test_runs_params_and_metrics_through_rest_and_browser(mlflow_server, tmp_path):
     base = mlflow_server
-    exp = json.loads(_get(base + "/api/2.0/mlflow/experiments/get-by-name?experiment_name=sculpt_interp"))["experiment"]
-    runs = json.loads(_get(base + "/api/2.0/mlflow/runs/search", {"experiment_ids": [exp["experiment_id"]], "max_results": 100}))["runs"]
+    exp = get_json(base + "/api/2.0/mlflow/experiments/get-by-name?experiment_name=sculpt_interp")["experiment"]
+    runs = get_json(base + "/api/2.0/mlflow/runs/search", {"experiment_ids": [exp["experiment_id"]], "max_results": 100})["runs"]
     cells = {r["info"]["run_name"]: r for r in runs if any(t["key"] == "lfd.role" and t["value"] == "cell" for t in r["data"].get("tags", []))}
     assert "method=lwpr,seed=0" in cells and len(cells) == 6
     run = cells["method=lwpr,seed=0"]
@@ -82,9 +46,7 @@ def test_runs_params_and_metrics_through_rest_and_browser(mlflow_server, tmp_pat
     shot = REPO / "results" / "mlflow_ui_sculpt_interp.png"
     shot.parent.mkdir(exist_ok=True)
     url = f"{base}/#/experiments/{exp['experiment_id']}/runs"
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-             "--disable-sync", "--no-first-run", "--disable-dev-shm-usage", f"--user-data-dir={tmp_path / 'chrome'}",
-             "--window-size=1400,900", "--virtual-time-budget=25000", "--hide-scrollbars"]
+    flags = headless_chromium_flags(tmp_path / 'chrome', virtual_time_ms=25_000)
     dom = subprocess.run([CHROMIUM, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=180).stdout
     subprocess.run([CHROMIUM, *flags, f"--screenshot={shot}", url], capture_output=True, text=True, timeout=180)
     assert "method=lwpr,seed=0" in dom or "sculpt_interp" in dom, dom[:2000]

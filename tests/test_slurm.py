@@ -10,18 +10,15 @@ local run of the same config. Skips with a reason where it cannot run.
 import json
 import os
 import shutil
-import signal
-import socket
 import subprocess
 import sys
 import tempfile
-import time
-import urllib.request
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from lfd.mlflow_server import get_json, loopback_server
 from test_workflow import _copy_repo
 
 REPO = Path(__file__).resolve().parents[1]
@@ -63,12 +60,6 @@ def cluster():
         shutil.rmtree(state, ignore_errors=True)
 
 
-def _free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _run(cmd, cwd, env, timeout=1200):
     r = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
     assert r.returncode == 0, (r.stdout[-3000:] + r.stderr[-3000:])
@@ -84,20 +75,7 @@ def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
 
     (tmp_path / "slurm").mkdir()
     remote = _copy_repo(tmp_path / "slurm")
-    port = _free_port()
-    server = subprocess.Popen(
-        [sys.executable, "-m", "mlflow", "server", "--backend-store-uri", f"sqlite:///{remote}/results/mlflow_server.db",
-         "--host", "127.0.0.1", "--port", str(port), "--workers", "1"],
-        cwd=remote, env=dict(cluster, MLFLOW_DISABLE_TELEMETRY="true", MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false"), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
-    )
-    uri = f"http://127.0.0.1:{port}"
-    try:
-        for _ in range(240):
-            try:
-                if urllib.request.urlopen(uri + "/health", timeout=5).read().decode().strip() == "OK":
-                    break
-            except OSError:
-                time.sleep(0.5)
+    with loopback_server(f"sqlite:///{remote}/results/mlflow_server.db", cwd=remote, env=cluster, timeout_s=120) as uri:
         env = dict(cluster, MLFLOW_TRACKING_URI=uri)
         r = _run([sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/slurm_ci", target], remote, env)
         assert "slurm" in (r.stdout + r.stderr).lower()
@@ -106,9 +84,8 @@ def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
         cell = "results/sculpt_table1/method=lr,seed=0/table1.csv"
         assert (remote / cell).read_bytes() == (local / cell).read_bytes()
         # the MLflow runs went to the server, one finished run for the cell
-        body = json.dumps({"experiment_ids": ["1", "2", "3", "4", "5", "6"], "filter": "tags.`lfd.cell` = 'method=lr,seed=0'", "max_results": 50}).encode()
-        req = urllib.request.Request(uri + "/api/2.0/mlflow/runs/search", data=body, headers={"Content-Type": "application/json"})
-        runs = json.loads(urllib.request.urlopen(req, timeout=30).read().decode()).get("runs", [])
+        body = {"experiment_ids": ["1", "2", "3", "4", "5", "6"], "filter": "tags.`lfd.cell` = 'method=lr,seed=0'", "max_results": 50}
+        runs = get_json(uri + "/api/2.0/mlflow/runs/search", body, timeout=30).get("runs", [])
         assert [r["info"]["status"] for r in runs] == ["FINISHED"]
         metrics = {m["key"]: m["value"] for m in runs[0]["data"]["metrics"]}
         local_metrics = json.loads((local / "results/sculpt_table1/method=lr,seed=0/metrics.json").read_text())["metrics"]
@@ -125,10 +102,3 @@ def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
                 a = np.load(remote / f"results/demos/sculpt/seed={seed}/demo_{k}.npz")
                 b = np.load(local / f"results/demos/sculpt/seed={seed}/demo_{k}.npz")
                 np.testing.assert_array_equal(a["f_N"], b["f_N"])
-    finally:
-        os.killpg(server.pid, signal.SIGTERM)  # the CLI and its uvicorn worker
-        try:
-            server.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(server.pid, signal.SIGKILL)
-            server.wait(timeout=30)

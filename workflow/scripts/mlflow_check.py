@@ -17,32 +17,16 @@ Prints one row per study and exits 1 if a study's cells on disk and in MLflow di
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import shutil
-import signal
-import socket
 import subprocess
 import sys
 import tempfile
-import time
-import urllib.request
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
+from lfd.mlflow_server import get_json as _get, headless_chromium_flags, loopback_server  # noqa: E402
+
 CELL_FILES = ("results.csv", "errors.csv", "table1.csv")
-
-
-def _get(url: str, data: dict | None = None) -> dict:
-    req = urllib.request.Request(url, data=json.dumps(data).encode() if data is not None else None,
-                                 headers={"Content-Type": "application/json"})
-    with urllib.request.urlopen(req, timeout=60) as r:
-        return json.loads(r.read().decode() or "{}")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _search(base: str, exp_id: str, filt: str) -> list[dict]:
@@ -76,58 +60,41 @@ def main(argv: list[str] | None = None) -> int:
     if not db.exists():
         print(f"mlflow_check: {db} not found: run the workflow first (snakemake)", file=sys.stderr)
         return 2
-    port = _free_port()
-    env = dict(os.environ, MLFLOW_DISABLE_TELEMETRY="true", MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false")
-    proc = subprocess.Popen([sys.executable, "-m", "mlflow", "server", "--backend-store-uri", f"sqlite:///{db}",
-                             "--host", "127.0.0.1", "--port", str(port), "--workers", "1"],
-                            cwd=res.parent, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
-    base = f"http://127.0.0.1:{port}"
     chromium = None if args.no_browser else (shutil.which("chromium") or shutil.which("chromium-browser"))
-    bad = 0
     try:
-        deadline = time.time() + 180
-        while True:
-            try:
-                urllib.request.urlopen(base + "/health", timeout=5)
-                break
-            except OSError:
-                if time.time() > deadline:
-                    print("mlflow_check: the server did not become healthy within 180 s", file=sys.stderr)
-                    return 2
-                time.sleep(0.5)
-        exps = _get(base + "/api/2.0/mlflow/experiments/search", {"max_results": 1000}).get("experiments", [])
-        print(f"{'study':22s} {'cells on disk':>13s} {'finished runs':>13s}  parent-run files")
-        for e in sorted(exps, key=lambda e: e["name"]):
-            if e["name"] == "Default":
-                continue
-            study_dir = res / e["name"]
-            on_disk = sum(1 for d in study_dir.glob("*") if d.is_dir() and any((d / f).exists() for f in CELL_FILES))
-            cells = _search(base, e["experiment_id"], "tags.`lfd.role` = 'cell' and attributes.status = 'FINISHED'")
-            parents = _search(base, e["experiment_id"], "tags.`lfd.role` = 'parent'")
-            files = _artifacts(base, parents[0]["info"]["run_id"]) if parents else []
-            tables = [f for f in files if f.endswith((".md", ".csv"))]
-            flag = "" if on_disk == len(cells) else "   <-- differ"
-            bad += bool(flag)
-            print(f"{e['name']:22s} {on_disk:13d} {len(cells):13d}  {', '.join(tables) or '-'}{flag}")
-            if chromium and cells:
-                shot = res / "mlflow_ui" / f"{e['name']}.png"
-                shot.parent.mkdir(exist_ok=True)
-                with tempfile.TemporaryDirectory() as prof:
-                    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                             "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage",
-                             f"--user-data-dir={prof}", "--window-size=1400,900", "--virtual-time-budget=20000",
-                             "--hide-scrollbars", f"--screenshot={shot}"]
-                    subprocess.run([chromium, *flags, f"{base}/#/experiments/{e['experiment_id']}/runs"],
-                                   capture_output=True, text=True, timeout=180)
-        if chromium:
-            print(f"screenshots: {res / 'mlflow_ui'}/<study>.png")
-    finally:
-        os.killpg(proc.pid, signal.SIGTERM)  # the CLI and its uvicorn worker
-        try:
-            proc.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
+        with loopback_server(f"sqlite:///{db}", cwd=res.parent) as base:
+            return _check(base, res, chromium)
+    except RuntimeError as exc:  # the server did not start
+        print(f"mlflow_check: {exc}", file=sys.stderr)
+        return 2
+
+
+def _check(base: str, res: Path, chromium: str | None) -> int:
+    """Print one row per study; the number of studies whose cells on disk and in MLflow differ."""
+    bad = 0
+    exps = _get(base + "/api/2.0/mlflow/experiments/search", {"max_results": 1000}).get("experiments", [])
+    print(f"{'study':22s} {'cells on disk':>13s} {'finished runs':>13s}  parent-run files")
+    for e in sorted(exps, key=lambda e: e["name"]):
+        if e["name"] == "Default":
+            continue
+        study_dir = res / e["name"]
+        on_disk = sum(1 for d in study_dir.glob("*") if d.is_dir() and any((d / f).exists() for f in CELL_FILES))
+        cells = _search(base, e["experiment_id"], "tags.`lfd.role` = 'cell' and attributes.status = 'FINISHED'")
+        parents = _search(base, e["experiment_id"], "tags.`lfd.role` = 'parent'")
+        files = _artifacts(base, parents[0]["info"]["run_id"]) if parents else []
+        tables = [f for f in files if f.endswith((".md", ".csv"))]
+        flag = "" if on_disk == len(cells) else "   <-- differ"
+        bad += bool(flag)
+        print(f"{e['name']:22s} {on_disk:13d} {len(cells):13d}  {', '.join(tables) or '-'}{flag}")
+        if chromium and cells:
+            shot = res / "mlflow_ui" / f"{e['name']}.png"
+            shot.parent.mkdir(exist_ok=True)
+            with tempfile.TemporaryDirectory() as prof:
+                flags = [*headless_chromium_flags(prof), f"--screenshot={shot}"]
+                subprocess.run([chromium, *flags, f"{base}/#/experiments/{e['experiment_id']}/runs"],
+                               capture_output=True, text=True, timeout=180)
+    if chromium:
+        print(f"screenshots: {res / 'mlflow_ui'}/<study>.png")
     return 1 if bad else 0
 
 

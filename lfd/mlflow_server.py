@@ -1,0 +1,111 @@
+"""A local ``mlflow server`` on loopback, for browsing and checking a store.
+
+Used by ``make mlflow-check`` (``workflow/scripts/mlflow_check.py``) and by the tests that
+browse a store the way a user would. The server runs in its own process group and is stopped
+by that group's id, so its uvicorn worker never outlives it.
+
+Examples
+--------
+>>> with loopback_server("sqlite:///results/mlflow.db") as base:  # doctest: +SKIP
+...     get_json(base + "/api/2.0/mlflow/experiments/search", {"max_results": 10})
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+__all__ = ["free_port", "get_json", "headless_chromium_flags", "loopback_server"]
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that was free when asked."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def get_json(url: str, data: dict | None = None, timeout: float = 60.0) -> dict:
+    """GET ``url`` (or POST ``data`` as JSON) and decode the JSON reply (``{}`` when empty)."""
+    req = urllib.request.Request(url, data=json.dumps(data).encode() if data is not None else None,
+                                 headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=timeout) as r:
+        return json.loads(r.read().decode() or "{}")
+
+
+@contextmanager
+def loopback_server(backend_uri: str, *, cwd: str | Path | None = None, env: dict | None = None,
+                    timeout_s: float = 180.0) -> Iterator[str]:
+    """Run ``mlflow server`` on 127.0.0.1 against ``backend_uri``; yield its base URL.
+
+    Parameters
+    ----------
+    backend_uri : str
+        The backend store, e.g. ``"sqlite:///results/mlflow.db"``.
+    cwd : path, optional
+        Working directory of the server (relative artifact locations resolve from it).
+    env : dict, optional
+        Environment of the server (default: this process's). Telemetry and job execution
+        are switched off.
+    timeout_s : float
+        Seconds to wait for ``/health`` to answer ``OK``.
+
+    Raises
+    ------
+    RuntimeError
+        If the server exits or is not healthy within ``timeout_s``.
+    """
+    port = free_port()
+    env = dict(os.environ if env is None else env, MLFLOW_DISABLE_TELEMETRY="true",
+               MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false")
+    proc = subprocess.Popen([sys.executable, "-m", "mlflow", "server", "--backend-store-uri", backend_uri,
+                             "--host", "127.0.0.1", "--port", str(port), "--workers", "1"],
+                            cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                with urllib.request.urlopen(base + "/health", timeout=5) as r:
+                    if r.read().decode().strip() == "OK":
+                        break
+            except OSError:
+                pass
+            if proc.poll() is not None:
+                raise RuntimeError(f"mlflow server exited with code {proc.returncode} before it was healthy "
+                                   f"(backend {backend_uri}); run it by hand to see why")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"mlflow server on {base} was not healthy within {timeout_s:.0f} s")
+            time.sleep(0.5)
+        yield base
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)  # the whole group: the CLI and its uvicorn worker
+            proc.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=30)
+        except ProcessLookupError:
+            pass
+
+
+def headless_chromium_flags(user_data_dir: str | Path, virtual_time_ms: int = 20_000) -> list[str]:
+    """Flags for Debian's ``chromium`` to render a page headless, without sandbox, GPU or network chatter.
+
+    ``virtual_time_ms`` lets the MLflow single-page app finish its REST calls before a
+    ``--screenshot`` or ``--dump-dom`` is taken.
+    """
+    return ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+            "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage",
+            f"--user-data-dir={user_data_dir}", "--window-size=1400,900",
+            f"--virtual-time-budget={virtual_time_ms}", "--hide-scrollbars"]
