@@ -41,38 +41,50 @@ def _positive(key: str, value, allow_zero: bool = False):
         raise ValueError(f"config key {key} must be a finite number {bound}, got {value!r}")
 
 
+_SCALAR_TYPES = {"float": float, "int": int, "bool": bool, "str": str}
+
+
+def _schema_from_params(params_cls: type, key: str) -> type:
+    """A structured config with the fields, defaults and range checks of a simulator dataclass.
+
+    ``params_cls`` (e.g. :class:`lfd.sim.sculpt.DeviceParams`) stays the one list of fields:
+    composition checks the types, and ``__post_init__`` builds ``params_cls`` so its own range
+    checks run, re-raising their message under the config key (``key`` + field name).
+    """
+    import dataclasses
+    import re
+
+    fields = []
+    for f in dataclasses.fields(params_cls):
+        t = f.type if not isinstance(f.type, str) else _SCALAR_TYPES.get(f.type)
+        if t is None:
+            raise TypeError(f"{params_cls.__name__}.{f.name}: type {f.type!r} has no structured-config equivalent")
+        fields.append((f.name, t, field(default=f.default)))
+
+    def _post(self):
+        try:
+            params_cls(**{f.name: getattr(self, f.name) for f in dataclasses.fields(params_cls)})
+        except (TypeError, ValueError) as exc:
+            msg = re.sub(r"^\w*\.?(\w+) must", lambda m: f"config key {key}.{m.group(1)} must", str(exc))
+            raise ValueError(msg) from None
+
+    name = params_cls.__name__.replace("Params", "Config")
+    return dataclasses.make_dataclass(name, fields, namespace={"__post_init__": _post,
+                                                               "__doc__": f"Config group ``{key}``: the fields of "
+                                                                          f":class:`{params_cls.__module__}.{params_cls.__name__}`."})
+
+
+def _sculpt_params() -> tuple[type, type, type, type]:
+    from .sim.sculpt import DeviceParams, MediumParams
+    from .sim.sculpt_teacher import DemonstratorParams, SensorParams
+
+    return DeviceParams, MediumParams, DemonstratorParams, SensorParams
+
+
 # --------------------------------------------------------------------- task
-@dataclass
-class DemonstratorConfig:
-    reaction_delay_s: float = 0.12
-    kp_N_m: float = 2000.0
-    kd_Ns_m: float = 400.0
-    ki_N_ms: float = 2000.0
-    motor_noise_N: float = 0.02
-    motor_noise_rel: float = 0.02
-    motor_noise_cutoff_Hz: float = 8.0
-    speed_jitter: float = 0.05
-    depth_jitter: float = 0.02
-    dwell_s: float = 0.4
-
-    def __post_init__(self):
-        for k in ("reaction_delay_s", "ki_N_ms", "motor_noise_N", "motor_noise_rel", "speed_jitter", "depth_jitter", "dwell_s"):
-            _positive(f"task.demonstrator.{k}", getattr(self, k), allow_zero=True)
-        for k in ("kp_N_m", "kd_Ns_m", "motor_noise_cutoff_Hz"):
-            _positive(f"task.demonstrator.{k}", getattr(self, k))
-
-
-@dataclass
-class SensorConfig:
-    encoder_resolution_m: float = 1e-6
-    force_noise_N: float = 0.01
-    force_resolution_N: float = 1e-3
-    filter_cutoff_Hz: float = 20.0
-
-    def __post_init__(self):
-        for k in ("encoder_resolution_m", "force_noise_N", "force_resolution_N"):
-            _positive(f"task.sensors.{k}", getattr(self, k), allow_zero=True)
-        _positive("task.sensors.filter_cutoff_Hz", self.filter_cutoff_Hz)
+_DeviceParams, _MediumParams, _DemonstratorParams, _SensorParams = _sculpt_params()
+DemonstratorConfig = _schema_from_params(_DemonstratorParams, "task.demonstrator")
+SensorConfig = _schema_from_params(_SensorParams, "task.sensors")
 
 
 @dataclass
@@ -108,41 +120,8 @@ class SculptTaskConfig:
 
 
 # ---------------------------------------------------------------------- sim
-@dataclass
-class DeviceConfig:
-    mass_kg: float = 40.0
-    damping_Ns_m: float = 30.0
-    stiffness_N_m: float = 10.0
-    dt_s: float = 1e-3
-    x_max_m: float = 0.5
-    v_max_m_s: float = 1.0
-
-    def __post_init__(self):
-        for k in ("mass_kg", "dt_s", "x_max_m", "v_max_m_s"):
-            _positive(f"sim.device.{k}", getattr(self, k))
-        for k in ("damping_Ns_m", "stiffness_N_m"):
-            _positive(f"sim.device.{k}", getattr(self, k), allow_zero=True)
-
-
-@dataclass
-class MediumConfig:
-    w: float = 0.010
-    e: float = 0.002
-    p_y: float = 1.0e5
-    tau_y: float = 1.5e4
-    tau_w: float = 2.0e3
-    mu_p: float = 1.0e3
-    delta: float = 1.0e-3
-    mu_c: float = 0.3
-    rho: float = 1.8e3
-    l_c: float = 0.01
-    v_0: float = 1.0e-3
-
-    def __post_init__(self):
-        for k in ("w", "e", "p_y", "tau_y", "tau_w", "mu_p", "mu_c", "rho", "l_c"):
-            _positive(f"sim.medium.{k}", getattr(self, k), allow_zero=True)
-        for k in ("delta", "v_0"):
-            _positive(f"sim.medium.{k}", getattr(self, k))
+DeviceConfig = _schema_from_params(_DeviceParams, "sim.device")
+MediumConfig = _schema_from_params(_MediumParams, "sim.medium")
 
 
 @dataclass
