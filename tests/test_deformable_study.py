@@ -152,3 +152,38 @@ def test_cloud_extent_along_the_principal_axis():
     xy = u[:, None] * d + rng.normal(0, 0.005, (200, 1)) * np.array([-d[1], d[0]])
     cloud = np.c_[xy + 0.3, np.full(200, 0.01)]
     assert _extent_m(cloud) == pytest.approx(1.2, abs=0.01)
+
+
+def test_sweep_labels_name_the_swept_values_and_the_papers_defaults():
+    from lfd.stages.deformable_report import _swept_keys, _variant_label
+
+    variants = ["method=ours,wp=0.01,wv=1.0", "method=ours"]
+    swept = _swept_keys(variants)
+    assert swept == ("wp", "wv")
+    assert _variant_label(variants[0], short=True, swept=swept) == "ours (wp=0.01, wv=1.0)"
+    # the unswept variant shows the paper's settings (Sec. VII: wp = 0.1, wv = 10)
+    assert _variant_label("method=ours", short=True, swept=swept) == "ours (wp=0.1, wv=10.0; default)"
+    assert _variant_label("method=ours", short=True, swept=("sigma",)) == "ours (sigma=1.0; default)"
+    assert _variant_label("method=kinematic") == "kinematic only"
+
+
+def test_a_lost_knot_is_counted_not_averaged():
+    from lfd.stages.deformable_report import _fmt
+
+    # 4 of 5 seeds finished; 1 of those has no knot left (loop diameter inf); the mean is of the other 3
+    assert _fmt(0.015, 0.005, 100.0, n_ok=4, n=5, n_undef=1, undef="knot lost") == "1.5 ± 0.5 (1/5 knot lost) (1/5 failed)"
+    assert _fmt(np.nan, 0.0, 100.0, n_ok=2, n=2, n_undef=2, undef="knot lost") == "knot lost 2/2"
+    assert _fmt(np.nan, 0.0, 100.0, n_ok=0, n=5) == "failed 5/5"
+
+
+def test_parameter_sweep_figure_marks_a_failed_variant():
+    import pandas as pd
+
+    from lfd.plots.deformable import plot_variant_sweep
+
+    summary = pd.DataFrame({"variant": ["a", "b"], "scene": ["s", "s"], "m.mean": [0.01, np.nan], "m.sd": [0.002, 0.0]})
+    fig = plot_variant_sweep(summary, "m", {"a": "A", "b": "B"}, scale=100.0, unit="cm")
+    ax = fig.axes[0]
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["A", "B"]
+    assert any(t.get_text() == "failed" for t in ax.texts)
+    assert ax.lines[0].get_ydata()[0] == pytest.approx(1.0)  # 0.01 m shown in cm

@@ -10,7 +10,7 @@ import numpy as np  # noqa: E402
 
 from .sculpt import save_figure  # noqa: E402,F401  (atomic save, shared)
 
-__all__ = ["plot_gains", "plot_warped", "plot_metric_sweep", "plot_before_after", "placeholder", "save_figure"]
+__all__ = ["plot_gains", "plot_warped", "plot_metric_sweep", "plot_variant_sweep", "plot_before_after", "placeholder", "save_figure"]
 
 AXES = "xyz"
 
@@ -107,6 +107,30 @@ def plot_metric_sweep(summary, column: str, title: str = "", scale: float = 1.0,
     ax.set_ylabel(f"{column} ({unit})")
     ax.set_title(title)
     ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_variant_sweep(summary, column: str, labels: dict, title: str = "", scale: float = 1.0, unit: str = ""):
+    """Metric (mean ± sd over seeds) per method variant of a one-scene study (a parameter sweep).
+
+    ``labels`` maps each variant (in plot order) to its axis label; variants with no finished
+    cell are marked "failed" at the axis.
+    """
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.3 * len(labels) + 2), 4))
+    sub = summary.set_index("variant")
+    for i, (v, lab) in enumerate(labels.items()):
+        m = float(sub.at[v, f"{column}.mean"]) * scale if v in sub.index else np.nan
+        sd = float(sub.at[v, f"{column}.sd"]) * scale if v in sub.index else np.nan
+        if np.isfinite(m):
+            ax.errorbar([i], [m], yerr=[0.0 if not np.isfinite(sd) else sd], marker="o", capsize=4, color="C0")
+        else:
+            ax.annotate("failed", (i, 0), xycoords=("data", "axes fraction"), xytext=(0, 4),
+                        textcoords="offset points", ha="center", color="C3")
+    ax.set_xticks(range(len(labels)), list(labels.values()), rotation=20, ha="right", fontsize=8)
+    ax.set_xlim(-0.5, len(labels) - 0.5)
+    ax.set_ylabel(f"{column} ({unit})")
+    ax.set_title(title, fontsize=9)
     fig.tight_layout()
     return fig
 

@@ -51,19 +51,29 @@ def load_claims(study: str) -> list[dict]:
     return list(OmegaConf.to_container(OmegaConf.load(f), resolve=True).get("claims", []))
 
 
-def _fmt(m: float, sd: float, scale: float, n_ok: int, n: int) -> str:
+def _fmt(m: float, sd: float, scale: float, n_ok: int, n: int, n_undef: int = 0, undef: str = "undefined") -> str:
+    """``mean ± sd`` of the finished cells; diverged cells and cells whose metric is undefined counted."""
     if n_ok == 0:
         return f"failed {n}/{n}"
-    s = f"{m * scale:.3g} ± {(0.0 if not np.isfinite(sd) else sd) * scale:.2g}"
+    if n_ok == n_undef:
+        s = f"{undef} {n_undef}/{n}"
+    else:
+        s = f"{m * scale:.3g} ± {(0.0 if not np.isfinite(sd) else sd) * scale:.2g}"
+        if n_undef:
+            s += f" ({n_undef}/{n} {undef})"
     if n_ok < n:
         s += f" ({n - n_ok}/{n} failed)"
     return s
 
 
+#: How a cell whose metric is not finite (but whose simulation finished) reads in a table.
+UNDEFINED = {"loop_diameter_m": "knot lost"}
+
+
 def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
     """Study table (mean ± sd over seeds), paper numbers, claims, figures."""
     from ..experiments.deformable import METHOD_LABELS, PRIMARY_METRICS
-    from ..plots.deformable import plot_gains, plot_metric_sweep, plot_warped, save_figure
+    from ..plots.deformable import plot_gains, plot_metric_sweep, plot_variant_sweep, plot_warped, save_figure
 
     study_dir = Path(cfg.paths.study_dir)
     task = c.study.task
@@ -94,8 +104,10 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
             gs = g[g.stage == stage]
             ok = gs[gs.status == "ok"]
             vals = ok[key].astype(float) if key in ok else pd.Series(dtype=float)
-            row[f"{stage}.{key}.mean"] = float(vals.mean()) if len(vals) else np.nan
-            row[f"{stage}.{key}.sd"] = float(vals.std()) if len(vals) > 1 else 0.0
+            finite = vals[np.isfinite(vals)]  # e.g. a knot that came undone has no loop (inf)
+            row[f"{stage}.{key}.mean"] = float(finite.mean()) if len(finite) else np.nan
+            row[f"{stage}.{key}.sd"] = float(finite.std()) if len(finite) > 1 else 0.0
+            row[f"{stage}.{key}.n_undefined"] = int(len(vals) - len(finite))
             row[f"{stage}.n_ok"] = int(len(ok))
         rows.append(row)
     summary = pd.DataFrame(rows)
@@ -115,12 +127,13 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
         cells = pd.DataFrame("not run", index=tab.index, columns=tab.columns, dtype=object)
         for r in summary.itertuples(index=False):
             rd = dict(zip(summary.columns, r))
-            txt = _fmt(rd[f"{stage}.{key}.mean"], rd[f"{stage}.{key}.sd"], scale, rd[f"{stage}.n_ok"], rd["n_seeds"])
+            txt = _fmt(rd[f"{stage}.{key}.mean"], rd[f"{stage}.{key}.sd"], scale, rd[f"{stage}.n_ok"], rd["n_seeds"],
+                       rd[f"{stage}.{key}.n_undefined"], UNDEFINED.get(key, "undefined"))
             if rd["n_seeds"] < len(c.study.seeds):
                 txt += f" [n={rd['n_seeds']}]"
             cells.loc[rd["scene"], rd["variant"]] = txt
         cells = cells[[v for v in c.study.variants if v in cells.columns]]
-        cells.columns = [METHOD_LABELS.get(parse_variant(v)[0].split("=")[1], v) + _variant_suffix(v) for v in cells.columns]
+        cells.columns = [_variant_label(v, swept=_swept_keys(c.study.variants)) for v in cells.columns]
         better = {True: " (lower is better)", False: " (higher is better)", None: ""}[lower]
         lines += ["", f"## {title} [{unit}]{better}", "",
                   cells.rename_axis("scene").to_markdown()]
@@ -168,10 +181,15 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
         files.append(study_dir / "claims.csv")
     # figures
     s0 = c.study.seeds[0]
-    if len(c.study.scenes) > 1 and len(metrics):
+    if len(metrics) and (len(c.study.scenes) > 1 or c.study.table == "sweep"):
         stage, key, title, scale, unit, lower = metrics[0]
-        fig = plot_metric_sweep(summary, f"{stage}.{key}", title=f"{c.study.name}: {title} (mean ± sd over seeds)",
-                                scale=scale, unit=unit, variant_order=list(c.study.variants))
+        if len(c.study.scenes) > 1:
+            fig = plot_metric_sweep(summary, f"{stage}.{key}", title=f"{c.study.name}: {title} (mean ± sd over seeds)",
+                                    scale=scale, unit=unit, variant_order=list(c.study.variants))
+        else:  # one scene, the method's parameters swept
+            fig = plot_variant_sweep(summary, f"{stage}.{key}", {v: _variant_label(v, short=True, swept=_swept_keys(c.study.variants)) for v in c.study.variants},
+                                     title=f"{c.study.name} ({summary.scene.iloc[0]}): {title}, mean ± sd over seeds",
+                                     scale=scale, unit=unit)
         files.append(save_figure(fig, study_dir / "sweep.png"))
     sc0 = scene_label(parse_scene(c.study.scenes[-1]))
     first_stage = (c.study.stages or _stages(task))[0]
@@ -240,7 +258,6 @@ def _initial_lines(df: pd.DataFrame, metrics, variants: list[str]) -> list[str]:
 
     Read next to the table, it says whether a method improved the scene or made it worse.
     """
-    from ..experiments.deformable import METHOD_LABELS
 
     lines = []
     for stage, key, title, scale, unit, _lower in metrics:
@@ -251,7 +268,7 @@ def _initial_lines(df: pd.DataFrame, metrics, variants: list[str]) -> list[str]:
         tab = ok.groupby(["scene", "variant"], sort=False)[col].agg(
             lambda v: f"{v.mean() * scale:.3g} ± {(v.std() if len(v) > 1 else 0.0) * scale:.2g} (n={len(v)})").unstack()
         tab = tab[[v for v in variants if v in tab.columns]]
-        tab.columns = [METHOD_LABELS.get(parse_variant(v)[0].split("=")[1], v) + _variant_suffix(v) for v in tab.columns]
+        tab.columns = [_variant_label(v, swept=_swept_keys(variants)) for v in tab.columns]
         lines += ["", f"## Before the plan: {title} [{unit}] of the test scenes (cells that finished)", "",
                   tab.fillna("-").rename_axis("scene").to_markdown()]
     return lines
@@ -358,6 +375,30 @@ def _span_lines(cfg: DictConfig, c: LfdConfig, study_dir: Path) -> list[str]:
     return out
 
 
-def _variant_suffix(v: str) -> str:
-    extra = parse_variant(v)[1:]
-    return (" (" + ", ".join(e.split(".")[-1] for e in extra) + ")") if extra else ""
+def _variant_label(v: str, short: bool = False, swept: tuple = ()) -> str:
+    """A table label for a study variant: ``"method=ours,sigma=0.1"`` -> ``"ours (learned gains + force) (sigma=0.1)"``.
+
+    ``short`` drops the method's long name (``"ours (sigma=0.1)"``), for figure axes. ``swept``
+    names parameters other variants of the study override: a variant that leaves them at the
+    method's defaults (``conf/method/<name>.yaml``) shows those values, marked "default".
+    """
+    from ..experiments.deformable import METHOD_LABELS
+
+    method = parse_variant(v)[0].split("=", 1)[1]
+    name = method if short else METHOD_LABELS.get(method, method)
+    extra = dict(e.split("=", 1) for e in parse_variant(v)[1:])
+    extra = {k.split(".")[-1]: val for k, val in extra.items()}
+    missing = [k for k in swept if k not in extra]
+    if missing:
+        mfile = CONF_DIR / "method" / f"{method}.yaml"
+        params = OmegaConf.load(mfile).get("params", {}) if mfile.exists() else {}
+        shown = ", ".join(f"{k}={params[k]}" for k in missing if k in params)
+        if shown:
+            return name + f" ({', '.join([*(f'{k}={val}' for k, val in extra.items()), shown])}; default)"
+    return name + (" (" + ", ".join(f"{k}={val}" for k, val in extra.items()) + ")" if extra else "")
+
+
+def _swept_keys(variants) -> tuple:
+    """Method parameters that some variant of the study overrides, in first-seen order."""
+    keys = [e.split("=", 1)[0].split(".")[-1] for v in variants for e in parse_variant(v)[1:]]
+    return tuple(dict.fromkeys(keys))
