@@ -116,7 +116,8 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
     lines = [f"# {c.study.paper}: {c.study.name}", "",
              f"Task `{task}`, test scenes {list(c.study.scenes)}, demos at the default size; mean ± sd over seeds "
              f"{list(c.study.seeds)} (scene and demo seeds). A failed cell is one whose simulation diverged "
-             "(e.g. a stiff controller pulling the rope far past its length): counted, never averaged."]
+             "(the divergence check fired, e.g. a stiff controller stretching the rope or cloth past its limits; the "
+             "cell's results.csv holds the message): counted, never averaged."]
     if missing:
         lines += ["", f"**Incomplete: {len(missing)} of {len(missing) + len(frames)} cells have not run yet** "
                   f"(aggregated with `aggregate_partial=true`; the n of each entry is in `summary.csv`). "
