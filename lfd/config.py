@@ -74,17 +74,41 @@ def _schema_from_params(params_cls: type, key: str) -> type:
                                                                           f":class:`{params_cls.__module__}.{params_cls.__name__}`."})
 
 
-def _sculpt_params() -> tuple[type, type, type, type]:
-    from .sim.sculpt import DeviceParams, MediumParams
-    from .sim.sculpt_teacher import DemonstratorParams, SensorParams
-
-    return DeviceParams, MediumParams, DemonstratorParams, SensorParams
-
-
 # --------------------------------------------------------------------- task
-_DeviceParams, _MediumParams, _DemonstratorParams, _SensorParams = _sculpt_params()
-DemonstratorConfig = _schema_from_params(_DemonstratorParams, "task.demonstrator")
-SensorConfig = _schema_from_params(_SensorParams, "task.sensors")
+# DemonstratorConfig and SensorConfig repeat lfd.sim.sculpt_teacher's DemonstratorParams and
+# SensorParams by hand: deriving them would import scipy.signal (seconds) into every job that
+# composes a config. tests/test_config_cli.py checks that fields, defaults and ranges agree.
+@dataclass
+class DemonstratorConfig:
+    reaction_delay_s: float = 0.12
+    kp_N_m: float = 2000.0
+    kd_Ns_m: float = 400.0
+    ki_N_ms: float = 2000.0
+    motor_noise_N: float = 0.02
+    motor_noise_rel: float = 0.02
+    motor_noise_cutoff_Hz: float = 8.0
+    speed_jitter: float = 0.05
+    depth_jitter: float = 0.02
+    dwell_s: float = 0.4
+
+    def __post_init__(self):
+        for k in ("reaction_delay_s", "ki_N_ms", "motor_noise_N", "motor_noise_rel", "speed_jitter", "depth_jitter", "dwell_s"):
+            _positive(f"task.demonstrator.{k}", getattr(self, k), allow_zero=True)
+        for k in ("kp_N_m", "kd_Ns_m", "motor_noise_cutoff_Hz"):
+            _positive(f"task.demonstrator.{k}", getattr(self, k))
+
+
+@dataclass
+class SensorConfig:
+    encoder_resolution_m: float = 1e-6
+    force_noise_N: float = 0.01
+    force_resolution_N: float = 1e-3
+    filter_cutoff_Hz: float = 20.0
+
+    def __post_init__(self):
+        for k in ("encoder_resolution_m", "force_noise_N", "force_resolution_N"):
+            _positive(f"task.sensors.{k}", getattr(self, k), allow_zero=True)
+        _positive("task.sensors.filter_cutoff_Hz", self.filter_cutoff_Hz)
 
 
 @dataclass
@@ -120,8 +144,13 @@ class SculptTaskConfig:
 
 
 # ---------------------------------------------------------------------- sim
-DeviceConfig = _schema_from_params(_DeviceParams, "sim.device")
-MediumConfig = _schema_from_params(_MediumParams, "sim.medium")
+def _device_medium() -> tuple[type, type]:
+    from .sim.sculpt import DeviceParams, MediumParams  # numpy only: cheap to import
+
+    return (_schema_from_params(DeviceParams, "sim.device"), _schema_from_params(MediumParams, "sim.medium"))
+
+
+DeviceConfig, MediumConfig = _device_medium()
 
 
 @dataclass

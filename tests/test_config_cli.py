@@ -82,3 +82,30 @@ def test_cli_bad_value_exits_nonzero_with_message(tmp_path):
     assert r.returncode == 1
     assert "task.parallel_length_m must be a finite number > 0" in r.stderr
     assert not (tmp_path / "demos").exists()  # nothing written
+
+
+@pytest.mark.parametrize("pair", ["demonstrator", "sensors", "device", "medium"])
+def test_sculpt_config_schemas_agree_with_the_simulator_dataclasses(pair):
+    """Same fields and defaults, and the same values rejected, as the simulator's parameter classes."""
+    import dataclasses
+
+    from lfd import config
+    from lfd.sim.sculpt import DeviceParams, MediumParams
+    from lfd.sim.sculpt_teacher import DemonstratorParams, SensorParams
+
+    cfg_cls, sim_cls = {"demonstrator": (config.DemonstratorConfig, DemonstratorParams),
+                        "sensors": (config.SensorConfig, SensorParams),
+                        "device": (config.DeviceConfig, DeviceParams),
+                        "medium": (config.MediumConfig, MediumParams)}[pair]
+    cfg_fields = {f.name: f.default for f in dataclasses.fields(cfg_cls)}
+    assert cfg_fields == {f.name: f.default for f in dataclasses.fields(sim_cls)}
+    for name in cfg_fields:
+        for bad in (-1.0, 0.0, float("nan")):
+            rejected = []
+            for cls in (cfg_cls, sim_cls):
+                try:
+                    cls(**{name: bad})
+                    rejected.append(False)
+                except ValueError:
+                    rejected.append(True)
+            assert rejected[0] == rejected[1], f"{pair}.{name}={bad}: config rejects {rejected[0]}, simulator {rejected[1]}"
