@@ -197,3 +197,15 @@ def test_second_run_is_a_noop_and_group_edit_reruns_only_dependents(ci_run):
         assert "synth_sculpt" not in out and "align_sculpt" not in out
     finally:
         f.write_text(text)
+    # editing a study file reruns that study's cells in the same invocation, and not the MLflow
+    # set-up (whose rerun would hide the cells' edited input from Snakemake until a second run)
+    f = ci_run / "conf/study/whiteboard_erase.yaml"
+    text = f.read_text()
+    f.write_text(text + "\n# edited by the test\n")
+    try:
+        r = _snakemake(ci_run, "-n")
+        out = r.stdout + r.stderr
+        assert "execute_cell" in out and "aggregate_deformable" in out, out[-3000:]
+        assert "tracking_init" not in out
+    finally:
+        f.write_text(text)

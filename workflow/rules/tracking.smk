@@ -1,5 +1,12 @@
 # The MLflow store, experiments and parent runs are created once, upstream of
 # every job that logs, so parallel first writers never race on the schema.
+#
+# The job depends on the study -> experiment names (a param), not on the study files: an edited
+# study file must not rerun it. When it reruns, Snakemake 9 skips the mtime check of the jobs
+# below it that read its output as ancient() (as in snakemake/snakemake#4166), so the cells of an
+# edited study would wait for a second `snakemake`.
+
+from lfd.stages.tracking_init import study_experiments
 
 
 localrules:
@@ -8,7 +15,7 @@ localrules:
 
 rule tracking_init:
     input:
-        conf=conf_files(BASE, "tracking") + sorted(str(p.relative_to(REPO)) for p in (CONF / "study").glob("*.yaml")),
+        conf=conf_files(BASE, "tracking"),
     output:
         path_template(BASE, "tracking_init"),
     conda:
@@ -19,6 +26,7 @@ rule tracking_init:
         f"{RESULTS}/benchmarks/tracking_init.tsv"
     params:
         ov=overrides(),
+        experiments=",".join(f"{s}:{e}" for s, e in study_experiments().items()),
     resources:
         mem_mb=1000,
         runtime=10,
