@@ -187,3 +187,15 @@ def test_parameter_sweep_figure_marks_a_failed_variant():
     assert [t.get_text() for t in ax.get_xticklabels()] == ["A", "B"]
     assert any(t.get_text() == "failed" for t in ax.texts)
     assert ax.lines[0].get_ydata()[0] == pytest.approx(1.0)  # 0.01 m shown in cm
+
+
+def test_length_sweep_figure_labels_points_averaged_over_fewer_seeds():
+    import pandas as pd
+
+    from lfd.plots.deformable import plot_metric_sweep
+
+    summary = pd.DataFrame({"scene": ["length_m=1.2", "length_m=1.8"] * 2, "variant": ["a", "a", "b", "b"],
+                            "n_seeds": [5, 5, 5, 5], "tighten.n_ok": [5, 3, 5, 0],
+                            "tighten.m.mean": [0.02, 0.01, 0.03, np.nan], "tighten.m.sd": [0.0] * 4})
+    fig = plot_metric_sweep(summary, "tighten.m", scale=100.0, unit="cm")
+    assert sorted(t.get_text() for t in fig.axes[0].texts) == ["3/5"]  # full points and the failed scene unlabelled

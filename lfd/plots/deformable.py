@@ -88,7 +88,11 @@ def plot_warped(arrays: dict, title: str = ""):
 
 def plot_metric_sweep(summary, column: str, title: str = "", scale: float = 1.0, unit: str = "",
                       variant_order=None):
-    """Metric (mean ± sd over seeds) against the scene, one line per method variant."""
+    """Metric (mean ± sd over seeds) against the scene, one line per method variant.
+
+    A point averaged over fewer seeds than the study ran (the others diverged) is labelled
+    with the count, e.g. "3/5"; a scene where a variant failed in every seed has no point.
+    """
     fig, ax = plt.subplots(figsize=(7, 4))
     variants = variant_order or list(dict.fromkeys(summary.variant))
     scenes = list(dict.fromkeys(summary.scene))
@@ -102,7 +106,13 @@ def plot_metric_sweep(summary, column: str, title: str = "", scale: float = 1.0,
         sub = summary[summary.variant == v].set_index("scene").reindex(scenes)
         m = sub[f"{column}.mean"].to_numpy(float) * scale
         sd = sub[f"{column}.sd"].to_numpy(float) * scale
-        ax.errorbar(xs, m, yerr=sd, marker="o", capsize=3, label=v.replace("method=", ""))
+        line = ax.errorbar(xs, m, yerr=sd, marker="o", capsize=3, label=v.replace("method=", ""))
+        n_ok_col, n_col = f"{column.split('.')[0]}.n_ok", "n_seeds"
+        if n_ok_col in sub and n_col in sub:  # how many seeds a partial point averages ("3/5")
+            for x, y, k, n in zip(xs, m, sub[n_ok_col].to_numpy(float), sub[n_col].to_numpy(float)):
+                if np.isfinite(y) and k < n:
+                    ax.annotate(f"{int(k)}/{int(n)}", (x, y), xytext=(5, 4), textcoords="offset points",
+                                fontsize=7, color=line[0].get_color())
     ax.set_xlabel(scenes[0].split("=")[0] if scenes and "=" in scenes[0] else "scene")
     ax.set_ylabel(f"{column} ({unit})")
     ax.set_title(title)
