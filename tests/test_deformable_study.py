@@ -176,6 +176,17 @@ def test_a_lost_knot_is_counted_not_averaged():
     assert _fmt(np.nan, 0.0, 100.0, n_ok=0, n=5) == "failed 5/5"
 
 
+def test_metric_stats_count_infinite_values_and_refuse_nan():
+    import pandas as pd
+
+    from lfd.stages.deformable_report import _metric_stats
+
+    mean, sd, n_undef = _metric_stats(pd.Series([0.01, 0.02, np.inf]), ["a", "b", "c"], "tighten.loop_diameter_m")
+    assert (mean, n_undef) == (pytest.approx(0.015), 1) and sd == pytest.approx(np.std([0.01, 0.02], ddof=1))
+    with pytest.raises(ValueError, match=r"NaN in finished cell\(s\) \['b'\]"):
+        _metric_stats(pd.Series([0.01, np.nan]), ["a", "b"], "tighten.loop_diameter_m")
+
+
 def test_parameter_sweep_figure_marks_a_failed_variant():
     import pandas as pd
 

@@ -178,6 +178,18 @@ def _snapshot(wd):
     return files, n_runs
 
 
+def _dry_run_with_edited(wd, rel):
+    """Snakemake's dry-run output after appending a comment to the config file ``rel`` (restored after)."""
+    f = wd / rel
+    text = f.read_text()
+    f.write_text(text + "\n# edited by the test\n")
+    try:
+        r = _snakemake(wd, "-n")
+        return r.stdout + r.stderr
+    finally:
+        f.write_text(text)
+
+
 def test_second_run_is_a_noop_and_group_edit_reruns_only_dependents(ci_run):
     r = _snakemake(ci_run, "-n")
     assert r.returncode == 0
@@ -187,25 +199,11 @@ def test_second_run_is_a_noop_and_group_edit_reruns_only_dependents(ci_run):
     assert r.returncode == 0 and "Nothing to be done" in r.stdout + r.stderr
     assert _snapshot(ci_run) == before
     # editing the method group file reruns the policy cells, not synthesis or DTW
-    f = ci_run / "conf/method/lr.yaml"
-    text = f.read_text()
-    f.write_text(text + "\n# edited by the test\n")
-    try:
-        r = _snakemake(ci_run, "-n")
-        out = r.stdout + r.stderr
-        assert "table1_cell" in out and "table1_aggregate" in out
-        assert "synth_sculpt" not in out and "align_sculpt" not in out
-    finally:
-        f.write_text(text)
+    out = _dry_run_with_edited(ci_run, "conf/method/lr.yaml")
+    assert "table1_cell" in out and "table1_aggregate" in out
+    assert "synth_sculpt" not in out and "align_sculpt" not in out
     # editing a study file reruns that study's cells in the same invocation, and not the MLflow
     # set-up (whose rerun would hide the cells' edited input from Snakemake until a second run)
-    f = ci_run / "conf/study/whiteboard_erase.yaml"
-    text = f.read_text()
-    f.write_text(text + "\n# edited by the test\n")
-    try:
-        r = _snakemake(ci_run, "-n")
-        out = r.stdout + r.stderr
-        assert "execute_cell" in out and "aggregate_deformable" in out, out[-3000:]
-        assert "tracking_init" not in out
-    finally:
-        f.write_text(text)
+    out = _dry_run_with_edited(ci_run, "conf/study/whiteboard_erase.yaml")
+    assert "execute_cell" in out and "aggregate_deformable" in out, out[-3000:]
+    assert "tracking_init" not in out

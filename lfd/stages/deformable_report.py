@@ -66,6 +66,22 @@ def _fmt(m: float, sd: float, scale: float, n_ok: int, n: int, n_undef: int = 0,
     return s
 
 
+def _metric_stats(vals: pd.Series, cells: list[str], metric: str) -> tuple[float, float, int]:
+    """Mean, sd and the number of infinite values of one metric over the finished cells.
+
+    An infinite value is a defined outcome (a knot that came undone has no loop: ``inf``) and is
+    counted, not averaged. NaN is never a result of a finished cell: it is refused, naming the cells.
+    """
+    v = vals.to_numpy(float)
+    if np.isnan(v).any():
+        bad = [c for c, x in zip(cells, v) if np.isnan(x)]
+        raise ValueError(f"{metric} is NaN in finished cell(s) {bad}: their results.csv is damaged or the metric "
+                         "failed; delete those cell directories and rerun `snakemake`")
+    finite = v[np.isfinite(v)]
+    return (float(finite.mean()) if finite.size else np.nan,
+            float(finite.std(ddof=1)) if finite.size > 1 else 0.0, int(v.size - finite.size))
+
+
 #: How a cell whose metric is not finite (but whose simulation finished) reads in a table.
 UNDEFINED = {"loop_diameter_m": "knot lost"}
 
@@ -104,10 +120,9 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
             gs = g[g.stage == stage]
             ok = gs[gs.status == "ok"]
             vals = ok[key].astype(float) if key in ok else pd.Series(dtype=float)
-            finite = vals[np.isfinite(vals)]  # e.g. a knot that came undone has no loop (inf)
-            row[f"{stage}.{key}.mean"] = float(finite.mean()) if len(finite) else np.nan
-            row[f"{stage}.{key}.sd"] = float(finite.std()) if len(finite) > 1 else 0.0
-            row[f"{stage}.{key}.n_undefined"] = int(len(vals) - len(finite))
+            mean, sd, n_undef = _metric_stats(vals, [f"{sc},{v},seed={s}" for s in ok.seed], f"{stage}.{key}")
+            row[f"{stage}.{key}.mean"], row[f"{stage}.{key}.sd"] = mean, sd
+            row[f"{stage}.{key}.n_undefined"] = n_undef
             row[f"{stage}.n_ok"] = int(len(ok))
         rows.append(row)
     summary = pd.DataFrame(rows)

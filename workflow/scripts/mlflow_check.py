@@ -21,6 +21,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from contextlib import ExitStack
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
@@ -61,12 +62,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mlflow_check: {db} not found: run the workflow first (snakemake)", file=sys.stderr)
         return 2
     chromium = None if args.no_browser else (shutil.which("chromium") or shutil.which("chromium-browser"))
-    try:
-        with loopback_server(f"sqlite:///{db}", cwd=res.parent) as base:
-            return _check(base, res, chromium)
-    except RuntimeError as exc:  # the server did not start
-        print(f"mlflow_check: {exc}", file=sys.stderr)
-        return 2
+    with ExitStack() as stack:
+        try:
+            base = stack.enter_context(loopback_server(f"sqlite:///{db}", cwd=res.parent))
+        except RuntimeError as exc:  # the server did not start
+            print(f"mlflow_check: {exc}", file=sys.stderr)
+            return 2
+        return _check(base, res, chromium)
 
 
 def _check(base: str, res: Path, chromium: str | None) -> int:
