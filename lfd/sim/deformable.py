@@ -19,10 +19,11 @@ task            stages           world / teacher
 SI units; see the task modules for their meaning) plus ``record_dt_s``, the
 sampling period of the recorded demos.
 
-Robot modes (``mode``): ``"floating"`` (task-space floating grippers, all
-tasks) and ``"panda"`` (two 7-DOF Pandas under joint torque control driven
-through the same ``step(q_des, qd_des, u_ff, Kp, Kv)`` interface by
-:class:`lfd.sim.robot.PandaTaskSpace`; rope and pipe only so far).
+Robot modes (``mode``): ``"floating"`` (task-space floating grippers, the
+studies' default) and ``"panda"`` (7-DOF Pandas under joint torque control
+driven through the same ``step(q_des, qd_des, u_ff, Kp, Kv)`` interface by
+:class:`lfd.sim.robot.PandaTaskSpace`: two arms for the rope, pipe and towel,
+one holding the eraser on the whiteboard; see each task module).
 """
 
 from __future__ import annotations
