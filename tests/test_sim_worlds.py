@@ -438,6 +438,68 @@ def test_rope_panda_mode_tightens():
     assert after["loop_diameter_m"] < 0.5 * before["loop_diameter_m"]
 
 
+@pytest.mark.parametrize("world", ["rope", "towel", "whiteboard"])
+def test_unknown_robot_mode_is_refused_naming_the_modes(world):
+    cls = {"rope": RopeWorld, "towel": TowelWorld, "whiteboard": WhiteboardWorld}[world]
+    with pytest.raises(ValueError, match="'floating' or 'panda'"):
+        cls({"mode": "pr2"}, seed=0)
+
+
+def test_whiteboard_panda_holds_the_eraser_and_presses_with_the_commanded_force():
+    import pybullet as p
+
+    from lfd.sim.robot import PandaArms
+
+    with WhiteboardWorld({"mode": "panda"}, seed=0) as w:
+        plan = whiteboard_teacher_plan(w, 0)
+        ch, _ = execute_plan(w, plan)
+        after = w.metrics()
+        tip = p.getLinkState(w.robot.ids[0], PandaArms.EE_LINK, physicsClientId=w.cid)[4]
+        eraser = p.getBasePositionAndOrientation(w.eraser, physicsClientId=w.cid)[0]
+    assert after["erased_fraction"] > 0.6
+    # the fixed constraint keeps the eraser's centre at the fingertip centre
+    assert np.linalg.norm(np.subtract(tip, eraser)) < 2e-3
+    # while erasing, the board pushes back with about the teacher's pressing force (Newton's third
+    # law; the eraser's weight is the arm's payload), and the torque-based estimate reads it
+    press = plan.meta["press_force_N"]
+    assert after["mean_normal_force_N"] == pytest.approx(press, rel=0.2)
+    erasing = ch["stage"] == 1
+    assert -np.median(ch["force_N"][erasing, 0, 2]) == pytest.approx(press, rel=0.1)
+
+
+def test_towel_panda_pinch_follows_the_arm_and_releases():
+    from lfd.sim.robot import PandaTaskSpace
+
+    params = {**SMALL_TOWEL, "mode": "panda"}
+    with TowelWorld({**SMALL_TOWEL}, seed=3, stage="fold") as w:
+        floating_nodes = w.nodes()
+    with TowelWorld(params, seed=3, stage="fold") as w:
+        assert isinstance(w.robot, PandaTaskSpace)
+        # the arms are mounted after the scene settled: the same towel as in the floating mode
+        np.testing.assert_array_equal(w.nodes(), floating_nodes)
+        c0 = w.corner_indices()[0]
+        x0, _ = w.robot.ee_pose()
+        corner = w.nodes()[c0] + [0.0, 0.0, 0.005]
+        t = np.arange(0.0, 2.0 + 1e-9, 0.01)
+        pos = np.repeat(x0[None], t.size, axis=0)
+        pos[:, 0] = np.where((t <= 1.0)[:, None], min_jerk(t, 0.0, 1.0, x0[0], corner),
+                             min_jerk(t, 1.1, 1.8, corner, corner + [0.0, 0.0, 0.15]))
+        grip = np.zeros((t.size, 2), int)
+        grip[t >= 1.0, 0] = 1
+        Kp = np.broadcast_to(1500.0 * np.eye(3), (t.size, 2, 3, 3)).copy()
+        Kv = 2.0 * np.sqrt(Kp * w.robot.mass) * 1.5
+        plan = ControllerPlan(t, pos, np.gradient(pos, t, axis=0), np.zeros((t.size, 2, 3)), Kp, Kv, grip,
+                              np.zeros(t.size, int))
+        execute_plan(w, plan)
+        lifted = w.nodes()[c0]
+        tip, _ = w.robot.ee_pose()
+        assert lifted[2] > corner[2] + 0.12  # the pinched corner went up with the arm
+        assert np.linalg.norm(lifted - tip[0]) < 0.03
+        w.release(0)
+        w.settle(0.4)
+        assert w.nodes()[c0][2] < 0.03  # released: the corner fell back
+
+
 def test_towel_fold_error_handmade():
     from lfd.sim.towel import fold_error
 
@@ -448,6 +510,19 @@ def test_towel_fold_error_handmade():
     # flat: mirrored rows are 2|y| apart; mean over the near half rows
     rows = np.linspace(-0.21, 0.21, ny)[: ny // 2]
     assert fold_error(V, nx, ny) == pytest.approx(np.mean(2 * np.abs(rows)), rel=1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stage", ["straighten", "fold"])
+def test_towel_panda_teacher_does_both_stages(stage):
+    with TowelWorld({"mode": "panda"}, seed=1, stage=stage) as w:
+        before = w.metrics()
+        execute_plan(w, towel_teacher_plan(w, 1))
+        after = w.metrics()
+    if stage == "straighten":
+        assert after["coverage"] > before["coverage"] + 0.15
+    else:
+        assert after["fold_error_m"] < 0.5 * before["fold_error_m"]
 
 
 @pytest.mark.slow

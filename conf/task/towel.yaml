@@ -26,7 +26,9 @@ params:
   drape_s: 0.7
   settle_s: 0.6
   max_stretch_ratio: 2.0
-  mode: "floating"
+  mode: "floating"            # or "panda": two Franka Pandas under joint torque control (slower)
+  panda_setback_straighten_m: 0.6
+  panda_setback_fold_m: 0.56
   image_width: 320
   image_height: 240
   reach_s: 0.8
@@ -37,6 +39,7 @@ params:
   lift_clearance_m: 0.08
   lay_height_m: 0.03
   grasp_Kp_N_m: 300.0
+  panda_grasp_Kp_N_m: 1500.0
   spread_Kp_N_m: 30.0
   stretch_force_N: 1.5
   spread_fraction: 0.9

@@ -21,7 +21,7 @@ params:
   wear_every: 5
   dt_s: 0.001
   solver_iterations: 20
-  mode: "floating"
+  mode: "floating"            # or "panda": the eraser held by a Franka Panda under joint torque control
   reach_s: 1.0
   pass_speed_m_s: 0.15
   pass_overlap: 0.25

@@ -23,6 +23,17 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2b and 4)
   grasping anchors the nearest cloth node (within 4 cm) with
   ``createSoftBodyAnchor``; release with ``removeConstraint`` (works in this
   world only).
+* ``mode="panda"``: the towel is crumpled exactly as in the floating mode;
+  then the grippers are replaced by two Franka Pandas under Cartesian
+  impedance through joint torques (:class:`lfd.sim.robot.PandaTaskSpace`),
+  placed like a mobile robot parked in front of the towel: bases at
+  x = c_x -+ W/2 and ``panda_setback_*_m`` (straighten 0.6 m, fold 0.56 m, the
+  reach the teachers' paths need) in front of the towel's centroid c, facing
+  it. A pinch anchors the cloth nodes to the fingertip-centre link. Measured
+  here: anchors to that link hold and ``removeConstraint`` releases them in
+  the deformable world (the reference notes found anchors to multibody links
+  failing only in the default world). The arms' links do not collide with
+  the cloth.
 
 Crumpling (seeded): the flat towel is dropped from above onto a static sphere
 (radius 4 cm, top at ``drop_sphere_height_m`` ~ 0.5 m) under a random point
@@ -80,7 +91,9 @@ TOWEL_DEFAULTS: dict = {
     "drape_s": 0.7,
     "settle_s": 0.6,
     "max_stretch_ratio": 2.0,
-    "mode": "floating",
+    "mode": "floating",  # "floating" | "panda"
+    "panda_setback_straighten_m": 0.6,  # mode "panda": arm bases this far in front of the towel's centroid
+    "panda_setback_fold_m": 0.56,
     "image_width": 320,
     "image_height": 240,
 }
@@ -97,6 +110,7 @@ TOWEL_TEACHER_DEFAULTS: dict = {
     "lift_clearance_m": 0.08,  # lift height = towel height H + clearance
     "lay_height_m": 0.03,
     "grasp_Kp_N_m": 300.0,
+    "panda_grasp_Kp_N_m": 1500.0,  # mode "panda": the arm's ~1-3 kg Cartesian inertia needs the rope teacher's spring
     "spread_Kp_N_m": 30.0,
     "stretch_force_N": 1.5,
     "spread_fraction": 0.9,  # target edge span / W
@@ -171,7 +185,7 @@ def fold_error(nodes: np.ndarray, nx: int, ny: int) -> float:
 
 
 class TowelWorld(World):
-    """A towel (deformable-world mass-spring cloth) on the floor with two floating grippers."""
+    """A towel (deformable-world mass-spring cloth) on the floor with two floating grippers or two Pandas."""
 
     kind = "towel"
     check_every = 10
@@ -183,8 +197,8 @@ class TowelWorld(World):
         self.stage = stage
         if stage == "fold":  # stage 2 starts from the straightened (flat) towel, seeded pose
             prm = dict(prm, crumple=False)
-        if prm["mode"] != "floating":
-            raise NotImplementedError(f"towel mode {prm['mode']!r} is not implemented; use 'floating'")
+        if prm["mode"] not in ("floating", "panda"):
+            raise ValueError(f"towel mode must be 'floating' or 'panda', got {prm['mode']!r}")
         self.seed = int(seed)
         self.rng = rng = np.random.default_rng(self.seed)
         self.dt = float(prm["dt_s"])
@@ -234,6 +248,7 @@ class TowelWorld(World):
         start = np.array([[-self.W / 2, -self.H / 2 - 0.1, 0.3], [self.W / 2, -self.H / 2 - 0.1, 0.3]])
         self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["gripper_mass_kg"], collide=False,
                                       maximal=True, half_extents_m=(0.015, 0.015, 0.015))
+        self._ee_link = -1
         if prm["crumple"]:
             r = prm["drop_sphere_radius_m"]
             col = p.createCollisionShape(p.GEOM_SPHERE, radius=r, physicsClientId=cid)
@@ -245,6 +260,23 @@ class TowelWorld(World):
             self.settle(prm["settle_s"])
         else:
             self.settle(0.2)
+        if prm["mode"] == "panda":
+            self._mount_pandas()
+
+    def _mount_pandas(self) -> None:
+        """Replace the floating grippers by two Pandas parked in front of the (settled) towel."""
+        from lfd.sim.robot import PandaArms, PandaTaskSpace
+
+        prm, cid = self.params, self.cid
+        for b in self.robot.ids:
+            p.removeBody(b, physicsClientId=cid)
+        c = self.nodes()[:, :2].mean(0)
+        setback = prm["panda_setback_straighten_m"] if self.stage == "straighten" else prm["panda_setback_fold_m"]
+        side = np.array([[-self.W / 2, 0.0], [self.W / 2, 0.0]])
+        bases = np.c_[c + side - [0.0, setback], np.zeros(2)]
+        start = np.c_[c + side - [0.0, self.H / 2 + 0.1], np.full(2, 0.3)]  # as the floating grippers' start
+        self.robot = PandaTaskSpace(cid, bases, [math.pi / 2, math.pi / 2], start, self.dt)
+        self._ee_link = PandaArms.EE_LINK
 
     def _check_node_order(self, V, base, orn):
         R = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
@@ -275,7 +307,8 @@ class TowelWorld(World):
             return False
         rest_d = np.linalg.norm(self.rest_nodes - self.rest_nodes[k], axis=1)
         for j in np.nonzero(rest_d <= 1.01 * self.rest_edge)[0]:
-            a = p.createSoftBodyAnchor(self.towel, int(j), self.robot.ids[arm], -1, physicsClientId=self.cid)
+            a = p.createSoftBodyAnchor(self.towel, int(j), self.robot.ids[arm], self._ee_link,
+                                       physicsClientId=self.cid)
             self.anchors[arm].append(a)
         return True
 
@@ -329,6 +362,11 @@ class TowelWorld(World):
             self._tmp = None
 
 
+def _grasp_kp(world: TowelWorld, tp: dict) -> float:
+    """The teacher's position-driven spring (N/m): ``panda_grasp_Kp_N_m`` for the Pandas."""
+    return tp["panda_grasp_Kp_N_m"] if world.params["mode"] == "panda" else tp["grasp_Kp_N_m"]
+
+
 def towel_teacher_plan(world: TowelWorld, seed: int, params: dict | None = None,
                        sample_dt: float = 0.01) -> ControllerPlan:
     """Scripted demonstrator for the world's stage (``straighten`` or ``fold``)."""
@@ -372,8 +410,9 @@ def towel_fold_plan(world: TowelWorld, seed: int, params: dict | None = None,
     m = world.robot.mass
     ramp = np.clip((t - tr) / 0.3, 0, 1) * (t < tr + tf)
     P_ax = np.outer(ax, ax)
-    kax = tp["grasp_Kp_N_m"] + (tp["spread_Kp_N_m"] - tp["grasp_Kp_N_m"]) * ramp
-    Kp = (tp["grasp_Kp_N_m"] * (np.eye(3) - P_ax))[None] + kax[:, None, None] * P_ax[None]
+    kg = _grasp_kp(world, tp)
+    kax = kg + (tp["spread_Kp_N_m"] - kg) * ramp
+    Kp = (kg * (np.eye(3) - P_ax))[None] + kax[:, None, None] * P_ax[None]
     Kp = np.repeat(Kp[:, None], 2, axis=1)
     Kv = np.empty_like(Kp)
     for i in range(t.size):
@@ -398,8 +437,14 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     the edge to H + ``lift_clearance_m`` while spreading it to ``spread_fraction`` W
     with a soft spring along the edge and an outward stretching force, and
     hold it for ``hang_s``. Stage 2 (lay): move
-    by 0.9 H in the direction away from the heap while lowering to
+    by 0.9 H perpendicular to the spread axis while lowering to
     ``lay_height_m``. Stage 3 (release): open and hold.
+
+    With the Pandas (``mode="panda"``) the teacher works as a person
+    teleoperating two fixed-base arms would: the left arm takes the left
+    corner, the edge is spread along the arms' line (x) and the towel laid
+    towards the arms (inside their reach), and the position-driven spring is
+    ``panda_grasp_Kp_N_m``.
     """
     tp = check_params(params, TOWEL_TEACHER_DEFAULTS, "towel teacher")
     rng = np.random.default_rng(30_000 + int(seed))
@@ -411,13 +456,18 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     nd = world.nodes()
     c0, c1, _, _ = world.corner_indices()
     corners = nd[[c0, c1]]
+    panda = world.params["mode"] == "panda"
+    if panda and corners[0, 0] > corners[1, 0]:
+        corners = corners[::-1]  # fixed-base arms: the left arm takes the left corner
     heap = nd.mean(0)
     mid = np.r_[heap[:2], 0.0]
     # spread axis: horizontal, from corner 0 to corner 1 (fallback x)
     ax = corners[1] - corners[0]
     ax[2] = 0
     ax = ax / np.linalg.norm(ax) if np.linalg.norm(ax) > 1e-3 else np.array([1.0, 0, 0])
-    lay_dir = np.array([-ax[1], ax[0], 0.0])
+    if panda:  # spread along the arms' line and lay the towel towards them, inside their reach
+        ax = np.array([1.0, 0.0, 0.0])
+    lay_dir = np.array([-ax[1], ax[0], 0.0]) * (-1.0 if panda else 1.0)
     half = 0.5 * tp["spread_fraction"] * world.W
     lift = [mid - ax * half + [0, 0, lift_h], mid + ax * half + [0, 0, lift_h]]
     lay_off = lay_dir * 0.9 * world.H
@@ -435,8 +485,9 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     s_spread = np.clip((t - tr - 0.1) / 0.4, 0, 1) * (t < tr + tl + ty)
     # stiffness along the spread axis drops (force-driven); other axes stay stiff
     P_ax = np.outer(ax, ax)
-    kax = tp["grasp_Kp_N_m"] + (tp["spread_Kp_N_m"] - tp["grasp_Kp_N_m"]) * s_spread
-    Kp = (tp["grasp_Kp_N_m"] * (np.eye(3) - P_ax))[None] + kax[:, None, None] * P_ax[None]
+    kg = _grasp_kp(world, tp)
+    kax = kg + (tp["spread_Kp_N_m"] - kg) * s_spread
+    Kp = (kg * (np.eye(3) - P_ax))[None] + kax[:, None, None] * P_ax[None]
     Kp = np.repeat(Kp[:, None], 2, axis=1)
     Kv = np.empty_like(Kp)
     for i in range(t.size):  # damping 1.5 x critical along the principal axes of Kp

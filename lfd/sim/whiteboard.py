@@ -8,6 +8,15 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2c and 4)
   held by a floating gripper (:class:`lfd.sim.robot.FloatingGrippers` with
   ``collide=True``: the controlled body *is* the held eraser), friction 0.4;
   its long axis is along y.
+* ``mode="panda"``: the eraser (same box, mass and friction) is held by one
+  Franka Panda (base 35 cm in front of the board's near edge, facing it)
+  under Cartesian impedance through joint torques
+  (:class:`lfd.sim.robot.PandaTaskSpace`), fixed to the fingertip centre by a
+  ``JOINT_FIXED`` constraint (``maxForce`` 500 N), so the controlled point is
+  again the eraser's centre. The arm's gravity compensation includes the
+  eraser as its payload (like a Franka's configured end-effector load), and
+  the sensed force is the one the eraser exerts beyond its own weight, as in
+  the floating mode. The arm's links do not collide with the scene.
 * ``dt_s`` = 1 ms, 20 solver iterations.
 * Ink: a ``ink_cell_m`` = 5 mm grid over the board holding an ink density in
   [0, 1]. Marks are seeded strokes (lines, zig-zags, scribbles) of
@@ -44,10 +53,10 @@ import numpy as np
 import pybullet as p
 
 from lfd.sim.pybullet_util import SimulationDiverged, connect, min_jerk, smooth_noise
-from lfd.sim.robot import FloatingGrippers
+from lfd.sim.robot import GRAVITY, FloatingGrippers, PandaArms, PandaTaskSpace
 from lfd.sim.world import ControllerPlan, World, check_params, demo_schema
 
-__all__ = ["BOARD_DEFAULTS", "BOARD_TEACHER_DEFAULTS", "WhiteboardWorld", "whiteboard_teacher_plan",
+__all__ = ["BOARD_DEFAULTS", "BOARD_TEACHER_DEFAULTS", "WhiteboardWorld", "EraserArm", "whiteboard_teacher_plan",
            "erased_fraction", "make_ink", "BOARD_SCHEMA"]
 
 BOARD_SCHEMA = demo_schema("whiteboard", "(ink marks)")
@@ -67,7 +76,7 @@ BOARD_DEFAULTS: dict = {
     "wear_every": 5,
     "dt_s": 1e-3,
     "solver_iterations": 20,
-    "mode": "floating",
+    "mode": "floating",  # "floating" | "panda"
 }
 
 #: Teacher parameters: position-driven approach, then a boustrophedon over the
@@ -135,16 +144,38 @@ def erased_fraction(ink0: np.ndarray, ink: np.ndarray) -> float:
     return float(1.0 - np.sum(ink) / tot)
 
 
+class EraserArm(PandaTaskSpace):
+    """One Panda holding a rigid payload of ``payload_kg`` at its fingertips.
+
+    The payload's weight is part of the arm's model: :meth:`step` adds
+    ``payload_kg * g`` upward to the commanded Cartesian force, and
+    :meth:`ee_wrench` reports the force on the environment without it (the
+    floating gripper's convention: commanded force minus gravity support).
+    """
+
+    def __init__(self, cid, base, base_yaw, start_pos, dt_s, payload_kg):
+        super().__init__(cid, [base], [base_yaw], [start_pos], dt_s)
+        self._support = np.array([[0.0, 0.0, float(payload_kg) * GRAVITY]])
+
+    def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
+        u = np.asarray(u_ff, float).reshape(1, 3) + self._support
+        super().step(q_des, qd_des, u, Kp, Kv, step_sim=step_sim)
+
+    def ee_wrench(self):
+        F, M = super().ee_wrench()
+        return F - self._support, M
+
+
 class WhiteboardWorld(World):
-    """A board with seeded ink marks and an eraser held by one floating gripper."""
+    """A board with seeded ink marks and an eraser held by one floating gripper or one Panda."""
 
     kind = "whiteboard"
     check_every = 20
 
     def __init__(self, params: dict | None = None, seed: int = 0):
         self.params = prm = check_params(params, BOARD_DEFAULTS, "whiteboard world")
-        if prm["mode"] != "floating":
-            raise NotImplementedError(f"whiteboard mode {prm['mode']!r} is not implemented; use 'floating'")
+        if prm["mode"] not in ("floating", "panda"):
+            raise ValueError(f"whiteboard mode must be 'floating' or 'panda', got {prm['mode']!r}")
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
         self.dt = float(prm["dt_s"])
@@ -164,10 +195,24 @@ class WhiteboardWorld(World):
         self.eraser_half = np.array([ex / 2, ey / 2, ez / 2])
         self.area = ex * ey
         start = np.array([[-bx / 2 + 0.08, -by / 2 + 0.1, 0.08]])
-        self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["eraser_mass_kg"],
-                                      half_extents_m=self.eraser_half, collide=True, friction=prm["friction"],
-                                      rgba=(0.1, 0.1, 0.1, 1))
-        self.eraser = self.robot.ids[0]
+        if prm["mode"] == "panda":
+            self.robot = EraserArm(cid, [0.0, -by / 2 - 0.35, 0.0], math.pi / 2, start[0], self.dt,
+                                   payload_kg=prm["eraser_mass_kg"])
+            pos, quat = self.robot.ee_pose()
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=self.eraser_half.tolist(), physicsClientId=cid)
+            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=self.eraser_half.tolist(), rgbaColor=[0.1, 0.1, 0.1, 1],
+                                      physicsClientId=cid)
+            self.eraser = p.createMultiBody(prm["eraser_mass_kg"], col, vis, pos[0].tolist(), quat[0].tolist(),
+                                            physicsClientId=cid)
+            p.changeDynamics(self.eraser, -1, lateralFriction=prm["friction"], physicsClientId=cid)
+            hold = p.createConstraint(self.robot.ids[0], PandaArms.EE_LINK, self.eraser, -1, p.JOINT_FIXED,
+                                      [0, 0, 0], [0, 0, 0], [0, 0, 0], physicsClientId=cid)
+            p.changeConstraint(hold, maxForce=500.0, physicsClientId=cid)
+        else:
+            self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["eraser_mass_kg"],
+                                          half_extents_m=self.eraser_half, collide=True, friction=prm["friction"],
+                                          rgba=(0.1, 0.1, 0.1, 1))
+            self.eraser = self.robot.ids[0]
         self.robot.grasps[0] = None
         self._last_xy = start[0, :2].copy()
         self._fn_sum = 0.0
@@ -212,8 +257,8 @@ class WhiteboardWorld(World):
         if x[2] < -0.02:
             raise SimulationDiverged(
                 f"eraser went through the board (z={x[2]:.3f} m) with dt={self.dt} s, eraser mass="
-                f"{self.robot.mass} kg, max Kp={self.robot._Kp_max:.4g} N/m: lower the pressing force or the "
-                "vertical gain, or lower dt_s")
+                f"{self.params['eraser_mass_kg']} kg, max Kp={self.robot._Kp_max:.4g} N/m: lower the pressing force "
+                "or the vertical gain, or lower dt_s")
 
     def metrics(self) -> dict[str, float]:
         return {
