@@ -69,7 +69,7 @@ rule execute_cell:
         warped=execute_inputs,
         init=ancient(rules.tracking_init.output),
         conf=execute_conf,
-        code=SIM_CODE + LEARN_CODE + code_files("sim/rope.py", "sim/pipe.py", "sim/towel.py", "sim/whiteboard.py"),
+        code=lambda wc: SIM_CODE + LEARN_CODE + TASK_CODE[str(STUDIES[wc.dstudy].study.task)],
     output:
         results=f"{DEF_CELL}/results.csv",
         plan=f"{DEF_CELL}/plan.npz",
