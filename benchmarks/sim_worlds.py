@@ -29,6 +29,8 @@ CASES = [
     ("towel", {"width_m": 0.68, "height_m": 0.42}, "coverage"),
     ("towel", {"width_m": 0.76, "height_m": 0.45}, "coverage"),
     ("towel", {"width_m": 0.90, "height_m": 0.42}, "coverage"),
+    ("whiteboard", {"mode": "panda"}, "erased_fraction"),
+    ("towel", {"width_m": 0.68, "height_m": 0.42, "mode": "panda"}, "coverage"),
 ]
 QUICK = [CASES[0], CASES[4], CASES[5], CASES[6]]
 

@@ -179,7 +179,7 @@ def _snapshot(wd):
 
 
 def _dry_run_with_edited(wd, rel):
-    """Snakemake's dry-run output after appending a comment to the config file ``rel`` (restored after)."""
+    """Snakemake's dry-run output after appending a comment to the file ``rel`` (restored after)."""
     f = wd / rel
     text = f.read_text()
     f.write_text(text + "\n# edited by the test\n")
@@ -207,3 +207,9 @@ def test_second_run_is_a_noop_and_group_edit_reruns_only_dependents(ci_run):
     out = _dry_run_with_edited(ci_run, "conf/study/whiteboard_erase.yaml")
     assert "execute_cell" in out and "aggregate_deformable" in out, out[-3000:]
     assert "tracking_init" not in out
+    # a deformable cell depends on its own task's module: a towel edit leaves the whiteboard alone,
+    # a whiteboard edit resynthesises its demos and reruns its cells
+    out = _dry_run_with_edited(ci_run, "lfd/sim/towel.py")
+    assert "Nothing to be done" in out, out[-3000:]
+    out = _dry_run_with_edited(ci_run, "lfd/sim/whiteboard.py")
+    assert "synth_whiteboard" in out and "execute_cell" in out, out[-3000:]
