@@ -62,10 +62,11 @@ def main() -> None:
     ap.add_argument("--json", help="write the results to this JSON file")
     args = ap.parse_args()
     rows = [run_case(*c) for c in (QUICK if args.quick else CASES)]
-    hdr = f"{'task':<11}{'params':<42}{'build s':>8}{'steps':>7}{'steps/s':>9}{'episode s':>10}{'total s':>8}  metric"
+    wp = max(len(json.dumps(r["params"])) for r in rows) + 2
+    hdr = f"{'task':<11}{'params':<{wp}}{'build s':>8}{'steps':>7}{'steps/s':>9}{'episode s':>10}{'total s':>8}  metric"
     print(hdr)
     for r in rows:
-        print(f"{r['task']:<11}{json.dumps(r['params']):<42}{r['build_s']:>8}{r['steps']:>7}{r['steps_per_s']:>9}"
+        print(f"{r['task']:<11}{json.dumps(r['params']):<{wp}}{r['build_s']:>8}{r['steps']:>7}{r['steps_per_s']:>9}"
               f"{r['episode_wall_s']:>10}{r['total_wall_s']:>8}  {r['metric']} {r['before']} -> {r['after']}")
     if args.json:
         with open(args.json, "w") as fh:
