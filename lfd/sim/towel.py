@@ -110,7 +110,9 @@ TOWEL_TEACHER_DEFAULTS: dict = {
     "lift_clearance_m": 0.08,  # lift height = towel height H + clearance
     "lay_height_m": 0.03,
     "grasp_Kp_N_m": 300.0,
-    "panda_grasp_Kp_N_m": 1500.0,  # mode "panda": the arm's ~1-3 kg Cartesian inertia needs the rope teacher's spring
+    # mode "panda": the rope teacher's spring; the arm's Cartesian inertia at its start pose is 4.6-11 kg
+    # (J M^-1 J^T inverted, M from calculateMassMatrix), against the floating gripper's 0.1 kg
+    "panda_grasp_Kp_N_m": 1500.0,
     "spread_Kp_N_m": 30.0,
     "stretch_force_N": 1.5,
     "spread_fraction": 0.9,  # target edge span / W
