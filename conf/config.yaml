@@ -30,11 +30,13 @@ studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep
 scene: default
 
 # Files each stage reads and writes (Snakemake reads the same templates).
+# Sculpting in a medium other than the default clay (sim/medium=...) adds a
+# medium=<name> part (lfd.config.medium_dir, cell_medium); other paths are unchanged.
 paths:
-  demos_dir: ${results_dir}/demos/${task.name}/seed=${seed}
-  aligned: ${results_dir}/aligned/${task.name}/seed=${seed}/aligned.npz
-  cell_dir: ${results_dir}/${study.name}/${method.variant},seed=${seed}
-  policy_dir: ${results_dir}/policies/${task.name}/${method.variant},seed=${seed}
+  demos_dir: ${results_dir}/demos/${task.name}/${medium_dir:${task.name},${oc.select:sim.medium.name,clay}}seed=${seed}
+  aligned: ${results_dir}/aligned/${task.name}/${medium_dir:${task.name},${oc.select:sim.medium.name,clay}}seed=${seed}/aligned.npz
+  cell_dir: ${results_dir}/${study.name}/${cell_medium:${oc.select:sim.medium.name,clay},${study.media}}${method.variant},seed=${seed}
+  policy_dir: ${results_dir}/policies/${task.name}/${medium_dir:${task.name},${oc.select:sim.medium.name,clay}}${method.variant},seed=${seed}
   study_dir: ${results_dir}/${study.name}
   tracking_init: ${results_dir}/mlflow/init.json
   # deformable tasks: demos warped into one test scene (per stage), and one cell

@@ -28,6 +28,7 @@ __all__ = [
     "config_hash",
     "flatten",
     "CONF_DIR",
+    "DEFAULT_MEDIUM",
 ]
 
 CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
@@ -68,8 +69,11 @@ def _schema_from_params(params_cls: type, key: str) -> type:
             msg = re.sub(r"^\w*\.?(\w+) must", lambda m: f"config key {key}.{m.group(1)} must", str(exc))
             raise ValueError(msg) from None
 
+    def _to_params(self):
+        return params_cls(**{f.name: getattr(self, f.name) for f in dataclasses.fields(params_cls)})
+
     name = params_cls.__name__.replace("Params", "Config")
-    return dataclasses.make_dataclass(name, fields, namespace={"__post_init__": _post,
+    return dataclasses.make_dataclass(name, fields, namespace={"__post_init__": _post, "to_params": _to_params,
                                                                "__doc__": f"Config group ``{key}``: the fields of "
                                                                           f":class:`{params_cls.__module__}.{params_cls.__name__}`."})
 
@@ -144,20 +148,37 @@ class SculptTaskConfig:
 
 
 # ---------------------------------------------------------------------- sim
-def _device_medium() -> tuple[type, type]:
-    from .sim.sculpt import DeviceParams, MediumParams  # numpy only: cheap to import
+def _device_medium() -> tuple[type, dict[str, type]]:
+    from .sim.sculpt import MEDIA, DeviceParams  # numpy only: cheap to import
 
-    return (_schema_from_params(DeviceParams, "sim.device"), _schema_from_params(MediumParams, "sim.medium"))
+    return (_schema_from_params(DeviceParams, "sim.device"), {m: _schema_from_params(cls, "sim.medium") for m, cls in MEDIA.items()})
 
 
-DeviceConfig, MediumConfig = _device_medium()
+#: Medium of the sculpting world when none is chosen (conf/sim/sculpt.yaml's default); its
+#: results keep the paths without a ``medium=`` part.
+DEFAULT_MEDIUM = "clay"
+DeviceConfig, MEDIUM_SCHEMAS = _device_medium()
+MediumConfig = MEDIUM_SCHEMAS[DEFAULT_MEDIUM]
 
 
 @dataclass
 class SculptSimConfig:
     name: str = "sculpt"
     device: DeviceConfig = field(default_factory=DeviceConfig)
-    medium: MediumConfig = field(default_factory=MediumConfig)
+    # one of MEDIUM_SCHEMAS, chosen by the group sim/medium (conf/sim/medium/<name>.yaml)
+    medium: Any = MISSING
+
+
+def medium_dir(task: str, medium: str) -> str:
+    """Path part of a sculpting medium: ``""`` for the default clay (and every other task),
+    ``"medium=<name>/"`` otherwise (a Snakemake wildcard ``{medium}`` passes through)."""
+    return "" if task != "sculpt" or medium == DEFAULT_MEDIUM else f"medium={medium}/"
+
+
+def cell_medium(medium: str, media: Any) -> str:
+    """Cell-name part of a medium: ``"medium=<name>,"`` in a study over media (``study.media``)
+    or for a medium other than the default; ``""`` otherwise."""
+    return f"medium={medium}," if (media or medium != DEFAULT_MEDIUM) else ""
 
 
 # -------------------------------------------------------------------- align
@@ -233,8 +254,14 @@ class StudyConfig:
     scenes: list[str] = field(default_factory=list)
     stages: list[str] = field(default_factory=list)
     voxel_m: Optional[float] = None
+    # sculpting studies over media: names of conf/sim/medium/<name>.yaml, one column each
+    media: list[str] = field(default_factory=list)
 
     def __post_init__(self):
+        for i, m in enumerate(self.media):
+            if not (CONF_DIR / "sim" / "medium" / f"{m}.yaml").exists():
+                known = sorted(p.stem for p in (CONF_DIR / "sim" / "medium").glob("*.yaml"))
+                raise ValueError(f"config key study.media[{i}] is {m!r}; known media (conf/sim/medium): {known}")
         for i, sc in enumerate(self.scenes):
             parse_scene(sc, f"study.scenes[{i}]")
         if self.voxel_m is not None:
@@ -454,16 +481,24 @@ for _t in ("rope", "towel", "whiteboard", "pipe"):
 SIM_SCHEMAS: dict[str, type] = {"sculpt": SculptSimConfig}
 
 
+def register_resolvers() -> None:
+    """Register the OmegaConf resolvers the path templates use (idempotent)."""
+    for name, fn in (("scene_label", scene_label), ("medium_dir", medium_dir), ("cell_medium", cell_medium)):
+        if not OmegaConf.has_resolver(name):
+            OmegaConf.register_new_resolver(name, fn)
+
+
 def register_configs() -> None:
     """Register the schemas with Hydra's ConfigStore (idempotent)."""
-    if not OmegaConf.has_resolver("scene_label"):
-        OmegaConf.register_new_resolver("scene_label", scene_label)
+    register_resolvers()
     cs = ConfigStore.instance()
     cs.store(name="lfd_schema", node=LfdConfig)
     for name, node in TASK_SCHEMAS.items():
         cs.store(group="task", name=f"{name}_schema", node=node)
     for name, node in SIM_SCHEMAS.items():
         cs.store(group="sim", name=f"{name}_schema", node=node)
+    for name, node in MEDIUM_SCHEMAS.items():
+        cs.store(group="sim/medium", name=f"{name}_schema", node=node)
     cs.store(group="align", name="align_schema", node=AlignConfig)
     cs.store(group="method", name="method_schema", node=MethodConfig)
     cs.store(group="study", name="study_schema", node=StudyConfig)

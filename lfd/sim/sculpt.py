@@ -88,6 +88,53 @@ name           value     unit       source / reasoning
 At 15 mm depth and 5 mm/s insertion the normal resistance is ~4 N, and
 engraving at 10 mm/s needs ~6 N: forces a person applies to plasticine.
 
+Other media (Hydra group ``sim/medium``)
+----------------------------------------
+The clay above (``sim/medium=clay``, :class:`MediumParams`) is the default. Two
+more media change one physical assumption each, so that a study can tell which
+of the paper's claims depend on the material (the paper gives no force scale
+and no material model, so no medium is "the paper's"). Neither was fitted to
+the paper's tables.
+
+``sim/medium=viscoelastic`` (:class:`ViscoelasticParams`): a smooth
+Kelvin-Voigt solid, e.g. a soft silicone gel. The clay's yield switch and its
+Coulomb (friction, yield-stress) terms are replaced by a linear spring; the
+viscous terms are the clay's (same ``mu``, ``delta``), so only the
+non-smooth part changes::
+
+    f_env,n = -[ k_e d + mu (A_tip + 2 w d) / delta * xd_n ]
+    f_env,p = -[ mu w d / delta * xd_p ]
+    k_e     = (2 / sqrt(pi)) E / (1 - nu^2) sqrt(A_tip)
+
+``k_e`` is the contact stiffness of a rigid flat punch of area ``A_tip`` on an
+elastic half-space (Pharr, Oliver & Brotzen 1992: ``S = 2/sqrt(pi) E* sqrt(A)``);
+the blade's flanks move parallel to their faces and carry only shear. The
+small-strain formula is used beyond its range (depths of 10-20 mm against a
+4.5 mm punch): a model choice that keeps the medium exactly linear in the
+state at a fixed depth, which is the property this medium exists to test.
+Along the engraving direction the material flows around the blade (no
+steady elastic load, no yield): viscous drag only. ``E = 30 kPa``, ``nu =
+0.5``: soft, incompressible silicone gels (Ecoflex 00-10 to 00-30 have
+tensile moduli of ~30-70 kPa); ``k_e = 202 N/m``, so 16 mm of depth holds
+3.2 N, the clay's force scale.
+
+``sim/medium=coupled_clay`` (:class:`CoupledClayParams`): the clay plus the
+thrust of orthogonal cutting. The chip sliding up the rake face pushes the tool
+away from the work (Merchant 1945): with friction angle ``beta = atan(mu_c)``
+and rake angle ``alpha``, the thrust is ``F_t = tan(beta - alpha) |F_c|``,
+where ``F_c = 2 tau_y w d s(xd_p) + mu_p w d / delta xd_p`` is the cutting force
+(shear plane and chip viscosity, without the blade friction of the normal load,
+which would make the law implicit)::
+
+    f_env,n = f_env,n(clay) - tan(atan(mu_c) - alpha) |F_c|     # pushes the tool up (out of the clay)
+    f_env,p = f_env,p(clay)
+
+so the normal resistance depends on the parallel motion (``c_n`` would need
+``xd_p`` and ``x_n``), which the clay and the paper's policy inputs
+``s_n = [x_n, xd_n, xdd_n]`` leave out. ``alpha = 0``: a blade held
+perpendicular to the surface, as the device holds the tool; with ``mu_c = 0.3``
+the thrust is 0.3 ``|F_c|`` (1.4 N while engraving 15 mm deep).
+
 Divergence detection: if a state becomes non-finite, leaves ``|x| < x_max``
 or exceeds ``|xd| < v_max``, :class:`SimulationDiverged` is raised naming the
 parameters to change.
@@ -96,7 +143,8 @@ parameters to change.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+import re
+from dataclasses import dataclass, field, fields
 from typing import Callable
 
 import numpy as np
@@ -106,6 +154,10 @@ from .errors import SimulationDiverged
 __all__ = [
     "DeviceParams",
     "MediumParams",
+    "ClayParams",
+    "ViscoelasticParams",
+    "CoupledClayParams",
+    "MEDIA",
     "SculptWorld",
     "Trajectory",
     "SimulationDiverged",
@@ -145,10 +197,35 @@ class DeviceParams:
                 raise ValueError(f"DeviceParams.{name} must be a finite number >= 0, got {v!r}")
 
 
+_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+
+
+def _check_medium(obj, signed: tuple[str, ...] = (), positive: tuple[str, ...] = ()) -> None:
+    """Range checks of a medium's constants (messages name the class and field)."""
+    cls = type(obj).__name__
+    if not isinstance(obj.name, str) or not _NAME.match(obj.name):
+        raise ValueError(f"{cls}.name must be a lower-case identifier (it names result directories), got {obj.name!r}")
+    for f in fields(obj):
+        if f.name == "name":
+            continue
+        v = getattr(obj, f.name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise ValueError(f"{cls}.{f.name} must be a finite number, got {v!r}")
+        if f.name not in signed and v < 0:
+            raise ValueError(f"{cls}.{f.name} must be a finite number >= 0, got {v!r}")
+        if f.name in positive and v <= 0:
+            raise ValueError(f"{cls}.{f.name} must be > 0")
+
+
 @dataclass(frozen=True)
 class MediumParams:
-    """Plasticine constants (SI units); see the module docstring for the model."""
+    """Plasticine (visco-plastic clay) constants, SI units; see the module docstring for the model.
 
+    ``name`` labels the medium (``sim/medium=clay``); results of a medium other
+    than the default clay land in ``medium=<name>`` directories.
+    """
+
+    name: str = "clay"
     w: float = 0.010
     e: float = 0.002
     p_y: float = 1.0e5
@@ -162,12 +239,98 @@ class MediumParams:
     v_0: float = 1.0e-3
 
     def __post_init__(self):
-        for name, v in asdict(self).items():
-            if not math.isfinite(v) or v < 0:
-                raise ValueError(f"MediumParams.{name} must be a finite number >= 0, got {v!r}")
-        for name in ("delta", "v_0"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"MediumParams.{name} must be > 0")
+        _check_medium(self, positive=("delta", "v_0"))
+
+    def reaction(self, x_n: float, xd_n: float, xd_p: float, xdd_p: float = 0.0) -> tuple[float, float]:
+        """Medium reaction ``(f_env,n, f_env,p)`` in N for the given tool state."""
+        d = x_n if x_n > 0.0 else 0.0
+        if d == 0.0:
+            return 0.0, 0.0
+        s_n = math.tanh(xd_n / self.v_0)
+        a_tip = self.w * self.e
+        f_yield_n = self.p_y * a_tip * (s_n if s_n > 0.0 else 0.0) + 2.0 * self.tau_w * self.w * d * s_n
+        c_n = self.mu_p * (a_tip + 2.0 * self.w * d) / self.delta
+        f_n = -(f_yield_n + c_n * xd_n)
+        s_p = math.tanh(xd_p / self.v_0)
+        c_p = self.mu_p * self.w * d / self.delta
+        m_chip = self.rho * self.w * d * self.l_c
+        f_p = -((2.0 * self.tau_y * self.w * d + self.mu_c * abs(f_yield_n)) * s_p + c_p * xd_p) - m_chip * xdd_p
+        return f_n, f_p
+
+
+ClayParams = MediumParams
+
+
+@dataclass(frozen=True)
+class ViscoelasticParams:
+    """A smooth Kelvin-Voigt medium (soft silicone gel): spring + the clay's viscosity, no yield, no Coulomb term.
+
+    Attributes (SI units): ``w``, ``e`` blade width and edge thickness (the
+    clay's tool); ``E`` Young's modulus (Pa) and ``nu`` Poisson's ratio;
+    ``mu`` (Pa s) and ``delta`` (m) the viscous boundary layer (the clay's
+    ``mu_p`` and ``delta``). See the module docstring.
+    """
+
+    name: str = "viscoelastic"
+    w: float = 0.010
+    e: float = 0.002
+    E: float = 3.0e4
+    nu: float = 0.5
+    mu: float = 1.0e3
+    delta: float = 1.0e-3
+
+    def __post_init__(self):
+        _check_medium(self, positive=("delta", "E"))
+        if self.nu > 0.5:
+            raise ValueError(f"ViscoelasticParams.nu must be a finite number in [0, 0.5], got {self.nu!r}")
+
+    @property
+    def k_e(self) -> float:
+        """Normal contact stiffness (N/m) of the blade edge, ``2/sqrt(pi) E* sqrt(A_tip)``."""
+        return 2.0 / math.sqrt(math.pi) * self.E / (1.0 - self.nu**2) * math.sqrt(self.w * self.e)
+
+    def reaction(self, x_n: float, xd_n: float, xd_p: float, xdd_p: float = 0.0) -> tuple[float, float]:
+        """Medium reaction ``(f_env,n, f_env,p)`` in N; linear in the velocities at a fixed depth."""
+        d = x_n if x_n > 0.0 else 0.0
+        if d == 0.0:
+            return 0.0, 0.0
+        c_n = self.mu * (self.w * self.e + 2.0 * self.w * d) / self.delta
+        c_p = self.mu * self.w * d / self.delta
+        return -(self.k_e * d + c_n * xd_n), -(c_p * xd_p)
+
+
+@dataclass(frozen=True)
+class CoupledClayParams(MediumParams):
+    """The clay plus the cutting thrust: the chip pushes the tool up while engraving (Merchant).
+
+    ``rake_deg`` is the blade's rake angle (degrees, 0 = perpendicular to the
+    surface; negative = scraping); the friction angle is ``atan(mu_c)``.
+    """
+
+    name: str = "coupled_clay"
+    rake_deg: float = 0.0
+
+    def __post_init__(self):
+        _check_medium(self, signed=("rake_deg",), positive=("delta", "v_0"))
+        if not -60.0 <= self.rake_deg <= 60.0:
+            raise ValueError(f"CoupledClayParams.rake_deg must be a finite number in [-60, 60] degrees, got {self.rake_deg!r}")
+
+    @property
+    def thrust_ratio(self) -> float:
+        """``tan(beta - alpha)``: thrust per unit cutting force."""
+        return math.tan(math.atan(self.mu_c) - math.radians(self.rake_deg))
+
+    def reaction(self, x_n: float, xd_n: float, xd_p: float, xdd_p: float = 0.0) -> tuple[float, float]:
+        f_n, f_p = MediumParams.reaction(self, x_n, xd_n, xd_p, xdd_p)
+        d = x_n if x_n > 0.0 else 0.0
+        if d == 0.0:
+            return f_n, f_p
+        f_c = 2.0 * self.tau_y * self.w * d * math.tanh(xd_p / self.v_0) + self.mu_p * self.w * d / self.delta * xd_p
+        return f_n - self.thrust_ratio * abs(f_c), f_p
+
+
+#: The media of the Hydra group ``sim/medium`` (file name -> parameter class).
+MEDIA = {"clay": MediumParams, "viscoelastic": ViscoelasticParams, "coupled_clay": CoupledClayParams}
 
 
 @dataclass
@@ -203,30 +366,20 @@ class SculptWorld:
     Parameters
     ----------
     device : DeviceParams
-    medium : MediumParams
+    medium : MediumParams, ViscoelasticParams or CoupledClayParams
+        The material (default: the clay).
     """
 
-    def __init__(self, device: DeviceParams | None = None, medium: MediumParams | None = None):
+    def __init__(self, device: DeviceParams | None = None, medium=None):
         self.device = device or DeviceParams()
         self.medium = medium or MediumParams()
+        if not callable(getattr(self.medium, "reaction", None)):
+            raise TypeError(f"medium must be one of {sorted(MEDIA)} (a class with reaction()), got {type(self.medium).__name__}")
 
     # ------------------------------------------------------------------ medium
     def env_force(self, x_n: float, xd_n: float, xd_p: float, xdd_p: float = 0.0) -> tuple[float, float]:
         """Medium reaction ``(f_env,n, f_env,p)`` in N for the given tool state."""
-        m = self.medium
-        d = x_n if x_n > 0.0 else 0.0
-        if d == 0.0:
-            return 0.0, 0.0
-        s_n = math.tanh(xd_n / m.v_0)
-        a_tip = m.w * m.e
-        f_yield_n = m.p_y * a_tip * (s_n if s_n > 0.0 else 0.0) + 2.0 * m.tau_w * m.w * d * s_n
-        c_n = m.mu_p * (a_tip + 2.0 * m.w * d) / m.delta
-        f_n = -(f_yield_n + c_n * xd_n)
-        s_p = math.tanh(xd_p / m.v_0)
-        c_p = m.mu_p * m.w * d / m.delta
-        m_chip = m.rho * m.w * d * m.l_c
-        f_p = -((2.0 * m.tau_y * m.w * d + m.mu_c * abs(f_yield_n)) * s_p + c_p * xd_p) - m_chip * xdd_p
-        return f_n, f_p
+        return self.medium.reaction(x_n, xd_n, xd_p, xdd_p)
 
     # ------------------------------------------------------------- integrator
     def simulate(
@@ -269,10 +422,11 @@ class SculptWorld:
         xn, xp = float(x0[0]), float(x0[1])
         vn, vp = float(v0[0]), float(v0[1])
         ap_prev = 0.0
+        reaction = self.medium.reaction
         for k in range(n_steps):
             t = k * dt
             fn, fp = controller(k, t, (xn, xp), (vn, vp))
-            en, ep = self.env_force(xn, vn, vp, ap_prev)
+            en, ep = reaction(xn, vn, vp, ap_prev)
             an = (fn + en - D * vn - K * xn) / M
             ap = (fp + ep - D * vp - K * xp) / M
             X[k] = xn, xp

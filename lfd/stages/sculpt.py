@@ -20,7 +20,7 @@ from ..data import atomic_write_text, load_arrays, load_demo, save_arrays, save_
 
 log = logging.getLogger(__name__)
 
-__all__ = ["synth_sculpt", "align", "table1", "aggregate_table1", "demo_paths"]
+__all__ = ["synth_sculpt", "align", "table1", "aggregate_table1", "demo_paths", "sculpt_world"]
 
 
 def demo_paths(demos_dir: str | Path, n_demos: int) -> list[Path]:
@@ -28,28 +28,34 @@ def demo_paths(demos_dir: str | Path, n_demos: int) -> list[Path]:
     return [Path(demos_dir) / f"demo_{k + 1}.npz" for k in range(n_demos)]
 
 
+def sculpt_world(c: LfdConfig):
+    """The sculpting world of a config: the device and the medium chosen by ``sim/medium``."""
+    from ..sim.sculpt import DeviceParams, SculptWorld
+
+    return SculptWorld(DeviceParams(**vars(c.sim.device)), c.sim.medium.to_params())
+
+
 def synth_sculpt(cfg: DictConfig, c: LfdConfig) -> list[Path]:
     """Record the sculpting demonstrations of one seed (+ a Fig. 2b look-alike)."""
     from ..plots.sculpt import plot_demos, save_figure
-    from ..sim.sculpt import DeviceParams, MediumParams, SculptWorld
     from ..sim.sculpt_teacher import DemonstratorParams, SculptTaskParams, SensorParams, synthesize_demos
 
     t = c.task
-    world = SculptWorld(DeviceParams(**vars(c.sim.device)), MediumParams(**vars(c.sim.medium)))
+    world = sculpt_world(c)
     task = SculptTaskParams(
         depths_m=tuple(t.depths_m),
         insertion_speeds_m_s=tuple(t.insertion_speeds_m_s),
         parallel_speeds_m_s=tuple(t.parallel_speeds_m_s),
         parallel_length_m=t.parallel_length_m,
     )
-    log.info("synthesising %d sculpting demonstrations (seed %d)", task.n_demos, c.seed)
+    log.info("synthesising %d sculpting demonstrations (seed %d, medium %s)", task.n_demos, c.seed, c.sim.medium.name)
     demos = synthesize_demos(world, task, DemonstratorParams(**vars(t.demonstrator)), SensorParams(**vars(t.sensors)), c.seed)
     out = demo_paths(cfg.paths.demos_dir, task.n_demos)
     for d, p in zip(demos, out):
         d.meta["config_hash"] = config_hash(cfg, ("task", "sim", "seed"))
         save_demo(p, d)
         log.info("wrote %s (%d samples, depth %.1f mm)", p, d.n_samples, 1e3 * d.meta["depth_m"])
-    save_figure(plot_demos(demos, title=f"Sculpting demonstrations (seed {c.seed})"), Path(cfg.paths.demos_dir) / "demos.png")
+    save_figure(plot_demos(demos, title=f"Sculpting demonstrations in {c.sim.medium.name} (seed {c.seed})"), Path(cfg.paths.demos_dir) / "demos.png")
     return out
 
 

@@ -47,9 +47,9 @@ def variant_token(variant: str) -> str:
 
 
 def _world(c: LfdConfig):
-    from ..sim.sculpt import DeviceParams, MediumParams, SculptWorld
+    from .sculpt import sculpt_world
 
-    return SculptWorld(DeviceParams(**vars(c.sim.device)), MediumParams(**vars(c.sim.medium)))
+    return sculpt_world(c)
 
 
 # ------------------------------------------------------------------ fit-policy

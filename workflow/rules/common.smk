@@ -8,7 +8,7 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
-from lfd.config import register_configs, scene_label
+from lfd.config import register_configs, register_resolvers, scene_label
 
 REPO = Path(workflow.current_basedir).resolve().parents[1]
 CONF = REPO / "conf"
@@ -45,8 +45,7 @@ def hydra_compose(extra=()):
     f = _COMPOSE_CACHE / (hashlib.sha256("\0".join(ov).encode()).hexdigest()[:24] + ".yaml")
     if use_cache and f.exists():
         try:
-            if not OmegaConf.has_resolver("scene_label"):
-                OmegaConf.register_new_resolver("scene_label", scene_label)
+            register_resolvers()  # the path templates' resolvers (scene_label, medium_dir, ...)
             cfg = OmegaConf.load(f)
             OmegaConf.set_struct(cfg, True)  # like the composed config: unknown keys are errors
             return cfg
