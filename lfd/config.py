@@ -421,9 +421,10 @@ def _deformable_task_schema(task: str) -> type:
     import dataclasses
 
     _quiet_import_pybullet()
-    from .sim.deformable import DEFAULTS, STAGES
+    from .sim.deformable import DEFAULTS, RANGES, STAGES
 
     defaults = DEFAULTS[task]
+    ranges = RANGES[task]
 
     def _ftype(v):
         if isinstance(v, bool):
@@ -445,6 +446,9 @@ def _deformable_task_schema(task: str) -> type:
             fields.append((k, _ftype(v), field(default=v)))
 
     def _post(self):
+        from .sim.world import check_ranges
+
+        check_ranges({k: getattr(self, k) for k in defaults}, ranges)
         for k, v in defaults.items():
             val = getattr(self, k)
             if isinstance(v, bool) or isinstance(v, str):

@@ -16,11 +16,16 @@ params:
   friction: 0.5
   lin_damping: 0.4
   ang_damping: 0.4
-  joint_max_force_N: 200.0
+  joint_max_force_N: 10000.0
   dt_s: 0.001
-  solver_iterations: 50
-  gripper_mass_kg: 0.1
-  max_stretch_ratio: 1.3
+  substeps: 4
+  solver_iterations: 20
+  gripper_mass_kg: 6.5
+  max_force_N: 50.0
+  grip_force_limit_N: 42.0
+  default_Kp_N_m: 1500.0
+  default_Kv_N_s_m: 197.5
+  max_stretch_ratio: 1.2
   knot_scale_m: 0.03
   knot_height_m: 0.012
   settle_s: 0.5
@@ -31,7 +36,6 @@ params:
   reach_s: 1.0
   tighten_s: 2.5
   hold_s: 0.3
-  grasp_Kp_N_m: 1500.0
   pull_Kp_N_m: 40.0
   pull_force_N: 5.0
   pull_distance_m: 0.25

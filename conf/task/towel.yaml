@@ -19,7 +19,11 @@ params:
   self_collision: false
   dt_s: 0.002
   solver_iterations: 20
-  gripper_mass_kg: 0.1
+  gripper_mass_kg: 6.5
+  max_force_N: 50.0
+  grip_force_limit_N: 42.0
+  default_Kp_N_m: 1500.0
+  default_Kv_N_s_m: 197.5
   crumple: true
   drop_sphere_radius_m: 0.04
   drop_sphere_height_m: 0.5
@@ -38,8 +42,6 @@ params:
   hang_s: 0.4
   lift_clearance_m: 0.08
   lay_height_m: 0.03
-  grasp_Kp_N_m: 300.0
-  panda_grasp_Kp_N_m: 1500.0
   spread_Kp_N_m: 30.0
   stretch_force_N: 1.5
   spread_fraction: 0.9

@@ -15,6 +15,11 @@ params:
   n_strokes: 4
   eraser_size_m: [0.05, 0.12, 0.03]
   eraser_mass_kg: 0.1
+  gripper_mass_kg: 6.5
+  max_force_N: 50.0
+  grip_force_limit_N: 42.0
+  default_Kp_N_m: 1500.0
+  default_Kv_N_s_m: 197.5
   friction: 0.4
   k_wear: 0.03
   wear_threshold_N: 2.0
@@ -26,7 +31,6 @@ params:
   pass_speed_m_s: 0.15
   pass_overlap: 0.25
   margin_m: 0.02
-  xy_Kp_N_m: 1500.0
   z_Kp_N_m: 100.0
   press_force_N: 6.0
   lift_s: 0.4

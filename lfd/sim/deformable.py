@@ -43,7 +43,7 @@ from lfd.sim.world import ControllerPlan, World, execute_plan
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DEFAULTS", "STAGES", "TASKS", "synthesize", "plot_demos", "run_episode", "make_world",
+__all__ = ["DEFAULTS", "STAGES", "RANGES", "TASKS", "synthesize", "plot_demos", "run_episode", "make_world",
            "teacher_plan", "scene_cloud", "split_params", "demo_seed", "ControllerPlan", "render_rgb"]
 
 
@@ -57,6 +57,7 @@ class TaskSpec:
     teacher_defaults: dict
     stages: tuple[str, ...]
     schema_kind: str
+    ranges: dict = None  # physical ranges of world and teacher parameters: key -> (low, high)
 
 
 def _tasks() -> dict[str, TaskSpec]:
@@ -64,28 +65,31 @@ def _tasks() -> dict[str, TaskSpec]:
 
     tasks = {
         "rope": TaskSpec(rope.RopeWorld, rope.ROPE_DEFAULTS, rope.rope_teacher_plan, rope.ROPE_TEACHER_DEFAULTS,
-                         ("tighten",), "rope"),
+                         ("tighten",), "rope", {**rope.ROPE_RANGES, **rope.ROPE_TEACHER_RANGES}),
     }
     try:
         from lfd.sim import whiteboard
 
         tasks["whiteboard"] = TaskSpec(whiteboard.WhiteboardWorld, whiteboard.BOARD_DEFAULTS,
                                        whiteboard.whiteboard_teacher_plan, whiteboard.BOARD_TEACHER_DEFAULTS,
-                                       ("erase",), "whiteboard")
+                                       ("erase",), "whiteboard",
+                                       {**whiteboard.BOARD_RANGES, **whiteboard.BOARD_TEACHER_RANGES})
     except ImportError as exc:  # pragma: no cover - module missing
         log.debug("whiteboard task unavailable: %s", exc)
     try:
         from lfd.sim import towel
 
         tasks["towel"] = TaskSpec(towel.TowelWorld, towel.TOWEL_DEFAULTS, towel.towel_teacher_plan,
-                                  towel.TOWEL_TEACHER_DEFAULTS, ("straighten", "fold"), "towel")
+                                  towel.TOWEL_TEACHER_DEFAULTS, ("straighten", "fold"), "towel",
+                                  {**towel.TOWEL_RANGES, **towel.TOWEL_TEACHER_RANGES})
     except ImportError as exc:  # pragma: no cover
         log.debug("towel task unavailable: %s", exc)
     try:
         from lfd.sim import pipe
 
         tasks["pipe"] = TaskSpec(pipe.PipeWorld, pipe.PIPE_DEFAULTS, pipe.pipe_teacher_plan,
-                                 pipe.PIPE_TEACHER_DEFAULTS, ("wrap",), "pipe")
+                                 pipe.PIPE_TEACHER_DEFAULTS, ("wrap",), "pipe",
+                                 {**pipe.PIPE_RANGES, **rope.ROPE_TEACHER_RANGES})
     except ImportError as exc:  # pragma: no cover
         log.debug("pipe task unavailable: %s", exc)
     return tasks
@@ -99,6 +103,8 @@ DEFAULTS: dict[str, dict] = {
 }
 #: Stage names per task.
 STAGES: dict[str, tuple[str, ...]] = {name: spec.stages for name, spec in TASKS.items()}
+#: Physical ranges of each task's parameters (world and teacher): key -> (low, high), SI units.
+RANGES: dict[str, dict] = {name: dict(spec.ranges or {}) for name, spec in TASKS.items()}
 
 
 def _spec(task: str) -> TaskSpec:
@@ -121,6 +127,9 @@ def split_params(task: str, params: dict | None) -> tuple[dict, dict, dict]:
     unknown = sorted(set(params) - set(DEFAULTS[task]))
     if unknown:
         raise ValueError(f"unknown {task} parameter(s) {unknown}; known: {sorted(DEFAULTS[task])}")
+    from lfd.sim.world import check_ranges
+
+    check_ranges({**DEFAULTS[task], **params}, RANGES[task])
     world = {k: v for k, v in params.items() if k in spec.world_defaults}
     teacher = {k: v for k, v in params.items() if k in spec.teacher_defaults}
     common = dict(_COMMON)

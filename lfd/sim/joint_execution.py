@@ -558,6 +558,7 @@ def execute_joint_plan(world: World, plan: ControllerPlan, record_every: int = 1
         else:
             u_ff[:] = 0.0
         arms.step(th, thd, u_ff, Kp, Kv)
+        world.handle_slips()
         world.post_step(i)
         if i % world.check_every == 0:
             world.check()

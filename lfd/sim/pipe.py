@@ -35,11 +35,12 @@ import math
 import numpy as np
 import pybullet as p
 
-from lfd.sim.rope import ROPE_DEFAULTS, ROPE_TEACHER_DEFAULTS, RopeWorld, resample_polyline, rope_teacher_plan
+from lfd.sim.rope import (ROPE_DEFAULTS, ROPE_RANGES, ROPE_TEACHER_DEFAULTS, RopeWorld, resample_polyline,
+                           rope_teacher_plan)
 from lfd.sim.world import demo_schema
 
 __all__ = ["PIPE_DEFAULTS", "PIPE_TEACHER_DEFAULTS", "PipeWorld", "pipe_teacher_plan", "pipe_metrics",
-           "PIPE_SCHEMA"]
+           "PIPE_SCHEMA", "PIPE_RANGES"]
 
 PIPE_SCHEMA = demo_schema("pipe", "(rope only)")
 
@@ -51,6 +52,10 @@ PIPE_DEFAULTS: dict = {
     "wrap_radius_m": 0.10,
     "wrap_pitch_m": 0.03,
 }
+
+#: Physical range the pipe world models (the rope's, plus the pipe).
+PIPE_RANGES: dict = {**{k: v for k, v in ROPE_RANGES.items() if k != "knot_scale_m"}, "pipe_radius_m": (0.005, 0.2),
+                     "wrap_radius_m": (0.02, 0.5)}
 
 PIPE_TEACHER_DEFAULTS: dict = {**ROPE_TEACHER_DEFAULTS, "pull_distance_m": 0.35, "lift_m": 0.1}
 
@@ -91,6 +96,7 @@ class PipeWorld(RopeWorld):
 
     kind = "pipe"
     defaults = PIPE_DEFAULTS
+    ranges = PIPE_RANGES
 
     def _build_static(self) -> None:
         prm, cid = self.params, self.cid

@@ -41,7 +41,8 @@ __all__ = [
 from lfd.sim.errors import SimulationDiverged  # noqa: E402
 
 
-def connect(dt_s: float, solver_iterations: int, deformable: bool = False, gravity: float = -9.81) -> int:
+def connect(dt_s: float, solver_iterations: int, deformable: bool = False, gravity: float = -9.81,
+            substeps: int = 0) -> int:
     """Start a headless DIRECT physics client and set it up.
 
     Parameters
@@ -55,6 +56,8 @@ def connect(dt_s: float, solver_iterations: int, deformable: bool = False, gravi
         soft body that must use the implicit-damping mass-spring model).
     gravity : float
         Vertical gravity in m/s^2.
+    substeps : int
+        Solver sub-steps per ``dt_s`` (0 or 1: none), PyBullet's ``numSubSteps``.
 
     Returns
     -------
@@ -74,7 +77,7 @@ def connect(dt_s: float, solver_iterations: int, deformable: bool = False, gravi
     p.setPhysicsEngineParameter(
         fixedTimeStep=dt_s,
         numSolverIterations=int(solver_iterations),
-        numSubSteps=0,
+        numSubSteps=int(substeps) if int(substeps) > 1 else 0,
         deterministicOverlappingPairs=1,
         physicsClientId=cid,
     )

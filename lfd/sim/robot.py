@@ -16,23 +16,59 @@ torques (N m).
 
 Floating gripper (fast mode)
 ----------------------------
-A free rigid body of mass ``mass_kg`` (default 0.1 kg: the reference study's
-gripper mass, keeping the rope-segment to gripper mass ratio >= 1/25) driven by
+A free rigid body standing for the hand of a Franka Panda, driven by
 ``applyExternalForce`` in ``WORLD_FRAME`` at its CoM, re-applied before every
 step (external forces are cleared after each ``stepSimulation``). Its
 orientation is held to ``quat_des`` by a critically-damped PD torque with
 natural frequency ``rot_omega_rad_s`` (30 rad/s), scaled by the body's inertia.
 
-Explicit PD on a light body is unstable when ``Kv dt / m`` >~ 1 or
-``Kp dt^2 / m`` >~ 1 (reference notes, pitfall 2); :meth:`FloatingGrippers.check`
-raises :class:`~lfd.sim.pybullet_util.SimulationDiverged` naming these numbers.
+The robot it stands for (constants below, each with its source):
+
+* **Mass** :data:`PANDA_CARTESIAN_MASS_KG` = 6.5 kg: the translational
+  Cartesian inertia ``Λ = (J M⁻¹ Jᵀ)⁻¹`` of PyBullet's Panda
+  (``pybullet_data/franka_panda/panda.urdf``, inertias from the file) at the
+  studies' start poses has eigenvalues 4.2-10.7 kg (rope) and 4.7-11.6 kg
+  (towel); the mean of its diagonal is 6.4 kg (rope) and 7.2 kg (towel).
+  Measured by :func:`panda_cartesian_inertia` (``tests/test_robot_limits.py``
+  re-measures it). The 0.1 kg of earlier versions was the reference study's
+  gripper, not a robot.
+* **Force limit** :data:`PANDA_MAX_FORCE_N` = 50 N: the largest end-effector
+  force the arm can exert in *every* direction at those poses with the
+  URDF's (Franka datasheet) joint torque limits 87 N m (joints 1-4) and
+  12 N m (joints 5-7): ``min_d max{s : |Jᵀ d s| <= τ_max}`` = 52.3 N (median
+  over directions 86-106 N). The commanded force ``Kp e + Kv ė + u`` is
+  clipped to this magnitude; the time spent clipped is recorded (a stall is
+  an outcome, :attr:`FloatingGrippers.saturated_steps`).
+* **Grip limit** :data:`GRIP_SLIP_FORCE_N` = 42 N: the Franka Hand's
+  continuous grasping force, 70 N (datasheet; 140 N peak), times a friction
+  coefficient of 0.3 (its plastic fingertips on a nylon rope or cotton
+  cloth), on two finger pads: ``2 μ F_grip``. A grasp transmits at most this
+  force; beyond it the object slips out of the fingers (see *Grasping*).
+
+Drive: the impedance force is integrated as stable PD (Tan, Liu and Turk,
+"Stable proportional-derivative controllers", IEEE CG&A 2011): the PD term is
+evaluated at the predicted next state, which for a point mass gives
+``F = (I + Kv dt / m)⁻¹ [Kp (x_des - x - dt v) + Kv (v_des - v)] + u``, stable
+at any gain and time step (explicit PD on a light body is not; reference notes,
+pitfall 2). With the arm's mass ``Kv dt / m`` is below 0.05 for every gain
+of the studies, so the correction is a few percent.
 
 End-effector force/torque sensing follows the paper (Sec. VII: the PR2 computed
-them from the motor torques): ``force_N`` is the commanded Cartesian force
-without the gravity-compensation term, ``torque_Nm`` the commanded torque.
+them from the motor torques): ``force_N`` is the applied (clipped) Cartesian
+force without the gravity-compensation term, ``torque_Nm`` the commanded torque.
 
-Grasping is a point-to-point constraint between the gripper's CoM and a point
-of the object (``maxForce`` 500 N, reference study).
+Grasping
+--------
+A grasp of a rigid body is a point-to-point constraint between the gripper's
+CoM and a point of the object whose ``maxForce`` is the grip limit: the
+solver transmits at most that force, like static friction in the fingers. When
+the object is pulled harder it lags behind the gripper; once the grasped point
+is more than :data:`SLIP_DISTANCE_M` (1 cm, half the finger pad) from the
+fingers, it has slipped out: the grasp is released and the slip is recorded
+(:attr:`FloatingGrippers.slips`: arm, time step, force). A soft-body grasp (the
+towel's anchors, which PyBullet cannot force-limit) is checked on the force the
+gripper feels, ``m a - F_applied`` (low-pass filtered over 10 ms): beyond the
+grip limit the cloth slips out in the same way (:meth:`FloatingGrippers.note_anchor_force`).
 """
 
 from __future__ import annotations
@@ -46,9 +82,72 @@ import pybullet_data
 
 from lfd.sim.pybullet_util import SimulationDiverged, as_gain_matrix, quat_error_rotvec
 
-__all__ = ["FloatingGrippers", "PandaArms", "PandaTaskSpace", "GRAVITY"]
+__all__ = ["FloatingGrippers", "PandaArms", "PandaTaskSpace", "GRAVITY", "PANDA_CARTESIAN_MASS_KG",
+           "PANDA_MAX_FORCE_N", "GRIP_SLIP_FORCE_N", "SLIP_DISTANCE_M", "DEFAULT_KP_N_M", "DEFAULT_KV_N_S_M",
+           "critical_damping", "panda_cartesian_inertia", "panda_force_limit", "Slip", "ROBOT_DEFAULTS"]
 
 GRAVITY = 9.81
+#: Translational Cartesian inertia of the Panda at the studies' start poses (kg); see the module docstring.
+PANDA_CARTESIAN_MASS_KG = 6.5
+#: Force the Panda can exert in every direction at those poses (N), from its joint torque limits.
+PANDA_MAX_FORCE_N = 50.0
+#: Franka Hand: 70 N continuous grasp force x friction 0.3 x two pads (N).
+GRIP_SLIP_FORCE_N = 2 * 0.3 * 70.0
+#: Distance (m) the grasped point may lag behind the fingers before it has slipped out (half a finger pad).
+SLIP_DISTANCE_M = 0.01
+#: The robot's default (position-driven) Cartesian stiffness (N/m): the teachers' reaching spring, the
+#: baselines' fixed gain and the prior of ours (paper 001 Sec. VI-B: K0 "on the same order as the default
+#: PD gains"). 1500 N/m holds a 6.5 kg hand to 4 mm against the heaviest feed-forward force of the demos.
+DEFAULT_KP_N_M = 1500.0
+
+
+def critical_damping(Kp: float, mass_kg: float, ratio: float = 1.0) -> float:
+    """Damping ``2 ζ sqrt(Kp m)`` (N s/m) of a mass-spring with ratio ``ζ``."""
+    return 2.0 * float(ratio) * math.sqrt(float(Kp) * float(mass_kg))
+
+
+#: The robot's default damping (N s/m): critical for the default stiffness and the arm's mass.
+DEFAULT_KV_N_S_M = round(critical_damping(DEFAULT_KP_N_M, PANDA_CARTESIAN_MASS_KG), 1)
+
+#: Robot parameters shared by every PyBullet world (task.params keys); SI units.
+ROBOT_DEFAULTS: dict = {
+    "gripper_mass_kg": PANDA_CARTESIAN_MASS_KG,
+    "max_force_N": PANDA_MAX_FORCE_N,
+    "grip_force_limit_N": GRIP_SLIP_FORCE_N,
+    "default_Kp_N_m": DEFAULT_KP_N_M,
+    "default_Kv_N_s_m": DEFAULT_KV_N_S_M,
+}
+
+
+@dataclass
+class Slip:
+    """An object slipped out of gripper ``arm`` at physics step ``step`` under ``force_N``."""
+
+    arm: int
+    step: int
+    force_N: float
+
+
+def panda_cartesian_inertia(cid: int, arm_id: int, q: np.ndarray, jac: np.ndarray) -> np.ndarray:
+    """Translational Cartesian inertia ``(J M⁻¹ Jᵀ)⁻¹`` (3, 3) kg of a Panda at joint angles ``q`` (7,).
+
+    ``jac`` is the (6, 7) or (3, 7) geometric Jacobian of the end effector at ``q``; the mass matrix
+    comes from ``calculateMassMatrix`` (fingers at 2 cm).
+    """
+    qa = list(map(float, q)) + [0.02, 0.02]
+    M = np.asarray(p.calculateMassMatrix(arm_id, qa, physicsClientId=cid))[:7, :7]
+    J = np.asarray(jac)[:3]
+    return np.linalg.inv(J @ np.linalg.solve(M, J.T))
+
+
+def panda_force_limit(jac: np.ndarray, tau_max=(87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0), n_dirs: int = 4000,
+                      seed: int = 0) -> tuple[float, float]:
+    """``(worst, median)`` over directions of the largest end-effector force (N) with ``|Jᵀ f| <= τ_max``."""
+    J = np.asarray(jac)[:3]
+    d = np.random.default_rng(seed).normal(size=(n_dirs, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    s = np.min(np.asarray(tau_max)[None, :] / np.maximum(np.abs(d @ J), 1e-12), axis=1)
+    return float(s.min()), float(np.median(s))
 
 
 @dataclass
@@ -56,6 +155,8 @@ class _Grasp:
     cid: int
     body: int
     link: int
+    local_pos: tuple = (0.0, 0.0, 0.0)
+    kind: str = "p2p"  # "p2p": force-limited constraint; "anchor": soft-body anchors (force checked)
 
 
 class FloatingGrippers:
@@ -70,7 +171,14 @@ class FloatingGrippers:
     dt_s : float
         Physics time step in s.
     mass_kg : float
-        Mass of each gripper (kg).
+        Mass of each gripper (kg): the arm's Cartesian inertia
+        (:data:`PANDA_CARTESIAN_MASS_KG`).
+    max_force_N : float
+        Magnitude the commanded Cartesian force is clipped to (N), the arm's
+        force limit (:data:`PANDA_MAX_FORCE_N`); ``inf`` disables it.
+    grip_force_limit_N : float
+        Largest force a grasp transmits before the object slips out (N),
+        :data:`GRIP_SLIP_FORCE_N`.
     half_extents_m : 3-sequence
         Box half extents of the gripper body (m); sets its inertia.
     collide : bool
@@ -94,14 +202,19 @@ class FloatingGrippers:
 
     dof = 3
 
-    def __init__(self, cid, start_pos, dt_s, mass_kg=0.1, half_extents_m=(0.02, 0.02, 0.02), collide=False,
-                 start_quat=None, friction=0.5, rot_omega_rad_s=30.0, max_speed_m_s=10.0, rgba=(0.2, 0.2, 0.8, 1),
-                 maximal: bool = False):
+    def __init__(self, cid, start_pos, dt_s, mass_kg=PANDA_CARTESIAN_MASS_KG, half_extents_m=(0.02, 0.02, 0.02),
+                 collide=False, start_quat=None, friction=0.5, rot_omega_rad_s=30.0, max_speed_m_s=10.0,
+                 rgba=(0.2, 0.2, 0.8, 1), maximal: bool = False, max_force_N: float = PANDA_MAX_FORCE_N,
+                 grip_force_limit_N: float = GRIP_SLIP_FORCE_N):
         self.cid = cid
         self.dt = float(dt_s)
         self.mass = float(mass_kg)
         if self.mass <= 0:
             raise ValueError(f"gripper mass_kg must be > 0, got {mass_kg}")
+        self.max_force = float(max_force_N)
+        self.grip_limit = float(grip_force_limit_N)
+        if not self.max_force > 0 or not self.grip_limit > 0:
+            raise ValueError(f"max_force_N and grip_force_limit_N must be > 0, got {max_force_N}, {grip_force_limit_N}")
         start_pos = np.atleast_2d(np.asarray(start_pos, float))
         self.n_arms = start_pos.shape[0]
         if start_quat is None:
@@ -119,6 +232,7 @@ class FloatingGrippers:
             if not collide:
                 p.setCollisionFilterGroupMask(b, -1, 0, 0, physicsClientId=cid)
             self.ids.append(b)
+        self._multibody = not bool(maximal)
         # body-frame principal inertia for the orientation PD
         self.inertia = np.asarray(p.getDynamicsInfo(self.ids[0], -1, physicsClientId=cid)[2], float)
         self.rot_omega = float(rot_omega_rad_s)
@@ -128,6 +242,13 @@ class FloatingGrippers:
         self.last_torque = np.zeros((self.n_arms, 3))
         self._Kp_max = 0.0
         self._Kv_max = 0.0
+        #: physics steps (per arm) on which the commanded force was clipped to ``max_force_N``
+        self.saturated_steps = np.zeros(self.n_arms, int)
+        self.steps = 0
+        #: slip events, in order (see the module docstring)
+        self.slips: list[Slip] = []
+        self._felt = np.zeros((self.n_arms, 3))  # low-pass filtered external force on each gripper (N)
+        self._prev_vel: np.ndarray | None = None
 
     # -- state -----------------------------------------------------------------------------
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -151,19 +272,62 @@ class FloatingGrippers:
         return self.last_force.copy(), self.last_torque.copy()
 
     # -- grasping --------------------------------------------------------------------------
-    def grasp(self, arm: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0), max_force_N: float = 500.0):
-        """Attach ``body`` (point ``local_pos`` in its link frame) to gripper ``arm``."""
+    def grasp(self, arm: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0), max_force_N: float | None = None):
+        """Attach ``body`` (point ``local_pos`` in its link frame) to gripper ``arm`` by a grasp that
+        transmits at most ``max_force_N`` (default: the grip limit) before the object slips."""
         self.release(arm)
         c = p.createConstraint(self.ids[arm], -1, body, link, p.JOINT_POINT2POINT, [0, 0, 0], [0, 0, 0],
                                list(local_pos), physicsClientId=self.cid)
-        p.changeConstraint(c, maxForce=max_force_N, physicsClientId=self.cid)
-        self.grasps[arm] = _Grasp(c, body, link)
+        p.changeConstraint(c, maxForce=self.grip_limit if max_force_N is None else float(max_force_N),
+                           physicsClientId=self.cid)
+        self.grasps[arm] = _Grasp(c, body, link, tuple(local_pos))
+
+    def hold_anchors(self, arm: int) -> None:
+        """Mark gripper ``arm`` as holding a soft body by anchors (force-checked, see :meth:`slipped_arms`)."""
+        self.grasps[arm] = _Grasp(-1, -1, -1, kind="anchor")
+        self._felt[arm] = 0.0
 
     def release(self, arm: int) -> None:
         g = self.grasps[arm]
         if g is not None:
-            p.removeConstraint(g.cid, physicsClientId=self.cid)
+            if g.kind == "p2p":
+                p.removeConstraint(g.cid, physicsClientId=self.cid)
             self.grasps[arm] = None
+
+    def slipped_arms(self) -> list[int]:
+        """Arms whose object has just slipped out of the fingers (recorded in :attr:`slips`).
+
+        A constraint grasp has slipped when its grasped point lags more than
+        :data:`SLIP_DISTANCE_M` behind the fingers; an anchor grasp when the
+        filtered force the gripper feels exceeds the grip limit. The caller (the
+        world) releases the grasp.
+        """
+        out = []
+        pos = None
+        for k, g in enumerate(self.grasps):
+            if g is None:
+                continue
+            if g.kind == "anchor":
+                f = float(np.linalg.norm(self._felt[k]))
+                if f > self.grip_limit:
+                    self.slips.append(Slip(k, self.steps, f))
+                    out.append(k)
+                continue
+            if pos is None:
+                pos, _ = self.ee_pose()
+            if g.link < 0:
+                x, q = p.getBasePositionAndOrientation(g.body, physicsClientId=self.cid)
+            else:
+                ls = p.getLinkState(g.body, g.link, physicsClientId=self.cid)
+                x, q = ls[4], ls[5]
+            R = np.asarray(p.getMatrixFromQuaternion(q)).reshape(3, 3)
+            gap = float(np.linalg.norm(np.asarray(x) + R @ np.asarray(g.local_pos) - pos[k]))
+            if gap > SLIP_DISTANCE_M:
+                f = float(np.linalg.norm(p.getConstraintState(g.cid, physicsClientId=self.cid)[:3])) \
+                    if self._multibody else self.grip_limit
+                self.slips.append(Slip(k, self.steps, max(f, 0.0)))
+                out.append(k)
+        return out
 
     # -- control ---------------------------------------------------------------------------
     def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
@@ -185,8 +349,23 @@ class FloatingGrippers:
         Kp = as_gain_matrix(Kp, n, 3)
         Kv = as_gain_matrix(Kv, n, 3)
         pos, quat, vel, om = self.state()
-        F = np.einsum("nij,nj->ni", Kp, q_des - pos) + np.einsum("nij,nj->ni", Kv, qd_des - vel) + u_ff
+        dt, m = self.dt, self.mass
+        if self._prev_vel is not None:  # the force the gripper felt over the last step: m a - F_applied
+            felt = m * (vel - self._prev_vel) / dt - self.last_force
+            a = min(1.0, dt / 0.01)  # 10 ms low-pass
+            self._felt += a * (felt - self._felt)
+        # stable PD (Tan et al. 2011): the PD term at the predicted next state
+        pd = np.einsum("nij,nj->ni", Kp, q_des - pos - dt * vel) + np.einsum("nij,nj->ni", Kv, qd_des - vel)
+        A = np.eye(3)[None] + Kv * (dt / m)
+        F = np.linalg.solve(A, pd[..., None])[..., 0] + u_ff
+        mag = np.linalg.norm(F, axis=1)
+        over = mag > self.max_force
+        if np.any(over):  # the arm's force limit: a stall, not a failure
+            F[over] *= (self.max_force / mag[over])[:, None]
+            self.saturated_steps += over
+        self.steps += 1
         self.last_force = F
+        self._prev_vel = vel
         self._Kp_max = max(self._Kp_max, float(np.abs(Kp).max()))
         self._Kv_max = max(self._Kv_max, float(np.abs(Kv).max()))
         w2 = self.rot_omega**2
@@ -285,6 +464,12 @@ class PandaArms:
         self.last_tau = np.zeros((self.n_arms, 7))
         self._Kp_max = 0.0
         self._Kv_max = 0.0
+        self.grip_limit = GRIP_SLIP_FORCE_N
+        #: joint torque limits (N m) from the URDF (Franka datasheet: 87 N m joints 1-4, 12 N m joints 5-7)
+        self.tau_max = np.array([p.getJointInfo(self.ids[0], j, physicsClientId=cid)[10] for j in self.ARM_JOINTS])
+        self.saturated_steps = np.zeros(self.n_arms, int)
+        self.steps = 0
+        self.slips: list[Slip] = []
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(q (n,7) rad, qd (n,7) rad/s)``."""
@@ -344,19 +529,51 @@ class PandaArms:
             sol = p.calculateInverseKinematics(b, self.EE_LINK, list(pos), list(quat), **kw)
         return np.asarray(sol[:7])
 
-    def grasp(self, arm: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0), max_force_N: float = 500.0):
-        """Constraint grasp at the fingertips: fixes ``body``'s point to the fingertip centre."""
+    def grasp(self, arm: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0), max_force_N: float | None = None):
+        """Constraint grasp at the fingertips: holds ``body``'s point at the fingertip centre with at most
+        ``max_force_N`` (default: the grip limit :data:`GRIP_SLIP_FORCE_N`)."""
         self.release(arm)
         c = p.createConstraint(self.ids[arm], self.EE_LINK, body, link, p.JOINT_POINT2POINT, [0, 0, 0],
                                [0, 0, 0], list(local_pos), physicsClientId=self.cid)
-        p.changeConstraint(c, maxForce=max_force_N, physicsClientId=self.cid)
-        self.grasps[arm] = _Grasp(c, body, link)
+        p.changeConstraint(c, maxForce=self.grip_limit if max_force_N is None else float(max_force_N),
+                           physicsClientId=self.cid)
+        self.grasps[arm] = _Grasp(c, body, link, tuple(local_pos))
+
+    def hold_anchors(self, arm: int) -> None:
+        """Mark arm ``arm`` as holding a soft body by anchors."""
+        self.grasps[arm] = _Grasp(-1, -1, -1, kind="anchor")
 
     def release(self, arm: int) -> None:
         g = self.grasps[arm]
         if g is not None:
-            p.removeConstraint(g.cid, physicsClientId=self.cid)
+            if g.kind == "p2p":
+                p.removeConstraint(g.cid, physicsClientId=self.cid)
             self.grasps[arm] = None
+
+    def slipped_arms(self) -> list[int]:
+        """Arms whose constraint-grasped point lags more than :data:`SLIP_DISTANCE_M` behind the fingertips.
+
+        (Anchor grasps of the towel on the arms are not force-checked: the joint torques of a
+        multibody arm do not give the anchor force; see :class:`FloatingGrippers` for the floating mode.)
+        """
+        out = []
+        pos = None
+        for k, g in enumerate(self.grasps):
+            if g is None or g.kind != "p2p":
+                continue
+            if pos is None:
+                pos, _ = self.ee_pose()
+            if g.link < 0:
+                x, q = p.getBasePositionAndOrientation(g.body, physicsClientId=self.cid)
+            else:
+                ls = p.getLinkState(g.body, g.link, physicsClientId=self.cid)
+                x, q = ls[4], ls[5]
+            R = np.asarray(p.getMatrixFromQuaternion(q)).reshape(3, 3)
+            if float(np.linalg.norm(np.asarray(x) + R @ np.asarray(g.local_pos) - pos[k])) > SLIP_DISTANCE_M:
+                f = float(np.linalg.norm(p.getConstraintState(g.cid, physicsClientId=self.cid)[:3]))
+                self.slips.append(Slip(k, self.steps, f))
+                out.append(k)
+        return out
 
     def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
         """Joint-space impedance law for one step (see class docstring).
@@ -379,8 +596,14 @@ class PandaArms:
         self._Kp_max = max(self._Kp_max, float(np.abs(Kp).max()))
         self._Kv_max = max(self._Kv_max, float(np.abs(Kv).max()))
         q, qd = self.joint_state()
+        self.steps += 1
         for k, b in enumerate(self.ids):
             tau = Kp[k] @ (q_des[k] - q[k]) + Kv[k] @ (qd_des[k] - qd[k]) + u_ff[k]
+            over = np.abs(tau) > self.tau_max
+            if np.any(over):  # the motors' torque limits: the arm stalls
+                tau = np.clip(tau, -self.tau_max, self.tau_max)
+                self.saturated_steps[k] += 1
+            self.last_tau = self.last_tau.copy()
             self.last_tau[k] = tau
             tau_g = tau + self.gravity(k, q[k])
             p.setJointMotorControlArray(b, self.ARM_JOINTS, p.TORQUE_CONTROL, forces=tau_g.tolist(),
@@ -445,7 +668,7 @@ class PandaTaskSpace:
         self.dt = float(dt_s)
         self.n_arms = self.arms.n_arms
         self.ids = self.arms.ids
-        self.mass = 1.0  # nominal Cartesian mass (kg) for default damping choices
+        self.mass = PANDA_CARTESIAN_MASS_KG  # Cartesian inertia (kg) for default damping choices
         down = p.getQuaternionFromEuler([math.pi, 0, 0])
         self.quat_des = np.tile(np.asarray(down), (self.n_arms, 1))
         for b in self.ids:
@@ -477,11 +700,29 @@ class PandaTaskSpace:
         """End-effector wrench estimated from the motor torques (the paper's PR2 method)."""
         return self.arms.ee_wrench()
 
-    def grasp(self, arm, body, link=-1, local_pos=(0.0, 0.0, 0.0), max_force_N=500.0):
+    def grasp(self, arm, body, link=-1, local_pos=(0.0, 0.0, 0.0), max_force_N=None):
         self.arms.grasp(arm, body, link, local_pos, max_force_N)
+
+    def hold_anchors(self, arm):
+        self.arms.hold_anchors(arm)
 
     def release(self, arm):
         self.arms.release(arm)
+
+    def slipped_arms(self):
+        return self.arms.slipped_arms()
+
+    @property
+    def slips(self):
+        return self.arms.slips
+
+    @property
+    def saturated_steps(self):
+        return self.arms.saturated_steps
+
+    @property
+    def steps(self):
+        return self.arms.steps
 
     def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
         """Cartesian impedance step (see class docstring); same signature as :meth:`FloatingGrippers.step`."""

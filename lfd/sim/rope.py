@@ -3,28 +3,56 @@
 Model (reference notes ``pybullet_deformables.md``, Sec. 2a and 4; bulletsim's
 ``CapsuleRope`` used by Lee et al.)
 ----------------------------------------------------------------------------
-* One rigid capsule per segment (``segment_m`` = 2 cm, ``radius_m`` = 5 mm,
-  the radius of Lee et al.'s ``ROPE_RADIUS``); the cylinder part is
-  ``segment_m - 2 radius_m`` so neighbouring tips meet at the joint.
-* Consecutive segments are joined by ``JOINT_POINT2POINT`` constraints at their
-  tips, ``maxForce`` = ``joint_max_force_N`` (200 N). Collisions between
-  segments ``i`` and ``i+1``, ``i+2`` are disabled (bent joints would fight the
-  constraint).
-* Line density ``line_density_kg_m`` = 0.2 kg/m (4 g per segment; the study's
-  value, a braided 1 cm rope), lateral friction 0.5, linear/angular damping
-  0.4 (1/s, PyBullet's velocity damping), all bodies multibodies
-  (``useMaximalCoordinates=False``) so constraint forces can be read back.
-* ``dt_s`` = 1 ms and 50 solver iterations (knots need 50; reference 4).
-* Grippers (``lfd.sim.robot.FloatingGrippers``) of 0.1 kg, non-colliding, hold
-  the rope by a p2p constraint at the end segment's outer tip (``maxForce``
-  500 N). Segment/gripper mass ratio 0.04 >= 1/25 (pitfall 3).
+A 1 cm rope (radius 5 mm, Lee et al.'s ``ROPE_RADIUS``) as a chain of rigid
+capsules, one per ``segment_m`` = 2 cm, joined at their tips:
+
+* **Stretch.** Consecutive segments are joined by ``JOINT_POINT2POINT``
+  constraints at their tips with ``joint_max_force_N`` = 10 kN (a 10 mm
+  nylon rope breaks at about 20 kN; the cap only has to exceed every force
+  the robot can apply, :data:`lfd.sim.robot.PANDA_MAX_FORCE_N` = 50 N per
+  arm). PyBullet solves the joints iteratively (sequential impulses), so a
+  long chain under tension stretches numerically: at 1 ms with 50 iterations
+  it held 5 N (0.9 % stretch) and 30 N (5.5 %) but came apart at 150 N
+  (measured here, 1.6 m rope, one end fixed, the other pulled). The error
+  shrinks with the square of the step, so the world takes ``substeps`` = 4
+  solver sub-steps of 0.25 ms per 1 ms step, each with
+  ``solver_iterations`` = 20: the same pull of 150 N then stretches the
+  rope by 1-2 % (``tests/test_rope_physics.py`` pulls with 150 N and
+  requires < 5 % and no open joint). A real nylon rope (EA ~ 10 kN) would
+  stretch 1.5 % at 150 N, so the residual stretch is of the physical order.
+  The cost: the rope world is about 2x slower than with one step of 50
+  iterations (``benchmarks/sim_worlds.py``).
+* **Bending and torsion.** The joints are free (no elastic bending or
+  torsion): a soft 1 cm cotton/nylon rope has a bending length
+  ``(EI / (rho g))^(1/3)`` of a few cm (EI ~ 1e-5 N m^2, rho g ~ 0.6 N/m),
+  about one or two segments, so the chain's 2 cm resolution is the
+  bending stiffness it can show. Collisions between segments ``i`` and
+  ``i+1``, ``i+2`` are disabled (bent joints would fight the constraint).
+* Line density ``line_density_kg_m`` = 0.2 kg/m (4 g per segment; a 10 mm
+  braided rope weighs 0.06-0.08 kg/m, the heavier chain keeps the segment
+  to grasp mass ratio workable for the solver), lateral friction 0.5,
+  linear/angular damping 0.4 (1/s, PyBullet's velocity damping), all bodies
+  multibodies (``useMaximalCoordinates=False``) so constraint forces can be
+  read back.
+* ``dt_s`` = 1 ms.
+* The robot (:mod:`lfd.sim.robot`): two floating hands with the Panda's
+  Cartesian inertia (``gripper_mass_kg`` 6.5 kg), its force limit
+  (``max_force_N`` 50 N, a stall beyond) and the Franka Hand's grip limit
+  (``grip_force_limit_N`` 42 N): each hand holds the rope by a p2p
+  constraint at the end segment's outer tip that transmits at most the grip
+  limit; pulled harder, the rope slips out of the fingers (recorded as
+  ``slipped``, never as a failure).
 * ``mode="panda"``: the grippers are replaced by two Franka Pandas (bases
   55 cm in front of the rope ends) under Cartesian impedance through joint
   torques (:class:`lfd.sim.robot.PandaTaskSpace`), grasping at the
-  fingertips by the same p2p constraint; about 4x slower than "floating".
-* Divergence: a joint gap larger than ``(max_stretch_ratio - 1) * segment_m``
-  (ratio 1.3; a p2p chain stretches 25 % at 21 N), NaN, or a body faster than
-  10 m/s raises :class:`~lfd.sim.pybullet_util.SimulationDiverged`.
+  fingertips by the same force-limited p2p constraint.
+* Divergence (a bug in the world, never a result): a joint gap larger than
+  ``(max_stretch_ratio - 1) * segment_m`` (ratio 1.2), NaN, or a body faster
+  than 10 m/s raises :class:`~lfd.sim.pybullet_util.SimulationDiverged`.
+
+Physical range (:data:`ROPE_RANGES`): rope length 1.0-3.0 m (the knot alone
+takes about 1 m; the camera's 1 m height sees up to about 2.5 m), segment
+1-5 cm; other values are refused at once, naming the key.
 
 Initial state
 -------------
@@ -60,8 +88,8 @@ import numpy as np
 import pybullet as p
 
 from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk, render_cloud, smooth_noise
-from lfd.sim.robot import FloatingGrippers
-from lfd.sim.world import ControllerPlan, World, demo_schema
+from lfd.sim.robot import ROBOT_DEFAULTS, FloatingGrippers, critical_damping
+from lfd.sim.world import ControllerPlan, World, check_ranges, demo_schema
 
 log = logging.getLogger(__name__)
 
@@ -78,6 +106,8 @@ __all__ = [
     "rope_metrics",
     "rope_teacher_plan",
     "ROPE_SCHEMA",
+    "ROPE_RANGES",
+    "ROPE_TEACHER_RANGES",
 ]
 
 ROPE_SCHEMA = demo_schema("rope", "(rope only)")
@@ -91,11 +121,12 @@ ROPE_DEFAULTS: dict = {
     "friction": 0.5,
     "lin_damping": 0.4,
     "ang_damping": 0.4,
-    "joint_max_force_N": 200.0,
+    "joint_max_force_N": 1e4,
     "dt_s": 1e-3,
-    "solver_iterations": 50,
-    "gripper_mass_kg": 0.1,
-    "max_stretch_ratio": 1.3,
+    "substeps": 4,  # solver sub-steps per dt (the chain's stretch under tension, see above)
+    "solver_iterations": 20,  # per sub-step
+    **ROBOT_DEFAULTS,
+    "max_stretch_ratio": 1.2,
     "knot_scale_m": 0.03,  # trefoil unit; loop ~ 4.4 x this
     "knot_height_m": 0.012,  # crossing height amplitude
     "settle_s": 0.5,
@@ -105,14 +136,41 @@ ROPE_DEFAULTS: dict = {
     "image_height": 240,
 }
 
-#: Teacher parameters (SI units). The demonstrator reaches both ends with a
-#: stiff position controller, closes the grippers, then pulls the ends apart
-#: with a soft spring and an outward feed-forward force (force-driven).
+#: Physical range the rope world models: key -> (low, high), SI units.
+ROPE_RANGES: dict = {
+    "length_m": (1.0, 3.0),
+    "segment_m": (0.01, 0.05),
+    "radius_m": (0.002, 0.02),
+    "line_density_kg_m": (0.01, 1.0),
+    "dt_s": (1e-4, 2e-3),
+    "substeps": (1, 16),
+    "solver_iterations": (1, 500),
+    "gripper_mass_kg": (0.05, 50.0),
+    "max_force_N": (1.0, 500.0),
+    "grip_force_limit_N": (1.0, 500.0),
+    "default_Kp_N_m": (1.0, 1e4),
+    "default_Kv_N_s_m": (0.0, 2e3),
+    "knot_scale_m": (0.01, 0.1),
+    "camera_height_m": (0.3, 3.0),
+}
+
+#: Range of the teacher's parameters (SI units).
+ROPE_TEACHER_RANGES: dict = {
+    "reach_s": (0.1, 30.0),
+    "tighten_s": (0.1, 30.0),
+    "pull_Kp_N_m": (0.0, 1e4),
+    "pull_force_N": (0.0, 50.0),
+    "pull_distance_m": (0.0, 1.0),
+}
+
+#: Teacher parameters (SI units). The demonstrator reaches both ends with the
+#: robot's default gains (``default_Kp_N_m``, ``default_Kv_N_s_m``), closes the
+#: grippers, then pulls the ends apart with a soft spring and an outward
+#: feed-forward force (force-driven).
 ROPE_TEACHER_DEFAULTS: dict = {
     "reach_s": 1.0,
     "tighten_s": 2.5,
     "hold_s": 0.3,
-    "grasp_Kp_N_m": 1500.0,
     "pull_Kp_N_m": 40.0,
     "pull_force_N": 5.0,
     "pull_distance_m": 0.25,
@@ -291,11 +349,13 @@ class RopeWorld(World):
     check_every = 20
 
     defaults = ROPE_DEFAULTS
+    ranges = ROPE_RANGES
 
     def __init__(self, params: dict | None = None, seed: int = 0, build_knot: bool = True, nodes=None):
         from lfd.sim.world import check_params
 
         self.params = prm = check_params(params, self.defaults, f"{self.kind} world")
+        check_ranges(prm, self.ranges, f"task.params")
         if prm["mode"] not in ("floating", "panda"):
             raise ValueError(f"rope mode must be 'floating' or 'panda', got {prm['mode']!r}")
         self.seed = int(seed)
@@ -305,7 +365,7 @@ class RopeWorld(World):
         self.L = float(prm["segment_m"])
         if self.L <= 2 * self.r:
             raise ValueError(f"segment_m={self.L} must exceed the capsule diameter 2*radius_m={2 * self.r}")
-        self.cid = connect(self.dt, prm["solver_iterations"])
+        self.cid = connect(self.dt, prm["solver_iterations"], substeps=int(prm["substeps"]))
         cid = self.cid
         plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=cid)
         self.table = p.createMultiBody(0, plane, -1, [0, 0, 0], physicsClientId=cid)
@@ -338,8 +398,10 @@ class RopeWorld(World):
             ctr = (ends[0] + ends[1]) / 2
             bases = np.array([[ends[0, 0] - 0.05, ctr[1] - 0.55, 0.0], [ends[1, 0] + 0.05, ctr[1] - 0.55, 0.0]])
             self.robot = PandaTaskSpace(cid, bases, [math.pi / 2, math.pi / 2], start, self.dt)
+            self.robot.arms.grip_limit = float(prm["grip_force_limit_N"])
         else:
-            self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["gripper_mass_kg"], collide=False)
+            self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["gripper_mass_kg"], collide=False,
+                                          max_force_N=prm["max_force_N"], grip_force_limit_N=prm["grip_force_limit_N"])
         self._tension: list[float] = []
         if prm["settle_s"] > 0:
             self.settle(prm["settle_s"])
@@ -384,10 +446,6 @@ class RopeWorld(World):
         self.segment_mass = m
 
     # -- state ---------------------------------------------------------------------------
-    def hold_gains(self):
-        m = getattr(self.robot, "mass", 0.1)
-        return 500.0, 2.0 * math.sqrt(500.0 * m)
-
     def segment_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Centres (n,3) and unit axes (n,3) of the capsules."""
         pos = np.empty((len(self.segments), 3))
@@ -443,19 +501,20 @@ class RopeWorld(World):
         if not np.all(np.isfinite(c)):
             raise SimulationDiverged(
                 f"rope positions became NaN with dt={self.dt} s, segment mass={self.segment_mass * 1e3:.2f} g, "
-                f"joint_max_force_N={self.params['joint_max_force_N']}: lower dt_s or the gripper gains")
+                f"joint_max_force_N={self.params['joint_max_force_N']}: a bug in the rope world (lower dt_s or "
+                "raise substeps)")
         ratio = self.stretch_ratio()
         if ratio > self.params["max_stretch_ratio"]:
             raise SimulationDiverged(
                 f"rope chain stretched to {ratio:.2f}x its segment length (> max_stretch_ratio="
                 f"{self.params['max_stretch_ratio']}) with dt={self.dt} s, segment mass={self.segment_mass * 1e3:.2f} g, "
-                f"solver_iterations={self.params['solver_iterations']}, max gripper Kp={self.robot._Kp_max:.4g} N/m: "
-                "the rope tension is too high (keep it below ~10 N): lower the pull force or gains, "
-                "raise line_density_kg_m or lower dt_s")
+                f"substeps={self.params['substeps']}, solver_iterations={self.params['solver_iterations']}, "
+                f"max gripper Kp={self.robot._Kp_max:.4g} N/m: the chain must hold every force the robot can apply "
+                "(grip limit grip_force_limit_N); this is a bug in the rope world: raise substeps or lower dt_s")
 
     def metrics(self) -> dict[str, float]:
         tension = float(np.mean(self._tension)) if self._tension else 0.0
-        return rope_metrics(self.nodes(), self.r, tension)
+        return {**rope_metrics(self.nodes(), self.r, tension), **self.outcomes()}
 
     def camera(self) -> Camera:
         nd = self.nodes()
@@ -491,7 +550,7 @@ def rope_teacher_plan(world: RopeWorld, seed: int, params: dict | None = None, s
 
     Stage 0 (reach and grasp, position-driven): both grippers move on
     minimum-jerk paths from their start poses to the two rope ends with a
-    stiff spring (``grasp_Kp_N_m``) and close at the end of the stage.
+    robot's default gains (``default_Kp_N_m``, ``default_Kv_N_s_m``) and close at the end of the stage.
     Stage 1 (tighten, force-driven): the targets move outward along the tail
     directions by ``pull_distance_m`` and up by ``lift_m`` while the stiffness
     drops to ``pull_Kp_N_m`` and an outward feed-forward force ramps to
@@ -504,6 +563,7 @@ def rope_teacher_plan(world: RopeWorld, seed: int, params: dict | None = None, s
     tp = check_params(params, ROPE_TEACHER_DEFAULTS, "rope teacher")
     rng = np.random.default_rng(10_000 + int(seed))
     m = world.robot.mass
+    kp0 = float(world.params["default_Kp_N_m"])
     speed = 1.0 + rng.uniform(-tp["speed_jitter"], tp["speed_jitter"])
     t_reach = tp["reach_s"] * speed
     t_pull = tp["tighten_s"] * speed
@@ -528,10 +588,11 @@ def rope_teacher_plan(world: RopeWorld, seed: int, params: dict | None = None, s
             1 - np.clip((t - t_reach + 0.3) / 0.3, 0, 1) * (t < t_reach + 0.3))[:, None]
     vel = np.gradient(pos, t, axis=0)
     s_pull = np.clip((t - t_reach - 0.1) / 0.5, 0.0, 1.0)  # ramp into the pull over 0.5 s
-    kp = tp["grasp_Kp_N_m"] + (tp["pull_Kp_N_m"] - tp["grasp_Kp_N_m"]) * s_pull
+    kp = kp0 + (tp["pull_Kp_N_m"] - kp0) * s_pull
     Kp = kp[:, None, None, None] * np.eye(3)[None, None] * np.ones((1, n, 1, 1))
-    Kv = 2.0 * np.sqrt(Kp * m) * 1.5  # 1.5 x critical damping of the gripper
-    Kv = Kv * np.eye(3)
+    # damping: the robot's default at the default stiffness, critical (for the hand's mass) below it
+    kv = np.array([critical_damping(k, m) for k in kp]) * (world.params["default_Kv_N_s_m"] / critical_damping(kp0, m))
+    Kv = kv[:, None, None, None] * np.eye(3)[None, None] * np.ones((1, n, 1, 1))
     Kp = np.array(Kp)
     fmag = tp["pull_force_N"] * (1.0 + rng.uniform(-tp["force_jitter"], tp["force_jitter"], n))
     force = s_pull[:, None, None] * (fmag[None, :, None] * out_dir[None])

@@ -19,10 +19,18 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2b and 4)
 * Floor: ``pybullet_data/plane.urdf``. (A ``GEOM_PLANE`` made with
   ``createCollisionShape`` makes a flat cloth bunch up on contact: measured
   here, a towel dropped 3 cm onto it piled up 16 cm high.)
-* Grippers: 0.1 kg floating bodies in maximal coordinates without collisions;
-  grasping anchors the nearest cloth node (within 4 cm) with
+* Grippers: floating hands in maximal coordinates without collisions, with
+  the Panda's Cartesian inertia (``gripper_mass_kg`` 6.5 kg), force limit
+  (``max_force_N`` 50 N) and the Franka Hand's grip limit
+  (``grip_force_limit_N`` 42 N) (:mod:`lfd.sim.robot`); grasping anchors the
+  nearest cloth node (within 4 cm) and its neighbours with
   ``createSoftBodyAnchor``; release with ``removeConstraint`` (works in this
-  world only).
+  world only). PyBullet's anchors have no force limit, so the grip limit is
+  checked on the force the hand feels (``m a - F_applied``, filtered over
+  10 ms): beyond it the cloth slips out of the fingers (the anchors are
+  removed, ``slipped`` recorded). With the 0.1 kg hands of earlier versions
+  an anchored hand ran away (15 m/s within 1.3 s at any damping); with the
+  arm's mass it does not.
 * ``mode="panda"``: the towel is crumpled exactly as in the floating mode;
   then the grippers are replaced by two Franka Pandas under Cartesian
   impedance through joint torques (:class:`lfd.sim.robot.PandaTaskSpace`),
@@ -63,12 +71,12 @@ import pybullet as p
 import pybullet_data
 
 from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk, render_cloud, smooth_noise
-from lfd.sim.robot import FloatingGrippers
-from lfd.sim.world import ControllerPlan, World, check_params, demo_schema
+from lfd.sim.robot import ROBOT_DEFAULTS, FloatingGrippers, critical_damping
+from lfd.sim.world import ControllerPlan, World, check_params, check_ranges, demo_schema
 
 __all__ = ["TOWEL_DEFAULTS", "TOWEL_TEACHER_DEFAULTS", "TowelWorld", "towel_teacher_plan", "towel_fold_plan",
            "towel_straighten_plan", "fold_error", "coverage_raster",
-           "grid_mesh", "TOWEL_SCHEMA"]
+           "grid_mesh", "TOWEL_SCHEMA", "TOWEL_RANGES", "TOWEL_TEACHER_RANGES"]
 
 TOWEL_SCHEMA = demo_schema("towel", "(towel only)")
 
@@ -84,7 +92,7 @@ TOWEL_DEFAULTS: dict = {
     "self_collision": False,
     "dt_s": 2e-3,
     "solver_iterations": 20,
-    "gripper_mass_kg": 0.1,
+    **ROBOT_DEFAULTS,
     "crumple": True,
     "drop_sphere_radius_m": 0.04,
     "drop_sphere_height_m": 0.5,
@@ -98,6 +106,26 @@ TOWEL_DEFAULTS: dict = {
     "image_height": 240,
 }
 
+#: Physical range the towel world models: key -> (low, high), SI units (the paper's towels are
+#: 68 x 42 to 90 x 42 cm; the cloth mesh needs >= 3 nodes a side and <= 8k nodes).
+TOWEL_RANGES: dict = {
+    "width_m": (0.1, 1.5),
+    "height_m": (0.1, 1.5),
+    "spacing_m": (0.01, 0.1),
+    "areal_density_kg_m2": (0.05, 3.0),
+    "dt_s": (2e-4, 2.5e-3),
+    "gripper_mass_kg": (0.05, 50.0),
+    "max_force_N": (1.0, 500.0),
+    "grip_force_limit_N": (1.0, 500.0),
+    "default_Kp_N_m": (1.0, 1e4),
+    "default_Kv_N_s_m": (0.0, 2e3),
+    "drop_sphere_height_m": (0.05, 2.0),
+}
+
+#: Range of the teacher's parameters.
+TOWEL_TEACHER_RANGES: dict = {"stretch_force_N": (0.0, 50.0), "spread_Kp_N_m": (0.0, 1e4),
+                              "spread_fraction": (0.1, 1.2)}
+
 #: Teacher parameters. Grasp the two corners of one long edge, lift and spread
 #: them (pulling outward with a soft spring and a stretching force), drag the
 #: hanging towel over the table while lowering, release.
@@ -109,10 +137,6 @@ TOWEL_TEACHER_DEFAULTS: dict = {
     "hang_s": 0.4,  # hold the lifted edge still so the towel hangs straight
     "lift_clearance_m": 0.08,  # lift height = towel height H + clearance
     "lay_height_m": 0.03,
-    "grasp_Kp_N_m": 300.0,
-    # mode "panda": the rope teacher's spring; the arm's Cartesian inertia at its start pose is 4.6-11 kg
-    # (J M^-1 J^T inverted, M from calculateMassMatrix), against the floating gripper's 0.1 kg
-    "panda_grasp_Kp_N_m": 1500.0,
     "spread_Kp_N_m": 30.0,
     "stretch_force_N": 1.5,
     "spread_fraction": 0.9,  # target edge span / W
@@ -194,6 +218,11 @@ class TowelWorld(World):
 
     def __init__(self, params: dict | None = None, seed: int = 0, stage: str = "straighten"):
         self.params = prm = check_params(params, TOWEL_DEFAULTS, "towel world")
+        check_ranges(prm, TOWEL_RANGES)
+        n_nodes = (round(prm["width_m"] / prm["spacing_m"]) + 1) * (round(prm["height_m"] / prm["spacing_m"]) + 1)
+        if n_nodes > 8000:
+            raise ValueError(f"task.params.spacing_m={prm['spacing_m']} gives a {n_nodes}-node cloth (PyBullet's soft "
+                             "bodies need < 8000): use a coarser spacing_m")
         if stage not in ("straighten", "fold"):
             raise ValueError(f"towel stage must be 'straighten' or 'fold', got {stage!r}")
         self.stage = stage
@@ -249,7 +278,8 @@ class TowelWorld(World):
         self.anchors: list[list[int]] = [[], []]
         start = np.array([[-self.W / 2, -self.H / 2 - 0.1, 0.3], [self.W / 2, -self.H / 2 - 0.1, 0.3]])
         self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["gripper_mass_kg"], collide=False,
-                                      maximal=True, half_extents_m=(0.015, 0.015, 0.015))
+                                      maximal=True, half_extents_m=(0.015, 0.015, 0.015),
+                                      max_force_N=prm["max_force_N"], grip_force_limit_N=prm["grip_force_limit_N"])
         self._ee_link = -1
         if prm["crumple"]:
             r = prm["drop_sphere_radius_m"]
@@ -278,6 +308,7 @@ class TowelWorld(World):
         bases = np.c_[c + side - [0.0, setback], np.zeros(2)]
         start = np.c_[c + side - [0.0, self.H / 2 + 0.1], np.full(2, 0.3)]  # as the floating grippers' start
         self.robot = PandaTaskSpace(cid, bases, [math.pi / 2, math.pi / 2], start, self.dt)
+        self.robot.arms.grip_limit = float(prm["grip_force_limit_N"])
         self._ee_link = PandaArms.EE_LINK
 
     def _check_node_order(self, V, base, orn):
@@ -312,12 +343,14 @@ class TowelWorld(World):
             a = p.createSoftBodyAnchor(self.towel, int(j), self.robot.ids[arm], self._ee_link,
                                        physicsClientId=self.cid)
             self.anchors[arm].append(a)
+        self.robot.hold_anchors(arm)
         return True
 
     def release(self, arm: int) -> None:
         for a in self.anchors[arm]:
             p.removeConstraint(a, physicsClientId=self.cid)
         self.anchors[arm] = []
+        self.robot.release(arm)
 
     def check(self) -> None:
         self.robot.check()
@@ -342,6 +375,7 @@ class TowelWorld(World):
             "coverage": coverage_raster(nd, self.tris, self.W * self.H),
             "height_max_m": float(nd[:, 2].max()),
             "fold_error_m": fold_error(nd, self.nx, self.ny),
+            **self.outcomes(),
         }
 
     def camera(self) -> Camera:
@@ -354,9 +388,6 @@ class TowelWorld(World):
         """Rendered top-down point cloud of the towel (floor filtered out), (P, 3) m."""
         return render_cloud(self.cid, self.camera(), [self.towel], voxel_m=0.005)
 
-    def hold_gains(self):
-        return 300.0, 2.0 * math.sqrt(300.0 * self.robot.mass)
-
     def close(self) -> None:
         super().close()
         if getattr(self, "_tmp", None):
@@ -365,8 +396,20 @@ class TowelWorld(World):
 
 
 def _grasp_kp(world: TowelWorld, tp: dict) -> float:
-    """The teacher's position-driven spring (N/m): ``panda_grasp_Kp_N_m`` for the Pandas."""
-    return tp["panda_grasp_Kp_N_m"] if world.params["mode"] == "panda" else tp["grasp_Kp_N_m"]
+    """The teacher's position-driven spring (N/m): the robot's default stiffness."""
+    return float(world.params["default_Kp_N_m"])
+
+
+def _damping(Kp: np.ndarray, m: float, world: TowelWorld) -> np.ndarray:
+    """Damping matrices (T, 3, 3) along the principal axes of ``Kp`` (T, 3, 3): the robot's default
+    damping at its default stiffness, critical for the hand's mass ``m`` at other stiffnesses."""
+    kp0 = float(world.params["default_Kp_N_m"])
+    scale = float(world.params["default_Kv_N_s_m"]) / critical_damping(kp0, m)
+    Kv = np.empty_like(Kp)
+    for i in range(Kp.shape[0]):
+        w, U = np.linalg.eigh(Kp[i])
+        Kv[i] = (U * (2.0 * scale * np.sqrt(np.maximum(w, 0) * m))) @ U.T
+    return Kv
 
 
 def towel_teacher_plan(world: TowelWorld, seed: int, params: dict | None = None,
@@ -415,11 +458,8 @@ def towel_fold_plan(world: TowelWorld, seed: int, params: dict | None = None,
     kg = _grasp_kp(world, tp)
     kax = kg + (tp["spread_Kp_N_m"] - kg) * ramp
     Kp = (kg * (np.eye(3) - P_ax))[None] + kax[:, None, None] * P_ax[None]
+    Kv = np.repeat(_damping(Kp, m, world)[:, None], 2, axis=1)
     Kp = np.repeat(Kp[:, None], 2, axis=1)
-    Kv = np.empty_like(Kp)
-    for i in range(t.size):
-        w, U = np.linalg.eigh(Kp[i, 0])
-        Kv[i, :] = (U * (3.0 * np.sqrt(np.maximum(w, 0) * m))) @ U.T
     fmag = 0.5 * tp["stretch_force_N"] * (1 + rng.uniform(-tp["force_jitter"], tp["force_jitter"], 2))
     force = np.zeros((t.size, 2, 3))
     force[:, 0] = -(fmag[0] * ramp)[:, None] * ax
@@ -445,8 +485,8 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     With the Pandas (``mode="panda"``) the teacher works as a person
     teleoperating two fixed-base arms would: the left arm takes the left
     corner, the edge is spread along the arms' line (x) and the towel laid
-    towards the arms (inside their reach), and the position-driven spring is
-    ``panda_grasp_Kp_N_m``.
+    towards the arms (inside their reach). The position-driven spring is the
+    robot's default stiffness ``default_Kp_N_m`` in both modes.
     """
     tp = check_params(params, TOWEL_TEACHER_DEFAULTS, "towel teacher")
     rng = np.random.default_rng(30_000 + int(seed))
@@ -490,11 +530,8 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     kg = _grasp_kp(world, tp)
     kax = kg + (tp["spread_Kp_N_m"] - kg) * s_spread
     Kp = (kg * (np.eye(3) - P_ax))[None] + kax[:, None, None] * P_ax[None]
+    Kv = np.repeat(_damping(Kp, m, world)[:, None], 2, axis=1)
     Kp = np.repeat(Kp[:, None], 2, axis=1)
-    Kv = np.empty_like(Kp)
-    for i in range(t.size):  # damping 1.5 x critical along the principal axes of Kp
-        w, U = np.linalg.eigh(Kp[i, 0])
-        Kv[i, :] = (U * (3.0 * np.sqrt(np.maximum(w, 0) * m))) @ U.T
     fmag = tp["stretch_force_N"] * (1 + rng.uniform(-tp["force_jitter"], tp["force_jitter"], 2))
     force = np.zeros((t.size, 2, 3))
     force[:, 0] = -(fmag[0] * s_spread)[:, None] * ax

@@ -5,14 +5,19 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2c and 4)
 * Static board: a box whose top face is ``z = 0``, friction 0.4 (melamine on
   felt).
 * Eraser: a rigid box of ``eraser_size_m`` = 12 x 5 x 3 cm and 0.1 kg rigidly
-  held by a floating gripper (:class:`lfd.sim.robot.FloatingGrippers` with
+  held by a floating hand (:class:`lfd.sim.robot.FloatingGrippers` with
   ``collide=True``: the controlled body *is* the held eraser), friction 0.4;
-  its long axis is along y.
+  its long axis is along y. The body's mass is the eraser's plus the Panda's
+  Cartesian inertia (``gripper_mass_kg`` 6.5 kg), its commanded force is
+  limited to ``max_force_N`` (50 N) and the force it feels is checked against
+  the grip limit ``grip_force_limit_N`` (42 N; :mod:`lfd.sim.robot`): beyond
+  it the eraser would slip in the hand, which is recorded as ``slipped``.
 * ``mode="panda"``: the eraser (same box, mass and friction) is held by one
   Franka Panda (base 35 cm in front of the board's near edge, facing it)
   under Cartesian impedance through joint torques
   (:class:`lfd.sim.robot.PandaTaskSpace`), fixed to the fingertip centre by a
-  ``JOINT_FIXED`` constraint (``maxForce`` 500 N), so the controlled point is
+  ``JOINT_FIXED`` constraint whose ``maxForce`` is the grip limit (beyond it
+  the eraser slips out and falls: ``slipped``), so the controlled point is
   again the eraser's centre. The arm's gravity compensation includes the
   eraser as its payload (like a Franka's configured end-effector load), and
   the sensed force is the one the eraser exerts beyond its own weight, as in
@@ -53,11 +58,11 @@ import numpy as np
 import pybullet as p
 
 from lfd.sim.pybullet_util import SimulationDiverged, connect, min_jerk, smooth_noise
-from lfd.sim.robot import GRAVITY, FloatingGrippers, PandaArms, PandaTaskSpace
-from lfd.sim.world import ControllerPlan, World, check_params, demo_schema
+from lfd.sim.robot import GRAVITY, ROBOT_DEFAULTS, FloatingGrippers, PandaArms, PandaTaskSpace, _Grasp, critical_damping
+from lfd.sim.world import ControllerPlan, World, check_params, check_ranges, demo_schema
 
 __all__ = ["BOARD_DEFAULTS", "BOARD_TEACHER_DEFAULTS", "WhiteboardWorld", "EraserArm", "whiteboard_teacher_plan",
-           "erased_fraction", "make_ink", "BOARD_SCHEMA"]
+           "erased_fraction", "make_ink", "BOARD_SCHEMA", "BOARD_RANGES", "BOARD_TEACHER_RANGES"]
 
 BOARD_SCHEMA = demo_schema("whiteboard", "(ink marks)")
 
@@ -76,7 +81,24 @@ BOARD_DEFAULTS: dict = {
     "wear_every": 5,
     "dt_s": 1e-3,
     "solver_iterations": 20,
+    **ROBOT_DEFAULTS,
     "mode": "floating",  # "floating" | "panda"
+}
+
+#: Physical range the whiteboard world models: key -> (low, high), SI units.
+BOARD_RANGES: dict = {
+    "board_size_m": (0.2, 2.0),
+    "ink_region_m": (0.05, 1.9),
+    "ink_cell_m": (0.001, 0.02),
+    "stroke_width_m": (0.002, 0.05),
+    "eraser_size_m": (0.01, 0.3),
+    "eraser_mass_kg": (0.01, 2.0),
+    "dt_s": (1e-4, 2e-3),
+    "gripper_mass_kg": (0.05, 50.0),
+    "max_force_N": (1.0, 500.0),
+    "grip_force_limit_N": (1.0, 500.0),
+    "default_Kp_N_m": (1.0, 1e4),
+    "default_Kv_N_s_m": (0.0, 2e3),
 }
 
 #: Teacher parameters: position-driven approach, then a boustrophedon over the
@@ -86,7 +108,6 @@ BOARD_TEACHER_DEFAULTS: dict = {
     "pass_speed_m_s": 0.15,
     "pass_overlap": 0.25,  # fraction of the eraser length shared by neighbouring passes
     "margin_m": 0.02,
-    "xy_Kp_N_m": 1500.0,
     "z_Kp_N_m": 100.0,
     "press_force_N": 6.0,
     "lift_s": 0.4,
@@ -174,6 +195,7 @@ class WhiteboardWorld(World):
 
     def __init__(self, params: dict | None = None, seed: int = 0):
         self.params = prm = check_params(params, BOARD_DEFAULTS, "whiteboard world")
+        check_ranges(prm, BOARD_RANGES)
         if prm["mode"] not in ("floating", "panda"):
             raise ValueError(f"whiteboard mode must be 'floating' or 'panda', got {prm['mode']!r}")
         self.seed = int(seed)
@@ -207,13 +229,16 @@ class WhiteboardWorld(World):
             p.changeDynamics(self.eraser, -1, lateralFriction=prm["friction"], physicsClientId=cid)
             hold = p.createConstraint(self.robot.ids[0], PandaArms.EE_LINK, self.eraser, -1, p.JOINT_FIXED,
                                       [0, 0, 0], [0, 0, 0], [0, 0, 0], physicsClientId=cid)
-            p.changeConstraint(hold, maxForce=500.0, physicsClientId=cid)
+            p.changeConstraint(hold, maxForce=prm["grip_force_limit_N"], physicsClientId=cid)
+            self.robot.arms.grip_limit = float(prm["grip_force_limit_N"])
+            self.robot.arms.grasps[0] = _Grasp(hold, self.eraser, -1)
         else:
-            self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["eraser_mass_kg"],
+            self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["eraser_mass_kg"] + prm["gripper_mass_kg"],
                                           half_extents_m=self.eraser_half, collide=True, friction=prm["friction"],
-                                          rgba=(0.1, 0.1, 0.1, 1))
+                                          rgba=(0.1, 0.1, 0.1, 1), max_force_N=prm["max_force_N"],
+                                          grip_force_limit_N=prm["grip_force_limit_N"])
             self.eraser = self.robot.ids[0]
-        self.robot.grasps[0] = None
+            self.robot.hold_anchors(0)  # held in the palm for the whole episode: force-checked
         self._last_xy = start[0, :2].copy()
         self._fn_sum = 0.0
         self._fn_n = 0
@@ -265,6 +290,7 @@ class WhiteboardWorld(World):
             "erased_fraction": erased_fraction(self.ink0, self.ink),
             "ink_area_m2": float((self.ink > 0.5).sum() * self.params["ink_cell_m"] ** 2),
             "mean_normal_force_N": self._fn_sum / self._fn_n if self._fn_n else 0.0,
+            **self.outcomes(),
         }
 
     def cloud(self) -> np.ndarray:
@@ -278,8 +304,13 @@ class WhiteboardWorld(World):
         xy = self.cells[m]
         return xy.min(0), xy.max(0)
 
-    def hold_gains(self):
-        return 500.0, 2.0 * math.sqrt(500.0 * self.robot.mass)
+
+#: Range of the teacher's parameters (a person wiping a board).
+BOARD_TEACHER_RANGES: dict = {
+    "pass_speed_m_s": (0.01, 1.0),
+    "press_force_N": (0.0, 40.0),
+    "z_Kp_N_m": (0.0, 1e4),
+}
 
 
 def whiteboard_teacher_plan(world: WhiteboardWorld, seed: int, params: dict | None = None,
@@ -288,12 +319,15 @@ def whiteboard_teacher_plan(world: WhiteboardWorld, seed: int, params: dict | No
 
     Stage 0 (position-driven): reach above the first pass and descend to the
     board. Stage 1 (force-driven in z): boustrophedon passes along x over the
-    ink's bounding box, stiff in the plane (``xy_Kp_N_m``), soft in z
+    ink's bounding box, with the robot's default stiffness in the plane
+    (``default_Kp_N_m``), soft in z
     (``z_Kp_N_m``, target at the board surface) with a downward feed-forward
     force ``press_force_N``; then lift.
     """
     tp = check_params(params, BOARD_TEACHER_DEFAULTS, "whiteboard teacher")
+    check_ranges(tp, BOARD_TEACHER_RANGES)
     rng = np.random.default_rng(20_000 + int(seed))
+    kxy = float(world.params["default_Kp_N_m"])
     speed = tp["pass_speed_m_s"] * (1.0 + rng.uniform(-tp["speed_jitter"], tp["speed_jitter"]))
     fpress = tp["press_force_N"] * (1.0 + rng.uniform(-tp["force_jitter"], tp["force_jitter"]))
     lo, hi = world.ink_bbox()
@@ -332,11 +366,12 @@ def whiteboard_teacher_plan(world: WhiteboardWorld, seed: int, params: dict | No
     vel = np.gradient(pos, t, axis=0)
     m = world.robot.mass
     ramp = np.clip((t - t_erase0) / 0.3, 0, 1) * np.clip((t_erase1 - t) / 0.2, 0, 1)
-    kz = tp["xy_Kp_N_m"] + (tp["z_Kp_N_m"] - tp["xy_Kp_N_m"]) * ramp
+    kz = kxy + (tp["z_Kp_N_m"] - kxy) * ramp
     Kp = np.zeros((t.size, 1, 3, 3))
-    Kp[:, 0, 0, 0] = Kp[:, 0, 1, 1] = tp["xy_Kp_N_m"]
+    Kp[:, 0, 0, 0] = Kp[:, 0, 1, 1] = kxy
     Kp[:, 0, 2, 2] = kz
-    Kv = 2.0 * np.sqrt(Kp * m) * 1.5
+    # the robot's default damping at its default stiffness, critical (for the hand's mass) elsewhere
+    Kv = 2.0 * np.sqrt(Kp * m) * (world.params["default_Kv_N_s_m"] / critical_damping(kxy, m))
     force = np.zeros((t.size, 1, 3))
     force[:, 0, 2] = -fpress * ramp
     grip = np.ones((t.size, 1), int)

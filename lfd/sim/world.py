@@ -24,7 +24,7 @@ from lfd.sim.pybullet_util import as_gain_matrix, disconnect
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ControllerPlan", "World", "Recorder", "execute_plan", "demo_schema", "check_params"]
+__all__ = ["ControllerPlan", "World", "Recorder", "execute_plan", "demo_schema", "check_params", "check_ranges"]
 
 
 def demo_schema(kind: str, description: str = "") -> Schema:
@@ -69,6 +69,46 @@ def check_params(params: dict | None, defaults: dict, what: str) -> dict:
     out = dict(defaults)
     out.update(params)
     return out
+
+
+def check_ranges(params: dict, ranges: dict, prefix: str = "task.params") -> None:
+    """Refuse a parameter outside the physical range its world models, in one line.
+
+    Parameters
+    ----------
+    params : dict
+        Parameter values (SI units).
+    ranges : dict
+        ``key -> (low, high)``; a list value is checked element-wise.
+    prefix : str
+        Config path the keys are reported under.
+
+    Raises
+    ------
+    ValueError
+        Naming the key, the value, the range and, where the value looks like
+        centimetres or millimetres of a length in metres, the value in metres.
+    """
+    for key, (lo, hi) in ranges.items():
+        if key not in params:
+            continue
+        v = params[key]
+        vals = list(v) if isinstance(v, (list, tuple)) else [v]
+        for i, x in enumerate(vals):
+            name = f"{prefix}.{key}" + (f"[{i}]" if isinstance(v, (list, tuple)) else "")
+            try:
+                xf = float(x)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} must be a number, got {x!r}") from None
+            if math.isfinite(xf) and lo <= xf <= hi:
+                continue
+            hint = ""
+            if key.endswith("_m") and math.isfinite(xf):
+                for scale, unit in ((100.0, "centimetres"), (1000.0, "millimetres")):
+                    if lo <= xf / scale <= hi:
+                        hint = f" ({x:g} looks like {unit}: use {xf / scale:g} m)"
+                        break
+            raise ValueError(f"{name}={x!r} is outside the range this world models, [{lo:g}, {hi:g}]{hint}")
 
 
 @dataclass
@@ -200,6 +240,29 @@ class World:
         """Open gripper ``arm``."""
         self.robot.release(arm)
 
+    def handle_slips(self) -> None:
+        """Release every grasp whose object slipped out of the fingers (a physical outcome, recorded)."""
+        for arm in self.robot.slipped_arms():
+            s = self.robot.slips[-1]
+            log.info("%s: the object slipped out of gripper %d at t=%.3f s under %.1f N (grip limit %.0f N)",
+                     self.kind, arm, s.step * self.dt, s.force_N, self.robot.grip_limit)
+            self.release(arm)
+
+    def outcomes(self) -> dict[str, float]:
+        """Robot outcomes of the episode so far: slips and stalls (physical outcomes, not failures).
+
+        ``slipped`` 1 if an object slipped out of a gripper, ``slip_force_N`` the largest force at a
+        slip (0 without), ``slip_time_s`` the first slip's time (-1 without), ``stall_fraction`` the
+        largest fraction of steps an arm spent at its force (torque) limit.
+        """
+        r = self.robot
+        slips = list(getattr(r, "slips", []))
+        steps = max(int(getattr(r, "steps", 0)), 1)
+        sat = np.asarray(getattr(r, "saturated_steps", [0]), float)
+        return {"slipped": float(bool(slips)), "slip_force_N": max([s.force_N for s in slips], default=0.0),
+                "slip_time_s": slips[0].step * self.dt if slips else -1.0,
+                "stall_fraction": float(sat.max() / steps) if sat.size else 0.0}
+
     def post_step(self, step: int) -> None:
         """Called after every physics step (task-specific physics: ink wear, ...)."""
 
@@ -220,15 +283,17 @@ class World:
         kp, kv = self.hold_gains()
         for i in range(int(round(duration_s / self.dt))):
             self.robot.step(pos, zero, zero, kp, kv)
+            self.handle_slips()
             self.post_step(-1)
             if i % self.check_every == 0:
                 self.check()
 
     def hold_gains(self) -> tuple[float, float]:
-        """Gains used to hold the grippers still while the scene settles."""
-        m = getattr(self.robot, "mass", 0.1)
-        kp = 500.0
-        return kp, 2.0 * math.sqrt(kp * m)
+        """Gains used to hold the grippers still while the scene settles (the robot's defaults)."""
+        from lfd.sim.robot import DEFAULT_KP_N_M, critical_damping
+
+        m = getattr(self.robot, "mass", 1.0)
+        return DEFAULT_KP_N_M, critical_damping(DEFAULT_KP_N_M, m)
 
     def close(self) -> None:
         disconnect(self.cid)
@@ -318,6 +383,7 @@ def execute_plan(world: World, plan: ControllerPlan, record_every: int = 10,
         if P.quat_xyzw is not None and hasattr(robot, "quat_des"):
             robot.quat_des = P.quat_xyzw[i]
         robot.step(P.pos_m[i], P.vel_m_s[i], P.force_N[i], P.Kp[i], P.Kv[i])
+        world.handle_slips()
         world.post_step(i)
         if i % world.check_every == 0:
             world.check()
