@@ -96,11 +96,17 @@ def test_rope_knot_world_cloud_matches_state():
 
 
 def test_divergence_is_detected_with_parameters_named():
-    with RopeWorld({"settle_s": 0.0}, seed=0, build_knot=False) as w:
+    """A world made too coarse for its load (one solver pass of 5 iterations, 300 N on a rope end) stretches
+    its chain past the limit: the check raises and names the numbers to change."""
+    import pybullet as p
+
+    with RopeWorld({"settle_s": 0.0, "substeps": 1, "solver_iterations": 5}, seed=0, build_knot=False) as w:
         pos, _ = w.robot.ee_pose()
-        with pytest.raises(SimulationDiverged, match=r"dt=.*Kv"):
+        with pytest.raises(SimulationDiverged, match=r"dt=.*substeps=1.*solver_iterations=5"):
             for i in range(2000):
-                w.robot.step(pos + 0.1, np.zeros_like(pos), np.zeros_like(pos), 5e4, 2e3)
+                x, _ = p.getBasePositionAndOrientation(w.segments[-1], physicsClientId=w.cid)
+                p.applyExternalForce(w.segments[-1], -1, [-300.0, 0, 0], x, p.WORLD_FRAME, physicsClientId=w.cid)
+                w.robot.step(pos, np.zeros_like(pos), np.zeros_like(pos), 1500.0, 200.0)
                 if i % 10 == 0:
                     w.check()
 
@@ -361,7 +367,7 @@ def test_pipe_teacher_pulls_rope_taut():
     with PipeWorld({}, seed=0) as w:
         before = w.metrics()
         assert before["on_pipe"] == 1 and before["tension_N"] == 0.0
-        execute_plan(w, pipe_teacher_plan(w, 0, {"reach_s": 0.6, "tighten_s": 1.2}))
+        execute_plan(w, pipe_teacher_plan(w, 0, {}))  # a faster pull jerks the 6.5 kg hands: the rope slips
         after = w.metrics()
     assert after["on_pipe"] == 1  # stays on
     assert after["tension_N"] > 3.0  # and is taut

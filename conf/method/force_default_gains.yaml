@@ -7,6 +7,5 @@ defaults:
 name: force_default_gains
 variant: method=force_default_gains
 params:
-  default_Kp_N_m: 1500.0   # the floating grippers' standard position gain, N/m
-  damping_ratio: 1.0       # Kv = 2 * ratio * sqrt(Kp * m)
-  robot_mass_kg: 0.1
+  default_Kp_N_m: ${oc.select:task.params.default_Kp_N_m,1500.0}     # the robot's default gains of the task (lfd/sim/robot.py)
+  default_Kv_N_s_m: ${oc.select:task.params.default_Kv_N_s_m,197.5}

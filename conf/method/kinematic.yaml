@@ -7,6 +7,5 @@ defaults:
 name: kinematic
 variant: method=kinematic
 params:
-  default_Kp_N_m: 1500.0
-  damping_ratio: 1.0
-  robot_mass_kg: 0.1
+  default_Kp_N_m: ${oc.select:task.params.default_Kp_N_m,1500.0}     # the robot's default gains of the task (lfd/sim/robot.py)
+  default_Kv_N_s_m: ${oc.select:task.params.default_Kv_N_s_m,197.5}

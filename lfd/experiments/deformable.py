@@ -13,7 +13,8 @@ method. The pipeline per test scene is:
    ``ours``                 mean trajectory, mean force ``ū_t`` and the
                             time-varying gains of the inverse-Wishart model
                             (:func:`lfd.impedance.fit_variable_impedance`;
-                            K0p = 100, K0v = 20, wp = 0.1, wv = 10, σ = 1 s);
+                            wp = 0.1, wv = 10, σ = 1 s, and the prior gains
+                            K0p, K0v on the robot's default scale, see below);
    ``force_default_gains``  the same mean trajectory and ``ū_t`` with the
                             robot's fixed default PD gains;
    ``kinematic``            the mean trajectory with the default PD gains and
@@ -26,12 +27,27 @@ method. The pipeline per test scene is:
 Gripper commands (``grip``) and stage labels come from the reference (closest)
 demonstration, whose time axis the aligned demos share.
 
-Robot default gains
--------------------
-The floating grippers (0.1 kg) have one standard position gain, ``1500 N/m``
-with critical damping (``2 sqrt(Kp m)`` = 24.5 N s/m): the stiffness the
-scripted teachers use for position-driven reaching on the rope, the pipe and
-the whiteboard. It plays the role of the PR2's standard high PD gains.
+Robot default gains and the prior
+---------------------------------
+The robot (:mod:`lfd.sim.robot`: hands with the Panda's 6.5 kg Cartesian
+inertia) has one default Cartesian stiffness per task, ``task.params.
+default_Kp_N_m`` = 1500 N/m, and damping ``default_Kv_N_s_m`` = 197.5 N s/m
+(critical for 6.5 kg): the teachers' position-driven spring, the baselines'
+fixed gains, and -- paper 001, Sec. VI-B: K0p and K0v are chosen "on the same
+order as the default PD gains" of the robot -- the prior gains of ``ours``
+(``conf/method/ours.yaml`` interpolates them from the task). The paper's
+literal numbers for its PR2, K0p = 100 N/m and K0v = 20 N s/m, are the
+option ``method=ours_paper_prior``.
+
+``execution`` (``LearnerSettings.execution``):
+
+``"learned"``  the learned gains are executed as they are (the paper's text);
+``"pfactor"``  the authors' public execution code (``lfd/environment/
+               robot_world.py`` of the Berkeley lfd repository) adds the
+               robot's default PD gains scaled by
+               ``pfactor = clip(max_xyz(Kp_learned) / 100, 0, 1)`` per arm and
+               time step: a learned 100 N/m means the full default stiffness
+               (``method=ours_pfactor``, with the paper's literal prior).
 """
 
 from __future__ import annotations
@@ -95,31 +111,37 @@ class LearnerSettings:
     nu : float or None
         Inverse-Wishart degrees of freedom (``None``: the library default).
     default_Kp_N_m : float
-        The robot's standard position gain (baselines), N/m.
-    damping_ratio : float
-        Damping ratio of the default gains (``Kv = 2 ζ sqrt(Kp m)``).
-    robot_mass_kg : float
-        Mass of a floating gripper, kg (for the default damping).
+        The robot's default position gain (baselines, ``pfactor``), N/m.
+    default_Kv_N_s_m : float
+        The robot's default velocity gain, N s/m.
+    execution : {"learned", "pfactor"}
+        How ``ours`` executes its gains (see the module docstring).
+    pfactor_ref_N_m : float
+        The learned stiffness that means the full default gains under
+        ``execution="pfactor"`` (the authors' 100 N/m).
     """
 
     sigma: float = 1.0
-    K0p: float = 100.0
-    K0v: float = 20.0
+    K0p: float = 1500.0
+    K0v: float = 197.5
     wp: float = 0.1
     wv: float = 10.0
     nu: float | None = None
     default_Kp_N_m: float = 1500.0
-    damping_ratio: float = 1.0
-    robot_mass_kg: float = 0.1
+    default_Kv_N_s_m: float = 197.5
+    execution: str = "learned"
+    pfactor_ref_N_m: float = 100.0
 
     def __post_init__(self):
+        if self.execution not in ("learned", "pfactor"):
+            raise ValueError(f"method parameter execution must be 'learned' or 'pfactor', got {self.execution!r}")
         for f in fields(self):
             v = getattr(self, f.name)
-            if v is None:
+            if v is None or f.name == "execution":
                 continue
             if not (isinstance(v, (int, float)) and math.isfinite(v)):
                 raise ValueError(f"method parameter {f.name} must be a finite number, got {v!r}")
-            if f.name in ("sigma", "default_Kp_N_m", "robot_mass_kg", "damping_ratio") and v <= 0:
+            if f.name in ("sigma", "default_Kp_N_m", "pfactor_ref_N_m") and v <= 0:
                 raise ValueError(f"method parameter {f.name} must be > 0, got {v}")
             if v < 0:
                 raise ValueError(f"method parameter {f.name} must be >= 0, got {v}")
@@ -287,15 +309,19 @@ def controller_plan(warp: WarpResult, method: str, settings: LearnerSettings,
     t = imp.t - imp.t[0]
     pos = imp.q_mean.reshape(T, n, 3)
     vel = imp.qd_mean.reshape(T, n, 3)
+    eye = np.eye(3)
     if method == "ours":
         force = imp.u_mean.reshape(T, n, 3)
         Kp, Kv = _arm_blocks(imp.Kp, n), _arm_blocks(imp.Kv, n)
+        if settings.execution == "pfactor":
+            # learned gains + the default PD scaled by clip(max_xyz(Kp) / 100, 0, 1) (authors' code)
+            pf = np.clip(np.einsum("tnii->tni", Kp).max(axis=2) / settings.pfactor_ref_N_m, 0.0, 1.0)
+            Kp = Kp + pf[..., None, None] * settings.default_Kp_N_m * eye
+            Kv = Kv + pf[..., None, None] * settings.default_Kv_N_s_m * eye
     else:
         force = imp.u_mean.reshape(T, n, 3) if method == "force_default_gains" else np.zeros((T, n, 3))
-        kp = settings.default_Kp_N_m
-        kv = 2.0 * settings.damping_ratio * math.sqrt(kp * settings.robot_mass_kg)
-        Kp = np.broadcast_to(kp * np.eye(3), (T, n, 3, 3)).copy()
-        Kv = np.broadcast_to(kv * np.eye(3), (T, n, 3, 3)).copy()
+        Kp = np.broadcast_to(settings.default_Kp_N_m * eye, (T, n, 3, 3)).copy()
+        Kv = np.broadcast_to(settings.default_Kv_N_s_m * eye, (T, n, 3, 3)).copy()
     plan = ControllerPlan(t, pos, vel, force, Kp, Kv, warp.grip, warp.stage,
                           meta={"method": method, **settings.to_dict()})
     return plan, imp

@@ -367,7 +367,7 @@ def render_rgb(world: World, width: int = 400, height: int = 300) -> np.ndarray:
     return np.asarray(img[2], np.uint8).reshape(height, width, 4)[:, :, :3]
 
 
-def plan_from_demo(demo: Demo, Kp: float = 1500.0, damping_ratio: float = 1.0, mass_kg: float = 0.1,
+def plan_from_demo(demo: Demo, Kp: float = 1500.0, damping_ratio: float = 1.0, mass_kg: float = 6.5,
                    with_force: bool = False) -> ControllerPlan:
     """A replay plan from a recorded demo (positions, optionally its forces) with constant gains.
 

@@ -136,8 +136,8 @@ class PipeWorld(RopeWorld):
     def metrics(self) -> dict[str, float]:
         tension = float(np.mean(self._tension)) if self._tension else 0.0
         prm = self.params
-        return pipe_metrics(self.nodes(), np.array([0.0, prm["pipe_height_m"]]), prm["pipe_radius_m"], self.r,
-                            tension)
+        return {**pipe_metrics(self.nodes(), np.array([0.0, prm["pipe_height_m"]]), prm["pipe_radius_m"], self.r,
+                               tension), **self.outcomes()}
 
 
 def smooth_noise_y(rng, n):

@@ -19,7 +19,10 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2b and 4)
 * Floor: ``pybullet_data/plane.urdf``. (A ``GEOM_PLANE`` made with
   ``createCollisionShape`` makes a flat cloth bunch up on contact: measured
   here, a towel dropped 3 cm onto it piled up 16 cm high.)
-* Grippers: floating hands in maximal coordinates without collisions, with
+* Grippers: floating hands (multibodies: in the deformable world PyBullet 3.2
+  applies ``applyExternalForce`` twice per step to a maximal-coordinate body,
+  measured here: a 10 N push gave twice the velocity 10 N / m dt predicts, and
+  gravity compensation lifted the body; multibodies get it once) without collisions, with
   the Panda's Cartesian inertia (``gripper_mass_kg`` 6.5 kg), force limit
   (``max_force_N`` 50 N) and the Franka Hand's grip limit
   (``grip_force_limit_N`` 42 N) (:mod:`lfd.sim.robot`); grasping anchors the
@@ -278,7 +281,7 @@ class TowelWorld(World):
         self.anchors: list[list[int]] = [[], []]
         start = np.array([[-self.W / 2, -self.H / 2 - 0.1, 0.3], [self.W / 2, -self.H / 2 - 0.1, 0.3]])
         self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["gripper_mass_kg"], collide=False,
-                                      maximal=True, half_extents_m=(0.015, 0.015, 0.015),
+                                      maximal=False, half_extents_m=(0.015, 0.015, 0.015),
                                       max_force_N=prm["max_force_N"], grip_force_limit_N=prm["grip_force_limit_N"])
         self._ee_link = -1
         if prm["crumple"]:

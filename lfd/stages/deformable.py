@@ -154,17 +154,17 @@ def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
             row = {"stage": stage, "status": "ok", "message": ""}
             try:
                 res = run_episode(task, params, ss, plan, stage=stage, return_images=c.seed == c.study.seeds[0])
-                row.update({k: float(v) for k, v in res.items() if np.isscalar(v)})
-                if "images" in res:
-                    from ..plots.deformable import plot_before_after, save_figure
-
-                    save_figure(plot_before_after(res["images"]["before"], res["images"]["after"],
-                                                  title=f"{task}/{stage} {label}"), cell / f"{stage}_before_after.png")
             except SimulationDiverged as exc:
-                # a plan that blows up the simulation (e.g. pulls the rope far beyond its
-                # length with stiff gains) failed the task: recorded as such, never as a number
-                log.warning("%s %s: %s", label, stage, exc)
-                row.update({"status": "diverged", "message": str(exc)})
+                # a world that blows up is a bug in the world, never a table entry (slips and stalls,
+                # the physical outcomes of too much force, are recorded in the metrics)
+                raise SimulationDiverged(f"{task}/{stage} cell {label}: {exc} -- the simulation, not the method, "
+                                         "failed; fix the world (lfd/sim) before tabulating this study") from exc
+            row.update({k: float(v) for k, v in res.items() if np.isscalar(v)})
+            if "images" in res:
+                from ..plots.deformable import plot_before_after, save_figure
+
+                save_figure(plot_before_after(res["images"]["before"], res["images"]["after"],
+                                              title=f"{task}/{stage} {label}"), cell / f"{stage}_before_after.png")
             rows.append(row)
             kp = np.einsum("tii->ti", imp.Kp)
             kv = np.einsum("tii->ti", imp.Kv)

@@ -130,9 +130,10 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
     name = c.study.table or "table"
     lines = [f"# {c.study.paper}: {c.study.name}", "",
              f"Task `{task}`, test scenes {list(c.study.scenes)}, demos at the default size; mean ± sd over seeds "
-             f"{list(c.study.seeds)} (scene and demo seeds). A failed cell is one whose simulation diverged "
-             "(the divergence check fired, e.g. a stiff controller stretching the rope or cloth past its limits; the "
-             "cell's results.csv holds the message): counted, never averaged."]
+             f"{list(c.study.seeds)} (scene and demo seeds). Every cell ends in a physical outcome: an object "
+             "that slipped out of a gripper (past the grip limit) or an arm that stalled at its force limit is "
+             "counted in the table 'Slips and stalls'; a simulation that diverges is a bug in the world and stops "
+             "the study instead of entering a table."]
     if missing:
         lines += ["", f"**Incomplete: {len(missing)} of {len(missing) + len(frames)} cells have not run yet** "
                   f"(aggregated with `aggregate_partial=true`; the n of each entry is in `summary.csv`). "
@@ -153,6 +154,7 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
         better = {True: " (lower is better)", False: " (higher is better)", None: ""}[lower]
         lines += ["", f"## {title} [{unit}]{better}", "",
                   cells.rename_axis("scene").to_markdown()]
+    lines += _slip_lines(df, list(c.study.variants), len(c.study.seeds))
     paper = (c.study.params or {}).get("paper")
     if paper:
         unit = paper.get("unit", "")
@@ -267,6 +269,28 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
                 ml.log_artifact(str(f), artifact_path="files")
     log.info("wrote %s", study_dir / f"{name}.md")
     return study_dir / f"{name}.md"
+
+
+def _slip_lines(df: pd.DataFrame, variants: list[str], n_seeds: int) -> list[str]:
+    """Table of the robot outcomes: cells in which an object slipped (largest force) and stall time."""
+    if "slipped" not in df:
+        return []
+    cells = {}
+    for (sc, v), g in df.groupby(["scene", "variant"], sort=False):
+        per_seed = g.groupby("seed").agg(slipped=("slipped", "max"), force=("slip_force_N", "max"),
+                                         stall=("stall_fraction", "max"))
+        n_slip = int((per_seed.slipped > 0).sum())
+        txt = f"slipped {n_slip}/{len(per_seed)}"
+        if n_slip:
+            txt += f" (at ≤ {per_seed.force[per_seed.slipped > 0].max():.0f} N)"
+        st = float(per_seed.stall.max())
+        txt += f", stalled {100 * st:.0f} % of steps" if st > 0 else ", no stall"
+        cells.setdefault(sc, {})[_variant_label(v, swept=_swept_keys(variants))] = txt
+    tab = pd.DataFrame(cells).T
+    cols = [_variant_label(v, swept=_swept_keys(variants)) for v in variants]
+    tab = tab[[c for c in cols if c in tab.columns]]
+    return ["", "## Slips and stalls (cells of each method; largest stall time of an arm)", "",
+            tab.rename_axis("scene").to_markdown()]
 
 
 def _initial_lines(df: pd.DataFrame, metrics, variants: list[str]) -> list[str]:
