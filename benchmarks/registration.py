@@ -17,12 +17,18 @@ the object and normal to it, at 7 query points: 5 on the object, 2 5 cm above
 it), and time (single BLAS thread, median of ``--repeat`` calls: wall and process
 CPU time; goals are judged on CPU time because wall time on a shared machine
 also counts the other jobs).  Then a
-summary against the goals of issue 4.
+summary against the goals of issue 19 (every group within 5 % of the
+Berkeley reference's mean error, the 20 % outlier groups at least 3x better,
+time at most 1.2x the reference's), the earlier goals of issue 4 for
+comparison, the measured reasons for the randomly resampled towel's error, a
+table of regular resamplings at 0.5x and 2x the points, and (``--ablation``)
+the group means with each change of issue 19 put back.
 
 Run::
 
     .venv/bin/python benchmarks/registration.py            # all 40 cases
     .venv/bin/python benchmarks/registration.py --quick    # clean + outliers only
+    .venv/bin/python benchmarks/registration.py --ablation # + where the error comes from
 """
 
 from __future__ import annotations
@@ -321,7 +327,7 @@ def evaluate(case: Case, kwargs, repeat: int):
                 time_s=float(np.median(times)), cpu_s=float(np.median(cpu)), cost=res.cost)
 
 
-GOALS = [  # (object, variant, metric, limit, time limit (s) or None, description)
+GOALS_ISSUE4 = [  # (object, variant, metric, limit, time limit (s) or None, description); kept for comparison
     ("rope", "clean", "err_mean_mm", 1.3, 0.16, "rope clean <= 1.3 mm, <= 0.16 s"),
     ("towel", "clean", "err_mean_mm", 0.10, 0.85, "towel clean <= 0.10 mm, <= 0.85 s"),
     ("rope", "outliers20", "err_mean_mm", 5.0, None, "rope 20% outliers <= 5 mm"),
@@ -329,12 +335,149 @@ GOALS = [  # (object, variant, metric, limit, time limit (s) or None, descriptio
     ("rope", "resampled", "surf_mm", 0.2, None, "rope resampled surface distance <= 0.2 mm"),
     ("towel", "resampled", "surf_mm", 0.2, None, "towel resampled surface distance <= 0.2 mm"),
 ]
+# issue 19: every group within 5 % of the reference's err_mean, the outlier groups >= 3x better,
+# time <= 1.2x the reference's single-thread time on the cases of the notes' Table D
+ERR_TOL = 1.05
+OUTLIER_FACTOR = 3.0
+TIME_TOL = 1.2
+REFERENCE_TIME = {"rope__bend__clean": 0.16, "rope__bend__combined": 0.29,
+                  "towel__bend__clean": 0.85, "towel__bend__combined": 1.90}  # notes Table D, RJ-bij (s)
 REFERENCE = {  # Berkeley reference (RJ-bij, notes Table A): err_mean (surf) mm
     ("rope", "clean"): (1.34, 0.14), ("rope", "noise2mm"): (2.68, 1.48), ("rope", "outliers20"): (21.14, 6.05),
     ("rope", "resampled"): (4.36, 0.13), ("rope", "combined"): (16.08, 2.19),
     ("towel", "clean"): (0.10, 0.04), ("towel", "noise2mm"): (3.01, 1.55), ("towel", "outliers20"): (5.67, 3.78),
     ("towel", "resampled"): (27.50, 0.22), ("towel", "combined"): (26.85, 3.72),
 }
+
+
+def _group_means(rows):
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["obj"], r["variant"]), []).append(r)
+    return groups
+
+
+def resampled_explanation(cases, rows):
+    """Measured facts behind the randomly resampled towel's error (printed, not judged).
+
+    The error is measured at the source grid points against phi(x_i), but the
+    target is a different, random sample of the same surface: TPS-RPM's
+    softassign transports mass, so f follows the target sample's centroid and
+    spread, which differ from the grid's by sampling alone.
+    """
+    print("\nWhy the randomly resampled towel stays above 10 mm (error at the source points, "
+          "target = 520 random (u, v) samples, not the grid):")
+    print(f"  {'case':36s} {'err':>6s} {'surf':>6s} {'sample centroid off':>19s} {'sample spread':>13s} "
+          f"{'f spread':>8s}")
+    by_name = {r["case"]: r for r in rows}
+    for c in cases:
+        if c.obj != "towel" or c.variant != "resampled" or c.name not in by_name:
+            continue
+        true = c.warp(c.src)
+        # target sample vs phi(grid): in-plane centroid offset (mm) and spread ratio (geometric mean of x, y)
+        off = 1e3 * np.linalg.norm(c.tgt[:, :2].mean(0) - true[:, :2].mean(0))
+        spread = float(np.sqrt(np.prod(c.tgt[:, :2].std(0) / true[:, :2].std(0))))
+        fx = tps_rpm(c.src, c.tgt).forward(c.src)
+        fspread = float(np.sqrt(np.prod(fx[:, :2].std(0) / true[:, :2].std(0))))
+        r = by_name[c.name]
+        print(f"  {c.name:36s} {r['err_mean_mm']:6.2f} {r['surf_mm']:6.3f} {off:16.1f} mm {spread:13.3f} {fspread:8.3f}")
+    print("  f(x_i) lies on the true surface (surf, mm) but slides along it: the random sample's centroid is\n"
+          "  several mm off and its spread ~7 % narrower than the grid's (a 25-point grid spans its edges,\n"
+          "  a uniform sample's spread is 24/25 of that, plus sampling noise), and the mass-transporting\n"
+          "  softassign makes f follow the sample (f spread ~ sample spread).  The reference shows the same\n"
+          "  (27.5 mm, surf 0.22 mm).  Regular re-grids of 0.5x and 2x the points are registered to a few mm\n"
+          "  (table 'resampled grids' below and tests/test_registration_resampling.py).")
+
+
+def resampled_grid_cases():
+    """(object, warp name, source, target, warp, surface-distance fn): regular resamplings at 0.5x and 2x."""
+    out = []
+    rope = Rope()
+    src = rope.point(rope.sample(200))
+    for w in make_warps("rope", src.mean(0)):
+        surf = _surface_distance_fn("rope", rope, w)
+        for m in (100, 400):
+            out.append(("rope", w.name, src, w(rope.point(rope.sample(m, offset=0.37))), w, surf))
+    towel = Towel(np.random.default_rng(SEED + 1000))
+    src = towel.point(towel.grid())
+    for w in make_warps("towel", src.mean(0)):
+        surf = _surface_distance_fn("towel", towel, w)
+        for nu, nv in ((18, 11), (35, 23)):
+            out.append(("towel", w.name, src, w(towel.point(towel.grid(nu, nv))), w, surf))
+    return out
+
+
+def _grid_errors(grid_cases, kwargs):
+    rows = []
+    for obj, wn, src, tgt, w, surf in grid_cases:
+        try:
+            fx = tps_rpm(src, tgt, **kwargs).forward(src)
+            rows.append((obj, wn, len(tgt), 1e3 * np.linalg.norm(fx - w(src), axis=1).mean(), 1e3 * surf(fx).mean()))
+        except Exception:  # noqa: BLE001 - a failed registration is a result here
+            rows.append((obj, wn, len(tgt), float("nan"), float("nan")))
+    return rows
+
+
+def resampled_grid_table(kwargs, grid_cases):
+    """Rope and towel registered to regular resamplings of 0.5x and 2x the source's points."""
+    print("\nResampled grids (target = the same object resampled regularly at another point count):")
+    print(f"  {'object/warp':28s} {'m':>4s} {'err mean':>8s} {'surf':>7s}")
+    out = _grid_errors(grid_cases, kwargs)
+    for obj, wn, m, e, sd in out:
+        print(f"  {obj + '/' + wn:28s} {m:4d} {e:8.3f} {sd:7.3f}")
+    return out
+
+
+ABLATIONS = [  # (label, tps_rpm overrides): each puts back one thing the issue-19 defaults changed
+    ("defaults", {}),
+    ("rot_reg (1e-4, 1e-4, 0.1)", {"rot_reg": [1e-4, 1e-4, 0.1]}),
+    ("density prior ratio 1.5, power 4", {"density_ratio": 1.5, "density_power": 4}),
+    ("no density prior", {"density_prior": False}),
+    ("reg_final 1e-3", {"reg_final": 1e-3}),
+    ("no count balance", {"balance_counts": False}),
+    ("no rad_floor", {"rad_floor": 0.0}),
+    ("rapprentice schedule (20 levels, r 5 mm, no polish)", {"n_iter": 20, "polish_iter": 0, "rad_final": 0.005}),
+    ("longer schedule (45 levels, 10 polish)", {"n_iter": 45, "polish_iter": 10}),
+    ("3 Sinkhorn sweeps (not 10)", {"n_sinkhorn": 3}),
+    ("outlier prior 0.05 (not 0.1)", {"outlier_prior": 0.05}),
+    ("forward only (not bidirectional)", {"bidirectional": False}),
+    ("all issue-4 defaults", {"rot_reg": [1e-4, 1e-4, 0.1], "density_ratio": 1.5, "density_power": 4,
+                              "reg_final": 1e-3, "balance_counts": False, "rad_floor": 0.0}),
+]
+
+
+def ablation(cases, grid_cases):
+    """Group-mean err_mean (mm) for the defaults and one change put back at a time (one call per case).
+
+    The last two columns are the means over the regular 0.5x / 2x resamplings
+    (``resampled_grid_cases``; worst case in brackets), which the benchmark's
+    own variants do not contain.
+    """
+    keys = list(dict.fromkeys((c.obj, c.variant) for c in cases))
+    print("\nAblation: mean err (mm) per group, one issue-19 change put back at a time (ref = Berkeley RJ-bij);"
+          "\n  r/grids, t/grids: regular resamplings at 0.5x and 2x the points, mean (worst)")
+    print(f"  {'variant':52s} " + " ".join(f"{o[:1]}/{v[:6]:>6s}" for o, v in keys)
+          + f" {'r/grids':>13s} {'t/grids':>13s}")
+    print(f"  {'reference':52s} " + " ".join(f"{REFERENCE[k][0]:8.2f}" for k in keys))
+    table = {}
+    for label, over in ABLATIONS:
+        g = {}
+        for c in cases:
+            try:
+                fx = tps_rpm(c.src, c.tgt, **over).forward(c.src)
+                e = 1e3 * float(np.linalg.norm(fx - c.warp(c.src), axis=1).mean())
+            except Exception:  # noqa: BLE001 - a failed registration is a result here
+                e = float("nan")
+            g.setdefault((c.obj, c.variant), []).append(e)
+        table[label] = {k: float(np.mean(v)) for k, v in g.items()}
+        gr = _grid_errors(grid_cases, over)
+        cols = ""
+        for obj in ("rope", "towel"):
+            e = np.array([r[3] for r in gr if r[0] == obj])
+            table[label][(obj, "grids")] = float(np.mean(e))
+            cols += f" {np.mean(e):6.2f} ({np.max(e):5.1f})"
+        print(f"  {label:52s} " + " ".join(f"{table[label][k]:8.2f}" for k in keys) + cols, flush=True)
+    return table
 
 
 def main(argv=None):
@@ -344,6 +487,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3, help="calls per case for the median time")
     ap.add_argument("--params", default="{}", help="JSON dict of tps_rpm keyword overrides")
     ap.add_argument("--json", default=None, help="write all rows to this JSON file")
+    ap.add_argument("--ablation", action="store_true",
+                    help="also print the group means with each issue-19 change put back (where the error comes from)")
     args = ap.parse_args(argv)
     variants = args.variants or (("clean", "outliers20") if args.quick else
                                  ("clean", "noise2mm", "outliers20", "resampled", "combined"))
@@ -361,24 +506,43 @@ def main(argv=None):
               f"{r['surf_mm']:7.3f} {r['J_frob']:7.3f} {r['J_tan']:6.3f} {r['J_nor']:6.3f} {r['time_s']:7.3f} {r['cpu_s']:6.3f}",
               flush=True)
 
-    print("\nMean over the 4 warps (mm): ours err_mean (surf) | reference RJ-bij err_mean (surf) | worst cpu s")
-    groups = {}
-    for r in rows:
-        groups.setdefault((r["obj"], r["variant"]), []).append(r)
+    groups = _group_means(rows)
+    print("\nMean over the 4 warps (mm): ours err_mean (surf) | reference RJ-bij err_mean (surf) | ours/ref | worst cpu s")
     for key, rs in groups.items():
         e = np.mean([r["err_mean_mm"] for r in rs])
         s = np.mean([r["surf_mm"] for r in rs])
         ref = REFERENCE.get(key)
-        reft = f"{ref[0]:6.2f} ({ref[1]:.2f})" if ref else ""
+        reft = f"{ref[0]:6.2f} ({ref[1]:.2f}) | {e / ref[0]:5.2f}" if ref else ""
         print(f"  {key[0]:5s} {key[1]:11s} {e:7.3f} ({s:.3f}) | {reft} | {max(r['cpu_s'] for r in rs):.3f}")
     jt = np.mean([r["J_tan"] for r in rows])
     jn = np.mean([r["J_nor"] for r in rows])
     print(f"\nJacobian rel. error over all cases: tangent {jt:.3f}, normal {jn:.3f} "
           "(reference RJ-bij: 0.197 / 0.286)")
 
-    print("\nGoals (issue 4):")
+    print(f"\nGoals (issue 19): every group's mean err <= {ERR_TOL:g} x the reference's, the 20 % outlier groups "
+          f"<= reference / {OUTLIER_FACTOR:g}, cpu time <= {TIME_TOL:g} x the reference's (notes Table D):")
     n_unmet = 0
-    for obj, var, metric, lim, tlim, desc in GOALS:
+    for key, rs in groups.items():
+        ref = REFERENCE[key][0]
+        lim = ref / OUTLIER_FACTOR if key[1] == "outliers20" else ERR_TOL * ref
+        val = float(np.mean([r["err_mean_mm"] for r in rs]))
+        ok = val <= lim
+        n_unmet += not ok
+        print(f"  [{'MET' if ok else 'NOT MET'}] {key[0]} {key[1]}: err {val:.3f} mm <= {lim:.3f} mm "
+              f"(reference {ref:.2f})")
+    by_name = {r["case"]: r for r in rows}
+    for name, tref in REFERENCE_TIME.items():
+        if name not in by_name:
+            continue
+        t, tw = by_name[name]["cpu_s"], by_name[name]["time_s"]
+        ok = t <= TIME_TOL * tref
+        n_unmet += not ok
+        print(f"  [{'MET' if ok else 'NOT MET'}] time {name}: {t:.3f} s cpu ({tw:.3f} s wall) <= "
+              f"{TIME_TOL * tref:.3f} s (reference {tref:.2f} s)")
+    print("All issue-19 goals met." if n_unmet == 0 else f"{n_unmet} issue-19 goal(s) not met.")
+
+    print("\nEarlier goals (issue 4), for comparison:")
+    for obj, var, metric, lim, tlim, desc in GOALS_ISSUE4:
         rs = groups.get((obj, var))
         if not rs:
             print(f"  [skip] {desc} (variant not run)")
@@ -387,16 +551,19 @@ def main(argv=None):
         ok = val <= lim
         msg = f"{metric.split('_')[0]} {val:.3f} mm"
         if tlim is not None:
-            # goal time is the reference's single-threaded time on the bend case; we judge on the
-            # process CPU time (one BLAS thread), which the other jobs on a shared machine inflate less
             tb = [r for r in rs if "__bend__" in r["case"]] or rs
-            t, tw = tb[0]["cpu_s"], tb[0]["time_s"]
-            ok_t = t <= tlim
-            msg += f", bend-case time {t:.3f} s cpu ({tw:.3f} s wall)"
-            ok = ok and ok_t
-        n_unmet += not ok
-        print(f"  [{'MET' if ok else 'NOT MET'}] {desc}: {msg}")
-    print("All goals met." if n_unmet == 0 else f"{n_unmet} goal(s) not met yet.")
+            t = tb[0]["cpu_s"]
+            msg += f", bend-case time {t:.3f} s cpu"
+            ok = ok and t <= tlim
+        print(f"  [{'met' if ok else 'not met'}] {desc}: {msg}")
+
+    if ("towel", "resampled") in groups and not kwargs:
+        resampled_explanation(cases, rows)
+    grid_cases = resampled_grid_cases()
+    if not args.quick and args.variants is None:
+        resampled_grid_table(kwargs, grid_cases)
+    if args.ablation:
+        ablation(cases, grid_cases)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     return rows

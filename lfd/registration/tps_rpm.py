@@ -14,11 +14,14 @@ Per annealing level ``k`` (``r_k``, ``lambda_k``):
    per-point inlier priors from local density (see ``density_prior``);
 2. softassign with an outlier (slack) column and row of value ``outlier_prior``,
    balanced by Sinkhorn iterations (:func:`sinkhorn`): every real row and
-   column is normalised to sum to 1 *including* its slack entry; the slack
+   column is normalised to its mass *including* its slack entry; the slack
    row/column themselves are not normalised (each real point may be
-   unmatched: RPM's partial matching);
+   unmatched: RPM's partial matching).  The masses are 1 when both clouds
+   have the same (density-weighted) point count ``N = M``; otherwise rows get
+   ``min(1, M/N)`` and columns ``min(1, N/M)`` (``balance_counts``);
 3. virtual targets ``x'_i = sum_j m_ij y_j / sum_j m_ij`` with weight
-   ``w_i = sum_j m_ij`` (and the mirror image for the backward warp ``g``);
+   ``w_i = sum_j m_ij / row_mass`` (and the mirror image for the backward warp
+   ``g``);
 4. exact weighted TPS refits, eq. (1) with weights (:class:`TPSFitter`).
 
 Differences from the Berkeley reference (rapprentice / rll-lfd), on purpose:
@@ -26,23 +29,63 @@ Differences from the Berkeley reference (rapprentice / rll-lfd), on purpose:
 * everything in float64, no epsilon added to the matrix; zero-mass rows and
   columns simply get weight 0 (no index bug, no tuple returns);
 * a density prior (``density_prior=True``): a point whose ``density_k``-th
-  nearest neighbour is farther than ``density_ratio`` times the cloud's median
-  such distance gets the prior ``1 / (1 + (d_k / (ratio * median))^4)``, so
-  isolated clutter cannot pull the warp during the early, wide levels (this
-  is what brings the 20 %-outlier errors down from 21 / 5.7 mm to a few mm);
+  nearest neighbour is farther than ``density_ratio`` (1.8) times the cloud's
+  median such distance gets the prior ``1 / (1 + (d_k / (ratio * median))^8)``,
+  so isolated clutter cannot pull the warp during the early, wide levels;
+* the point-count balance above (the reference gives every real row and
+  column mass 1, so a cloud with twice the points is matched *partially*);
+* the temperature never drops below the median distance from ``f(x_i)`` to
+  its nearest target point (``rad_floor``);
 * initialisation by a robust translation and isotropic in-plane scale
   (density-weighted medians and spreads) instead of bounding boxes;
-* ``polish_iter`` extra iterations at the final level, final ``lambda`` 1e-3
-  (as rapprentice) but final ``r`` 3 mm (rapprentice: 5 mm);
+* 30 levels plus ``polish_iter`` (5) extra iterations at the final level,
+  final ``r`` 3 mm (rapprentice: 20 levels, 5 mm), final ``lambda`` 3e-3
+  (rapprentice 1e-3), ``rot_reg`` 1e-3 as rapprentice;
 * the registration cost is eq. (1) at the final correspondences, normalised
   by the matched mass (see :class:`TPSRPMResult`).
 
+Where the error came from (issue 19; ``benchmarks/registration.py
+--ablation`` puts back one change at a time; group means of ``|f(x_i) -
+phi(x_i)|`` in mm over four warps, reference = rapprentice ``tps_rpm_bij``):
+
+* towel clean (0.19 mm, reference 0.10): ``rot_reg`` (1e-4, 1e-4, 0.1)
+  pinned the input-z row of ``B``; the drape tilts the towel's edges, so a few
+  edge points missed by up to 25-32 mm.  With 1e-3: 0.09 mm (max 1.5 mm).
+* rope / towel 2 mm noise (2.9 / 3.1 mm, ref. 2.7 / 3.0): final ``lambda``
+  1e-3 fits the noise; 3e-3 gives 2.4 / 2.8 mm (rope clean 1.03 instead of
+  0.74 mm: the one trade-off, still below the reference's 1.34).
+* resampled clouds (other point counts): without the count balance, rows and
+  columns all of mass 1 let the surplus side go to the slack, so the warp
+  matches only part of the other cloud and slides: rope resampled regularly
+  at 0.5x / 2x the points 15.5 mm mean, worst 33 mm (all issue-4 defaults:
+  22.3, worst 52.5; towel 16.6, worst 22.1), now 2.3 mm (worst 5.0; towel
+  5.7, worst 7.7); the benchmark's rope resampled group 3.0 -> 1.85 mm.  ``rad_floor`` matters where the target is
+  sparser than the source (towel grids 0.5x / 2x: 8.0 -> 5.7 mm mean).
+* the old density prior (ratio 1.5, power 4) down-weighted the edge points
+  of a grid (4th neighbour sqrt(2) spacings away) and the sparse parts of a
+  random resampling; ratio 1.8, power 8 keeps them (rope clean 1.29 -> 1.03,
+  rope outliers 5.15 -> 4.15 mm) and still rejects clutter (no prior: rope /
+  towel outliers 28 / 8.9 mm).
+* the randomly resampled towel (27.5 mm, reference 27.5) stays high because
+  the error is measured at the source grid while the target is another,
+  random sample: its centroid is 6-8 mm off and its spread ~7 % narrower than
+  the grid's, and the mass-transporting softassign makes ``f`` follow the
+  sample (f's spread 0.93 of the truth); ``f(x_i)`` lies on the surface
+  (0.23 mm).  Not changed by the schedule, the outlier prior or the balance.
+* measured and left as they were: a longer schedule (45 levels, 10 polish)
+  or rapprentice's (20 levels, 5 mm, no polish) is worse on the rope clean
+  (1.48 / 1.62 mm: more tangential sliding); 3 Sinkhorn sweeps instead of 10
+  5.1 mm on the rope clean; outlier prior 0.05 rope outliers 4.8 mm; forward
+  only (not bidirectional) rope clean 3.7 mm, towel resampled 31.5 mm.
+
 The defaults are in metres and were tuned on synthetic rope (1.3-2 m, ~200
 points, ~7 mm spacing) and towel (0.68 x 0.42 to 0.9 x 0.45 m, ~400 points)
-clouds; see ``benchmarks/registration.py``.  Known limitation: along a thin
+clouds; see ``benchmarks/registration.py``.  Known limitations: along a thin
 object (rope) tangential sliding is nearly free; with sparse clouds (spacing
 above ~1.5 cm) or clutter, f(x) may land on the right curve but shifted by
-about one point spacing along it.
+about one point spacing along it.  A regular grid rotated by ~0.2 rad or more
+in its plane aliases by one lattice step (16 mm mean on the towel grid; the
+initialisation estimates no rotation).
 """
 
 from __future__ import annotations
@@ -59,8 +102,6 @@ from .tps import TPS, TPSFitter, _rot_reg_vector
 __all__ = ["TPSRPMResult", "RegistrationError", "tps_rpm", "loglinspace", "sinkhorn"]
 
 log = logging.getLogger(__name__)
-
-_DENSITY_POWER = 4  # steepness of the density prior
 
 
 class RegistrationError(RuntimeError):
@@ -112,7 +153,8 @@ def loglinspace(a: float, b: float, n: int) -> np.ndarray:
     return np.exp(np.linspace(np.log(a), np.log(b), n))
 
 
-def sinkhorn(aff: np.ndarray, outlier_prior, n_iter: int = 10, outlier_prior_col=None):
+def sinkhorn(aff: np.ndarray, outlier_prior, n_iter: int = 10, outlier_prior_col=None,
+             row_mass: float = 1.0, col_mass: float = 1.0):
     """Balance an affinity matrix with an unnormalised outlier row and column.
 
     Parameters
@@ -126,13 +168,19 @@ def sinkhorn(aff: np.ndarray, outlier_prior, n_iter: int = 10, outlier_prior_col
         Slack entries of the columns (default: ``outlier_prior`` if scalar).
     n_iter : int
         Number of (column, row) normalisation sweeps; rows are normalised last.
+    row_mass, col_mass : float, default 1
+        Mass of every real row / column, slack entry included (``tps_rpm``
+        passes ``min(1, m/n)`` and ``min(1, n/m)`` so that both sides carry
+        the same total mass when the clouds have different point counts).
 
     Returns
     -------
     corr : ndarray, shape (n, m)
-        ``diag(a) aff diag(b)``; each row sums to ``1 - a_i p`` and each
-        column to about ``1 - b_j p``.
+        ``diag(a) aff diag(b)``; each row sums to ``row_mass - a_i p`` and each
+        column to about ``col_mass - b_j p``.
     """
+    if not (row_mass > 0 and col_mass > 0):
+        raise ValueError(f"row_mass and col_mass must be > 0, got {row_mass}, {col_mass}")
     n, m = aff.shape
     p_row = np.broadcast_to(np.asarray(outlier_prior, dtype=np.float64), (n,))
     if outlier_prior_col is None:
@@ -141,8 +189,8 @@ def sinkhorn(aff: np.ndarray, outlier_prior, n_iter: int = 10, outlier_prior_col
     a = np.ones(n)
     b = np.ones(m)
     for _ in range(n_iter):
-        b = 1.0 / (a @ aff + p_col)
-        a = 1.0 / (aff @ b + p_row)
+        b = col_mass / (a @ aff + p_col)
+        a = row_mass / (aff @ b + p_row)
     return aff * a[:, None] * b[None, :]
 
 
@@ -152,7 +200,7 @@ def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return d
 
 
-def _density_prior(x: np.ndarray, k: int, ratio: float) -> np.ndarray:
+def _density_prior(x: np.ndarray, k: int, ratio: float, power: float) -> np.ndarray:
     """Inlier prior in (0, 1] from the distance to the k-th nearest neighbour."""
     n = x.shape[0]
     k = min(k, n - 1)
@@ -163,7 +211,7 @@ def _density_prior(x: np.ndarray, k: int, ratio: float) -> np.ndarray:
     ref = np.median(dk)
     if ref <= 0:
         return np.ones(n)
-    return 1.0 / (1.0 + (dk / (ratio * ref)) ** _DENSITY_POWER)
+    return 1.0 / (1.0 + (dk / (ratio * ref)) ** power)
 
 
 def _params_only(d):
@@ -204,19 +252,22 @@ def tps_rpm(
     rad_init: float = 0.1,
     rad_final: float = 0.003,
     reg_init: float = 0.1,
-    reg_final: float = 1e-3,
-    rot_reg=(1e-4, 1e-4, 0.1),
+    reg_final: float = 3e-3,
+    rot_reg=1e-3,
     outlier_prior: float = 0.1,
     n_sinkhorn: int = 10,
     density_prior: bool = True,
     density_k: int = 4,
-    density_ratio: float = 1.5,
+    density_ratio: float = 1.8,
+    density_power: float = 8.0,
     init_scale: bool = True,
     min_matched_fraction: float = 0.25,
     callback=None,
     em_iter: int = 1,
     coarse_iter: int = 0,
     kernel: str = "laplace",
+    balance_counts: bool = True,
+    rad_floor: float = 1.0,
     blas_threads: int | None = 1,
 ) -> TPSRPMResult:
     """Register ``source`` to ``target`` with (bidirectional) TPS-RPM.
@@ -238,12 +289,14 @@ def tps_rpm(
     rad_init, rad_final : float, default 0.1, 0.003
         Correspondence length scale (temperature) ``r`` (m) at the first /
         last level, geometric in between.
-    reg_init, reg_final : float, default 0.1, 1e-3
+    reg_init, reg_final : float, default 0.1, 3e-3
         TPS bending coefficient lambda at the first / last level (sum-of-
         squares objective, see :meth:`TPS.fit`).
-    rot_reg : float or sequence of 3, default (1e-4, 1e-4, 0.1)
-        Per-axis penalty on ``B - I``; the default pins the vertical row, which
-        a thin object on a table cannot determine.
+    rot_reg : float or sequence of 3, default 1e-3
+        Per-axis penalty on ``B - I`` (rapprentice's value).  ``(1e-4, 1e-4,
+        0.1)`` pins the vertical row, which a thin object on a table hardly
+        determines, but then the towel drape's edges cannot rotate (see the
+        module docstring).
     outlier_prior : float, default 0.1
         Slack entry of the softassign (relative to the affinity 1 of a perfect
         match): with the Laplace kernel a pair farther apart than about
@@ -252,8 +305,11 @@ def tps_rpm(
         Sinkhorn sweeps per iteration.
     density_prior : bool, default True
         Down-weight points whose ``density_k``-th neighbour (default 4) is more
-        than ``density_ratio`` (default 1.5) times the cloud's median such
-        distance (isolated clutter).
+        than ``density_ratio`` (default 1.8) times the cloud's median such
+        distance (isolated clutter): prior ``1 / (1 + (d_k / (ratio median))^power)``.
+    density_power : float, default 8
+        Steepness of that prior (8: points of an irregular, randomly resampled
+        surface keep a prior > 0.9, isolated clutter drops below 0.1).
     init_scale : bool, default True
         Initialise with an isotropic in-plane scale (clipped to [0.5, 2]).
     min_matched_fraction : float, default 0.25
@@ -272,6 +328,17 @@ def tps_rpm(
         Extra iterations at ``rad_init`` / ``reg_init`` before annealing.
     kernel : {"laplace", "gaussian"}, default "laplace"
         Affinity on Euclidean or squared distances (see module docstring).
+    balance_counts : bool, default True
+        Give the real rows and columns of the softassign the masses
+        ``min(1, M/N)`` and ``min(1, N/M)`` with ``N = sum(pi_x)``, ``M =
+        sum(pi_y)`` (the density-weighted point counts), and divide the TPS
+        weights by them, so that clouds with different point counts are
+        matched in proportion rather than partially (see the module docstring).
+    rad_floor : float, default 1.0
+        Keep the temperature at least ``rad_floor`` times the median distance
+        from ``f(x_i)`` to its nearest target point (0 disables): when the two
+        clouds sample the object at different places, the last levels then do
+        not snap every source point onto one target point.
 
     Returns
     -------
@@ -301,12 +368,15 @@ def tps_rpm(
         raise ValueError(f"kernel must be 'laplace' or 'gaussian', got {kernel!r}")
     if int(em_iter) < 1 or int(coarse_iter) < 0:
         raise ValueError("em_iter must be >= 1 and coarse_iter >= 0")
+    for name, v in (("rad_floor", rad_floor), ("density_power", density_power)):
+        if not (np.isfinite(v) and v >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0, got {v}")
     rot = _rot_reg_vector(rot_reg)
     n, m = x.shape[0], y.shape[0]
 
     if density_prior:
-        pi_x = _density_prior(x, density_k, density_ratio)
-        pi_y = _density_prior(y, density_k, density_ratio)
+        pi_x = _density_prior(x, density_k, density_ratio, density_power)
+        pi_y = _density_prior(y, density_k, density_ratio, density_power)
     else:
         pi_x = np.ones(n)
         pi_y = np.ones(m)
@@ -323,6 +393,11 @@ def tps_rpm(
     regs = np.r_[np.full(coarse_iter, reg_init), np.repeat(loglinspace(reg_init, reg_final, n_iter), em_iter),
                  np.full(polish_iter, reg_final)]
     prior = pi_x[:, None] * pi_y[None, :]
+    if balance_counts:
+        ne, me = float(pi_x.sum()), float(pi_y.sum())
+        row_mass, col_mass = min(1.0, me / ne), min(1.0, ne / me)
+    else:
+        row_mass = col_mass = 1.0
 
     f = TPS.affine(B0, t0)
     g = TPS.affine(Binv, -t0 @ Binv) if bidirectional else None
@@ -332,7 +407,10 @@ def tps_rpm(
     xt = fx
     yt = gy
     log_prior = np.log(np.maximum(prior, 1e-300))
+    tree_y = cKDTree(y) if rad_floor > 0 else None
     for it, (rad, reg) in enumerate(zip(rads, regs)):
+        if tree_y is not None:
+            rad = max(rad, rad_floor * float(np.median(tree_y.query(fx)[0])))
         # eq. (1) correspondence step: affinity exp(-dist / temperature), then softassign
         if kernel == "laplace":
             d = np.sqrt(_sqdist(fx, y), out=None)
@@ -350,14 +428,16 @@ def tps_rpm(
                 d *= -1.0 / (2.0 * rad * rad)
         d += log_prior
         aff = np.exp(d, out=d)
-        corr = sinkhorn(aff, outlier_prior, n_sinkhorn)
-        wf = corr.sum(axis=1)
-        xt = np.where(wf[:, None] > 1e-300, corr @ y / np.maximum(wf, 1e-300)[:, None], fx)
+        corr = sinkhorn(aff, outlier_prior, n_sinkhorn, row_mass=row_mass, col_mass=col_mass)
+        sf = corr.sum(axis=1)
+        xt = np.where(sf[:, None] > 1e-300, corr @ y / np.maximum(sf, 1e-300)[:, None], fx)
+        wf = sf / row_mass
         f = fit_f.fit(xt, wf, regularization=reg, rot_reg=rot)
         fx = fit_f.last_values
         if bidirectional:
-            wg = corr.sum(axis=0)
-            yt = np.where(wg[:, None] > 1e-300, corr.T @ x / np.maximum(wg, 1e-300)[:, None], gy)
+            sg = corr.sum(axis=0)
+            yt = np.where(sg[:, None] > 1e-300, corr.T @ x / np.maximum(sg, 1e-300)[:, None], gy)
+            wg = sg / col_mass
             g = fit_g.fit(yt, wg, regularization=reg, rot_reg=rot)
             gy = fit_g.last_values
         if callback is not None:
