@@ -20,7 +20,7 @@ seed: 0                 # demo seed of this cell (a study lists its seeds in stu
 results_dir: results    # everything the workflow writes lands here
 
 # Studies the default Snakemake target reproduces (`snakemake` = all of them).
-studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep,
+studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep, sculpt_media,
           rope_tighten, rope_pipe, towel_flatten, whiteboard_erase,
           rope_length_sweep, towel_width_sweep, rope_sigma_sweep, rope_prior_sweep]
 

@@ -110,7 +110,7 @@ def _aggregate(cfg, c):
 
         return aggregate_deformable(cfg, c)
     if c.study.variants:
-        from .stages.sculpt_generalize import aggregate_generalize
+        from .stages.sculpt_aggregate import aggregate_generalize
 
         return aggregate_generalize(cfg, c)
     raise StageError(f"study={c.study.name} has no aggregate step")

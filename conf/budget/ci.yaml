@@ -11,6 +11,6 @@ budget:
   # every sculpting study and the fastest deformable one (the whiteboard); the
   # rope's Table I on this budget is a slow test (tests/test_workflow.py):
   # budget.studies=[rope_tighten]
-  studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep, whiteboard_erase]
+  studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep, sculpt_media, whiteboard_erase]
 study:
   seeds: [0]

@@ -1,4 +1,5 @@
 # Fig. 6 of paper 000: new normal and parallel plan, x'_n = 0.8 x_n^(3), x'_p = 1.1 x_p^(3).
+# Claims: conf/claims/sculpt.yaml.
 defaults:
   - study_schema
   - _self_
@@ -11,6 +12,3 @@ variants: [method=lr, method=lwr, method=lwpr, "method=gwdl,order=1", "method=gw
 scales_n: [0.8]
 scales_p: [1.1]
 table: table_both
-params:
-  claims:
-    - {text: "Fig. 6, parallel: LWR and LWPR track x'_p best, GWDL(3) larger error", metric: E_p, relation: "lwr, lwpr < gwdl3"}

@@ -1,4 +1,4 @@
-# Table III / Fig. 5 of paper 000: policy extrapolation, x'_n = 1.2 x_n^(3).
+# Table III / Fig. 5 of paper 000: policy extrapolation, x'_n = 1.2 x_n^(3). Claims: conf/claims/sculpt.yaml.
 defaults:
   - study_schema
   - _self_
@@ -17,7 +17,3 @@ params:
     LWR: [0.0062, 0.1114]
     LWPR: [0.0059, 0.1286]
     GWDL-2: [0.0042, 0.0488]
-  claims:
-    - {text: "Table III, E_n: GWDL(2) < LWPR ≈ LWR < LR", metric: E_n, relation: "gwdl2 < lwpr ~ lwr < lr"}
-    - {text: "Table III, E_p: GWDL(2) ≈ LR < LWR, LWPR", metric: E_p, relation: "gwdl2 ~ lr < lwr, lwpr"}
-    - {text: "Sec. IV-D: GWDL with 3 terms fails in extrapolation (worse than 2 terms)", metric: E_n, relation: "gwdl2 < gwdl3"}

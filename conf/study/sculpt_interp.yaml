@@ -1,5 +1,5 @@
 # Table II / Fig. 4 of paper 000: policy interpolation to a new normal plan,
-# x'_n = 0.8 x_n^(3), parallel plan of demo 3.
+# x'_n = 0.8 x_n^(3), parallel plan of demo 3. Claims: conf/claims/sculpt.yaml.
 defaults:
   - study_schema
   - _self_
@@ -18,8 +18,3 @@ params:
     LWR: [0.0029, 0.1294]
     LWPR: [0.00055, 0.1385]
     GWDL-3: [0.00058, 0.0343]
-  claims:
-    - {text: "Table II, E_n: LWPR ≈ GWDL(3) < LR, LWR", metric: E_n, relation: "lwpr ~ gwdl3 < lr, lwr"}
-    - {text: "Table II, E_n: LR and LWR similar", metric: E_n, relation: "lr ~ lwr"}
-    - {text: "Table II, E_p: GWDL(3) lowest", metric: E_p, relation: "gwdl3 < lr, lwr, lwpr"}
-    - {text: "Table II, E_p: LWPR similar to LWR", metric: E_p, relation: "lwpr ~ lwr"}

@@ -46,6 +46,9 @@ __all__ = [
     "fit_policy",
     "Execution",
     "execute_plan",
+    "plan_deviation",
+    "train_mse",
+    "gwdl_range",
     "variant_name",
 ]
 
@@ -200,13 +203,39 @@ def fit_policy(method: str, params: dict, grid: dict[str, list], channels: dict[
 
 @dataclass
 class Execution:
-    """The result of running a policy's force profile on the device."""
+    """The result of running a policy's force profile on the device.
+
+    ``dev_n``, ``dev_p``: largest deviation from the plan as a fraction of the plan's range
+    (:func:`plan_deviation`), the basis of the task outcome.
+    """
 
     plan: Plan
     f_pred: np.ndarray
     x_hat: np.ndarray
     E_n: float
     E_p: float
+    dev_n: float = np.nan
+    dev_p: float = np.nan
+
+
+def plan_deviation(x_plan: np.ndarray, x_hat: np.ndarray) -> tuple[float, float]:
+    """Largest deviation of the realised positions from the plan, per direction, as a
+    fraction of the plan's range there: ``max_i |x_hat_i - x'_i| / max_i |x'_i|``.
+
+    Parameters
+    ----------
+    x_plan, x_hat : ndarray, shape (N, 2)
+        Planned and realised positions ``[normal, parallel]`` (m).
+
+    Returns
+    -------
+    dev_n, dev_p : float
+    """
+    x_plan, x_hat = np.asarray(x_plan, float), np.asarray(x_hat, float)
+    err = np.max(np.abs(x_hat - x_plan), axis=0)
+    rng = np.max(np.abs(x_plan), axis=0)
+    rng = np.where(rng > 0, rng, np.nan)
+    return float(err[0] / rng[0]), float(err[1] / rng[1])
 
 
 def execute_plan(world, policy: FittedPolicy, plan: Plan, label: str = "execution") -> Execution:
@@ -215,4 +244,52 @@ def execute_plan(world, policy: FittedPolicy, plan: Plan, label: str = "executio
     traj = world.execute(plan.t, f, label=label)
     x_hat = np.column_stack([np.interp(plan.t, traj.t, traj.x[:, i]) for i in range(2)])
     err = plan.x - x_hat
-    return Execution(plan=plan, f_pred=f, x_hat=x_hat, E_n=float(np.sum(err[:, 0] ** 2)), E_p=float(np.sum(err[:, 1] ** 2)))
+    dev_n, dev_p = plan_deviation(plan.x, x_hat)
+    return Execution(plan=plan, f_pred=f, x_hat=x_hat, E_n=float(np.sum(err[:, 0] ** 2)), E_p=float(np.sum(err[:, 1] ** 2)),
+                     dev_n=dev_n, dev_p=dev_p)
+
+
+def train_mse(policy: FittedPolicy, channels: dict[str, np.ndarray]) -> pd.DataFrame:
+    """Mean square force error of a fitted policy on its aligned training demos (Table I).
+
+    Returns
+    -------
+    pandas.DataFrame
+        Index ``direction``, columns ``Demo1..DemoK``, N^2.
+    """
+    rows = {}
+    K, T = np.asarray(channels["x_m"]).shape[:2]
+    for d in DIRECTIONS:
+        X, y, _ = stack_training_data(channels, d)
+        yhat = np.asarray(policy.estimators[d].predict(X)).reshape(K, T)
+        rows[d] = [float(np.mean((y.reshape(K, T)[k] - yhat[k]) ** 2)) for k in range(K)]
+    df = pd.DataFrame.from_dict(rows, orient="index", columns=[f"Demo{k + 1}" for k in range(K)])
+    df.index.name = "direction"
+    return df
+
+
+def gwdl_range(policy: FittedPolicy, plan: Plan) -> dict[str, float]:
+    """How far a plan leaves GWDL's average plan ``s_av`` (eq. 10), printed by the aggregate.
+
+    Returns, in mm for positions: the plan's and s_av's largest depth ``x_n`` and parallel
+    position ``x_p``; ``beyond_n`` the fraction of the plan's samples deeper than s_av ever
+    goes; ``gap_n_mm`` the largest depth gap between a plan sample and its eq. (12) nearest
+    s_av point (normal policy); ``dw1_over_w_xn`` the ratio of the x_n slope of Delta w_1
+    (eq. 14) to that of w (eq. 7) in the normal policy. Empty for methods other than GWDL.
+    """
+    if policy.method != "gwdl":
+        return {}
+    est_n, est_p = policy.estimators["normal"], policy.estimators["parallel"]
+    s_n, s_p = plan.inputs("normal"), plan.inputs("parallel")
+    idx = est_n.nearest_average_point(s_n)
+    sav_n = est_n.s_av_[:, 0]
+    return {
+        "plan_n_max_mm": 1e3 * float(np.max(plan.x[:, 0])),
+        "sav_n_max_mm": 1e3 * float(np.max(sav_n)),
+        "plan_p_max_mm": 1e3 * float(np.max(plan.x[:, 1])),
+        "sav_p_max_mm": 1e3 * float(np.max(est_p.s_av_[:, 0])),
+        "beyond_n": float(np.mean(s_n[:, 0] > np.max(sav_n))),
+        "beyond_p": float(np.mean(s_p[:, 0] > np.max(est_p.s_av_[:, 0]))),
+        "gap_n_mm": 1e3 * float(np.max(np.abs(s_n[:, 0] - sav_n[idx]))),
+        "dw1_over_w_xn": float(np.ravel(est_n.dw_[0])[0] / np.ravel(est_n.w_)[0]) if np.ravel(est_n.w_)[0] != 0 else np.nan,
+    }

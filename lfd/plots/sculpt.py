@@ -12,7 +12,7 @@ import numpy as np  # noqa: E402
 
 from ..data import atomic_path  # noqa: E402
 
-__all__ = ["plot_demos", "plot_aligned", "plot_force_estimation", "save_figure"]
+__all__ = ["plot_demos", "plot_aligned", "plot_force_estimation", "plot_generalization", "plot_sweep_heatmaps", "plot_media_errors", "variant_style", "VARIANT_STYLES", "save_figure"]
 
 
 def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
@@ -93,6 +93,28 @@ def plot_force_estimation(t, targets, predictions, title: str = "Force estimatio
 
 METHOD_COLORS = {"lr": "tab:green", "lwr": "tab:cyan", "lwpr": "tab:red", "gwdl": "tab:purple"}
 
+#: One colour and line style per method variant, the same in every sculpting figure. The
+#: paper's colours (Figs. 4-6: LR green, LWR turquoise, LWPR red, GWDL magenta) for the
+#: methods; each GWDL order its own shade and dash, so the curve that fails can be told apart.
+VARIANT_STYLES = {
+    "LR": {"color": "tab:green", "linestyle": "-"},
+    "LWR": {"color": "tab:cyan", "linestyle": "-"},
+    "LWPR": {"color": "tab:red", "linestyle": "-"},
+    "GWDL-1": {"color": "#e377c2", "linestyle": ":"},
+    "GWDL-2": {"color": "#b000b0", "linestyle": "--"},
+    "GWDL-3": {"color": "#4b0082", "linestyle": "-."},
+}
+_EXTRA = ["tab:olive", "tab:brown", "tab:gray", "tab:blue", "tab:orange"]
+
+
+def variant_style(label: str) -> dict:
+    """Colour and line style of a variant label (``GWDL-2``); unknown labels get a stable fallback."""
+    if label in VARIANT_STYLES:
+        return dict(VARIANT_STYLES[label])
+    import zlib
+
+    return {"color": _EXTRA[zlib.crc32(label.encode()) % len(_EXTRA)], "linestyle": (0, (5, 1, 1, 1))}
+
 
 def plot_generalization(plan, executions: dict, demo_forces=None, demo_t=None, title: str = ""):
     """Figs. 4-6 look-alike: forces (top) and realised positions (bottom) per method.
@@ -112,10 +134,10 @@ def plot_generalization(plan, executions: dict, demo_forces=None, demo_t=None, t
             for j in range(2):
                 axes[0, j].plot(demo_t, demo_forces[k, :, j], "b--", lw=0.6, alpha=0.6, label="demonstrated" if k == 0 else None)
     for label, ex in executions.items():
-        color = METHOD_COLORS.get(label.split("-")[0].lower(), None)
+        st = variant_style(label)
         for j in range(2):
-            axes[0, j].plot(plan.t, ex.f_pred[:, j], lw=0.9, color=color, label=label)
-            axes[1, j].plot(plan.t, 1e3 * ex.x_hat[:, j], lw=0.9, color=color, label=label)
+            axes[0, j].plot(plan.t, ex.f_pred[:, j], lw=1.0, label=label, **st)
+            axes[1, j].plot(plan.t, 1e3 * ex.x_hat[:, j], lw=1.2, label=label, **st)
     for j in range(2):
         axes[1, j].plot(plan.t, 1e3 * plan.x[:, j], "k-", lw=1.4, label="desired")
     axes[0, 0].set_ylabel("normal force [N]")
@@ -153,6 +175,51 @@ def plot_sweep_heatmaps(df, value: str = "E_n_mean", title: str = ""):
         fig.colorbar(im, ax=ax, label=f"log10 {value} [m^2]")
     for ax in list(axes.flat)[n:]:
         ax.axis("off")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_media_errors(summary, tables: dict, media: list, title: str = ""):
+    """Tracking errors per medium: one panel per (table, E_n/E_p), a bar per variant in its colour
+    (hatched: some seed diverged, the bar is the mean of the others; a cross: every seed diverged).
+
+    Parameters
+    ----------
+    summary : pandas.DataFrame
+        Columns medium, label, scale_n, scale_p, E_*_mean, E_*_sd, n_ok, n_seeds.
+    tables : dict
+        Panel name -> plan ``(scale_n, scale_p)``.
+    media : list of str
+    """
+    labels = list(dict.fromkeys(summary["label"]))
+    fig, axes = plt.subplots(len(tables), 2, figsize=(11, 3.3 * len(tables)), squeeze=False)
+    width = 0.8 / max(len(labels), 1)
+    for i, (tname, (sn, sp)) in enumerate(tables.items()):
+        s = summary[np.isclose(summary.scale_n, sn) & np.isclose(summary.scale_p, sp)]
+        for j, e in enumerate(("E_n", "E_p")):
+            ax = axes[i, j]
+            for k, lab in enumerate(labels):
+                st = variant_style(lab)
+                for mi, m in enumerate(media):
+                    r = s[(s.medium == m) & (s.label == lab)]
+                    if not len(r):
+                        continue
+                    r = r.iloc[0]
+                    x = mi + (k - (len(labels) - 1) / 2) * width
+                    mean, sd = float(r[f"{e}_mean"]), float(r[f"{e}_sd"]) if np.isfinite(r[f"{e}_sd"]) else 0.0
+                    if not np.isfinite(mean):
+                        ax.annotate("×", (x, 0.02), xycoords=("data", "axes fraction"), ha="center", color=st["color"])
+                        continue
+                    ax.bar(x, mean, width, color=st["color"], edgecolor="k", lw=0.4,
+                           hatch="//" if r.n_ok < r.n_seeds else None, label=lab if mi == 0 else None)
+                    ax.errorbar(x, mean, yerr=[[min(sd, 0.9 * mean)], [sd]], color="k", lw=0.6, capsize=1.5)
+            ax.set_yscale("log")
+            ax.set_xticks(range(len(media)), media)
+            ax.set_ylabel(f"{e} [m^2]")
+            ax.set_title(f"{tname} (scale_n={sn:g}, scale_p={sp:g}): {e}", fontsize=9)
+            ax.grid(alpha=0.3, axis="y")
+    axes[0, 0].legend(fontsize=7, ncol=2)
     fig.suptitle(title)
     fig.tight_layout()
     return fig

@@ -151,7 +151,7 @@ def fit_policy_conf(wildcards):
 
 
 def generalize_conf(wildcards):
-    return conf_files(variant_cfg(wildcards.variant, wildcards.study), "study", "method", "sim")
+    return conf_files(variant_cfg(wildcards.variant, wildcards.study), "study", "method", "sim", "sim/medium")
 
 
 def fit_policy_overrides(wildcards):
@@ -160,16 +160,6 @@ def fit_policy_overrides(wildcards):
 
 def generalize_overrides(wildcards):
     return overrides("task=sculpt", f"study={wildcards.study}", *variant_overrides(wildcards.variant), f"seed={wildcards.seed}")
-
-
-def study_cells(wildcards):
-    cfg = STUDIES[wildcards.study]
-    cell_errors = str(Path(GEN_CELL.replace("{study}", wildcards.study)) / "errors.csv")
-    return expand(
-        cell_errors,
-        variant=cfg.study.variants,
-        seed=cfg.study.seeds,
-    )
 
 
 def aggregate_overrides(wildcards):

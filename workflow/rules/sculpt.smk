@@ -96,16 +96,21 @@ rule fit_policy:
         "python -m lfd fit-policy {params.ov} > {log} 2>&1"
 
 
+GEN_CODE = code_files("sim/sculpt.py", "experiments/sculpt_generalize.py", "stages/sculpt.py", "stages/sculpt_generalize.py")
+
+
 rule generalize_cell:
     input:
         policy=rules.fit_policy.output.policy,
         demos=rules.synth_sculpt.output.demos,
+        aligned=rules.align_sculpt.output.aligned,
         init=ancient(rules.tracking_init.output),  # experiment ids only: a new study must not rerun cells
         conf=generalize_conf,
-        code=code_files("sim/sculpt.py", "experiments/sculpt_generalize.py", "stages/sculpt_generalize.py"),
+        code=GEN_CODE,
     output:
         errors=f"{GEN_CELL}/errors.csv",
         executions=f"{GEN_CELL}/executions.npz",
+        train_mse=f"{GEN_CELL}/train_mse.csv",
         metrics=f"{GEN_CELL}/metrics.json",
     conda:
         "../envs/lfd.yaml"
@@ -123,11 +128,129 @@ rule generalize_cell:
         "python -m lfd generalize {params.ov} > {log} 2>&1"
 
 
+# --- studies over media (study.media, e.g. sculpt_media): synth -> align -> fit-policy ->
+# generalize in each medium of conf/sim/medium/. The default medium's files are the rules'
+# above (shared with the other studies); another medium's lie under medium=<name>
+# (lfd.config.medium_dir). The cells of a study over media are named medium=<name>,<variant>.
+from lfd.config import DEFAULT_MEDIUM
+from lfd.stages.sculpt_aggregate import aggregate_aligned_paths, study_cell_dirs
+
+MEDIA_STUDIES = [n for n in GEN_STUDIES if STUDIES[n].study.media]
+PLAIN_GEN_STUDIES = [n for n in GEN_STUDIES if n not in MEDIA_STUDIES]
+MEDIA = sorted({str(m) for n in MEDIA_STUDIES for m in STUDIES[n].study.media})
+MEDIUM_CFG = {m: hydra_compose(["task=sculpt", f"sim/medium={m}"]) for m in MEDIA}
+_MW = {"sim.medium.name": "{medium}"}
+M_DEMOS = path_template(SCULPT, "demos_dir", seed="{seed}", **_MW)
+M_ALIGNED = path_template(SCULPT, "aligned", seed="{seed}", **_MW)
+M_POLICY_DIR = path_template(SCULPT, "policy_dir", seed="{seed}", **{"method.variant": "{variant}"}, **_MW)
+M_GEN_CELL = path_template(SCULPT, "cell_dir", seed="{seed}", **{"method.variant": "{variant}", "study.name": "{study}"}, **_MW)
+# per medium (the default one resolves to the shared paths above)
+DEMOS_OF = {m: path_template(SCULPT, "demos_dir", seed="{seed}", **{"sim.medium.name": m}) for m in MEDIA}
+ALIGNED_OF = {m: path_template(SCULPT, "aligned", seed="{seed}", **{"sim.medium.name": m}) for m in MEDIA}
+POLICY_OF = {m: path_template(SCULPT, "policy_dir", seed="{seed}", **{"method.variant": "{variant}", "sim.medium.name": m}) for m in MEDIA}
+N_SCULPT_DEMOS = len(SCULPT.task.depths_m)
+
+
+wildcard_constraints:
+    medium="|".join(MEDIA) or "no-such-medium",
+
+
+def medium_overrides(wc, *items):
+    return overrides("task=sculpt", f"sim/medium={wc.medium}", *items)
+
+
+use rule synth_sculpt as synth_sculpt_medium with:
+    input:
+        conf=lambda wc: conf_files(MEDIUM_CFG[wc.medium], "task", "sim", "sim/medium"),
+        code=code_files("sim/sculpt*.py", "sim/errors.py", "stages/sculpt.py", "data.py"),
+    output:
+        demos=[f"{M_DEMOS}/demo_{k + 1}.npz" for k in range(N_SCULPT_DEMOS)],
+        fig=f"{M_DEMOS}/demos.png",
+    log:
+        f"{RESULTS}/logs/synth/sculpt/medium={{medium}}/seed={{seed}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/synth/sculpt/medium={{medium}}/seed={{seed}}.tsv"
+    params:
+        ov=lambda wc: medium_overrides(wc, f"seed={wc.seed}"),
+
+
+use rule align_sculpt as align_sculpt_medium with:
+    input:
+        demos=rules.synth_sculpt_medium.output.demos,
+        conf=conf_files(SCULPT, "align"),
+        code=code_files("align/*.py", "stages/sculpt.py"),
+    output:
+        aligned=M_ALIGNED,
+        fig=str(Path(M_ALIGNED).with_name("aligned.png")),
+    log:
+        f"{RESULTS}/logs/align/sculpt/medium={{medium}}/seed={{seed}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/align/sculpt/medium={{medium}}/seed={{seed}}.tsv"
+    params:
+        ov=lambda wc: medium_overrides(wc, f"seed={wc.seed}"),
+
+
+use rule fit_policy as fit_policy_medium with:
+    input:
+        aligned=rules.align_sculpt_medium.output.aligned,
+        conf=fit_policy_conf,
+        code=code_files("policies/*.py", "experiments/sculpt*.py", "stages/sculpt_generalize.py"),
+    output:
+        policy=f"{M_POLICY_DIR}/policy.pkl",
+        chosen=f"{M_POLICY_DIR}/chosen.json",
+        cv=f"{M_POLICY_DIR}/cv.csv",
+    log:
+        f"{RESULTS}/logs/fit_policy/medium={{medium}}/{{variant}},seed={{seed}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/fit_policy/medium={{medium}}/{{variant}},seed={{seed}}.tsv"
+    params:
+        ov=lambda wc: medium_overrides(wc, *variant_overrides(wc.variant), f"seed={wc.seed}"),
+
+
+def medium_cell_conf(wc):
+    cfg = hydra_compose(["task=sculpt", f"study={wc.study}", f"sim/medium={wc.medium}", *variant_overrides(wc.variant)])
+    return conf_files(cfg, "study", "method", "sim", "sim/medium")
+
+
+use rule generalize_cell as generalize_cell_medium with:
+    input:
+        policy=lambda wc: f"{POLICY_OF[wc.medium].format(variant=wc.variant, seed=wc.seed)}/policy.pkl",
+        demos=lambda wc: [f"{DEMOS_OF[wc.medium].format(seed=wc.seed)}/demo_{k + 1}.npz" for k in range(N_SCULPT_DEMOS)],
+        aligned=lambda wc: ALIGNED_OF[wc.medium].format(seed=wc.seed),
+        init=ancient(rules.tracking_init.output),  # experiment ids only: a new study must not rerun cells
+        conf=medium_cell_conf,
+        code=GEN_CODE,
+    output:
+        errors=f"{M_GEN_CELL}/errors.csv",
+        executions=f"{M_GEN_CELL}/executions.npz",
+        train_mse=f"{M_GEN_CELL}/train_mse.csv",
+        metrics=f"{M_GEN_CELL}/metrics.json",
+    log:
+        f"{RESULTS}/logs/{{study}}/medium={{medium}},{{variant}},seed={{seed}}.log",
+    benchmark:
+        f"{RESULTS}/benchmarks/{{study}}/medium={{medium}},{{variant}},seed={{seed}}.tsv"
+    params:
+        ov=lambda wc: medium_overrides(wc, f"study={wc.study}", *variant_overrides(wc.variant), f"seed={wc.seed}"),
+
+
+# --- the aggregate of a generalisation study: its inputs are named by the same path
+# functions the job uses (lfd.stages.sculpt_aggregate), so the DAG tracks what it reads
+def aggregate_cells(wc):
+    return [str(d / "errors.csv") for _m, _v, _s, d in study_cell_dirs(STUDIES[wc.study])]
+
+
+def aggregate_aligned(wc):
+    """The aligned demos of the study's first seed (per medium), which the aggregate plots."""
+    return aggregate_aligned_paths(STUDIES[wc.study])
+
+
 rule generalize_aggregate:
     input:
-        cells=study_cells,
-        aligned=expand(rules.align_sculpt.output.aligned, seed=0),
+        cells=aggregate_cells,
+        aligned=aggregate_aligned,
         conf=aggregate_conf,
+        claims="conf/claims/sculpt.yaml",
+        code=code_files("claims.py", "stages/sculpt_aggregate.py", "plots/sculpt.py"),
     output:
         summary=report(
             f"{RESULTS}/{{study}}/summary.csv",
@@ -141,6 +264,8 @@ rule generalize_aggregate:
             category="Sculpting (paper 000)",
             subcategory="{study}",
         ),
+    wildcard_constraints:
+        study="|".join(PLAIN_GEN_STUDIES) or "no-such-study",
     conda:
         "../envs/lfd.yaml"
     log:
@@ -156,5 +281,31 @@ rule generalize_aggregate:
         "python -m lfd aggregate {params.ov} > {log} 2>&1"
 
 
-for _name in GEN_STUDIES:
+use rule generalize_aggregate as media_aggregate with:
+    output:
+        summary=report(
+            f"{RESULTS}/{{study}}/summary.csv",
+            caption="../report/generalize_table.rst",
+            category="Sculpting (paper 000)",
+            subcategory="{study}",
+        ),
+        figure=report(
+            f"{RESULTS}/{{study}}/figure.png",
+            caption="../report/media_figure.rst",
+            category="Sculpting (paper 000)",
+            subcategory="{study}",
+        ),
+        claims=report(
+            f"{RESULTS}/{{study}}/claims.csv",
+            caption="../report/media_claims.rst",
+            category="Sculpting (paper 000)",
+            subcategory="{study}",
+        ),
+    wildcard_constraints:
+        study="|".join(MEDIA_STUDIES) or "no-such-study",
+
+
+for _name in PLAIN_GEN_STUDIES:
     STUDY_TARGETS[_name] = lambda cfg: [f"{RESULTS}/{cfg.study.name}/summary.csv"]
+for _name in MEDIA_STUDIES:
+    STUDY_TARGETS[_name] = lambda cfg: [f"{RESULTS}/{cfg.study.name}/claims.csv", f"{RESULTS}/{cfg.study.name}/summary.csv"]

@@ -1,0 +1,309 @@
+"""Claims of paper 000 judged on a study's per-seed results, each on the outcome it is about.
+
+A claim names its kind, the plan it is about and what it compares:
+
+``ordering``
+    ``relation`` orders methods by a metric (``E_n`` or ``E_p``, mean over
+    seeds): ``"gwdl2 < lwpr ~ lwr < lr"``. Groups separated by ``<`` are
+    ordered (every member of a group below every member of the next); members
+    joined by ``~`` must be *similar* (below); members joined by ``,`` are free.
+    A method that diverged on any seed has no finite error: it ranks after
+    every finite one (``inf``).
+``similar``
+    ``methods`` are pairwise similar in ``metric``: two means are similar when
+    their difference is within ``rtol`` of the larger one, or within ``z``
+    standard errors of the difference given the seeds' spread
+    (``z * sqrt(sd_a^2 / n_a + sd_b^2 / n_b)``): the tolerance says what the
+    word means, the spread says when the seeds cannot tell two methods apart.
+``fails`` / ``succeeds``
+    Judged on the *task outcome* of each execution, defined once
+    (:func:`task_success`): an execution fails when it diverged, or when its
+    realised depth or parallel position leaves the plan by more than a stated
+    fraction of the plan's range (``dev_n``, ``dev_p`` of
+    :func:`lfd.experiments.sculpt_generalize.plan_deviation`) (``outcome.depth_tol``, ``outcome.parallel_tol``
+    in the claims file). ``direction`` (``both``, ``normal`` or ``parallel``)
+    says which deviation the claim is about. A method fails (succeeds) when it
+    does so on a majority of the seeds; the claim holds when every listed
+    method does. So a claim that a method fails reads "held" when it fails.
+
+The judging functions take plain tables (one row per method token and seed),
+so tests can hand-make them. numpy/pandas only.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "KINDS",
+    "OutcomeTolerance",
+    "SimilarTolerance",
+    "ClaimSet",
+    "load_claims",
+    "task_success",
+    "metric_stats",
+    "similar",
+    "judge_claim",
+    "held_label",
+]
+
+KINDS = ("ordering", "similar", "fails", "succeeds")
+METRICS = ("E_n", "E_p")
+DIRECTIONS = ("both", "normal", "parallel")
+
+
+@dataclass(frozen=True)
+class OutcomeTolerance:
+    """Largest deviation from the plan, as a fraction of the plan's range, of a successful execution."""
+
+    depth_tol: float = 0.10
+    parallel_tol: float = 0.10
+
+    def __post_init__(self):
+        for k in ("depth_tol", "parallel_tol"):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"claims file: outcome.{k} must be a number > 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class SimilarTolerance:
+    """``~``: relative tolerance of two means, and the number of standard errors of their difference."""
+
+    rtol: float = 0.35
+    z: float = 2.0
+
+    def __post_init__(self):
+        for k in ("rtol", "z"):
+            v = getattr(self, k)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"claims file: similar.{k} must be a number >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class ClaimSet:
+    """The claims of a claims file with its tolerances."""
+
+    claims: tuple[dict, ...]
+    outcome: OutcomeTolerance
+    similar: SimilarTolerance
+
+    def for_plan(self, scale_n: float, scale_p: float) -> list[dict]:
+        """The claims about the plan ``(scale_n, scale_p)``."""
+        return [c for c in self.claims if np.allclose(c["plan"], (scale_n, scale_p))]
+
+
+def _check_claim(c: Mapping[str, Any], i: int) -> dict:
+    c = dict(c)
+    where = f"claims file: claim {i} ({c.get('text', '?')!r})"
+    for key in ("text", "kind", "plan"):
+        if key not in c:
+            raise ValueError(f"{where} has no {key!r}")
+    if c["kind"] not in KINDS:
+        raise ValueError(f"{where}: kind must be one of {KINDS}, got {c['kind']!r}")
+    plan = c["plan"]
+    if not (isinstance(plan, (list, tuple)) and len(plan) == 2 and all(isinstance(v, (int, float)) and v > 0 for v in plan)):
+        raise ValueError(f"{where}: plan must be [scale_n, scale_p] (numbers > 0), got {plan!r}")
+    c["plan"] = (float(plan[0]), float(plan[1]))
+    if c["kind"] in ("ordering", "similar"):
+        if c.get("metric") not in METRICS:
+            raise ValueError(f"{where}: metric must be one of {METRICS}, got {c.get('metric')!r}")
+    if c["kind"] == "ordering":
+        if not isinstance(c.get("relation"), str) or "<" not in c["relation"]:
+            raise ValueError(f"{where}: an ordering needs a relation such as 'a < b ~ c', got {c.get('relation')!r}")
+    else:
+        m = c.get("methods")
+        if not (isinstance(m, (list, tuple)) and m and all(isinstance(x, str) for x in m)):
+            raise ValueError(f"{where}: kind {c['kind']} needs methods: [token, ...]")
+        if c["kind"] == "similar" and len(m) < 2:
+            raise ValueError(f"{where}: 'similar' needs at least two methods")
+        c["methods"] = list(m)
+    if c["kind"] in ("fails", "succeeds"):
+        c.setdefault("direction", "both")
+        if c["direction"] not in DIRECTIONS:
+            raise ValueError(f"{where}: direction must be one of {DIRECTIONS}, got {c['direction']!r}")
+    return c
+
+
+def load_claims(path: str | Path) -> ClaimSet:
+    """Read a claims file (``conf/claims/sculpt.yaml``): ``outcome``, ``similar`` and ``claims``."""
+    from omegaconf import OmegaConf
+
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"claims file {p} is missing")
+    d = OmegaConf.to_container(OmegaConf.load(p), resolve=True) or {}
+    unknown = set(d) - {"outcome", "similar", "claims"}
+    if unknown:
+        raise ValueError(f"claims file {p}: unknown keys {sorted(unknown)} (known: outcome, similar, claims)")
+    try:
+        outcome = OutcomeTolerance(**(d.get("outcome") or {}))
+        sim = SimilarTolerance(**(d.get("similar") or {}))
+    except TypeError as exc:
+        raise ValueError(f"claims file {p}: {exc}") from None
+    claims = tuple(_check_claim(c, i) for i, c in enumerate(d.get("claims") or []))
+    return ClaimSet(claims=claims, outcome=outcome, similar=sim)
+
+
+# --------------------------------------------------------------- the outcome
+def task_success(status: str, dev_n: float, dev_p: float, tol: OutcomeTolerance, direction: str = "both") -> bool:
+    """The task outcome of one execution (defined once): it fails when it diverged, or when
+    its depth (``direction`` normal/both) or parallel (parallel/both) deviation from the plan
+    is beyond the tolerance."""
+    if status != "ok" or not (np.isfinite(dev_n) and np.isfinite(dev_p)):
+        return False
+    ok_n = dev_n <= tol.depth_tol
+    ok_p = dev_p <= tol.parallel_tol
+    return bool({"both": ok_n and ok_p, "normal": ok_n, "parallel": ok_p}[direction])
+
+
+# ------------------------------------------------------------------ metrics
+@dataclass(frozen=True)
+class Stats:
+    mean: float  # inf when any seed diverged
+    sd: float
+    n: int
+    n_diverged: int
+
+
+def metric_stats(cells: pd.DataFrame, metric: str) -> dict[str, Stats]:
+    """Mean, sd and count over seeds of ``metric`` per method ``token``; a method with a
+    diverged seed gets ``mean = inf`` (it ranks after every finite error)."""
+    out = {}
+    for tok, g in cells.groupby("token", sort=False):
+        v = g[metric].to_numpy(float)
+        bad = (g["status"].to_numpy() != "ok") | ~np.isfinite(v)
+        nd = int(bad.sum())
+        good = v[~bad]
+        mean = float(np.inf) if nd or not len(good) else float(good.mean())
+        sd = float(good.std(ddof=1)) if len(good) > 1 else 0.0
+        out[str(tok)] = Stats(mean=mean, sd=sd, n=len(v), n_diverged=nd)
+    return out
+
+
+def similar(a: Stats, b: Stats, tol: SimilarTolerance) -> bool:
+    """Two methods' means are similar: within ``rtol`` of the larger, or within ``z`` standard
+    errors of their difference (the seeds' spread). A diverged method is similar to none."""
+    if not (np.isfinite(a.mean) and np.isfinite(b.mean)):
+        return False
+    diff = abs(a.mean - b.mean)
+    if diff <= tol.rtol * max(abs(a.mean), abs(b.mean)):
+        return True
+    se = math.sqrt(a.sd**2 / max(a.n, 1) + b.sd**2 / max(b.n, 1))
+    return diff <= tol.z * se
+
+
+def _fmt(tok: str, st: Stats | None) -> str:
+    if st is None:
+        return f"{tok} (not run)"
+    if st.n_diverged:
+        return f"{tok} (diverged {st.n_diverged}/{st.n})"
+    return f"{tok} ({st.mean:.3g})"
+
+
+def _parse_relation(relation: str) -> list[list[list[str]]]:
+    """``"a < b ~ c, d"`` -> groups (by ``<``) of ``~``-chains of ``,``-lists."""
+    return [[[x.strip() for x in chain.split(",") if x.strip()] for chain in re.split(r"~", g)] for g in relation.split("<")]
+
+
+def _judge_ordering(claim, stats, tol) -> tuple[bool | None, str]:
+    groups = _parse_relation(claim["relation"])
+    names = [x for g in groups for ch in g for x in ch]
+    missing = [n for n in names if n not in stats]
+    ours = " < ".join(_fmt(n, stats.get(n)) for n in sorted(set(names), key=lambda n: stats[n].mean if n in stats else np.inf))
+    if missing:
+        return None, ours
+    held = True
+    for g in groups:  # inside a group, the members of different ~-chains must be similar
+        for ca, cb in itertools.combinations(g, 2):
+            if not all(similar(stats[a], stats[b], tol) for a in ca for b in cb):
+                held = False
+    flat = [[x for ch in g for x in ch] for g in groups]
+    for a, b in zip(flat, flat[1:]):
+        if not max(stats[x].mean for x in a) < min(stats[x].mean for x in b):
+            held = False
+    return held, ours
+
+
+def _judge_similar(claim, stats, tol) -> tuple[bool | None, str]:
+    m = claim["methods"]
+    if any(x not in stats for x in m):
+        return None, ", ".join(_fmt(x, stats.get(x)) for x in m)
+    held = all(similar(stats[a], stats[b], tol) for a, b in itertools.combinations(m, 2))
+    parts = []
+    for a, b in itertools.combinations(m, 2):
+        sa, sb = stats[a], stats[b]
+        if np.isfinite(sa.mean) and np.isfinite(sb.mean):
+            rel = abs(sa.mean - sb.mean) / max(abs(sa.mean), abs(sb.mean)) if max(abs(sa.mean), abs(sb.mean)) > 0 else 0.0
+            se = math.sqrt(sa.sd**2 / max(sa.n, 1) + sb.sd**2 / max(sb.n, 1))
+            parts.append(f"{_fmt(a, sa)} vs {_fmt(b, sb)}: differ by {100 * rel:.0f} % (tolerance {100 * tol.rtol:.0f} %), "
+                         f"{abs(sa.mean - sb.mean) / se:.1f} SE" if se > 0 else
+                         f"{_fmt(a, sa)} vs {_fmt(b, sb)}: differ by {100 * rel:.0f} % (tolerance {100 * tol.rtol:.0f} %)")
+        else:
+            parts.append(f"{_fmt(a, sa)} vs {_fmt(b, sb)}")
+    return held, "; ".join(parts)
+
+
+def _judge_outcome(claim, cells, tol) -> tuple[bool | None, str]:
+    want_fail = claim["kind"] == "fails"
+    direction = claim["direction"]
+    held, parts = True, []
+    for tok in claim["methods"]:
+        g = cells[cells.token == tok]
+        if not len(g):
+            return None, f"{tok} (not run)"
+        ok = [task_success(r.status, r.dev_n, r.dev_p, tol, direction) for r in g.itertuples()]
+        n, n_fail = len(ok), len(ok) - sum(ok)
+        div = int((g.status != "ok").sum())
+        off_n = int(((g.status == "ok") & ~(g.dev_n <= tol.depth_tol)).sum())
+        off_p = int(((g.status == "ok") & ~(g.dev_p <= tol.parallel_tol)).sum())
+        failed = n_fail > n / 2
+        if failed != want_fail:
+            held = False
+        dn = g.dev_n[g.status == "ok"]
+        dp = g.dev_p[g.status == "ok"]
+        dev = (f"; depth off by {100 * dn.median():.0f} %, parallel by {100 * dp.median():.0f} % (median)" if len(dn) else "")
+        parts.append(f"{tok} failed {n_fail}/{n} ({direction}: diverged {div}, depth beyond {100 * tol.depth_tol:.0f} % {off_n}, "
+                     f"parallel beyond {100 * tol.parallel_tol:.0f} % {off_p}{dev})")
+    return held, "; ".join(parts)
+
+
+def judge_claim(claim: Mapping[str, Any], cells: pd.DataFrame, claims: ClaimSet) -> tuple[bool | None, str]:
+    """Judge one claim on the per-seed results of its plan.
+
+    Parameters
+    ----------
+    claim : dict
+        A checked claim (see :func:`load_claims`).
+    cells : pandas.DataFrame
+        One row per method and seed on the claim's plan: ``token`` (e.g. ``gwdl2``),
+        ``status`` (``ok`` / ``diverged``), ``E_n``, ``E_p`` (m^2), ``dev_n``, ``dev_p``
+        (see :func:`lfd.experiments.sculpt_generalize.plan_deviation`).
+    claims : ClaimSet
+        For the tolerances.
+
+    Returns
+    -------
+    held : bool or None
+        ``None`` when a method the claim names was not run.
+    ours : str
+        What we measured, in words and numbers.
+    """
+    kind = claim["kind"]
+    if kind == "ordering":
+        return _judge_ordering(claim, metric_stats(cells, claim["metric"]), claims.similar)
+    if kind == "similar":
+        return _judge_similar(claim, metric_stats(cells, claim["metric"]), claims.similar)
+    return _judge_outcome(claim, cells, claims.outcome)
+
+
+def held_label(held: bool | None) -> str:
+    return "not run" if held is None else ("held" if held else "not held")
