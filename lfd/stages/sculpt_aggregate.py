@@ -352,6 +352,7 @@ def aggregate_media(cfg: DictConfig, c: LfdConfig) -> Path:
         atomic_write_text(study_dir / "claims.csv", "claim,kind,metric,plan,paper\n")
         files.append(study_dir / "claims.csv")
     # Table I: LR's force estimation error on the training demos, per medium
+    t_start = len(lines)  # Tables I-III and the GWDL diagnostics also go to tables.md (for the README)
     if len(mse):
         g = mse.groupby(["medium", "variant", "direction", "demo"], sort=False)["mse_N2"]
         t1 = pd.DataFrame({"mean": g.mean(), "sd": g.std(ddof=1).fillna(0.0), "n_seeds": g.count()}).reset_index()
@@ -401,7 +402,8 @@ def aggregate_media(cfg: DictConfig, c: LfdConfig) -> Path:
     files.append(fig)
     md = study_dir / f"{c.study.table or c.study.name}.md"
     atomic_write_text(md, "\n".join(lines) + "\n")
-    files.append(md)
+    atomic_write_text(study_dir / "tables.md", "\n".join([f"# {c.study.paper}: {c.study.name}, tables", "", lines[2], *lines[t_start:]]) + "\n")
+    files += [md, study_dir / "tables.md"]
     if c.tracking.enabled:
         with tracking.study_parent_run(c.tracking, cfg.paths.tracking_init, c.study.name) as ml:
             ml.log_metrics({re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"{e}_mean.{r.medium}.{r.label}.sn{r.scale_n:g}.sp{r.scale_p:g}"): float(getattr(r, f"{e}_mean"))
