@@ -300,6 +300,19 @@ def make_cases(variants=VARIANTS):
 
 
 # ------------------------------------------------------------------ metrics
+def _angle_deg(a, b):
+    c = np.sum(a * b, axis=1) / (np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1))
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def _force_angles(Je, Jt, normals):
+    """Force-direction errors (deg): J_est v vs J_true v for v = the object normal, and the mean
+    over v = e_x, e_y, e_z (the notes' "force dir err")."""
+    nor = _angle_deg(np.einsum("mga,ma->mg", Je, normals), np.einsum("mga,ma->mg", Jt, normals))
+    axes = [_angle_deg(Je @ e, Jt @ e) for e in np.eye(3)]
+    return {"force_nor_deg": float(nor.mean()), "force_axes_deg": float(np.mean(axes))}
+
+
 def evaluate(case: Case, kwargs, repeat: int):
     times, cpu = [], []
     for _ in range(repeat):
@@ -321,7 +334,7 @@ def evaluate(case: Case, kwargs, repeat: int):
         return float(np.mean(np.linalg.norm(a - b, axis=1) / np.linalg.norm(b, axis=1)))
 
     frob = float(np.mean(np.linalg.norm(Je - Jt, axis=(1, 2)) / np.linalg.norm(Jt, axis=(1, 2))))
-    return dict(case=case.name, obj=case.obj, variant=case.variant,
+    return dict(case=case.name, obj=case.obj, variant=case.variant, **_force_angles(Je, Jt, case.q_nor),
                 err_mean_mm=1e3 * float(err.mean()), err_max_mm=1e3 * float(err.max()),
                 surf_mm=1e3 * float(surf.mean()), J_frob=frob, J_tan=rel(case.q_tan), J_nor=rel(case.q_nor),
                 time_s=float(np.median(times)), cpu_s=float(np.median(cpu)), cost=res.cost)
@@ -480,6 +493,43 @@ def ablation(cases, grid_cases):
     return table
 
 
+def _meets_goals(means):
+    """Issue-19 accuracy goals on a {(obj, variant): err_mean} dict."""
+    ok = True
+    for key, e in means.items():
+        ref = REFERENCE[key][0]
+        ok &= e <= (ref / OUTLIER_FACTOR if key[1] == "outliers20" else ERR_TOL * ref)
+    return bool(ok)
+
+
+def preset_table(cases, rows_default):
+    """Every named preset of :data:`lfd.registration.PRESETS` on the same cases (one call per case)."""
+    from lfd.registration import PRESETS
+
+    keys = list(dict.fromkeys((c.obj, c.variant) for c in cases))
+    print("\nPresets (tps_rpm(preset=...); a study selects one with params.registration.preset): mean err (mm) per group,"
+          "\n  force-direction error (deg) along the normal / mean over the axes, worst cpu s, issue-19 accuracy goals")
+    print(f"  {'preset':10s} " + " ".join(f"{o[:1]}/{v[:6]:>6s}" for o, v in keys) + "  nor/axes deg  cpu s  goals")
+    print(f"  {'reference':10s} " + " ".join(f"{REFERENCE[k][0]:8.2f}" for k in keys) + f"  {'-':>5s}/10.1")
+    out = {}
+    for name, over in PRESETS.items():
+        rows = rows_default if not over else [evaluate(c, {"preset": name}, 1) for c in cases]
+        g = _group_means(rows)
+        means = {k: float(np.mean([r["err_mean_mm"] for r in g[k]])) for k in keys}
+        nor = np.mean([r["force_nor_deg"] for r in rows])
+        axes = np.mean([r["force_axes_deg"] for r in rows])
+        ok = _meets_goals(means) if len(keys) == len(REFERENCE) else None
+        out[name] = dict(means=means, nor=nor, axes=axes, ok=ok)
+        print(f"  {name:10s} " + " ".join(f"{means[k]:8.2f}" for k in keys)
+              + f"  {nor:5.1f}/{axes:4.1f}  {max(r['cpu_s'] for r in rows):5.2f}  "
+              + ("all met" if ok else "not all" if ok is not None else "-"), flush=True)
+    print("  The deformable studies use 'accurate' (the defaults: no conf/study file sets params.registration).\n"
+          "  'normals' pins B's input-z row, as the defaults before issue 19 did: forces along the object normal\n"
+          "  are transferred more accurately (column nor/axes), but the towel drape's points are off by 0.2 mm\n"
+          "  instead of 0.09 mm (reference 0.10), so it misses the towel-clean goal.")
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="clean and outliers20 variants only")
@@ -518,6 +568,8 @@ def main(argv=None):
     jn = np.mean([r["J_nor"] for r in rows])
     print(f"\nJacobian rel. error over all cases: tangent {jt:.3f}, normal {jn:.3f} "
           "(reference RJ-bij: 0.197 / 0.286)")
+    print(f"Force-direction error over all cases: mean over the axes {np.mean([r['force_axes_deg'] for r in rows]):.2f} deg "
+          f"(reference RJ-bij: 10.1 deg), along the object normal {np.mean([r['force_nor_deg'] for r in rows]):.2f} deg")
 
     print(f"\nGoals (issue 19): every group's mean err <= {ERR_TOL:g} x the reference's, the 20 % outlier groups "
           f"<= reference / {OUTLIER_FACTOR:g}, cpu time <= {TIME_TOL:g} x the reference's (notes Table D):")
@@ -559,6 +611,8 @@ def main(argv=None):
 
     if ("towel", "resampled") in groups and not kwargs:
         resampled_explanation(cases, rows)
+    if not kwargs and args.variants is None and not args.quick:
+        preset_table(cases, rows)
     grid_cases = resampled_grid_cases()
     if not args.quick and args.variants is None:
         resampled_grid_table(kwargs, grid_cases)

@@ -161,3 +161,26 @@ def test_sinkhorn_masses():
         np.testing.assert_allclose(P, a[:, None] * aff * b[None, :], rtol=1e-8)
     with pytest.raises(ValueError, match="row_mass"):
         sinkhorn(aff, p, 10, row_mass=0.0)
+
+
+# ------------------------------------------------------------------ presets
+def test_presets():
+    from lfd.registration import PRESETS
+
+    assert set(PRESETS) >= {"accurate", "normals"}
+    src = _rope(_rope_param(120))
+    tgt = _bend_scale(src.mean(0), s=1.1)(src) + np.random.default_rng(3).normal(0, 0.001, src.shape)
+    q = src[::11] + [0, 0, 0.03]
+    base = tps_rpm(src, tgt).forward
+    np.testing.assert_array_equal(tps_rpm(src, tgt, preset="accurate").forward(q), base(q))
+    pinned = tps_rpm(src, tgt, preset="normals").forward
+    np.testing.assert_allclose(pinned(q), tps_rpm(src, tgt, rot_reg=PRESETS["normals"]["rot_reg"]).forward(q),
+                               atol=1e-12)
+    # an argument set to a non-default value wins over the preset
+    mine = (1e-3, 1e-3, 0.01)
+    np.testing.assert_array_equal(tps_rpm(src, tgt, preset="normals", rot_reg=mine).forward(q),
+                                  tps_rpm(src, tgt, rot_reg=mine).forward(q))
+    # the pinned input-z row stays closer to e_z (the true warp does not tilt the table plane)
+    assert np.linalg.norm(pinned.lin_[2] - [0, 0, 1]) < np.linalg.norm(base.lin_[2] - [0, 0, 1])
+    with pytest.raises(ValueError, match="preset"):
+        tps_rpm(src, tgt, preset="fastest")

@@ -12,7 +12,7 @@ numpy/scipy only (open3d, lazily, for point-cloud I/O and voxel filtering).
 """
 
 from .tps import TPS, TPSFitter, tps_kernel
-from .tps_rpm import RegistrationError, TPSRPMResult, loglinspace, sinkhorn, tps_rpm
+from .tps_rpm import PRESETS, RegistrationError, TPSRPMResult, loglinspace, sinkhorn, tps_rpm
 from .warp import WarpedTrajectory, orthonormalize, warp_forces, warp_poses, warp_trajectory
 from . import pointcloud
 from .pointcloud import (
@@ -31,7 +31,7 @@ from .pointcloud import (
 
 __all__ = [
     "TPS", "TPSFitter", "tps_kernel",
-    "tps_rpm", "TPSRPMResult", "RegistrationError", "loglinspace", "sinkhorn",
+    "tps_rpm", "TPSRPMResult", "RegistrationError", "loglinspace", "sinkhorn", "PRESETS",
     "warp_poses", "warp_forces", "warp_trajectory", "WarpedTrajectory", "orthonormalize",
     "pointcloud", "CameraIntrinsics", "backproject_depth", "color_filter",
     "intrinsics_from_fov", "linearize_depth", "read_ply", "segment_by_mask",

@@ -51,6 +51,10 @@ phi(x_i)|`` in mm over four warps, reference = rapprentice ``tps_rpm_bij``):
 * towel clean (0.19 mm, reference 0.10): ``rot_reg`` (1e-4, 1e-4, 0.1)
   pinned the input-z row of ``B``; the drape tilts the towel's edges, so a few
   edge points missed by up to 25-32 mm.  With 1e-3: 0.09 mm (max 1.5 mm).
+  The price: the warped normal direction (a normal force's transfer) is off
+  by 10.1 instead of 7.7 degrees on average over the 40 cases (mean over the
+  three axes 7.9 vs 7.2; reference 10.1), so the pinned row stays available
+  as ``preset="normals"`` (:data:`PRESETS`).
 * rope / towel 2 mm noise (2.9 / 3.1 mm, ref. 2.7 / 3.0): final ``lambda``
   1e-3 fits the noise; 3e-3 gives 2.4 / 2.8 mm (rope clean 1.03 instead of
   0.74 mm: the one trade-off, still below the reference's 1.34).
@@ -99,7 +103,7 @@ from scipy.spatial import cKDTree
 from .pointcloud import validate_cloud
 from .tps import TPS, TPSFitter, _rot_reg_vector
 
-__all__ = ["TPSRPMResult", "RegistrationError", "tps_rpm", "loglinspace", "sinkhorn"]
+__all__ = ["TPSRPMResult", "RegistrationError", "tps_rpm", "loglinspace", "sinkhorn", "PRESETS"]
 
 log = logging.getLogger(__name__)
 
@@ -218,6 +222,20 @@ def _params_only(d):
     return {k: v for k, v in d.items() if k != "threadpool_limits"}
 
 
+#: Named parameter sets for :func:`tps_rpm` (``preset=``; in a study's config
+#: ``params.registration.preset``).  ``"accurate"`` is the defaults (every group of
+#: ``benchmarks/registration.py`` within 5 % of the Berkeley reference or better).
+#: ``"normals"`` pins the input-z row of ``B`` as before issue 19: the warped
+#: surface normal (the direction a normal force is transferred along) is 2.4 degrees
+#: closer to the truth on average (7.7 instead of 10.1 degrees over the benchmark's
+#: 40 cases), at the price of the towel-drape positions (clean towel 0.22 mm
+#: instead of 0.09 mm, reference 0.10 mm).
+PRESETS = {
+    "accurate": {},
+    "normals": {"rot_reg": (1e-3, 1e-3, 0.1)},
+}
+
+
 def _weighted_median(x: np.ndarray, w: np.ndarray) -> np.ndarray:
     out = np.empty(x.shape[1])
     for d in range(x.shape[1]):
@@ -268,6 +286,7 @@ def tps_rpm(
     kernel: str = "laplace",
     balance_counts: bool = True,
     rad_floor: float = 1.0,
+    preset: str | None = None,
     blas_threads: int | None = 1,
 ) -> TPSRPMResult:
     """Register ``source`` to ``target`` with (bidirectional) TPS-RPM.
@@ -340,10 +359,21 @@ def tps_rpm(
         clouds sample the object at different places, the last levels then do
         not snap every source point onto one target point.
 
+    preset : {"accurate", "normals"} or None, default None
+        Named parameter set (:data:`PRESETS`); its values replace the
+        parameters whose value is the default (an argument set to anything
+        else wins).  ``None`` and ``"accurate"`` are the defaults.
+
     Returns
     -------
     TPSRPMResult
     """
+    if preset is not None:
+        if preset not in PRESETS:
+            raise ValueError(f"unknown preset {preset!r}; choose one of {sorted(PRESETS)}")
+        here = _params_only(locals())
+        over = {k: v for k, v in PRESETS[preset].items() if _is_default(k, here[k])}
+        return tps_rpm(**{**here, **over, "preset": None})
     if blas_threads is not None:
         try:
             from threadpoolctl import threadpool_limits
@@ -392,6 +422,7 @@ def tps_rpm(
                  np.full(polish_iter, rad_final)]
     regs = np.r_[np.full(coarse_iter, reg_init), np.repeat(loglinspace(reg_init, reg_final, n_iter), em_iter),
                  np.full(polish_iter, reg_final)]
+
     prior = pi_x[:, None] * pi_y[None, :]
     if balance_counts:
         ne, me = float(pi_x.sum()), float(pi_y.sum())
@@ -473,3 +504,15 @@ def tps_rpm(
               cost, frac_x, frac_y)
     return TPSRPMResult(forward=f, backward=g, correspondence=corr, cost=float(cost),
                         cost_terms=terms, n_iter=len(rads))
+
+
+def _is_default(name: str, value) -> bool:
+    import inspect
+
+    default = inspect.signature(tps_rpm).parameters[name].default
+    if value is default:
+        return True
+    try:
+        return bool(np.array_equal(np.asarray(value, dtype=float), np.asarray(default, dtype=float)))
+    except (TypeError, ValueError):
+        return value == default
