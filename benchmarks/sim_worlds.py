@@ -1,6 +1,10 @@
 """Speed benchmark of the PyBullet worlds (issue 6): steps/s and wall time of one episode.
 
-Run: ``.venv/bin/python benchmarks/sim_worlds.py [--quick] [--json out.json]``
+Run: ``.venv/bin/python benchmarks/sim_worlds.py [--quick] [--json out.json] [--before REV]``
+
+``--before REV`` also runs every case on git revision ``REV`` (checked out once
+into a worktree under ``/tmp``), interleaved with the current tree in the same
+run, and prints the speed ratio after/before per case.
 
 For every world it builds the scene (including the seeded crumple / settle),
 renders the initial cloud, runs the scripted teacher's full episode and
@@ -14,7 +18,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 from lfd.sim import deformable
 from lfd.sim.world import execute_plan
@@ -56,12 +64,55 @@ def run_case(task: str, params: dict, metric: str, seed: int = 0) -> dict:
             "metric": metric, "before": round(before, 4), "after": round(after, 4)}
 
 
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _worktree(rev: str) -> Path:
+    """A worktree of ``rev`` under /tmp (made once)."""
+    sha = subprocess.run(["git", "rev-parse", "--short", rev], cwd=REPO, check=True, capture_output=True,
+                         text=True).stdout.strip()
+    path = Path(f"/tmp/lfd-bench-{sha}")
+    if not path.exists():
+        subprocess.run(["git", "worktree", "add", "--detach", str(path), sha], cwd=REPO, check=True,
+                       capture_output=True)
+    return path
+
+
+def run_case_in(tree: Path, case) -> dict:
+    """:func:`run_case` in a fresh interpreter importing ``lfd`` from ``tree``."""
+    code = (f"import json, sys; sys.path.insert(0, {str(tree)!r}); sys.path.insert(1, {str(REPO / 'benchmarks')!r}); "
+            f"import sim_worlds; print('RESULT' + json.dumps(sim_worlds.run_case(*{json.dumps(case)!s})))")
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    out = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True, check=True)
+    line = [x for x in out.stdout.splitlines() if x.startswith("RESULT")][-1]
+    return json.loads(line[len("RESULT"):])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one case per world")
     ap.add_argument("--json", help="write the results to this JSON file")
+    ap.add_argument("--before", metavar="REV", help="also run every case on this git revision and print ratios")
     args = ap.parse_args()
-    rows = [run_case(*c) for c in (QUICK if args.quick else CASES)]
+    cases = QUICK if args.quick else CASES
+    if args.before:
+        tree = _worktree(args.before)
+        print(f"before: {args.before} ({tree}); after: the working tree. Cases alternate before/after.")
+        print(f"{'task':<11}{'params':<48}{'steps/s before':>15}{'after':>8}{'ratio':>7}  metric before -> after "
+              "(old world | new world)")
+        rows = []
+        for c in cases:
+            b = run_case_in(tree, list(c))
+            a = run_case_in(REPO, list(c))
+            ratio = a["steps_per_s"] / max(b["steps_per_s"], 1e-9)
+            rows.append({"before": b, "after": a, "ratio": ratio})
+            print(f"{c[0]:<11}{json.dumps(c[1]):<48}{b['steps_per_s']:>15}{a['steps_per_s']:>8}{ratio:>7.2f}  "
+                  f"{c[2]} {b['before']} -> {b['after']} | {a['before']} -> {a['after']}", flush=True)
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(rows, fh, indent=2)
+        return
+    rows = [run_case(*c) for c in cases]
     wp = max(len(json.dumps(r["params"])) for r in rows) + 2
     hdr = f"{'task':<11}{'params':<{wp}}{'build s':>8}{'steps':>7}{'steps/s':>9}{'episode s':>10}{'total s':>8}  metric"
     print(hdr)

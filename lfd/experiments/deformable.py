@@ -72,7 +72,9 @@ __all__ = ["METHODS", "LearnerSettings", "WarpResult", "warp_to_scene", "fit_pla
 METHODS = ("ours", "force_default_gains", "kinematic")
 #: Labels used in tables.
 METHOD_LABELS = {"ours": "ours (learned gains + force)", "force_default_gains": "default gains + force",
-                 "kinematic": "kinematic only"}
+                 "kinematic": "kinematic only",
+                 "ours_paper_prior": "ours, paper's prior (K0p=100 N/m, K0v=20 N s/m)",
+                 "ours_pfactor": "ours, paper's prior + pfactor x default PD (authors' execution)"}
 
 #: Headline metric(s) per task and stage: (stage, metric key, table label, unit scale, unit,
 #: True = lower is better / False = higher is better / None = context, no direction).
