@@ -22,7 +22,8 @@ results_dir: results    # everything the workflow writes lands here
 # Studies the default Snakemake target reproduces (`snakemake` = all of them).
 studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep, sculpt_media,
           rope_tighten, rope_pipe, towel_flatten, whiteboard_erase,
-          rope_length_sweep, towel_width_sweep, rope_sigma_sweep, rope_prior_sweep]
+          rope_length_sweep, towel_width_sweep, rope_sigma_sweep, rope_prior_sweep,
+          rope_gain_prior, whiteboard_gain_prior]
 
 # Test scene of a deformable-object cell: overrides of task.params as
 # "param=value[,param=value]" (e.g. scene='length_m=1.6'); "default" is the
