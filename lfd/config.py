@@ -205,6 +205,8 @@ class AlignConfig:
 # ------------------------------------------------------------------- method
 #: Force-policy methods of paper 000 and the execution methods of paper 001.
 KNOWN_METHODS = ("lr", "lwr", "lwpr", "gwdl", "ours", "force_default_gains", "kinematic")
+#: Method group files (``conf/method/<file>.yaml``) that are variants of a known method.
+METHOD_OPTIONS = ("ours_paper_prior", "ours_pfactor")
 
 
 @dataclass
@@ -378,7 +380,7 @@ def parse_variant(variant: str) -> list[str]:
     kv = [p.split("=", 1) for p in parts]
     if not kv or kv[0][0] != "method" or any(len(p) != 2 for p in kv):
         raise ValueError(f"config key study.variants: {variant!r} is not of the form 'method=<name>[,key=value...]'")
-    known = set(KNOWN_METHODS)
+    known = set(KNOWN_METHODS) | set(METHOD_OPTIONS)
     if kv[0][1] not in known:
         raise ValueError(f"config key study.variants: unknown method {kv[0][1]!r} in {variant!r}; known: {sorted(known)}")
     return [f"method={kv[0][1]}"] + [f"method.params.{k}={v}" for k, v in kv[1:]]
