@@ -441,21 +441,21 @@ def resampled_grid_table(kwargs, grid_cases):
     return out
 
 
-ABLATIONS = [  # (label, tps_rpm overrides): each puts back one thing the issue-19 defaults changed
-    ("defaults", {}),
-    ("rot_reg (1e-4, 1e-4, 0.1)", {"rot_reg": [1e-4, 1e-4, 0.1]}),
-    ("density prior ratio 1.5, power 4", {"density_ratio": 1.5, "density_power": 4}),
+ABLATIONS = [  # (label, tps_rpm overrides): each changes one thing against the defaults
+    ("defaults (preset 'default', the studies')", {}),
+    ("preset 'accurate' (rot_reg 1e-3, reg_final 3e-3)", {"preset": "accurate"}),
+    ("rot_reg 1e-3 on every axis", {"rot_reg": 1e-3}),
+    ("reg_final 3e-3", {"reg_final": 3e-3}),
+    ("density prior ratio 1.5, power 4 (issue 4)", {"density_ratio": 1.5, "density_power": 4}),
     ("no density prior", {"density_prior": False}),
-    ("reg_final 1e-3", {"reg_final": 1e-3}),
-    ("no count balance", {"balance_counts": False}),
-    ("no rad_floor", {"rad_floor": 0.0}),
+    ("no count balance (issue 4)", {"balance_counts": False}),
+    ("no rad_floor (issue 4)", {"rad_floor": 0.0}),
     ("rapprentice schedule (20 levels, r 5 mm, no polish)", {"n_iter": 20, "polish_iter": 0, "rad_final": 0.005}),
     ("longer schedule (45 levels, 10 polish)", {"n_iter": 45, "polish_iter": 10}),
     ("3 Sinkhorn sweeps (not 10)", {"n_sinkhorn": 3}),
     ("outlier prior 0.05 (not 0.1)", {"outlier_prior": 0.05}),
     ("forward only (not bidirectional)", {"bidirectional": False}),
-    ("all issue-4 defaults", {"rot_reg": [1e-4, 1e-4, 0.1], "density_ratio": 1.5, "density_power": 4,
-                              "reg_final": 1e-3, "balance_counts": False, "rad_floor": 0.0}),
+    ("all issue-4 defaults", {"density_ratio": 1.5, "density_power": 4, "balance_counts": False, "rad_floor": 0.0}),
 ]
 
 
@@ -467,7 +467,7 @@ def ablation(cases, grid_cases):
     own variants do not contain.
     """
     keys = list(dict.fromkeys((c.obj, c.variant) for c in cases))
-    print("\nAblation: mean err (mm) per group, one issue-19 change put back at a time (ref = Berkeley RJ-bij);"
+    print("\nAblation: mean err (mm) per group, one change against the defaults at a time (ref = Berkeley RJ-bij);"
           "\n  r/grids, t/grids: regular resamplings at 0.5x and 2x the points, mean (worst)")
     print(f"  {'variant':52s} " + " ".join(f"{o[:1]}/{v[:6]:>6s}" for o, v in keys)
           + f" {'r/grids':>13s} {'t/grids':>13s}")
@@ -523,11 +523,42 @@ def preset_table(cases, rows_default):
         print(f"  {name:10s} " + " ".join(f"{means[k]:8.2f}" for k in keys)
               + f"  {nor:5.1f}/{axes:4.1f}  {max(r['cpu_s'] for r in rows):5.2f}  "
               + ("all met" if ok else "not all" if ok is not None else "-"), flush=True)
-    print("  The deformable studies use 'accurate' (the defaults: no conf/study file sets params.registration).\n"
-          "  'normals' pins B's input-z row, as the defaults before issue 19 did: forces along the object normal\n"
-          "  are transferred more accurately (column nor/axes), but the towel drape's points are off by 0.2 mm\n"
-          "  instead of 0.09 mm (reference 0.10), so it misses the towel-clean goal.")
+    print("  The deformable studies use 'default' (no conf/study file sets params.registration).  'accurate' meets\n"
+          "  every goal here, but its free vertical row of B shrinks the heights of the simulator's rendered\n"
+          "  clouds (B_zz ~0.5 on the rope, ~0 on the towel: --sim-check), which would squash warped gripper\n"
+          "  heights, and its final lambda 3e-3 fits the crumpled towel looser; 'default' keeps B_zz ~1 and\n"
+          "  transfers forces along the normal closer to the truth (column nor).")
     return out
+
+
+def sim_check():
+    """The presets on the simulator's rendered scene clouds (no ground truth: fit and vertical scale).
+
+    Scene 11's cloud is registered to scenes 12-14 of the rope, towel (2 cm voxels,
+    as conf/study/towel_flatten.yaml) and whiteboard; printed per preset: the mean
+    distance of f(source) to the target and back (mm) and ``B_zz``, the vertical
+    scale of the warp's linear part (the true scenes differ in placement and shape
+    on the table, not in height, so ``B_zz`` should stay near 1).
+    """
+    from lfd.registration import PRESETS
+    from lfd.registration.pointcloud import voxel_downsample
+    from lfd.sim.deformable import scene_cloud
+
+    print("\nSimulator scene clouds (scene 11 -> 12, 13, 14): fit f(src)->tgt / tgt->f(src) mm, B_zz")
+    for task, vox in (("rope", None), ("towel", 0.02), ("whiteboard", None)):
+        clouds = [scene_cloud(task, {}, s) for s in (11, 12, 13, 14)]
+        if vox:
+            clouds = [voxel_downsample(c, vox) for c in clouds]
+        configs = [(name, {"preset": name}) for name in PRESETS] + [("default, reg_final 3e-3", {"reg_final": 3e-3})]
+        for name, kw in configs:
+            out = []
+            for tgt in clouds[1:]:
+                res = tps_rpm(clouds[0], tgt, **kw)
+                fx = res.forward(clouds[0])
+                d1 = 1e3 * cKDTree(tgt).query(fx)[0].mean()
+                d2 = 1e3 * cKDTree(fx).query(tgt)[0].mean()
+                out.append(f"{d1:4.1f}/{d2:4.1f} B_zz {res.forward.lin_[2, 2]:5.2f}")
+            print(f"  {task:10s} {name:24s} " + "   ".join(out), flush=True)
 
 
 def main(argv=None):
@@ -537,6 +568,8 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3, help="calls per case for the median time")
     ap.add_argument("--params", default="{}", help="JSON dict of tps_rpm keyword overrides")
     ap.add_argument("--json", default=None, help="write all rows to this JSON file")
+    ap.add_argument("--sim-check", action="store_true",
+                    help="also register the simulator's rendered scene clouds with every preset (needs pybullet)")
     ap.add_argument("--ablation", action="store_true",
                     help="also print the group means with each issue-19 change put back (where the error comes from)")
     args = ap.parse_args(argv)
@@ -571,7 +604,10 @@ def main(argv=None):
     print(f"Force-direction error over all cases: mean over the axes {np.mean([r['force_axes_deg'] for r in rows]):.2f} deg "
           f"(reference RJ-bij: 10.1 deg), along the object normal {np.mean([r['force_nor_deg'] for r in rows]):.2f} deg")
 
-    print(f"\nGoals (issue 19): every group's mean err <= {ERR_TOL:g} x the reference's, the 20 % outlier groups "
+    if not kwargs and args.variants is None and not args.quick:
+        preset_table(cases, rows)
+
+    print(f"\nGoals (issue 19), {'defaults' if not kwargs else json.dumps(kwargs)}: every group's mean err <= {ERR_TOL:g} x the reference's, the 20 % outlier groups "
           f"<= reference / {OUTLIER_FACTOR:g}, cpu time <= {TIME_TOL:g} x the reference's (notes Table D):")
     n_unmet = 0
     for key, rs in groups.items():
@@ -591,7 +627,8 @@ def main(argv=None):
         n_unmet += not ok
         print(f"  [{'MET' if ok else 'NOT MET'}] time {name}: {t:.3f} s cpu ({tw:.3f} s wall) <= "
               f"{TIME_TOL * tref:.3f} s (reference {tref:.2f} s)")
-    print("All issue-19 goals met." if n_unmet == 0 else f"{n_unmet} issue-19 goal(s) not met.")
+    print("All issue-19 goals met." if n_unmet == 0 else
+          f"{n_unmet} issue-19 goal(s) not met with these parameters (see the preset table above).")
 
     print("\nEarlier goals (issue 4), for comparison:")
     for obj, var, metric, lim, tlim, desc in GOALS_ISSUE4:
@@ -611,11 +648,11 @@ def main(argv=None):
 
     if ("towel", "resampled") in groups and not kwargs:
         resampled_explanation(cases, rows)
-    if not kwargs and args.variants is None and not args.quick:
-        preset_table(cases, rows)
     grid_cases = resampled_grid_cases()
     if not args.quick and args.variants is None:
         resampled_grid_table(kwargs, grid_cases)
+    if args.sim_check:
+        sim_check()
     if args.ablation:
         ablation(cases, grid_cases)
     if args.json:

@@ -167,20 +167,21 @@ def test_sinkhorn_masses():
 def test_presets():
     from lfd.registration import PRESETS
 
-    assert set(PRESETS) >= {"accurate", "normals"}
+    assert set(PRESETS) >= {"default", "accurate"}
     src = _rope(_rope_param(120))
     tgt = _bend_scale(src.mean(0), s=1.1)(src) + np.random.default_rng(3).normal(0, 0.001, src.shape)
     q = src[::11] + [0, 0, 0.03]
     base = tps_rpm(src, tgt).forward
-    np.testing.assert_array_equal(tps_rpm(src, tgt, preset="accurate").forward(q), base(q))
-    pinned = tps_rpm(src, tgt, preset="normals").forward
-    np.testing.assert_allclose(pinned(q), tps_rpm(src, tgt, rot_reg=PRESETS["normals"]["rot_reg"]).forward(q),
-                               atol=1e-12)
+    np.testing.assert_array_equal(tps_rpm(src, tgt, preset="default").forward(q), base(q))
+    acc = tps_rpm(src, tgt, preset="accurate").forward
+    np.testing.assert_allclose(acc(q), tps_rpm(src, tgt, **PRESETS["accurate"]).forward(q), atol=1e-12)
     # an argument set to a non-default value wins over the preset
     mine = (1e-3, 1e-3, 0.01)
-    np.testing.assert_array_equal(tps_rpm(src, tgt, preset="normals", rot_reg=mine).forward(q),
-                                  tps_rpm(src, tgt, rot_reg=mine).forward(q))
-    # the pinned input-z row stays closer to e_z (the true warp does not tilt the table plane)
-    assert np.linalg.norm(pinned.lin_[2] - [0, 0, 1]) < np.linalg.norm(base.lin_[2] - [0, 0, 1])
+    np.testing.assert_array_equal(tps_rpm(src, tgt, preset="accurate", rot_reg=mine).forward(q),
+                                  tps_rpm(src, tgt, rot_reg=mine, reg_final=3e-3).forward(q))
+    # the noisy 2 mm-high rope does not determine the vertical scale: the default keeps B_zz at 1
+    # (the true warp does not change heights), the free row of 'accurate' shrinks it
+    assert abs(base.lin_[2, 2] - 1.0) < 0.02
+    assert abs(acc.lin_[2, 2] - 1.0) > abs(base.lin_[2, 2] - 1.0)
     with pytest.raises(ValueError, match="preset"):
         tps_rpm(src, tgt, preset="fastest")

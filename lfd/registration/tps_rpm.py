@@ -34,53 +34,59 @@ Differences from the Berkeley reference (rapprentice / rll-lfd), on purpose:
   so isolated clutter cannot pull the warp during the early, wide levels;
 * the point-count balance above (the reference gives every real row and
   column mass 1, so a cloud with twice the points is matched *partially*);
-* the temperature never drops below the median distance from ``f(x_i)`` to
-  its nearest target point (``rad_floor``);
+* when the target is sparser than the source, the temperature stays above
+  the difference of their point spacings (``rad_floor``);
 * initialisation by a robust translation and isotropic in-plane scale
   (density-weighted medians and spreads) instead of bounding boxes;
 * 30 levels plus ``polish_iter`` (5) extra iterations at the final level,
-  final ``r`` 3 mm (rapprentice: 20 levels, 5 mm), final ``lambda`` 3e-3
-  (rapprentice 1e-3), ``rot_reg`` 1e-3 as rapprentice;
+  final ``r`` 3 mm (rapprentice: 20 levels, 5 mm), final ``lambda`` 1e-3 as
+  rapprentice, ``rot_reg`` (1e-4, 1e-4, 0.1) (rapprentice: 1e-3; that and
+  final ``lambda`` 3e-3 are ``preset="accurate"``);
 * the registration cost is eq. (1) at the final correspondences, normalised
   by the matched mass (see :class:`TPSRPMResult`).
 
 Where the error came from (issue 19; ``benchmarks/registration.py
---ablation`` puts back one change at a time; group means of ``|f(x_i) -
-phi(x_i)|`` in mm over four warps, reference = rapprentice ``tps_rpm_bij``):
+--ablation`` changes one thing against the defaults at a time; group means
+of ``|f(x_i) - phi(x_i)|`` in mm over four warps; reference = rapprentice
+``tps_rpm_bij``; "grids" = rope / towel resampled regularly at 0.5x and 2x
+the points):
 
-* towel clean (0.19 mm, reference 0.10): ``rot_reg`` (1e-4, 1e-4, 0.1)
-  pinned the input-z row of ``B``; the drape tilts the towel's edges, so a few
-  edge points missed by up to 25-32 mm.  With 1e-3: 0.09 mm (max 1.5 mm).
-  The price: the warped normal direction (a normal force's transfer) is off
-  by 10.1 instead of 7.7 degrees on average over the 40 cases (mean over the
-  three axes 7.9 vs 7.2; reference 10.1), so the pinned row stays available
-  as ``preset="normals"`` (:data:`PRESETS`).
-* rope / towel 2 mm noise (2.9 / 3.1 mm, ref. 2.7 / 3.0): final ``lambda``
-  1e-3 fits the noise; 3e-3 gives 2.4 / 2.8 mm (rope clean 1.03 instead of
-  0.74 mm: the one trade-off, still below the reference's 1.34).
-* resampled clouds (other point counts): without the count balance, rows and
-  columns all of mass 1 let the surplus side go to the slack, so the warp
-  matches only part of the other cloud and slides: rope resampled regularly
-  at 0.5x / 2x the points 15.5 mm mean, worst 33 mm (all issue-4 defaults:
-  22.3, worst 52.5; towel 16.6, worst 22.1), now 2.3 mm (worst 5.0; towel
-  5.7, worst 7.7); the benchmark's rope resampled group 3.0 -> 1.85 mm.  ``rad_floor`` matters where the target is
-  sparser than the source (towel grids 0.5x / 2x: 8.0 -> 5.7 mm mean).
-* the old density prior (ratio 1.5, power 4) down-weighted the edge points
-  of a grid (4th neighbour sqrt(2) spacings away) and the sparse parts of a
-  random resampling; ratio 1.8, power 8 keeps them (rope clean 1.29 -> 1.03,
-  rope outliers 5.15 -> 4.15 mm) and still rejects clutter (no prior: rope /
-  towel outliers 28 / 8.9 mm).
-* the randomly resampled towel (27.5 mm, reference 27.5) stays high because
+* other point counts: with every real row and column of mass 1 (the
+  reference, and issue 4), the surplus side goes to the slack and the warp
+  matches only part of the other cloud and slides: grids 15.0 / 10.5 mm
+  (worst 33 / 12; with all issue-4 settings 22.3 / 16.6, worst 52 / 22);
+  the count balance gives 2.0 / 6.4 (worst 3.5 / 8.2) and the benchmark's
+  rope resampled group 3.0 -> 1.8 mm (towel 29.9 -> 28.3).  ``rad_floor``
+  matters where the target is sparser: towel grids 10.0 -> 6.4 mm.
+* the issue-4 density prior (ratio 1.5, power 4) down-weighted a grid's edge
+  points (4th neighbour sqrt(2) spacings away) and the sparse parts of a
+  random resampling: rope clean 1.08 -> 0.83, rope outliers 5.1 -> 4.1 mm,
+  rope grids worst 6.4 -> 3.5 mm; towel outliers 1.58 -> 1.88 (reference
+  5.67); no prior at all: outliers 30 / 8.9 mm.
+* towel clean (0.19 mm, reference 0.10) and 2 mm noise (rope 2.93, ref.
+  2.68): ``rot_reg`` (1e-4, 1e-4, 0.1) pins the input-z row of ``B``, so a
+  few tilted, bumpy edge points of the drape miss by up to 26-33 mm (1.5 mm
+  with a free row), and final ``lambda`` 1e-3 fits the noise.
+  ``preset="accurate"`` (``rot_reg`` 1e-3, ``lambda`` 3e-3) gives 0.09 and
+  2.44 mm and meets every goal of the benchmark, but
+  the studies keep the defaults: on the simulator's rendered clouds the free
+  vertical row shrinks heights (``B_zz`` 0.54 on the rope, -0.03 to 0.26 on
+  the towel: their small, noisy height range cannot determine it, a
+  regression dilution; ``--sim-check``), with the row pinned ``lambda`` 3e-3
+  fits the crumpled towel looser (f(src) to target 4.3-4.7 instead of
+  2.9-3.5 mm), and normal forces are transferred worse (10.1 instead of 7.7
+  degrees on average over the 40 cases).
+* the randomly resampled towel (28 mm, reference 27.5) stays high because
   the error is measured at the source grid while the target is another,
   random sample: its centroid is 6-8 mm off and its spread ~7 % narrower than
   the grid's, and the mass-transporting softassign makes ``f`` follow the
   sample (f's spread 0.93 of the truth); ``f(x_i)`` lies on the surface
-  (0.23 mm).  Not changed by the schedule, the outlier prior or the balance.
+  (0.15-0.65 mm).  No schedule, outlier prior or balance changes that.
 * measured and left as they were: a longer schedule (45 levels, 10 polish)
-  or rapprentice's (20 levels, 5 mm, no polish) is worse on the rope clean
-  (1.48 / 1.62 mm: more tangential sliding); 3 Sinkhorn sweeps instead of 10
-  5.1 mm on the rope clean; outlier prior 0.05 rope outliers 4.8 mm; forward
-  only (not bidirectional) rope clean 3.7 mm, towel resampled 31.5 mm.
+  or rapprentice's (20 levels, 5 mm, no polish) slides more along the rope
+  (rope clean 1.74 / 1.53 mm); 3 Sinkhorn sweeps instead of 10: rope clean
+  4.9 mm; outlier prior 0.05: rope noise 3.3, towel outliers 2.5 mm; forward
+  only (not bidirectional): rope clean 3.3, towel resampled 32.7 mm.
 
 The defaults are in metres and were tuned on synthetic rope (1.3-2 m, ~200
 points, ~7 mm spacing) and towel (0.68 x 0.42 to 0.9 x 0.45 m, ~400 points)
@@ -218,21 +224,28 @@ def _density_prior(x: np.ndarray, k: int, ratio: float, power: float) -> np.ndar
     return 1.0 / (1.0 + (dk / (ratio * ref)) ** power)
 
 
+def _spacing(x: np.ndarray) -> float:
+    """Median nearest-neighbour distance of a cloud (m)."""
+    d, _ = cKDTree(x).query(x, k=2)
+    return float(np.median(d[:, 1]))
+
+
 def _params_only(d):
     return {k: v for k, v in d.items() if k != "threadpool_limits"}
 
 
 #: Named parameter sets for :func:`tps_rpm` (``preset=``; in a study's config
-#: ``params.registration.preset``).  ``"accurate"`` is the defaults (every group of
-#: ``benchmarks/registration.py`` within 5 % of the Berkeley reference or better).
-#: ``"normals"`` pins the input-z row of ``B`` as before issue 19: the warped
-#: surface normal (the direction a normal force is transferred along) is 2.4 degrees
-#: closer to the truth on average (7.7 instead of 10.1 degrees over the benchmark's
-#: 40 cases), at the price of the towel-drape positions (clean towel 0.22 mm
-#: instead of 0.09 mm, reference 0.10 mm).
+#: ``params.registration.preset``).  ``"default"``: the defaults, which the
+#: deformable studies use.  ``"accurate"``: ``rot_reg`` 1e-3 on every axis and
+#: final ``lambda`` 3e-3, which put every group of ``benchmarks/registration.py``
+#: within 5 % of the Berkeley reference or better (the defaults miss the rope's
+#: 2 mm noise and the clean towel drape); but on the simulator's rendered rope
+#: and towel clouds its free vertical row shrinks heights (``B_zz`` 0.5 and
+#: about 0), so warped gripper heights would be squashed (see the module
+#: docstring and ``benchmarks/registration.py --sim-check``).
 PRESETS = {
-    "accurate": {},
-    "normals": {"rot_reg": (1e-3, 1e-3, 0.1)},
+    "default": {},
+    "accurate": {"rot_reg": 1e-3, "reg_final": 3e-3},
 }
 
 
@@ -270,8 +283,8 @@ def tps_rpm(
     rad_init: float = 0.1,
     rad_final: float = 0.003,
     reg_init: float = 0.1,
-    reg_final: float = 3e-3,
-    rot_reg=1e-3,
+    reg_final: float = 1e-3,
+    rot_reg=(1e-4, 1e-4, 0.1),
     outlier_prior: float = 0.1,
     n_sinkhorn: int = 10,
     density_prior: bool = True,
@@ -308,14 +321,14 @@ def tps_rpm(
     rad_init, rad_final : float, default 0.1, 0.003
         Correspondence length scale (temperature) ``r`` (m) at the first /
         last level, geometric in between.
-    reg_init, reg_final : float, default 0.1, 3e-3
+    reg_init, reg_final : float, default 0.1, 1e-3
         TPS bending coefficient lambda at the first / last level (sum-of-
         squares objective, see :meth:`TPS.fit`).
-    rot_reg : float or sequence of 3, default 1e-3
-        Per-axis penalty on ``B - I`` (rapprentice's value).  ``(1e-4, 1e-4,
-        0.1)`` pins the vertical row, which a thin object on a table hardly
-        determines, but then the towel drape's edges cannot rotate (see the
-        module docstring).
+    rot_reg : float or sequence of 3, default (1e-4, 1e-4, 0.1)
+        Per-axis penalty on ``B - I``; the default pins the vertical row, which
+        a thin object on a table cannot determine (with rapprentice's 1e-3 on
+        every axis, ``preset="accurate"``, the towel drape's edges fit better
+        but the heights of rendered clouds shrink; see the module docstring).
     outlier_prior : float, default 0.1
         Slack entry of the softassign (relative to the affinity 1 of a perfect
         match): with the Laplace kernel a pair farther apart than about
@@ -354,15 +367,16 @@ def tps_rpm(
         weights by them, so that clouds with different point counts are
         matched in proportion rather than partially (see the module docstring).
     rad_floor : float, default 1.0
-        Keep the temperature at least ``rad_floor`` times the median distance
-        from ``f(x_i)`` to its nearest target point (0 disables): when the two
-        clouds sample the object at different places, the last levels then do
-        not snap every source point onto one target point.
+        Keep the temperature at least ``rad_floor`` times by how much the
+        target's median nearest-neighbour spacing exceeds the source's (0
+        disables): when the target is sparser, the last levels then do not
+        snap the source points onto the few target points (no effect for
+        clouds of equal spacing).
 
-    preset : {"accurate", "normals"} or None, default None
+    preset : {"default", "accurate"} or None, default None
         Named parameter set (:data:`PRESETS`); its values replace the
         parameters whose value is the default (an argument set to anything
-        else wins).  ``None`` and ``"accurate"`` are the defaults.
+        else wins).  ``None`` and ``"default"`` are the defaults.
 
     Returns
     -------
@@ -438,10 +452,9 @@ def tps_rpm(
     xt = fx
     yt = gy
     log_prior = np.log(np.maximum(prior, 1e-300))
-    tree_y = cKDTree(y) if rad_floor > 0 else None
+    floor = rad_floor * max(0.0, _spacing(y) - _spacing(x)) if rad_floor > 0 else 0.0
     for it, (rad, reg) in enumerate(zip(rads, regs)):
-        if tree_y is not None:
-            rad = max(rad, rad_floor * float(np.median(tree_y.query(fx)[0])))
+        rad = max(rad, floor)
         # eq. (1) correspondence step: affinity exp(-dist / temperature), then softassign
         if kernel == "laplace":
             d = np.sqrt(_sqdist(fx, y), out=None)
