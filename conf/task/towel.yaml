@@ -11,13 +11,13 @@ stage: null              # null = the task's first stage
 params:
   width_m: 0.68
   height_m: 0.42
-  spacing_m: 0.03
+  spacing_m: 0.04
   areal_density_kg_m2: 0.9
   stiffness_factor: 0.85
   damping_stiffness: 0.1
   friction: 0.8
   self_collision: false
-  dt_s: 0.002
+  dt_s: 0.001
   solver_iterations: 20
   gripper_mass_kg: 6.5
   max_force_N: 50.0

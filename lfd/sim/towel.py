@@ -5,8 +5,7 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2b and 4)
 * ``p.resetSimulation(p.RESET_USE_DEFORMABLE_WORLD)`` before loading anything
   (the only world where cloth coverage is a meaningful, non-saturated metric).
 * A generated grid ``.obj`` of ``width_m`` x ``height_m`` (paper: 68 x 42,
-  76 x 45, 90 x 42 cm) at ``spacing_m`` = 3 cm (360 nodes for 68 x 42; finer
-  meshes are 4x slower, pitfall 13).
+  76 x 45, 90 x 42 cm) at ``spacing_m`` = 4 cm (198 nodes for 68 x 42).
 * Mass = ``areal_density_kg_m2`` (0.9 kg/m^2, a terry towel) x W x H.
 * Mass-spring model with bending springs, no NeoHookean; the elastic springs
   are integrated explicitly, so the stiffness is set from the stability rule
@@ -15,7 +14,17 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2b and 4)
   ``springDampingAllDirections`` 0, friction 0.8, collision margin = spacing/5,
   self-collision off by default (``self_collision``; the study measured a 15 %
   slow-down with it on).
-* ``dt_s`` = 2 ms (the deformable world needs >= 480 Hz).
+* ``dt_s`` = 1 ms (the deformable world needs >= 480 Hz).
+* **Tensile stiffness.** The stability rule ties the springs to the mesh and
+  the step, ``k = 0.85 m_node / dt^2`` (proportional to spacing^2 / dt^2), and
+  a real towel is nearly inextensible. At 3 cm and 2 ms (k = 152 N/m) the
+  cloth stretched an edge next to a pinch 2.0-2.5x under the 10-15 N that a
+  stiff arm exerts when it spreads a crumpled edge (measured on the teacher's
+  demos of seeds 0 and 4), which the divergence check rightly refuses. At
+  4 cm and 1 ms (k = 1.1 kN/m, 7x stiffer) the same demos stay below 1.5x and,
+  pulled harder, the towel slips out of the fingers at the grip limit (42 N)
+  first, as a real one would. The episode costs about the same (half the
+  nodes, twice the steps).
 * Floor: ``pybullet_data/plane.urdf``. (A ``GEOM_PLANE`` made with
   ``createCollisionShape`` makes a flat cloth bunch up on contact: measured
   here, a towel dropped 3 cm onto it piled up 16 cm high.)
@@ -87,13 +96,13 @@ TOWEL_SCHEMA = demo_schema("towel", "(towel only)")
 TOWEL_DEFAULTS: dict = {
     "width_m": 0.68,
     "height_m": 0.42,
-    "spacing_m": 0.03,
+    "spacing_m": 0.04,
     "areal_density_kg_m2": 0.9,
     "stiffness_factor": 0.85,  # k = factor * m_node / dt^2
     "damping_stiffness": 0.1,
     "friction": 0.8,
     "self_collision": False,
-    "dt_s": 2e-3,
+    "dt_s": 1e-3,
     "solver_iterations": 20,
     **ROBOT_DEFAULTS,
     "crumple": True,
