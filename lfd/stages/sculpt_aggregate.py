@@ -169,7 +169,7 @@ def _load_claimset():
     return load_claims(CONF_DIR / CLAIMS_FILE)
 
 
-def _execution_figure(study_dir: Path, cfg, c, medium: str, variants, s0: int, plan_index: int, aligned_path: str, title: str):
+def _execution_figure(cfg, medium: str, variants, s0: int, plan_index: int, aligned_path: str, title: str):
     """Figs. 4-6 look-alike of one plan (seed s0) or None when every variant diverged."""
     from ..experiments.sculpt_generalize import Execution, Plan
     from ..plots.sculpt import plot_generalization
@@ -240,7 +240,7 @@ def aggregate_generalize(cfg: DictConfig, c: LfdConfig) -> Path:
             ptab = pd.DataFrame({k: v for k, v in paper.items()}, index=["E_n", "E_p"])
             lines += ["", "## Paper", "", ptab.rename_axis("error").to_markdown(floatfmt=".4g")]
         files += [study_dir / f"{name}.csv"]
-        fig = _execution_figure(study_dir, cfg, c, media[0], c.study.variants, int(c.study.seeds[0]), 0, aggregate_aligned_paths(cfg)[0],
+        fig = _execution_figure(cfg, media[0], c.study.variants, int(c.study.seeds[0]), 0, aggregate_aligned_paths(cfg)[0],
                                 f"{c.study.paper}: {c.study.name} (seed {c.study.seeds[0]})")
         if fig is not None:
             main_fig = save_figure(fig, study_dir / f"{name}_fig.png")
@@ -385,7 +385,7 @@ def aggregate_media(cfg: DictConfig, c: LfdConfig) -> Path:
         lines += [pd.concat(tabs).rename_axis("medium: error").to_markdown()]
         for m in media:
             i = next(k for k, g in enumerate(grid) if np.allclose(g, (sn, sp)))
-            fig = _execution_figure(study_dir, cfg, c, m, c.study.variants, s0, i, aligned[m], f"{tname} in {m} (seed {s0})")
+            fig = _execution_figure(cfg, m, c.study.variants, s0, i, aligned[m], f"{tname} in {m} (seed {s0})")
             if fig is not None:
                 files.append(save_figure(fig, study_dir / f"{_file_part(tname)}_{m}_fig.png"))
         if tname in paper:
