@@ -98,16 +98,19 @@ def main() -> None:
     if args.before:
         tree = _worktree(args.before)
         print(f"before: {args.before} ({tree}); after: the working tree. Cases alternate before/after.")
-        print(f"{'task':<11}{'params':<48}{'steps/s before':>15}{'after':>8}{'ratio':>7}  metric before -> after "
-              "(old world | new world)")
+        print("speed = simulated s per wall s of the teacher's episode (the worlds' time steps may differ)")
+        print(f"{'task':<11}{'params':<40}{'steps/s before':>15}{'after':>7}{'speed before':>13}{'after':>7}{'ratio':>7}"
+              "  metric before -> after (old world | new world)")
         rows = []
         for c in cases:
             b = run_case_in(tree, list(c))
             a = run_case_in(REPO, list(c))
-            ratio = a["steps_per_s"] / max(b["steps_per_s"], 1e-9)
+            sb = b["sim_s"] / max(b["episode_wall_s"], 1e-9)
+            sa = a["sim_s"] / max(a["episode_wall_s"], 1e-9)
+            ratio = sa / sb
             rows.append({"before": b, "after": a, "ratio": ratio})
-            print(f"{c[0]:<11}{json.dumps(c[1]):<48}{b['steps_per_s']:>15}{a['steps_per_s']:>8}{ratio:>7.2f}  "
-                  f"{c[2]} {b['before']} -> {b['after']} | {a['before']} -> {a['after']}", flush=True)
+            print(f"{c[0]:<11}{json.dumps(c[1]):<40}{b['steps_per_s']:>15}{a['steps_per_s']:>7}{sb:>13.3f}{sa:>7.3f}"
+                  f"{ratio:>7.2f}  {c[2]} {b['before']} -> {b['after']} | {a['before']} -> {a['after']}", flush=True)
         if args.json:
             with open(args.json, "w") as fh:
                 json.dump(rows, fh, indent=2)
