@@ -84,7 +84,8 @@ from lfd.sim.pybullet_util import SimulationDiverged, as_gain_matrix, quat_error
 
 __all__ = ["FloatingGrippers", "PandaArms", "PandaTaskSpace", "GRAVITY", "PANDA_CARTESIAN_MASS_KG",
            "PANDA_MAX_FORCE_N", "GRIP_SLIP_FORCE_N", "SLIP_DISTANCE_M", "DEFAULT_KP_N_M", "DEFAULT_KV_N_S_M",
-           "critical_damping", "panda_cartesian_inertia", "panda_force_limit", "Slip", "ROBOT_DEFAULTS"]
+           "critical_damping", "panda_cartesian_inertia", "panda_force_limit", "Slip", "ROBOT_DEFAULTS",
+           "ROBOT_RANGES"]
 
 GRAVITY = 9.81
 #: Translational Cartesian inertia of the Panda at the studies' start poses (kg); see the module docstring.
@@ -108,6 +109,15 @@ def critical_damping(Kp: float, mass_kg: float, ratio: float = 1.0) -> float:
 
 #: The robot's default damping (N s/m): critical for the default stiffness and the arm's mass.
 DEFAULT_KV_N_S_M = round(critical_damping(DEFAULT_KP_N_M, PANDA_CARTESIAN_MASS_KG), 1)
+
+#: Physical range of the robot's parameters (task.params keys): key -> (low, high), SI units.
+ROBOT_RANGES: dict = {
+    "gripper_mass_kg": (0.05, 50.0),
+    "max_force_N": (1.0, 500.0),
+    "grip_force_limit_N": (1.0, 500.0),
+    "default_Kp_N_m": (1.0, 1e4),
+    "default_Kv_N_s_m": (0.0, 2e3),
+}
 
 #: Robot parameters shared by every PyBullet world (task.params keys); SI units.
 ROBOT_DEFAULTS: dict = {
@@ -157,6 +167,17 @@ class _Grasp:
     link: int
     local_pos: tuple = (0.0, 0.0, 0.0)
     kind: str = "p2p"  # "p2p": force-limited constraint; "anchor": soft-body anchors (force checked)
+
+
+def _grasp_gap(cid: int, g: _Grasp, finger_pos: np.ndarray) -> float:
+    """Distance (m) between a constraint grasp's point on the object and the fingers at ``finger_pos``."""
+    if g.link < 0:
+        x, q = p.getBasePositionAndOrientation(g.body, physicsClientId=cid)
+    else:
+        ls = p.getLinkState(g.body, g.link, physicsClientId=cid)
+        x, q = ls[4], ls[5]
+    R = np.asarray(p.getMatrixFromQuaternion(q)).reshape(3, 3)
+    return float(np.linalg.norm(np.asarray(x) + R @ np.asarray(g.local_pos) - finger_pos))
 
 
 class FloatingGrippers:
@@ -315,14 +336,7 @@ class FloatingGrippers:
                 continue
             if pos is None:
                 pos, _ = self.ee_pose()
-            if g.link < 0:
-                x, q = p.getBasePositionAndOrientation(g.body, physicsClientId=self.cid)
-            else:
-                ls = p.getLinkState(g.body, g.link, physicsClientId=self.cid)
-                x, q = ls[4], ls[5]
-            R = np.asarray(p.getMatrixFromQuaternion(q)).reshape(3, 3)
-            gap = float(np.linalg.norm(np.asarray(x) + R @ np.asarray(g.local_pos) - pos[k]))
-            if gap > SLIP_DISTANCE_M:
+            if _grasp_gap(self.cid, g, pos[k]) > SLIP_DISTANCE_M:
                 f = float(np.linalg.norm(p.getConstraintState(g.cid, physicsClientId=self.cid)[:3])) \
                     if self._multibody else self.grip_limit
                 self.slips.append(Slip(k, self.steps, max(f, 0.0)))
@@ -563,13 +577,7 @@ class PandaArms:
                 continue
             if pos is None:
                 pos, _ = self.ee_pose()
-            if g.link < 0:
-                x, q = p.getBasePositionAndOrientation(g.body, physicsClientId=self.cid)
-            else:
-                ls = p.getLinkState(g.body, g.link, physicsClientId=self.cid)
-                x, q = ls[4], ls[5]
-            R = np.asarray(p.getMatrixFromQuaternion(q)).reshape(3, 3)
-            if float(np.linalg.norm(np.asarray(x) + R @ np.asarray(g.local_pos) - pos[k])) > SLIP_DISTANCE_M:
+            if _grasp_gap(self.cid, g, pos[k]) > SLIP_DISTANCE_M:
                 f = float(np.linalg.norm(p.getConstraintState(g.cid, physicsClientId=self.cid)[:3]))
                 self.slips.append(Slip(k, self.steps, f))
                 out.append(k)

@@ -88,7 +88,7 @@ import numpy as np
 import pybullet as p
 
 from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk, render_cloud, smooth_noise
-from lfd.sim.robot import ROBOT_DEFAULTS, FloatingGrippers, critical_damping
+from lfd.sim.robot import ROBOT_DEFAULTS, ROBOT_RANGES, FloatingGrippers, critical_damping
 from lfd.sim.world import ControllerPlan, World, check_ranges, demo_schema
 
 log = logging.getLogger(__name__)
@@ -145,11 +145,7 @@ ROPE_RANGES: dict = {
     "dt_s": (1e-4, 2e-3),
     "substeps": (1, 16),
     "solver_iterations": (1, 500),
-    "gripper_mass_kg": (0.05, 50.0),
-    "max_force_N": (1.0, 500.0),
-    "grip_force_limit_N": (1.0, 500.0),
-    "default_Kp_N_m": (1.0, 1e4),
-    "default_Kv_N_s_m": (0.0, 2e3),
+    **ROBOT_RANGES,
     "knot_scale_m": (0.01, 0.1),
     "camera_height_m": (0.3, 3.0),
 }

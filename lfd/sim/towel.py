@@ -83,7 +83,7 @@ import pybullet as p
 import pybullet_data
 
 from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk, render_cloud, smooth_noise
-from lfd.sim.robot import ROBOT_DEFAULTS, FloatingGrippers, critical_damping
+from lfd.sim.robot import ROBOT_DEFAULTS, ROBOT_RANGES, FloatingGrippers, critical_damping
 from lfd.sim.world import ControllerPlan, World, check_params, check_ranges, demo_schema
 
 __all__ = ["TOWEL_DEFAULTS", "TOWEL_TEACHER_DEFAULTS", "TowelWorld", "towel_teacher_plan", "towel_fold_plan",
@@ -126,11 +126,7 @@ TOWEL_RANGES: dict = {
     "spacing_m": (0.01, 0.1),
     "areal_density_kg_m2": (0.05, 3.0),
     "dt_s": (2e-4, 2.5e-3),
-    "gripper_mass_kg": (0.05, 50.0),
-    "max_force_N": (1.0, 500.0),
-    "grip_force_limit_N": (1.0, 500.0),
-    "default_Kp_N_m": (1.0, 1e4),
-    "default_Kv_N_s_m": (0.0, 2e3),
+    **ROBOT_RANGES,
     "drop_sphere_height_m": (0.05, 2.0),
 }
 

@@ -58,7 +58,7 @@ import numpy as np
 import pybullet as p
 
 from lfd.sim.pybullet_util import SimulationDiverged, connect, min_jerk, smooth_noise
-from lfd.sim.robot import GRAVITY, ROBOT_DEFAULTS, FloatingGrippers, PandaArms, PandaTaskSpace, _Grasp, critical_damping
+from lfd.sim.robot import GRAVITY, ROBOT_DEFAULTS, ROBOT_RANGES, FloatingGrippers, PandaArms, PandaTaskSpace, _Grasp, critical_damping
 from lfd.sim.world import ControllerPlan, World, check_params, check_ranges, demo_schema
 
 __all__ = ["BOARD_DEFAULTS", "BOARD_TEACHER_DEFAULTS", "WhiteboardWorld", "EraserArm", "whiteboard_teacher_plan",
@@ -94,11 +94,7 @@ BOARD_RANGES: dict = {
     "eraser_size_m": (0.01, 0.3),
     "eraser_mass_kg": (0.01, 2.0),
     "dt_s": (1e-4, 2e-3),
-    "gripper_mass_kg": (0.05, 50.0),
-    "max_force_N": (1.0, 500.0),
-    "grip_force_limit_N": (1.0, 500.0),
-    "default_Kp_N_m": (1.0, 1e4),
-    "default_Kv_N_s_m": (0.0, 2e3),
+    **ROBOT_RANGES,
 }
 
 #: Teacher parameters: position-driven approach, then a boustrophedon over the
