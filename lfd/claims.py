@@ -60,6 +60,15 @@ METRICS = ("E_n", "E_p")
 DIRECTIONS = ("both", "normal", "parallel")
 
 
+def _check_numbers(obj, section: str, keys, allow_zero: bool) -> None:
+    """Each of ``keys`` of ``obj`` must be a finite number > 0 (>= 0 with ``allow_zero``)."""
+    for k in keys:
+        v = getattr(obj, k)
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        if not (ok and (v >= 0 if allow_zero else v > 0)):
+            raise ValueError(f"claims file: {section}.{k} must be a number {'>=' if allow_zero else '>'} 0, got {v!r}")
+
+
 @dataclass(frozen=True)
 class OutcomeTolerance:
     """Largest deviation from the plan, as a fraction of the plan's range, of a successful execution."""
@@ -68,10 +77,7 @@ class OutcomeTolerance:
     parallel_tol: float = 0.10
 
     def __post_init__(self):
-        for k in ("depth_tol", "parallel_tol"):
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ValueError(f"claims file: outcome.{k} must be a number > 0, got {v!r}")
+        _check_numbers(self, "outcome", ("depth_tol", "parallel_tol"), allow_zero=False)
 
 
 @dataclass(frozen=True)
@@ -82,10 +88,7 @@ class SimilarTolerance:
     z: float = 2.0
 
     def __post_init__(self):
-        for k in ("rtol", "z"):
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
-                raise ValueError(f"claims file: similar.{k} must be a number >= 0, got {v!r}")
+        _check_numbers(self, "similar", ("rtol", "z"), allow_zero=True)
 
 
 @dataclass(frozen=True)

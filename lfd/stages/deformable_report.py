@@ -289,8 +289,12 @@ def _slip_lines(df: pd.DataFrame, variants: list[str], n_seeds: int) -> list[str
     tab = pd.DataFrame(cells).T
     cols = [_variant_label(v, swept=_swept_keys(variants)) for v in variants]
     tab = tab[[c for c in cols if c in tab.columns]]
+    n_slip = int((df.slipped > 0).sum())
+    n_div = int((df.status != "ok").sum()) if "status" in df else 0
+    total = (f"In all: {len(df)} stage-cells of {df.groupby(['scene', 'variant', 'seed']).ngroups} cells, "
+             f"{n_div} diverged, {n_slip} in which an object slipped out of a gripper.")
     return ["", "## Slips and stalls (cells of each method; largest stall time of an arm)", "",
-            tab.rename_axis("scene").to_markdown()]
+            tab.rename_axis("scene").to_markdown(), "", total]
 
 
 def _initial_lines(df: pd.DataFrame, metrics, variants: list[str]) -> list[str]:
