@@ -84,7 +84,10 @@ def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
         cell = "results/sculpt_table1/method=lr,seed=0/table1.csv"
         assert (remote / cell).read_bytes() == (local / cell).read_bytes()
         # the MLflow runs went to the server, one finished run for the cell
-        body = {"experiment_ids": ["1", "2", "3", "4", "5", "6"], "filter": "tags.`lfd.cell` = 'method=lr,seed=0'", "max_results": 50}
+        # looked up by the study's experiment name (ids depend on how many studies the store holds)
+        exp = get_json(uri + "/api/2.0/mlflow/experiments/get-by-name?experiment_name=sculpt_table1", timeout=30)
+        body = {"experiment_ids": [exp["experiment"]["experiment_id"]],
+                "filter": "tags.`lfd.cell` = 'method=lr,seed=0'", "max_results": 50}
         runs = get_json(uri + "/api/2.0/mlflow/runs/search", body, timeout=30).get("runs", [])
         assert [r["info"]["status"] for r in runs] == ["FINISHED"]
         metrics = {m["key"]: m["value"] for m in runs[0]["data"]["metrics"]}
