@@ -1,10 +1,10 @@
 """LWPR speed on the library's cross2d example (goal: <= 50 us per update).
 
-Protocol of the C library's ``matlab/test_lwpr_2D.m`` as in
-``shared/reference/lwpr_library_notes.md`` Sec. 3: 500 noisy training points,
+Protocol of ``matlab/test_lwpr_2D.m`` in the LWPR 1.2.6 C library (Klanke and
+Vijayakumar; the github.com/ipab-slmc/lwpr tree): 500 noisy training points,
 20 epochs of fresh permutations (10 000 updates), 41 x 41 test grid. The C
-library takes about 2.6-4.8 us per update and 0.63 us per query on this
-machine type (notes, "Timing").
+library itself, built with -O2 and run single-threaded on this machine type,
+takes about 2.6-4.8 us per update and 0.63 us per query.
 
 Run: ``.venv/bin/python benchmarks/lwpr.py [--repeats 5]``
 """

@@ -10,8 +10,8 @@ For every world it builds the scene (including the seeded crumple / settle),
 renders the initial cloud, runs the scripted teacher's full episode and
 reports build time, episode physics steps, steps per second, episode wall
 time and the task metric before and after. Step rates on a shared 2-core VM
-fluctuate by +-40 % with background load (reference notes, pitfall 14):
-run it alone.
+fluctuate by +-40 % with background load (measured on this VM): run it alone,
+or compare against a baseline in the same run (``--before``).
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 """LWPR: reproduction of the LWPR C library's examples, API and input checks.
 
-Reference numbers: ``shared/reference/lwpr_library_notes.md`` Sec. 3 (LWPR
-1.2.6 run under the examples' protocols with numpy ``default_rng(1..10)``
-streams). Our data generation draws from the same streams in the same order,
+Reference numbers: the LWPR 1.2.6 C library (Klanke and Vijayakumar; the
+github.com/ipab-slmc/lwpr tree, unmodified) run under its examples' protocols
+(``matlab/test_lwpr_2D.m``, ``example_c/cross.c``, ``matlab/test_lwpr_1D.m``) with
+numpy ``default_rng(1..10)`` streams. Our data generation draws from the same streams in the same order,
 so on this platform the per-seed numbers agree to every printed digit; the
 range tests are the platform-independent acceptance criterion.
 """

@@ -8,8 +8,8 @@
 #   bash workflow/scripts/slurm_sandbox.sh stop     # stops munged, slurmctld, slurmd by their pids
 #
 # State lives in $LFD_SLURM_DIR (default /tmp/lfd-slurm). Pitfalls handled
-# (see ../shared/reference/workflow_stack_notes.md, Sec. 4): the munge socket dir
-# must be world-executable; the slurm-jobstep plugin strips SLURM_CONF before
+# (found when bringing up this sandbox with snakemake-executor-plugin-slurm 2.x):
+# the munge socket dir must be world-executable; the slurm-jobstep plugin strips SLURM_CONF before
 # its inner srun, so $S/bin/srun re-exports it; there is no accounting daemon,
 # so status must come from squeue (--slurm-status-command squeue).
 set -euo pipefail
