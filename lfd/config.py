@@ -31,7 +31,18 @@ __all__ = [
     "DEFAULT_MEDIUM",
 ]
 
-CONF_DIR = Path(__file__).resolve().parents[1] / "conf"
+def _conf_dir() -> Path:
+    """The Hydra config tree: the wheel's copy (``lfd/conf``, package data) once installed,
+    else the source tree's top-level ``conf/`` (a checkout or an editable install)."""
+    from importlib.resources import files
+
+    packaged = files("lfd") / "conf"
+    if packaged.is_dir():
+        return Path(str(packaged))
+    return Path(__file__).resolve().parents[1] / "conf"
+
+
+CONF_DIR = _conf_dir()
 
 
 def _positive(key: str, value, allow_zero: bool = False):

@@ -49,6 +49,10 @@ def targets() -> list[Path]:
     return [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 
 
+def _shown(page: Path) -> str:
+    return os.path.relpath(page, REPO)
+
+
 def _ignored(path: Path) -> bool:
     """Whether a path lies in the git-ignored results/ (absent on a fresh clone)."""
     path = Path(os.path.normpath(path))
@@ -132,7 +136,7 @@ def update(page: Path, missing: list[str]) -> tuple[str, str, int]:
             paths = m.group("arg").split()
         absent = [p for p in paths if not (REPO / p).exists()]
         if absent:
-            missing.extend(f"{p} (for {page.relative_to(REPO)})" for p in absent)
+            missing.extend(f"{p} (for {_shown(page)})" for p in absent)
             return m.group(0)
         if m.group("kind") == "file":
             body = render(REPO / paths[0], page)
@@ -160,12 +164,12 @@ def main(argv=None) -> int:
         stale.append(page)
         if not args.check:
             page.write_text(new)
-            print(f"update_readme: {page.relative_to(REPO)} updated ({n} block(s))")
+            print(f"update_readme: {_shown(page)} updated ({n} block(s))")
     for p in missing:
         print(f"update_readme: {p} does not exist yet (run the workflow first); block left as is", file=sys.stderr)
     if args.check:
         for page in stale:
-            print(f"update_readme: {page.relative_to(REPO)} is not up to date (run `make readme`)", file=sys.stderr)
+            print(f"update_readme: {_shown(page)} is not up to date (run `make readme`)", file=sys.stderr)
         return 1 if stale else 0
     if not stale:
         print(f"update_readme: {len(pages)} page(s) already up to date")
