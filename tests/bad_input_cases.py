@@ -1,8 +1,8 @@
 """Wrong inputs a user can make, and the message each gives.
 
 One list, used twice: ``tests/test_bad_input.py`` asserts every message, and
-``workflow/scripts/bad_input_table.py`` renders the README table from the
-same cases (the messages are never typed into the README by hand).
+``workflow/scripts/bad_input_table.py`` renders the table of docs/bad_input.md from the
+same cases (the messages are never typed into the docs by hand).
 """
 
 from __future__ import annotations

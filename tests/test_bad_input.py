@@ -1,4 +1,4 @@
-"""Every wrong input of the README's bad-input table gives its message."""
+"""Every wrong input of the bad-input table (docs/bad_input.md) gives its message."""
 
 import pytest
 
