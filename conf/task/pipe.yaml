@@ -26,7 +26,7 @@ params:
   default_Kv_N_s_m: 197.5
   max_stretch_ratio: 1.2
   settle_s: 0.5
-  mode: "floating"
+  mode: "panda"               # or "floating": task-space floating grippers with the Panda's Cartesian inertia
   camera_height_m: 1.0
   image_width: 320
   image_height: 240

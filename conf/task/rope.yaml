@@ -28,8 +28,9 @@ params:
   max_stretch_ratio: 1.2
   knot_scale_m: 0.03
   knot_height_m: 0.012
+  layout_length_m: 1.3
   settle_s: 0.5
-  mode: "floating"
+  mode: "panda"               # or "floating": task-space floating grippers with the Panda's Cartesian inertia
   camera_height_m: 1.0
   image_width: 320
   image_height: 240

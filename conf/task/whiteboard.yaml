@@ -26,7 +26,7 @@ params:
   wear_every: 5
   dt_s: 0.001
   solver_iterations: 20
-  mode: "floating"            # or "panda": the eraser held by a Franka Panda under joint torque control
+  mode: "panda"               # or "floating": a floating gripper holding the eraser
   reach_s: 1.0
   pass_speed_m_s: 0.15
   pass_overlap: 0.25
@@ -37,4 +37,5 @@ params:
   speed_jitter: 0.15
   force_jitter: 0.15
   noise_m: 0.003
+  offset_m: 0.005
   record_dt_s: 0.01

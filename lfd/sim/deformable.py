@@ -19,11 +19,15 @@ task            stages           world / teacher
 SI units; see the task modules for their meaning) plus ``record_dt_s``, the
 sampling period of the recorded demos.
 
-Robot modes (``mode``): ``"floating"`` (task-space floating grippers, the
-studies' default) and ``"panda"`` (7-DOF Pandas under joint torque control
-driven through the same ``step(q_des, qd_des, u_ff, Kp, Kv)`` interface by
-:class:`lfd.sim.robot.PandaTaskSpace`: two arms for the rope, pipe and towel,
-one holding the eraser on the whiteboard; see each task module).
+Robot modes (``mode``): ``"panda"`` (7-DOF Franka Pandas under joint torque
+control: two arms for the rope, pipe and towel, one holding the eraser on the
+whiteboard; the studies' default in ``conf/task/*.yaml``, as the paper ran its
+PR2's arms) and ``"floating"`` (task-space floating grippers with the Panda's
+Cartesian inertia, the option). The teachers drive either robot through the
+same ``step(q_des, qd_des, u_ff, Kp, Kv)`` interface (on the Pandas by
+:class:`lfd.sim.robot.PandaTaskSpace`, a person teleoperating the arms);
+:func:`run_episode` executes a learned plan on the Pandas in joint space
+(paper 001, Sec. VI-D, :mod:`lfd.sim.joint_execution`).
 """
 
 from __future__ import annotations
@@ -278,7 +282,7 @@ def _fmt(m: dict) -> str:
 
 def run_episode(task: str, params: dict | None, seed: int, controller_plan: ControllerPlan | dict,
                 stage: str | None = None, return_recording: bool = False,
-                joint_space: bool = False, return_images: bool = False) -> dict[str, Any]:
+                joint_space: bool | None = None, return_images: bool = False) -> dict[str, Any]:
     """Execute a (learned) plan in scene ``seed`` and return the task metrics.
 
     The scene is rebuilt exactly as :func:`scene_cloud` / :func:`synthesize`
@@ -301,12 +305,14 @@ def run_episode(task: str, params: dict | None, seed: int, controller_plan: Cont
     return_images : bool
         Also return top-down RGB renders (TinyRenderer) of the scene before and
         after the plan under ``"images"`` (``{"before", "after"}``, (H, W, 3) uint8).
-    joint_space : bool
+    joint_space : bool, optional
         Execute by joint-space variable impedance (paper 001, Sec. VI-D:
         IK-optimised joint trajectory, ``Kθ = Jᵀ K J + Kθ,pd``; see
         :func:`lfd.sim.joint_execution.execute_joint_plan`) instead of the
-        task-space controller. Needs the Panda arms (``mode: panda``, rope and
-        pipe); other worlds raise ``ValueError``.
+        task-space controller. Needs the Panda arms (``mode: panda``);
+        ``True`` on floating grippers raises ``ValueError``. Default (None):
+        joint space on the Pandas (the paper's execution), task space on the
+        floating grippers.
 
     Returns
     -------
@@ -323,8 +329,10 @@ def run_episode(task: str, params: dict | None, seed: int, controller_plan: Cont
     plan = controller_plan if isinstance(controller_plan, ControllerPlan) else ControllerPlan.from_dict(
         dict(controller_plan))
     world_p, _, common = split_params(task, params)
+    mode = {**_spec(task).world_defaults, **world_p}.get("mode", "floating")
+    if joint_space is None:
+        joint_space = mode == "panda"
     if joint_space:
-        mode = {**_spec(task).world_defaults, **world_p}.get("mode", "floating")
         if mode != "panda":
             raise ValueError(f"run_episode(joint_space=True) needs the Panda arms: set params mode: panda for task "
                              f"{task!r} (got mode: {mode}; only tasks with a 'mode' parameter support it)")
@@ -345,6 +353,7 @@ def run_episode(task: str, params: dict | None, seed: int, controller_plan: Cont
     out.update({f"initial_{k}": v for k, v in before.items()})
     out["wall_s"] = info["wall_s"]
     out["steps_per_s"] = info["steps_per_s"]
+    out["joint_space"] = float(bool(joint_space))
     if return_recording:
         out["recording"] = ch
     return out

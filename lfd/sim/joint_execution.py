@@ -550,7 +550,7 @@ def execute_joint_plan(world: World, plan: ControllerPlan, record_every: int = 1
         thd = wa * jp.thetad[a] + wb * jp.thetad[b]
         Kp = wa * jp.Kp_theta[a] + wb * jp.Kp_theta[b]
         Kv = wa * jp.Kv_theta[a] + wb * jp.Kv_theta[b]
-        f = P.force_N[i]
+        f = P.force_N[i] + arms.support_force_N  # a held payload's weight is part of the arm's model
         if np.any(f):
             q, _ = arms.joint_state()
             for k in range(n):

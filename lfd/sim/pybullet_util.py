@@ -226,7 +226,7 @@ def render_cloud(cid: int, cam: Camera, object_ids: Iterable[int], voxel_m: floa
     """
     pc = _pointcloud_module()
     zbuf, seg = render_depth(cid, cam)
-    mask = pc.segment_by_mask(seg, list(object_ids))  # body id = seg & (2**24 - 1) (pitfall 12)
+    mask = pc.segment_by_mask(seg, list(object_ids))  # body id = seg & (2**24 - 1): PyBullet packs the link index above bit 24
     depth_m = pc.linearize_depth(zbuf, cam.near, cam.far)
     K = pc.intrinsics_from_fov(cam.width, cam.height, cam.fov_deg)
     ext = pc.view_matrix_to_extrinsic(np.asarray(cam.view(), float))

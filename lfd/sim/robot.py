@@ -424,7 +424,8 @@ class PandaArms:
     acceleration. Task-space feed-forward forces are mapped by the Jacobian
     transpose, ``u_ff = J^T f`` (paper 001, Sec. VI-D), see :meth:`jacobian`.
     End-effector wrenches are estimated from the applied torques without the
-    gravity term as ``w = J^{+T} tau`` (the paper's PR2 method).
+    gravity and inertial terms as ``w = J^{+T} tau_ext`` (the paper's PR2
+    method, see :meth:`ee_wrench`).
 
     Parameters
     ----------
@@ -484,6 +485,9 @@ class PandaArms:
         self.saturated_steps = np.zeros(self.n_arms, int)
         self.steps = 0
         self.slips: list[Slip] = []
+        self._qd_before: np.ndarray | None = None  # joint velocities at the start of the last step
+        #: force (n_arms, 3), N, the arm's model adds to every Cartesian command (a held payload's weight)
+        self.support_force_N = np.zeros((self.n_arms, 3))
 
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(q (n,7) rad, qd (n,7) rad/s)``."""
@@ -522,14 +526,44 @@ class PandaArms:
             pos[k], quat[k] = ls[4], ls[5]
         return pos, quat
 
+    def inertial_torque(self, k: int, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """``M(q) qdd + C(q, qd) qd`` (N m) of arm ``k``: the torque its own links take to move.
+
+        From ``calculateInverseDynamics`` (Featherstone's recursive Newton-Euler
+        on the URDF's inertias) minus the gravity term; fingers at rest.
+        """
+        b = self.ids[k]
+        fingers = [p.getJointState(b, j, physicsClientId=self.cid)[0] for j in (9, 10)]
+        qa = list(map(float, q)) + fingers
+        tau = p.calculateInverseDynamics(b, qa, list(map(float, qd)) + [0.0, 0.0],
+                                         list(map(float, qdd)) + [0.0, 0.0], physicsClientId=self.cid)
+        return np.asarray(tau[:7]) - self.gravity(k, q)
+
     def ee_wrench(self) -> tuple[np.ndarray, np.ndarray]:
-        """End-effector force (N) and torque (N m) from the last motor torques minus gravity."""
-        q, _ = self.joint_state()
+        """Wrench the fingertips exert on the environment, estimated from the joint torques (paper 001, Sec. VII).
+
+        The paper records forces from the PR2's joint torques; here the same
+        estimate is made from the motor torques of the last step, with the arm's
+        own dynamics taken out::
+
+            τ_ext = τ_motor − g(q) − (M(q) q̈ + C(q, q̇) q̇),    w = J⁺ᵀ τ_ext
+
+        ``q̈`` is the joint acceleration over the last step, ``(q̇_now −
+        q̇_before) / dt``, and ``M q̈ + C q̇`` comes from the URDF's inertias
+        (:meth:`inertial_torque`). Without this term a fast reach records the
+        force that accelerates the arm's links as if it pushed on the object.
+        Before the first step the estimate is the torque estimate alone.
+        """
+        q, qd = self.joint_state()
         F = np.empty((self.n_arms, 3))
         M = np.empty((self.n_arms, 3))
         for k in range(self.n_arms):
             J = self.jacobian(k, q[k])
-            w = np.linalg.lstsq(J.T, self.last_tau[k], rcond=None)[0]
+            tau = self.last_tau[k]
+            if self._qd_before is not None:
+                qdd = (qd[k] - self._qd_before[k]) / self.dt
+                tau = tau - self.inertial_torque(k, q[k], qd[k], qdd)
+            w = np.linalg.lstsq(J.T, tau, rcond=None)[0]
             F[k], M[k] = w[:3], w[3:]
         return F, M
 
@@ -604,6 +638,7 @@ class PandaArms:
         self._Kp_max = max(self._Kp_max, float(np.abs(Kp).max()))
         self._Kv_max = max(self._Kv_max, float(np.abs(Kv).max()))
         q, qd = self.joint_state()
+        self._qd_before = qd
         self.steps += 1
         for k, b in enumerate(self.ids):
             tau = Kp[k] @ (q_des[k] - q[k]) + Kv[k] @ (qd_des[k] - qd[k]) + u_ff[k]

@@ -129,6 +129,7 @@ ROPE_DEFAULTS: dict = {
     "max_stretch_ratio": 1.2,
     "knot_scale_m": 0.03,  # trefoil unit; loop ~ 4.4 x this
     "knot_height_m": 0.012,  # crossing height amplitude
+    "layout_length_m": 1.3,  # the ends lie as on a rope of this length; extra length goes into the knot's loop
     "settle_s": 0.5,
     "mode": "floating",  # "floating" | "panda"
     "camera_height_m": 1.0,
@@ -147,6 +148,7 @@ ROPE_RANGES: dict = {
     "solver_iterations": (1, 500),
     **ROBOT_RANGES,
     "knot_scale_m": (0.01, 0.1),
+    "layout_length_m": (1.0, 3.0),
     "camera_height_m": (0.3, 3.0),
 }
 
@@ -222,16 +224,14 @@ def _bezier(P0, P1, P2, P3, n=120):
     return (1 - s) ** 3 * P0 + 3 * (1 - s) ** 2 * s * P1 + 3 * (1 - s) * s**2 * P2 + s**3 * P3
 
 
-def overhand_knot_curve(length_m: float, scale_m: float, height_m: float, rng: np.random.Generator | None = None,
-                        segment_m: float = 0.02) -> np.ndarray:
-    """Centre-line of a loose open overhand knot with straight tails, nodes (N+1, 3).
+def _knot_polyline(a: float, bend: float, drop: float, scale_m: float, height_m: float,
+                   scale_y_m: float | None = None) -> np.ndarray:
+    """Knot with its two curved tails (no straight tails), nodes (n, 3).
 
-    The knot is centred near the origin, the tails run along +x (first node)
-    and -x (last node) at ``y = -5 scale_m``; z is relative to the rope axis
-    (add the radius to lay it on a table). Resampled at ``segment_m``.
+    ``scale_m`` scales x (and y unless ``scale_y_m`` is given); the tails end
+    at ``(+-4.5 scale_m, -drop scale_y_m)`` and leave along +x / -x.
     """
-    rng = rng if rng is not None else np.random.default_rng(0)
-    a = 0.3 + rng.uniform(-0.05, 0.05)
+    sy = scale_m if scale_y_m is None else scale_y_m
     t = np.linspace(np.pi + a, 3 * np.pi - a, 600)
     K = np.stack([np.sin(t) + 2 * np.sin(2 * t), np.cos(t) - 2 * np.cos(2 * t), -np.sin(3 * t)], 1)
     Ts = K[0] - K[1]
@@ -240,20 +240,75 @@ def overhand_knot_curve(length_m: float, scale_m: float, height_m: float, rng: n
     Te = K[-1] - K[-2]
     Te[2] = 0
     Te /= np.linalg.norm(Te)
-    bend = 1.2 + rng.uniform(-0.2, 0.2)
-    drop = 5.0 + rng.uniform(-0.5, 0.5)
     As = _bezier(K[0], K[0] + bend * Ts, np.array([2.5, -drop, 0]), np.array([4.5, -drop, 0]))
     Ae = _bezier(K[-1], K[-1] + bend * Te, np.array([-2.5, -drop, 0]), np.array([-4.5, -drop, 0]))
     pts = np.vstack([As[::-1][:-1], K, Ae[1:]])
-    pts[:, :2] *= scale_m
+    pts[:, 0] *= scale_m
+    pts[:, 1] *= sy
     pts[:, 2] *= height_m
-    cur = np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()
-    ext = (length_m - cur) / 2
+    return pts
+
+
+def _arc_length(pts: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
+
+
+def overhand_knot_curve(length_m: float, scale_m: float, height_m: float, rng: np.random.Generator | None = None,
+                        segment_m: float = 0.02, layout_length_m: float | None = None) -> np.ndarray:
+    """Centre-line of a loose open overhand knot with straight tails, nodes (N+1, 3).
+
+    The knot is centred near the origin, the tails run along +x (first node)
+    and -x (last node) at ``y = -drop * scale_m`` (``drop`` ~ 5); z is relative
+    to the rope axis (add the radius to lay it on a table). Resampled at
+    ``segment_m``.
+
+    Longer ropes (paper 001, Sec. VII: the arms "must move further apart for
+    longer ropes"): with ``layout_length_m`` given, every rope keeps the
+    layout of the ends of a ``layout_length_m`` rope with a knot of
+    ``scale_m`` (the ends at the same places, the same end-to-end distance and
+    straight tails), and its extra length ``length_m - layout_length_m``
+    goes into the knot: the loop and the curved stretches that feed it
+    (the knot's slack) are stretched across the tails' direction (y) until
+    the rope has ``length_m``. Pulling the ends apart must then draw that
+    extra length out of the loop before the knot closes: the arms have to
+    move further apart than on the demo rope. (The knot cannot grow along the
+    tails at a fixed end layout: on a 1.3 m rope the straight tails are
+    only ~14 cm long.) ``layout_length_m=None`` keeps the knot at
+    ``scale_m`` and puts any extra length into straight tails.
+    """
+    rng = rng if rng is not None else np.random.default_rng(0)
+    a = 0.3 + rng.uniform(-0.05, 0.05)
+    bend = 1.2 + rng.uniform(-0.2, 0.2)
+    drop = 5.0 + rng.uniform(-0.5, 0.5)
+
+    def knot(sy):
+        return _knot_polyline(a, bend, drop, scale_m, height_m, sy)
+
+    ref_L = length_m if layout_length_m is None else float(layout_length_m)
+    pts0 = knot(scale_m)
+    ext = (ref_L - _arc_length(pts0)) / 2  # straight tail length, the same on every rope
     if ext < 2 * segment_m:
         raise ValueError(
-            f"rope length_m={length_m} is too short for a knot of knot_scale_m={scale_m} "
-            f"(the knot alone needs {cur:.3f} m); use a longer rope or a smaller knot"
-        )
+            f"rope length_m={ref_L} is too short for a knot of knot_scale_m={scale_m} "
+            f"(the knot alone needs {_arc_length(pts0):.3f} m); use a longer rope or a smaller knot")
+    sy = scale_m
+    if abs(length_m - ref_L) > 1e-9:
+        # solve arc(knot(sy)) + 2 ext = length_m for the knot's y scale (secant steps, ~1e-7 m)
+        f = lambda s: _arc_length(knot(s)) + 2 * ext - length_m  # noqa: E731
+        s0, s1 = scale_m, scale_m * length_m / ref_L
+        f0, f1 = f(s0), f(s1)
+        for _ in range(30):
+            if abs(f1) < 1e-7 or f1 == f0:
+                break
+            s0, s1, f0 = s1, s1 - f1 * (s1 - s0) / (f1 - f0), f1
+            f1 = f(s1)
+        sy = s1
+        if not (0.5 * scale_m <= sy <= 6.0 * scale_m) or abs(f1) > 1e-4:
+            raise ValueError(
+                f"rope length_m={length_m} with the end layout of a {ref_L} m rope needs a knot "
+                f"{sy / scale_m:.2f}x as tall, outside [0.5, 6]: use a length closer to layout_length_m={ref_L} m")
+    pts = knot(sy)
+    pts[:, 1] += drop * (sy - scale_m)  # the ends stay where the layout rope has them
     pts = np.vstack([pts[0] + [ext, 0, 0], pts, pts[-1] - [ext, 0, 0]])
     return resample_polyline(pts, segment_m)
 
@@ -372,7 +427,8 @@ class RopeWorld(World):
         if nodes is None:
             if build_knot:
                 nodes = overhand_knot_curve(prm["length_m"], prm["knot_scale_m"] * self.rng.uniform(0.9, 1.1),
-                                            prm["knot_height_m"], self.rng, self.L)
+                                            prm["knot_height_m"], self.rng, self.L,
+                                            layout_length_m=prm["layout_length_m"])
                 wob = smooth_noise(self.rng, np.linspace(0, 1, len(nodes)), 2, 0.003, max_freq_hz=2.0)
                 nodes[:, :2] += wob
                 yaw = self.rng.uniform(-0.15, 0.15)

@@ -110,6 +110,7 @@ BOARD_TEACHER_DEFAULTS: dict = {
     "speed_jitter": 0.15,
     "force_jitter": 0.15,
     "noise_m": 0.003,
+    "offset_m": 0.005,  # std of where the person places the wiping pattern (per demo, in x and y)
 }
 
 
@@ -173,6 +174,7 @@ class EraserArm(PandaTaskSpace):
     def __init__(self, cid, base, base_yaw, start_pos, dt_s, payload_kg):
         super().__init__(cid, [base], [base_yaw], [start_pos], dt_s)
         self._support = np.array([[0.0, 0.0, float(payload_kg) * GRAVITY]])
+        self.arms.support_force_N = self._support.copy()  # joint-space execution adds it too
 
     def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
         u = np.asarray(u_ff, float).reshape(1, 3) + self._support
@@ -303,6 +305,7 @@ class WhiteboardWorld(World):
 
 #: Range of the teacher's parameters (a person wiping a board).
 BOARD_TEACHER_RANGES: dict = {
+    "offset_m": (0.0, 0.05),
     "pass_speed_m_s": (0.01, 1.0),
     "press_force_N": (0.0, 40.0),
     "z_Kp_N_m": (0.0, 1e4),
@@ -311,11 +314,21 @@ BOARD_TEACHER_RANGES: dict = {
 
 def whiteboard_teacher_plan(world: WhiteboardWorld, seed: int, params: dict | None = None,
                             sample_dt: float = 0.01) -> ControllerPlan:
-    """Scripted eraser demonstrator (privileged: knows where the ink is).
+    """Scripted eraser demonstrator: one wiping pattern for every board, as a person wipes.
+
+    The pattern is the same on every board and in every demo: boustrophedon
+    passes along x over the area the marks are written in (``ink_region_m``
+    plus ``margin_m``), i.e. a fixed number of passes at a fixed spacing,
+    centred where the writing is (the centre of the ink's bounding box, what
+    a person sees) and placed by hand to within ``offset_m`` (std). Demos
+    differ only as a person's do: speed (``speed_jitter``), pressing force
+    (``force_jitter``), hand wobble (``noise_m``) and that placement. (A
+    pattern planned from each board's own ink made the demos disagree in the
+    number and place of their passes, and the learned in-plane gains
+    collapsed.)
 
     Stage 0 (position-driven): reach above the first pass and descend to the
-    board. Stage 1 (force-driven in z): boustrophedon passes along x over the
-    ink's bounding box, with the robot's default stiffness in the plane
+    board. Stage 1 (force-driven in z): the passes, with the robot's default stiffness in the plane
     (``default_Kp_N_m``), soft in z
     (``z_Kp_N_m``, target at the board surface) with a downward feed-forward
     force ``press_force_N``; then lift.
@@ -326,9 +339,12 @@ def whiteboard_teacher_plan(world: WhiteboardWorld, seed: int, params: dict | No
     kxy = float(world.params["default_Kp_N_m"])
     speed = tp["pass_speed_m_s"] * (1.0 + rng.uniform(-tp["speed_jitter"], tp["speed_jitter"]))
     fpress = tp["press_force_N"] * (1.0 + rng.uniform(-tp["force_jitter"], tp["force_jitter"]))
-    lo, hi = world.ink_bbox()
-    lo = lo - tp["margin_m"]
-    hi = hi + tp["margin_m"]
+    # one wiping pattern for every board: the written area (ink_region_m, where the marks are drawn)
+    # plus a margin, centred where the writing is, placed by hand to within offset_m
+    lo_i, hi_i = world.ink_bbox()
+    centre = (lo_i + hi_i) / 2 + rng.normal(0.0, tp["offset_m"], 2)
+    half = np.asarray(world.params["ink_region_m"], float) / 2 + tp["margin_m"]
+    lo, hi = centre - half, centre + half
     hx, hy, hz = world.eraser_half
     step_y = 2 * hy * (1.0 - tp["pass_overlap"])
     n_pass = max(1, int(math.ceil((hi[1] - lo[1] - 2 * hy) / step_y)) + 1)
@@ -374,4 +390,5 @@ def whiteboard_teacher_plan(world: WhiteboardWorld, seed: int, params: dict | No
     stage = (t >= t_erase0).astype(int)
     return ControllerPlan(t, pos[:, None], vel[:, None], force, Kp, Kv, grip, stage,
                           meta={"teacher": "whiteboard_erase", "speed_m_s": speed, "press_force_N": fpress,
-                                "n_passes": int(n_pass)})
+                                "n_passes": int(n_pass), "pass_y_m": [float(y) for y in ys],
+                                "pass_x_m": [float(x_a), float(x_b)]})
