@@ -49,8 +49,8 @@ Drive: the impedance force is integrated as stable PD (Tan, Liu and Turk,
 "Stable proportional-derivative controllers", IEEE CG&A 2011): the PD term is
 evaluated at the predicted next state, which for a point mass gives
 ``F = (I + Kv dt / m)⁻¹ [Kp (x_des - x - dt v) + Kv (v_des - v)] + u``, stable
-at any gain and time step (explicit PD on a light body is not; reference notes,
-pitfall 2). With the arm's mass ``Kv dt / m`` is below 0.05 for every gain
+at any gain and time step (explicit PD on a light body is not: its spectral
+radius exceeds 1 once ``Kv dt / m > 2``, see ``tests/test_rope_physics.py``). With the arm's mass ``Kv dt / m`` is below 0.05 for every gain
 of the studies, so the correction is a few percent.
 
 End-effector force/torque sensing follows the paper (Sec. VII: the PR2 computed
@@ -415,7 +415,7 @@ class PandaArms:
 
     Loaded from ``pybullet_data/franka_panda/panda.urdf`` with
     ``URDF_USE_INERTIA_FROM_FILE`` (without it PyBullet recomputes inertias from
-    the collision meshes and gravity compensation fails; reference notes 2f).
+    the collision meshes and gravity compensation fails; measured here).
     The default velocity motors are disabled, then every step applies::
 
         tau = Kp (q_des - q) + Kv (qd_des - qd) + u_ff + g(q)        (TORQUE_CONTROL)

@@ -1,7 +1,7 @@
 """Rope world: a capsule chain on a table with a loose overhand knot, tightened by pulling both ends.
 
-Model (reference notes ``pybullet_deformables.md``, Sec. 2a and 4; bulletsim's
-``CapsuleRope`` used by Lee et al.)
+Model (after bulletsim's ``CapsuleRope``, the rope Lee et al. used;
+PyBullet's constraint and multibody documentation)
 ----------------------------------------------------------------------------
 A 1 cm rope (radius 5 mm, Lee et al.'s ``ROPE_RADIUS``) as a chain of rigid
 capsules, one per ``segment_m`` = 2 cm, joined at their tips:
@@ -42,16 +42,23 @@ capsules, one per ``segment_m`` = 2 cm, joined at their tips:
   constraint at the end segment's outer tip that transmits at most the grip
   limit; pulled harder, the rope slips out of the fingers (recorded as
   ``slipped``, never as a failure).
-* ``mode="panda"``: the grippers are replaced by two Franka Pandas (bases
-  55 cm in front of the rope ends) under Cartesian impedance through joint
-  torques (:class:`lfd.sim.robot.PandaTaskSpace`), grasping at the
-  fingertips by the same force-limited p2p constraint.
+* ``mode="panda"`` (the studies' default, ``conf/task/rope.yaml``): two
+  Franka Pandas (bases 55 cm in front of the rope ends) grasping at the
+  fingertips by the same force-limited p2p constraint. The teacher drives
+  them by Cartesian impedance through joint torques
+  (:class:`lfd.sim.robot.PandaTaskSpace`, a person teleoperating the arms);
+  learned plans are executed in joint space (paper 001, Sec. VI-D,
+  :mod:`lfd.sim.joint_execution`). Forces are recorded from the joint
+  torques with the arms' own dynamics taken out
+  (:meth:`lfd.sim.robot.PandaArms.ee_wrench`).
+* ``mode="floating"``: the two floating hands described above.
 * Divergence (a bug in the world, never a result): a joint gap larger than
   ``(max_stretch_ratio - 1) * segment_m`` (ratio 1.2), NaN, or a body faster
   than 10 m/s raises :class:`~lfd.sim.pybullet_util.SimulationDiverged`.
 
-Physical range (:data:`ROPE_RANGES`): rope length 1.0-3.0 m (the knot alone
-takes about 1 m; the camera's 1 m height sees up to about 2.5 m), segment
+Physical range (:data:`ROPE_RANGES`): rope length 1.0-3.0 m (the knot and
+the curves feeding it take about 1 m; at 3 m the drawn-out knot spans 0.85
+m, inside the camera's 1.15 m), segment
 1-5 cm; other values are refused at once, naming the key.
 
 Initial state
@@ -64,6 +71,20 @@ scaled by ``knot_scale_m`` (loop size), with crossing heights of
 straight along +x / -x. The seed jitters the knot scale, the tails' bend, the
 placement (position and yaw) and adds a smooth in-plane wobble; the rope is
 then dropped and settles for ``settle_s``.
+
+Test ropes longer than the demonstration rope keep its layout of
+the ends (``layout_length_m`` = 1.3 m, the demo length of paper 001's Table
+I): the ends lie where they lie on the 1.3 m rope, with the same straight
+tails and end-to-end distance, and the extra length is in the knot, whose
+loop and the curved stretches feeding it are drawn out across the tails'
+direction (:func:`overhand_knot_curve`). Tightening a longer rope then needs
+the arms to pull that length out of the loop, i.e. to move further apart,
+which is the situation of the paper ("the arms must move further apart for
+longer ropes"); a kinematic replay of the warped demos stops short of it.
+The footprint along the tails stays that of the demo rope, so the camera
+(1 m above the rope's centre, 60 degrees vertical field of view: 1.5 x 1.15
+m on the table) sees the whole rope at every length of the studies, 1.2-2.5 m
+(``tests/test_paper_scenes.py``). Shorter ropes have shorter straight tails.
 
 Metrics (:func:`rope_metrics`, independent of the controller)
 -------------------------------------------------------------
@@ -273,8 +294,9 @@ def overhand_knot_curve(length_m: float, scale_m: float, height_m: float, rng: n
     extra length out of the loop before the knot closes: the arms have to
     move further apart than on the demo rope. (The knot cannot grow along the
     tails at a fixed end layout: on a 1.3 m rope the straight tails are
-    only ~14 cm long.) ``layout_length_m=None`` keeps the knot at
-    ``scale_m`` and puts any extra length into straight tails.
+    only ~14 cm long.) A rope shorter than ``layout_length_m``, and any
+    rope with ``layout_length_m=None``, keeps the knot at ``scale_m`` and
+    has straight tails of whatever length is left.
     """
     rng = rng if rng is not None else np.random.default_rng(0)
     a = 0.3 + rng.uniform(-0.05, 0.05)
@@ -284,7 +306,8 @@ def overhand_knot_curve(length_m: float, scale_m: float, height_m: float, rng: n
     def knot(sy):
         return _knot_polyline(a, bend, drop, scale_m, height_m, sy)
 
-    ref_L = length_m if layout_length_m is None else float(layout_length_m)
+    # a rope shorter than the layout rope has shorter straight tails (there is less rope to lay out)
+    ref_L = length_m if layout_length_m is None or length_m <= layout_length_m else float(layout_length_m)
     pts0 = knot(scale_m)
     ext = (ref_L - _arc_length(pts0)) / 2  # straight tail length, the same on every rope
     if ext < 2 * segment_m:

@@ -16,8 +16,8 @@ position loop makes the end-effector follow the solution of
 per direction (normal :math:`n` and parallel :math:`p`), so the physical
 carriage masses of a PyBullet prismatic model would only add an inner loop
 whose bandwidth we would have to invent. The medium is a force field either
-way (see ``reference/pybullet_deformables.md`` Sec. 2d, where the PyBullet
-version spends 60 % of its time in the same Python force field). A direct
+way (a PyBullet version of the device, profiled here, spent 60 % of its time in
+the same Python force field). A direct
 integrator is exact with respect to the paper's equation, deterministic and
 ~10x faster. Integration is semi-implicit (symplectic) Euler at
 ``dt = 1 ms``; with :math:`M = 40` kg every stiffness/damping ratio satisfies

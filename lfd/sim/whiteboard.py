@@ -1,6 +1,6 @@
 """Whiteboard world: seeded ink marks on a board, erased by an eraser pressed by a gripper.
 
-Model (reference notes ``pybullet_deformables.md``, Sec. 2c and 4)
+Model (a rigid eraser on a rigid board, ink as a texture worn by an Archard-like law)
 ----------------------------------------------------------------
 * Static board: a box whose top face is ``z = 0``, friction 0.4 (melamine on
   felt).
@@ -12,21 +12,24 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2c and 4)
   limited to ``max_force_N`` (50 N) and the force it feels is checked against
   the grip limit ``grip_force_limit_N`` (42 N; :mod:`lfd.sim.robot`): beyond
   it the eraser would slip in the hand, which is recorded as ``slipped``.
-* ``mode="panda"``: the eraser (same box, mass and friction) is held by one
-  Franka Panda (base 35 cm in front of the board's near edge, facing it)
+* ``mode="panda"`` (the studies' default, ``conf/task/whiteboard.yaml``):
+  the eraser (same box, mass and friction) is held by one Franka Panda (base
+  35 cm in front of the board's near edge, facing it), driven by the teacher
   under Cartesian impedance through joint torques
-  (:class:`lfd.sim.robot.PandaTaskSpace`), fixed to the fingertip centre by a
+  (:class:`lfd.sim.robot.PandaTaskSpace`) and by learned plans in joint space
+  (:mod:`lfd.sim.joint_execution`, which adds the same payload support), fixed to the fingertip centre by a
   ``JOINT_FIXED`` constraint whose ``maxForce`` is the grip limit (beyond it
   the eraser slips out and falls: ``slipped``), so the controlled point is
   again the eraser's centre. The arm's gravity compensation includes the
   eraser as its payload (like a Franka's configured end-effector load), and
-  the sensed force is the one the eraser exerts beyond its own weight, as in
-  the floating mode. The arm's links do not collide with the scene.
+  the sensed force, estimated from the joint torques with the arm's own
+  dynamics taken out (:meth:`lfd.sim.robot.PandaArms.ee_wrench`), is the one
+  the eraser exerts beyond its own weight, as in the floating mode. The arm's links do not collide with the scene.
 * ``dt_s`` = 1 ms, 20 solver iterations.
 * Ink: a ``ink_cell_m`` = 5 mm grid over the board holding an ink density in
   [0, 1]. Marks are seeded strokes (lines, zig-zags, scribbles) of
   ``stroke_width_m`` = 1 cm.
-* Wear (phenomenological Archard-like law, reference 2c): every
+* Wear (phenomenological Archard-like law): every
   ``wear_every`` = 5 steps the normal force ``Fn`` is summed over the
   eraser-board contact points; if ``Fn > wear_threshold_N`` (2 N) the ink in
   the eraser's footprint (oriented rectangle from its pose) decays as
