@@ -175,12 +175,12 @@ def test_fit_equals_partial_fit_epochs():
 
 def test_fit_resets_and_is_deterministic():
     X, y = _data1d()
-    m = LWPR(n_epochs=4, seed=5)
+    m = LWPR(n_epochs=4, random_state=5)
     p1 = m.fit(X, y).predict(X_LINE)
     p2 = m.fit(X, y).predict(X_LINE)
     np.testing.assert_array_equal(p1, p2)
-    p3 = LWPR(n_epochs=4, seed=6).fit(X, y).predict(X_LINE)
-    assert not np.array_equal(p1, p3)  # the permutations depend on the seed
+    p3 = LWPR(n_epochs=4, random_state=6).fit(X, y).predict(X_LINE)
+    assert not np.array_equal(p1, p3)  # the permutations depend on random_state
 
 
 def test_fit_learns_1d():
@@ -301,18 +301,6 @@ def test_check_estimator_unit_scale_metric():
 
 
 def test_check_estimator_library_defaults():
-    """With the library defaults every check but one passes.
-
-    check_regressors_train fits standardised 10-D data with 200 rows; with
-    init_D = 25 every row gets its own RF (w < w_gen elsewhere), and an RF
-    is trusted only after more than 2 n_features = 20 updates, so after the
-    default 20 epochs nothing predicts yet (score 0). That is the library's
-    behaviour, not a bug; see test_check_estimator_unit_scale_metric.
-    """
-    check_estimator(
-        LWPR(),
-        expected_failed_checks={
-            "check_regressors_train": "library default init_D=25 is too narrow for 10-D "
-            "standardised data: RFs are not yet trustworthy after 20 epochs",
-        },
-    )
+    """The library defaults pass too; the score check is off through the ``poor_score`` tag
+    (see LWPR.__sklearn_tags__ and tests/test_estimators.py)."""
+    check_estimator(LWPR())

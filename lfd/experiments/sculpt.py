@@ -23,6 +23,7 @@ __all__ = [
     "stack_training_data",
     "table1",
     "make_policy",
+    "fit_kwargs",
     "Table1Result",
 ]
 
@@ -80,7 +81,12 @@ def stack_training_data(channels: dict[str, np.ndarray], direction: str):
 
 
 def make_policy(name: str, params: dict[str, Any] | None = None):
-    """Instantiate a force policy by method name (``lr``, ``lwr``, ``lwpr``, ``gwdl``)."""
+    """Instantiate a force policy by method name (``lr``, ``lwr``, ``lwpr``, ``gwdl``).
+
+    ``params`` are the config's ``method.params``: the estimator's parameters, except that
+    the config's ``seed`` (the project's one name for randomness) is scikit-learn's
+    ``random_state``. This is the one place that builds an estimator from a config.
+    """
     from .. import policies
 
     registry = {"lr": "LR", "lwr": "LWR", "lwpr": "LWPR", "gwdl": "GWDL"}
@@ -89,7 +95,19 @@ def make_policy(name: str, params: dict[str, Any] | None = None):
     cls = getattr(policies, registry[name], None)
     if cls is None:
         raise ValueError(f"method {name!r} is not available in this version of lfd.policies")
-    return cls(**(params or {}))
+    kw = dict(params or {})
+    if "seed" in kw:
+        if "random_state" in kw:
+            raise ValueError(f"method.params of {name} sets both seed and random_state; keep seed")
+        kw["random_state"] = kw.pop("seed")
+    return cls(**kw)
+
+
+def fit_kwargs(est, groups) -> dict[str, Any]:
+    """``{"groups": groups}`` for a policy whose ``fit`` takes the demo index (GWDL), else ``{}``."""
+    from sklearn.utils.validation import has_fit_parameter
+
+    return {"groups": groups} if has_fit_parameter(est, "groups") else {}
 
 
 @dataclass
@@ -126,8 +144,7 @@ def table1(channels: dict[str, np.ndarray], policy_factory: Callable[[], Any]) -
     for direction in DIRECTIONS:
         X, y, groups = stack_training_data(channels, direction)
         est = policy_factory()
-        fit_kw = {"groups": groups} if _accepts_groups(est) else {}
-        est.fit(X, y, **fit_kw)
+        est.fit(X, y, **fit_kwargs(est, groups))
         yhat = np.asarray(est.predict(X)).reshape(K, T)
         yk = y.reshape(K, T)
         rows[direction] = [float(np.mean((yk[k] - yhat[k]) ** 2)) for k in range(K)]
@@ -137,12 +154,3 @@ def table1(channels: dict[str, np.ndarray], policy_factory: Callable[[], Any]) -
     if not np.all(np.isfinite(mse.to_numpy())):
         raise FloatingPointError("Table I contains non-finite errors; check the aligned demonstrations")
     return Table1Result(mse=mse, predictions=preds, targets=targets)
-
-
-def _accepts_groups(est) -> bool:
-    import inspect
-
-    try:
-        return "groups" in inspect.signature(est.fit).parameters
-    except (TypeError, ValueError):
-        return False

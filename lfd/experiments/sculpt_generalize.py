@@ -24,16 +24,13 @@ never seen when choosing them.
 
 from __future__ import annotations
 
-import itertools
 import logging
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pandas as pd
-from tqdm.auto import tqdm
-
-from .sculpt import DIRECTIONS, make_policy, policy_inputs, stack_training_data
+from .sculpt import DIRECTIONS, fit_kwargs, make_policy, policy_inputs, stack_training_data
 
 log = logging.getLogger(__name__)
 
@@ -105,29 +102,27 @@ def make_plan(t: np.ndarray, x_ref: np.ndarray, scale_n: float, scale_p: float, 
     return Plan(t=np.asarray(t, float), x=x, xd=xd, xdd=xdd, scale_n=float(scale_n), scale_p=float(scale_p))
 
 
-def _prepare_params(method: str, params: dict, X: np.ndarray, y: np.ndarray) -> dict:
-    p = dict(params)
-    # LWPR works in normalised units (norm_in/norm_out of the library); "auto"
-    # uses the training data's spread, known before any test plan is seen.
-    for key, data in (("norm_in", X), ("norm_out", y)):
-        if p.get(key) == "auto":
-            s = np.std(data, axis=0)
-            p[key] = np.where(s > 0, s, 1.0) if np.ndim(s) else (float(s) if s > 0 else 1.0)
-    return p
-
-
 def fit_direction(method: str, params: dict, X: np.ndarray, y: np.ndarray, groups: np.ndarray):
-    """Fit one direction's policy on ``(X, y)``; GWDL also gets ``groups``."""
-    est = make_policy(method, _prepare_params(method, params, X, y))
-    if method == "gwdl":
-        est.fit(X, y, groups=groups)
-    else:
-        est.fit(X, y)
-    return est
+    """Fit one direction's policy on ``(X, y)``; a policy whose ``fit`` takes ``groups``
+    (GWDL) gets the demo index. LWPR's ``norm_in/norm_out="auto"`` are resolved by its
+    ``fit`` from these training rows."""
+    est = make_policy(method, params)
+    return est.fit(X, y, **fit_kwargs(est, groups))
+
+
+def _neg_mse(y_true, y_pred) -> float:
+    # the held-out force MSE in N^2, computed as before the move to GridSearchCV (same bits)
+    return float(np.mean((np.asarray(y_pred) - y_true) ** 2))
 
 
 def lodo_select(method: str, params: dict, grid: dict[str, list], channels: dict[str, np.ndarray], direction: str):
     """Leave-one-demonstration-out choice of hyper-parameters for one direction.
+
+    ``GridSearchCV(cv=LeaveOneGroupOut())`` over ``grid`` (groups = demo index); a policy
+    whose ``fit`` takes ``groups`` (GWDL) gets the training demos' indices through
+    scikit-learn's metadata routing. A candidate that fails on a fold (e.g. a singular
+    system) scores ``inf`` there, with a warning. Ties go to the first candidate in
+    ``ParameterGrid`` order (keys sorted).
 
     Returns
     -------
@@ -136,6 +131,10 @@ def lodo_select(method: str, params: dict, grid: dict[str, list], channels: dict
     table : pandas.DataFrame
         One row per candidate: its values and the mean held-out force MSE (N^2).
     """
+    import sklearn
+    from sklearn.metrics import make_scorer
+    from sklearn.model_selection import GridSearchCV, LeaveOneGroupOut
+
     X, y, groups = stack_training_data(channels, direction)
     K = int(groups.max()) + 1
     if not grid:
@@ -143,24 +142,23 @@ def lodo_select(method: str, params: dict, grid: dict[str, list], channels: dict
     if K < 2 or (method == "gwdl" and K < 3):
         raise ValueError(f"leave-one-demo-out CV for {method} needs more demonstrations (have {K})")
     keys = sorted(grid)
-    rows = []
-    cands = list(itertools.product(*(grid[k] for k in keys)))
-    for values in tqdm(cands, desc=f"LODO CV {method} {direction}", disable=None, unit="candidate"):
-        cand = {**params, **dict(zip(keys, values))}
-        errs = []
-        for k in range(K):
-            tr, te = groups != k, groups == k
-            g = groups[tr]
-            g = np.searchsorted(np.unique(g), g)
-            try:
-                est = fit_direction(method, cand, X[tr], y[tr], g)
-                pred = np.asarray(est.predict(X[te]))
-                errs.append(float(np.mean((pred - y[te]) ** 2)))
-            except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
-                log.warning("CV candidate %s failed on fold %d: %s", cand, k, exc)
-                errs.append(np.inf)
-        rows.append({**dict(zip(keys, values)), "cv_mse_N2": float(np.mean(errs))})
-    table = pd.DataFrame(rows)
+    est = make_policy(method, params)
+    search = GridSearchCV(
+        est, {k: list(grid[k]) for k in keys}, scoring=make_scorer(_neg_mse, greater_is_better=False),
+        cv=LeaveOneGroupOut(), refit=False, error_score=-np.inf,
+    )
+    log.info("LODO CV %s %s: %d candidates x %d demos", method, direction, int(np.prod([len(grid[k]) for k in keys])), K)
+    with sklearn.config_context(enable_metadata_routing=True):
+        if fit_kwargs(est, groups):
+            est.set_fit_request(groups=True)
+        try:
+            search.fit(X, y, groups=groups)
+        except ValueError as exc:
+            if "fits failed" not in str(exc):
+                raise
+            raise FloatingPointError(f"every CV candidate of {method} failed for the {direction} direction") from exc
+    res = search.cv_results_
+    table = pd.DataFrame([{**cand, "cv_mse_N2": -float(score)} for cand, score in zip(res["params"], res["mean_test_score"])])
     best_row = table.iloc[int(np.argmin(table["cv_mse_N2"].to_numpy()))]
     if not np.isfinite(best_row["cv_mse_N2"]):
         raise FloatingPointError(f"every CV candidate of {method} failed for the {direction} direction")

@@ -6,15 +6,15 @@ demonstrated plan with learned "weight differentials" (eqs. 8-14).
 
 from __future__ import annotations
 
-import numbers
+from numbers import Integral, Real
 
 import numpy as np
 from scipy.spatial import cKDTree
-from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.utils._param_validation import Interval
 
 from ._base import validate_fit_data, validate_predict_data
 from .lr import LR
-from .lwpr import _check_width
 
 __all__ = ["GWDL"]
 
@@ -75,12 +75,20 @@ class GWDL(RegressorMixin, BaseEstimator):
     n_features_in_ : int
     """
 
+    _parameter_constraints: dict = {
+        "order": [Interval(Integral, 1, None, closed="left")],
+        "standardize_distance": ["boolean"],
+        "diff_intercept": ["boolean"],
+        "ridge": [Interval(Real, 0, np.inf, closed="left")],
+    }
+
     def __init__(self, order=1, standardize_distance=False, diff_intercept=True, ridge=0.0):
         self.order = order
         self.standardize_distance = standardize_distance
         self.diff_intercept = diff_intercept
         self.ridge = ridge
 
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y, groups=None):
         """Fit from K time-aligned demos of equal length.
 
@@ -94,8 +102,7 @@ class GWDL(RegressorMixin, BaseEstimator):
             Demo index of each row (any hashable labels); rows of one demo
             must be in time order.
         """
-        if (isinstance(self.order, bool) or not isinstance(self.order, numbers.Integral)
-                or self.order < 1):
+        if isinstance(self.order, bool):  # an Integral to the constraints, but not a count
             raise ValueError(f"order must be an integer >= 1, got {self.order!r}")
         if groups is None:
             raise ValueError(
@@ -149,14 +156,12 @@ class GWDL(RegressorMixin, BaseEstimator):
 
     def nearest_average_point(self, X):
         """Index into ``s_av_`` of the nearest average-plan point of each row (eq. 12)."""
-        X = _check_width(self, X)
         X = validate_predict_data(self, X, ["w_"])
         _, idx = self._tree.query(X / self._scale)
         return idx
 
     def predict(self, X):
         """Generalised forces f' of eq. (14), shape (n_samples,) or (n_samples, n_outputs)."""
-        X = _check_width(self, X)
         X = validate_predict_data(self, X, ["w_"])
         _, idx = self._tree.query(X / self._scale)  # eqs. (11)-(12)
         s_min = self.s_av_[idx]

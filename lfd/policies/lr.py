@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+from numbers import Real
+
 import numpy as np
-from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.utils._param_validation import Interval
+from sklearn.utils.validation import _check_sample_weight
 
 from ._base import validate_fit_data, validate_predict_data
 
@@ -38,10 +42,16 @@ class LR(RegressorMixin, BaseEstimator):
     n_features_in_ : int
     """
 
+    _parameter_constraints: dict = {
+        "fit_intercept": ["boolean"],
+        "ridge": [Interval(Real, 0, np.inf, closed="left")],
+    }
+
     def __init__(self, fit_intercept: bool = True, ridge: float = 0.0):
         self.fit_intercept = fit_intercept
         self.ridge = ridge
 
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y, sample_weight=None):
         """Fit the policy.
 
@@ -54,16 +64,11 @@ class LR(RegressorMixin, BaseEstimator):
         sample_weight : array-like, shape (n_samples,), optional
             Non-negative weights (weighted least squares).
         """
-        if not np.isscalar(self.ridge) or not np.isfinite(self.ridge) or self.ridge < 0:
-            raise ValueError(f"ridge must be a finite number >= 0, got {self.ridge!r}")
         X, y = validate_fit_data(self, X, y)
         Phi = self._design(X)
         if sample_weight is not None:
-            sw = np.asarray(sample_weight, dtype=float)
-            if sw.shape != (X.shape[0],) or np.any(sw < 0) or not np.all(np.isfinite(sw)):
-                raise ValueError("sample_weight must be finite, non-negative, of shape (n_samples,)")
-            if not np.any(sw > 0):
-                raise ValueError("sample_weight must not be all zero: no sample would be fitted")
+            # finite, non-negative, shape (n_samples,), not all zero
+            sw = _check_sample_weight(sample_weight, X, dtype=np.float64, ensure_non_negative=True)
             r = np.sqrt(sw)
             A, b = Phi * r[:, None], (y * r) if y.ndim == 1 else y * r[:, None]
         else:

@@ -9,10 +9,11 @@ defaults follow ``lwpr_aux.c`` / ``lwpr_init_model`` as documented in
 
 from __future__ import annotations
 
-import numbers
+from numbers import Integral, Real
 
 import numpy as np
-from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.utils._param_validation import Interval, StrOptions, validate_params
 
 from . import _lwpr_kernels as K
 from ._base import validate_fit_data, validate_predict_data
@@ -69,10 +70,12 @@ class LWPR(RegressorMixin, BaseEstimator):
     add_threshold : float in (0, 1], default=0.5
         Add a PLS direction when the last one's error falls below this
         fraction of the previous one's.
-    norm_in : float or array-like, shape (n_features,), default=1
-        Input normalisation: the RFs see ``x / norm_in``.
-    norm_out : float or array-like, shape (n_outputs,), default=1
-        Output normalisation: the RFs see ``y / norm_out``.
+    norm_in : float, array-like of shape (n_features,) or "auto", default=1
+        Input normalisation: the RFs see ``x / norm_in``. ``"auto"``: the standard
+        deviation of each input in the data of :meth:`fit` (of the first
+        :meth:`partial_fit` call), 1 for a constant input.
+    norm_out : float, array-like of shape (n_outputs,) or "auto", default=1
+        Output normalisation: the RFs see ``y / norm_out``; ``"auto"`` as for ``norm_in``.
     init_S2 : float > 0, default=1e-10
         Initial ``SSs2`` of a PLS direction.
     n_epochs : int >= 1, default=20
@@ -83,8 +86,9 @@ class LWPR(RegressorMixin, BaseEstimator):
     cutoff : float >= 0, default=0.0
         Default activation cutoff of :meth:`predict` (the MEX/Python
         default; the library's 2-D examples use 0.001).
-    seed : int or None, default=0
-        Seed of :meth:`fit`'s per-epoch permutations (``numpy.random.default_rng``).
+    random_state : int >= 0, numpy.random.Generator or None, default=0
+        Seed of :meth:`fit`'s per-epoch permutations (``numpy.random.default_rng``); the
+        config key is ``method.params.seed`` (:func:`lfd.experiments.sculpt.make_policy`).
 
     Attributes
     ----------
@@ -96,6 +100,9 @@ class LWPR(RegressorMixin, BaseEstimator):
     train_prediction_ : ndarray, shape (n_rows,) or (n_rows, n_outputs)
         Predictions returned by the library's ``lwpr_update`` for the rows of
         the last :meth:`partial_fit` call (in-sample, post-update).
+    norm_in_ : ndarray, shape (n_features,)
+        The input normalisation in use (``norm_in`` resolved, e.g. ``"auto"``).
+    norm_out_ : ndarray, shape (n_outputs,)
     n_features_in_ : int
     n_outputs_ : int
 
@@ -106,6 +113,30 @@ class LWPR(RegressorMixin, BaseEstimator):
     first updates, we do not; multi-output models are trained output by
     output instead of row by row (the outputs are independent).
     """
+
+    _parameter_constraints: dict = {
+        "init_D": [Interval(Real, 0, np.inf, closed="neither"), "array-like"],
+        "init_alpha": [Interval(Real, 0, np.inf, closed="neither"), "array-like"],
+        "w_gen": [Interval(Real, 0, 1, closed="neither")],
+        "w_prune": [Interval(Real, 0, 1, closed="right")],
+        "diag_only": ["boolean"],
+        "meta": ["boolean"],
+        "meta_rate": [Interval(Real, 0, np.inf, closed="neither")],
+        "penalty": [Interval(Real, 0, np.inf, closed="left")],
+        "init_lambda": [Interval(Real, 0, 1, closed="right")],
+        "tau_lambda": [Interval(Real, 0, 1, closed="both")],
+        "final_lambda": [Interval(Real, 0, 1, closed="right")],
+        "update_D": ["boolean"],
+        "kernel": [StrOptions(set(_KERNELS))],
+        "add_threshold": [Interval(Real, 0, 1, closed="right")],
+        "norm_in": [StrOptions({"auto"}), Interval(Real, 0, np.inf, closed="neither"), "array-like"],
+        "norm_out": [StrOptions({"auto"}), Interval(Real, 0, np.inf, closed="neither"), "array-like"],
+        "init_S2": [Interval(Real, 0, np.inf, closed="neither")],
+        "n_epochs": [Interval(Integral, 1, None, closed="left")],
+        "shuffle": ["boolean"],
+        "cutoff": [Interval(Real, 0, np.inf, closed="left")],
+        "random_state": [Interval(Integral, 0, None, closed="left"), np.random.Generator, None],
+    }
 
     def __init__(
         self,
@@ -129,7 +160,7 @@ class LWPR(RegressorMixin, BaseEstimator):
         n_epochs=20,
         shuffle=True,
         cutoff=0.0,
-        seed=0,
+        random_state=0,
     ):
         self.init_D = init_D
         self.init_alpha = init_alpha
@@ -151,41 +182,28 @@ class LWPR(RegressorMixin, BaseEstimator):
         self.n_epochs = n_epochs
         self.shuffle = shuffle
         self.cutoff = cutoff
-        self.seed = seed
+        self.random_state = random_state
 
     # ------------------------------------------------------------------ setup
-    def _check_params(self, n_in, n_out):
-        def num(name, lo=None, hi=None, lo_open=False, hi_open=False):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, numbers.Real) or not np.isfinite(v):
-                raise ValueError(f"{name} must be a finite number, got {v!r}")
-            v = float(v)
-            if lo is not None and (v < lo or (lo_open and v == lo)):
-                raise ValueError(f"{name} must be {'>' if lo_open else '>='} {lo}, got {v!r}")
-            if hi is not None and (v > hi or (hi_open and v == hi)):
-                raise ValueError(f"{name} must be {'<' if hi_open else '<='} {hi}, got {v!r}")
-            return v
-
+    def _check_params(self, X, y):
+        """Kernel parameters and the data-dependent checks (the parameter constraints, run
+        by ``_fit_context``, cover every scalar); resolves ``norm_in/norm_out="auto"``
+        on ``X`` (n, n_in) and ``y`` (n,) or (n, n_out)."""
+        n_in, n_out = X.shape[1], (1 if y.ndim == 1 else y.shape[1])
         p = np.zeros(K.N_PARAMS)
         p[K.P_DIAG] = bool(self.diag_only)
         p[K.P_META] = bool(self.meta)
-        p[K.P_META_RATE] = num("meta_rate", 0.0, lo_open=True)
-        p[K.P_PENALTY] = num("penalty", 0.0)
-        p[K.P_WGEN] = num("w_gen", 0.0, 1.0, lo_open=True, hi_open=True)
-        p[K.P_WPRUNE] = num("w_prune", 0.0, 1.0, lo_open=True)
-        p[K.P_INIT_LAMBDA] = num("init_lambda", 0.0, 1.0, lo_open=True)
-        p[K.P_TAU_LAMBDA] = num("tau_lambda", 0.0, 1.0)
-        p[K.P_FINAL_LAMBDA] = num("final_lambda", 0.0, 1.0, lo_open=True)
-        p[K.P_INIT_S2] = num("init_S2", 0.0, lo_open=True)
-        p[K.P_ADD_THRESHOLD] = num("add_threshold", 0.0, 1.0, lo_open=True)
-        if self.kernel not in _KERNELS:
-            raise ValueError(f"kernel must be one of {sorted(_KERNELS)}, got {self.kernel!r}")
+        p[K.P_META_RATE] = float(self.meta_rate)
+        p[K.P_PENALTY] = float(self.penalty)
+        p[K.P_WGEN] = float(self.w_gen)
+        p[K.P_WPRUNE] = float(self.w_prune)
+        p[K.P_INIT_LAMBDA] = float(self.init_lambda)
+        p[K.P_TAU_LAMBDA] = float(self.tau_lambda)
+        p[K.P_FINAL_LAMBDA] = float(self.final_lambda)
+        p[K.P_INIT_S2] = float(self.init_S2)
+        p[K.P_ADD_THRESHOLD] = float(self.add_threshold)
         p[K.P_KERNEL] = _KERNELS[self.kernel]
         p[K.P_UPDATE_D] = bool(self.update_D)
-        num("cutoff", 0.0)
-        if isinstance(self.n_epochs, bool) or not isinstance(self.n_epochs, numbers.Integral) \
-                or self.n_epochs < 1:
-            raise ValueError(f"n_epochs must be an integer >= 1, got {self.n_epochs!r}")
 
         D = self._matrix("init_D", self.init_D, n_in)
         if not np.allclose(D, D.T):
@@ -200,8 +218,8 @@ class LWPR(RegressorMixin, BaseEstimator):
         alpha = self._matrix("init_alpha", self.init_alpha, n_in, fill=True)
         if np.any(alpha <= 0):
             raise ValueError(f"init_alpha must be > 0, got {self.init_alpha!r}")
-        norm_in = self._vector("norm_in", self.norm_in, n_in)
-        norm_out = self._vector("norm_out", self.norm_out, n_out)
+        norm_in = self._vector("norm_in", _auto_scale(self.norm_in, X), n_in)
+        norm_out = self._vector("norm_out", _auto_scale(self.norm_out, y), n_out)
         return p, D, np.ascontiguousarray(M), alpha, norm_in, norm_out
 
     @staticmethod
@@ -222,9 +240,11 @@ class LWPR(RegressorMixin, BaseEstimator):
             raise ValueError(f"{name} must be a positive scalar or a vector of length {n}, got {value!r}")
         return a
 
-    def _reset(self, n_in, n_out):
+    def _reset(self, X, y):
+        n_in, n_out = X.shape[1], (1 if y.ndim == 1 else y.shape[1])
         (self._params, self._init_D, self._init_M, self._init_alpha, self._norm_in,
-         self._norm_out) = self._check_params(n_in, n_out)
+         self._norm_out) = self._check_params(X, y)
+        self.norm_in_, self.norm_out_ = self._norm_in.copy(), self._norm_out.copy()
         self._state = []
         for _ in range(n_out):
             self._state.append(list(K.empty_state(n_in, 16)))
@@ -236,6 +256,7 @@ class LWPR(RegressorMixin, BaseEstimator):
         self.n_outputs_ = n_out
 
     # --------------------------------------------------------------- learning
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y):
         """Reset the model and train ``n_epochs`` passes over (X, y).
 
@@ -247,35 +268,27 @@ class LWPR(RegressorMixin, BaseEstimator):
         X, y = validate_fit_data(self, X, y)
         self._single = y.ndim == 1
         Y = y.reshape(len(y), -1)
-        self._reset(X.shape[1], Y.shape[1])
-        rng = np.random.default_rng(self.seed)
+        self._reset(X, y)
+        rng = np.random.default_rng(self.random_state)
         for _ in range(self.n_epochs):
             idx = rng.permutation(len(X)) if self.shuffle else np.arange(len(X))
             self._update(X[idx], Y[idx])
         return self
 
+    @_fit_context(prefer_skip_nested_validation=True)
     def partial_fit(self, X, y):
         """Apply the library's ``lwpr_update`` to each row of (X, y), in order.
 
-        The first call (or one after :meth:`fit` with different widths)
-        initialises the model; later calls continue training it.
+        The first call initialises the model (and resolves ``"auto"``
+        normalisations on its rows); later calls continue training it and
+        need the same number of features.
         """
         first = not hasattr(self, "_state")
-        if first:
-            X, y = validate_fit_data(self, X, y)
-        else:
-            n_in = self.n_features_in_
-            X, y = validate_fit_data(self, X, y)
-            if X.shape[1] != n_in:
-                self.n_features_in_ = n_in
-                raise ValueError(
-                    f"X has {X.shape[1]} features, but LWPR is expecting {n_in} features "
-                    "as input (partial_fit continues the fitted model)"
-                )
+        X, y = validate_fit_data(self, X, y, reset=first)
         Y = y.reshape(len(y), -1)
         if first:
             self._single = y.ndim == 1
-            self._reset(X.shape[1], Y.shape[1])
+            self._reset(X, y)
         elif Y.shape[1] != self.n_outputs_:
             raise ValueError(f"y has {Y.shape[1]} outputs, but the model has {self.n_outputs_}")
         yp = self._update(X, Y)
@@ -303,6 +316,10 @@ class LWPR(RegressorMixin, BaseEstimator):
         return yp
 
     # -------------------------------------------------------------- prediction
+    @validate_params(
+        {"X": ["array-like"], "cutoff": [Interval(Real, 0, np.inf, closed="left"), None], "return_conf": ["boolean"]},
+        prefer_skip_nested_validation=True,
+    )
     def predict(self, X, cutoff=None, return_conf=False):
         """Predict with the trustworthy RFs whose activation exceeds ``cutoff``.
 
@@ -321,11 +338,8 @@ class LWPR(RegressorMixin, BaseEstimator):
             0 where no RF qualifies, as in the library.
         conf : ndarray, same shape as y (only if ``return_conf``)
         """
-        X = _check_width(self, X)
         X = validate_predict_data(self, X, ["_state"])
         cutoff = self.cutoff if cutoff is None else cutoff
-        if not np.isfinite(cutoff) or cutoff < 0:
-            raise ValueError(f"cutoff must be a finite number >= 0, got {cutoff!r}")
         Xn = np.ascontiguousarray(X / self._norm_in)
         n = len(X)
         Y = np.zeros((n, self.n_outputs_))
@@ -386,17 +400,19 @@ class LWPR(RegressorMixin, BaseEstimator):
         tags = super().__sklearn_tags__()
         tags.target_tags.multi_output = True
         tags.target_tags.single_output = True
+        # check_estimator's score check (R^2 > 0.5 on 200 rows of standardised 10-D data)
+        # does not apply to the library's defaults: with init_D = 25 every row gets its own
+        # receptive field, and an RF predicts only after more than 2 n_features = 20 updates,
+        # so after the default 20 epochs nothing predicts yet (score 0). The library behaves
+        # alike; with init_D = 1 the score passes (tests/test_estimators.py checks it).
+        tags.regressor_tags.poor_score = True
         return tags
 
 
-def _check_width(est, X):
-    """Wrong-width queries get scikit-learn's wording plus our hint."""
-    if hasattr(est, "n_features_in_"):
-        a = np.asarray(X) if not hasattr(X, "shape") else X
-        if getattr(a, "ndim", 0) == 2 and a.shape[1] != est.n_features_in_:
-            raise ValueError(
-                f"X has {a.shape[1]} features, but {type(est).__name__} is expecting "
-                f"{est.n_features_in_} features as input; pass the same policy inputs "
-                "used in fit (e.g. s_n = [x, xd, xdd] or s_p = [x_p, xd_p, xdd_p, x_n, xd_n])"
-            )
-    return X
+def _auto_scale(value, data):
+    """``"auto"``: the standard deviation of each column of ``data`` (1 where it is 0),
+    the training data's spread; any other value is returned unchanged."""
+    if isinstance(value, str) and value == "auto":
+        s = np.std(data, axis=0)
+        return np.where(s > 0, s, 1.0)
+    return value

@@ -9,13 +9,13 @@ evaluated at ``q``.
 
 from __future__ import annotations
 
-import numbers
+from numbers import Integral, Real
 
 import numpy as np
-from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.base import BaseEstimator, RegressorMixin, _fit_context
+from sklearn.utils._param_validation import Interval
 
 from ._base import validate_fit_data, validate_predict_data
-from .lwpr import _check_width
 
 __all__ = ["LWR"]
 
@@ -55,11 +55,18 @@ class LWR(RegressorMixin, BaseEstimator):
     model of its nearest rows instead of NaN.
     """
 
+    _parameter_constraints: dict = {
+        "bandwidth": [Interval(Real, 0, np.inf, closed="neither"), "array-like"],
+        "ridge": [Interval(Real, 0, np.inf, closed="left")],
+        "chunk_size": [Interval(Integral, 1, None, closed="left")],
+    }
+
     def __init__(self, bandwidth=0.5, ridge=1e-8, chunk_size=512):
         self.bandwidth = bandwidth
         self.ridge = ridge
         self.chunk_size = chunk_size
 
+    @_fit_context(prefer_skip_nested_validation=True)
     def fit(self, X, y):
         """Store the training data.
 
@@ -76,15 +83,12 @@ class LWR(RegressorMixin, BaseEstimator):
         if bw.ndim == 0:
             bw = np.full(d, float(bw))
         if bw.shape != (d,) or not np.all(np.isfinite(bw)) or np.any(bw <= 0):
+            # a vector bandwidth's length and entries depend on the data (the scalar case
+            # is covered by the parameter constraints)
             raise ValueError(
                 f"bandwidth must be a positive finite scalar or a vector of length {d}, "
                 f"got {self.bandwidth!r}"
             )
-        if not isinstance(self.ridge, numbers.Real) or not np.isfinite(self.ridge) or self.ridge < 0:
-            raise ValueError(f"ridge must be a finite number >= 0, got {self.ridge!r}")
-        if (isinstance(self.chunk_size, bool) or not isinstance(self.chunk_size, numbers.Integral)
-                or self.chunk_size < 1):
-            raise ValueError(f"chunk_size must be an integer >= 1, got {self.chunk_size!r}")
         self._mean = X.mean(axis=0)
         std = X.std(axis=0)
         self._std = np.where(std > 0, std, 1.0)
@@ -107,7 +111,6 @@ class LWR(RegressorMixin, BaseEstimator):
 
     def predict(self, X):
         """Predict forces, shape (n_samples,) or (n_samples, n_outputs), in N."""
-        X = _check_width(self, X)
         X = validate_predict_data(self, X, ["X_"])
         Q = (X - self._mean) / self._std
         d, m = Q.shape[1], self.y_.shape[1]
