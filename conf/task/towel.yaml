@@ -25,12 +25,17 @@ params:
   default_Kp_N_m: 1500.0
   default_Kv_N_s_m: 197.5
   crumple: true
-  drop_sphere_radius_m: 0.04
-  drop_sphere_height_m: 0.5
+  yaw_max_rad: 0.52        # crumple: yaw within +-30 deg of facing the robot (-y)
+  n_bumps_min: 3           # crumple: 3-4 low bumps under the towel's inner region
+  n_bumps_max: 4
+  bump_radius_m: 0.06
+  bump_height_m: 0.10      # bump tops at 10 cm x U(0.75, 1.25)
+  bump_region: 0.45        # bumps within 45 % of the half-width/half-height from the middle
+  drop_height_m: 0.03      # laid down 3 cm above the highest bump
   drape_s: 0.7
   settle_s: 0.6
   max_stretch_ratio: 2.0
-  mode: "floating"            # or "panda": two Franka Pandas under joint torque control (slower)
+  mode: "panda"               # or "floating": task-space floating grippers (the Panda's Cartesian inertia)
   panda_setback_straighten_m: 0.6
   panda_setback_fold_m: 0.56
   image_width: 320

@@ -48,18 +48,41 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2b and 4)
   impedance through joint torques (:class:`lfd.sim.robot.PandaTaskSpace`),
   placed like a mobile robot parked in front of the towel: bases at
   x = c_x -+ W/2 and ``panda_setback_*_m`` (straighten 0.6 m, fold 0.56 m, the
-  reach the teachers' paths need) in front of the towel's centroid c, facing
+  reach the teachers' paths need) in front of the centroid c of the towel's
+  rendered cloud (what the robot sees; not the node state), facing
   it. A pinch anchors the cloth nodes to the fingertip-centre link. Measured
   here: anchors to that link hold and ``removeConstraint`` releases them in
   the deformable world (the reference notes found anchors to multibody links
   failing only in the default world). The arms' links do not collide with
   the cloth.
 
-Crumpling (seeded): the flat towel is dropped from above onto a static sphere
-(radius 4 cm, top at ``drop_sphere_height_m`` ~ 0.5 m) under a random point
-of the cloth, drapes over it for ``drape_s``, the sphere is removed and the
-towel collapses into a heap for ``settle_s``. (``resetMeshData`` must not be
-used to crumple: it re-bases the rest shape.)
+Crumpling (seeded): a towel a person would straighten by its corners. Issue 16:
+the former crumple (the towel dropped 0.5 m onto a 4 cm sphere, any yaw) balled
+it into a heap whose corners the cloud rarely showed, so no registration of the
+cloud could find them and the teacher's privileged corners were invisible to
+the learner. Now the flat towel is dropped from ``drop_height_m`` (3 cm, a towel
+laid down, not thrown) onto ``n_bumps_min``..``n_bumps_max`` (3-4) static
+spheres of radius ``bump_radius_m`` (6 cm) whose tops stand ``bump_height_m``
+(10 cm) x U(0.75, 1.25) above the floor (the height of the folds a towel keeps
+when it is dropped on a table and pushed together: a few cm to ~10 cm), under
+seeded points of the towel's inner ``bump_region`` (45 %) of its half-width and
+half-height. The cloth drapes over them for ``drape_s``, the spheres are removed
+and it settles for ``settle_s`` into a few ridges and fold-overs. Physical
+reason for the inner region: a fold collapsing from a bump of height h throws
+cloth sideways by up to about h, so bumps at most 0.45 W/2 (15 cm at 68 cm)
+from the middle, plus their radius and height, keep the fold-overs off the
+corners, which land flat on the table and stay on top (measured: at 60 % and
+12 cm, 4 of 15 scenes had a corner covered or tucked by 2-7 cm; at 45 %, 10 cm,
+3-4 bumps none of the checked ones). The
+towel's yaw is U(-``yaw_max_rad``, +``yaw_max_rad``) = +-30 deg (0.52 rad) about
+the robot-facing pose (row 0, a long edge, towards the robot at -y): a towel
+left in front of a person is roughly square to them, and within +-30 deg the
+near long edge is still the nearer of the two (its corners' mean y is the
+smaller one), so the demonstrator's choice of corners is unambiguous.
+Measured on seeds 0-4 and the synth demo seeds of the 68 x 42, 76 x 45 and
+90 x 42 cm towels: coverage 0.59-0.79, ridges up to ~15 cm high, every corner
+node on top of the cloth in the top-down cloud (``tests/test_towel_scenes.py``).
+(``resetMeshData`` must not be used to crumple: it re-bases the rest shape.)
 
 Stages: ``straighten`` (stage 1, from the crumpled heap) and ``fold``
 (stage 2, from a flat towel at a seeded pose; the teacher folds the near long
@@ -106,8 +129,13 @@ TOWEL_DEFAULTS: dict = {
     "solver_iterations": 20,
     **ROBOT_DEFAULTS,
     "crumple": True,
-    "drop_sphere_radius_m": 0.04,
-    "drop_sphere_height_m": 0.5,
+    "yaw_max_rad": 0.52,
+    "n_bumps_min": 3,
+    "n_bumps_max": 4,
+    "bump_radius_m": 0.06,
+    "bump_height_m": 0.10,
+    "bump_region": 0.45,
+    "drop_height_m": 0.03,
     "drape_s": 0.7,
     "settle_s": 0.6,
     "max_stretch_ratio": 2.0,
@@ -127,7 +155,13 @@ TOWEL_RANGES: dict = {
     "areal_density_kg_m2": (0.05, 3.0),
     "dt_s": (2e-4, 2.5e-3),
     **ROBOT_RANGES,
-    "drop_sphere_height_m": (0.05, 2.0),
+    "yaw_max_rad": (0.0, math.pi),
+    "n_bumps_min": (1, 10),
+    "n_bumps_max": (1, 10),
+    "bump_radius_m": (0.01, 0.3),
+    "bump_height_m": (0.01, 1.0),
+    "bump_region": (0.0, 1.0),
+    "drop_height_m": (0.0, 1.0),
 }
 
 #: Range of the teacher's parameters.
@@ -231,6 +265,8 @@ class TowelWorld(World):
         if n_nodes > 8000:
             raise ValueError(f"task.params.spacing_m={prm['spacing_m']} gives a {n_nodes}-node cloth (PyBullet's soft "
                              "bodies need < 8000): use a coarser spacing_m")
+        if prm["n_bumps_min"] > prm["n_bumps_max"]:
+            raise ValueError(f"task.params.n_bumps_min={prm['n_bumps_min']} exceeds n_bumps_max={prm['n_bumps_max']}")
         if stage not in ("straighten", "fold"):
             raise ValueError(f"towel stage must be 'straighten' or 'fold', got {stage!r}")
         self.stage = stage
@@ -262,14 +298,20 @@ class TowelWorld(World):
         obj = os.path.join(self._tmp, "towel.obj")
         _write_obj(obj, V, F)
         if prm["crumple"]:
-            yaw = rng.uniform(-math.pi, math.pi)
-            hit = rng.uniform([-0.3 * self.W, -0.3 * self.H], [0.3 * self.W, 0.3 * self.H])
-            sph_h = prm["drop_sphere_height_m"] * rng.uniform(0.9, 1.1)
-            base = [float(-hit[0]), float(-hit[1]), sph_h + prm["drop_sphere_radius_m"] + 0.02]
-            orn = p.getQuaternionFromEuler([0, 0, yaw])
-            # rotate about the hit point so the sphere is under it
+            # seeded crumple (see the module docstring): yaw facing the robot side within
+            # +-yaw_max_rad, a few low bumps under the towel's inner region, dropped from a low height
+            yaw = rng.uniform(-prm["yaw_max_rad"], prm["yaw_max_rad"])
+            n_b = int(rng.integers(prm["n_bumps_min"], prm["n_bumps_max"] + 1))
             c, s = math.cos(yaw), math.sin(yaw)
-            base = [float(-(c * hit[0] - s * hit[1])), float(-(s * hit[0] + c * hit[1])), base[2]]
+            Rz = np.array([[c, -s], [s, c]])
+            inner = prm["bump_region"] * np.array([self.W / 2, self.H / 2])
+            bumps = []
+            for _ in range(n_b):
+                xy = Rz @ rng.uniform(-inner, inner)
+                top = prm["bump_height_m"] * rng.uniform(0.75, 1.25)
+                bumps.append((float(xy[0]), float(xy[1]), float(top)))
+            base = [0.0, 0.0, max(b[2] for b in bumps) + prm["drop_height_m"]]
+            orn = p.getQuaternionFromEuler([0, 0, yaw])
         else:
             jit = stage == "fold"
             off = rng.uniform(-0.03, 0.03, 2) if jit else np.zeros(2)
@@ -290,13 +332,17 @@ class TowelWorld(World):
                                       max_force_N=prm["max_force_N"], grip_force_limit_N=prm["grip_force_limit_N"])
         self._ee_link = -1
         if prm["crumple"]:
-            r = prm["drop_sphere_radius_m"]
+            r = prm["bump_radius_m"]
             col = p.createCollisionShape(p.GEOM_SPHERE, radius=r, physicsClientId=cid)
-            self.sphere = p.createMultiBody(0, col, -1, [0.0, 0.0, sph_h], physicsClientId=cid)
-            p.changeDynamics(self.sphere, -1, lateralFriction=prm["friction"], physicsClientId=cid)
+            ids = []
+            for bx, by, top in bumps:
+                b = p.createMultiBody(0, col, -1, [bx, by, top - r], physicsClientId=cid)
+                p.changeDynamics(b, -1, lateralFriction=prm["friction"], physicsClientId=cid)
+                ids.append(b)
+            self.bumps = np.asarray(bumps)
             self.settle(prm["drape_s"])
-            p.removeBody(self.sphere, physicsClientId=cid)
-            self.sphere = None
+            for b in ids:
+                p.removeBody(b, physicsClientId=cid)
             self.settle(prm["settle_s"])
         else:
             self.settle(0.2)
@@ -310,7 +356,7 @@ class TowelWorld(World):
         prm, cid = self.params, self.cid
         for b in self.robot.ids:
             p.removeBody(b, physicsClientId=cid)
-        c = self.nodes()[:, :2].mean(0)
+        c = self.cloud()[:, :2].mean(0)  # parked in front of the towel the robot sees (no node state)
         setback = prm["panda_setback_straighten_m"] if self.stage == "straighten" else prm["panda_setback_fold_m"]
         side = np.array([[-self.W / 2, 0.0], [self.W / 2, 0.0]])
         bases = np.c_[c + side - [0.0, setback], np.zeros(2)]
@@ -482,13 +528,20 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
                           sample_dt: float = 0.01) -> ControllerPlan:
     """Scripted straightening demonstrator (stage 1 of the towel task).
 
-    Stage 0 (reach, position-driven): move to the two corners of the first
-    long edge (node rows 0) and close. Stage 1 (lift, force-driven in x): lift
+    One plan for every demo, as a person standing at the robot's side would
+    do it. Stage 0 (reach, position-driven): move to the two corners of the
+    near long edge (:func:`near_edge_corners`: the long edge nearer the robot,
+    left corner for the left hand; the demonstrator sees them, here read from
+    the node state) and close. At test time nothing privileged is used: the
+    grasp points are the warped demos' positions and ``TowelWorld.grasp``
+    pinches the cloth node nearest the gripper (within 4 cm), as the
+    fingers would. Stage 1 (lift, force-driven in x): lift
     the edge to H + ``lift_clearance_m`` while spreading it to ``spread_fraction`` W
     with a soft spring along the edge and an outward stretching force, and
-    hold it for ``hang_s``. Stage 2 (lay): move
-    by 0.9 H perpendicular to the spread axis while lowering to
-    ``lay_height_m``. Stage 3 (release): open and hold.
+    hold it for ``hang_s``; the spread axis is the robot's left-right axis x
+    in every demo (not the corners' axis, which varies with the heap). Stage 2
+    (lay): move by 0.9 H along +y (away from the robot; Pandas: -y, towards
+    their bases) while lowering to ``lay_height_m``. Stage 3 (release): open and hold.
 
     With the Pandas (``mode="panda"``) the teacher works as a person
     teleoperating two fixed-base arms would: the left arm takes the left
@@ -504,20 +557,16 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     T = tr + tl + ty + trel
     t = np.arange(0.0, T + 1e-9, sample_dt)
     nd = world.nodes()
-    c0, c1, _, _ = world.corner_indices()
-    corners = nd[[c0, c1]]
+    grasp_idx = near_edge_corners(world)
+    corners = nd[list(grasp_idx)]
     panda = world.params["mode"] == "panda"
-    if panda and corners[0, 0] > corners[1, 0]:
-        corners = corners[::-1]  # fixed-base arms: the left arm takes the left corner
     heap = nd.mean(0)
     mid = np.r_[heap[:2], 0.0]
-    # spread axis: horizontal, from corner 0 to corner 1 (fallback x)
-    ax = corners[1] - corners[0]
-    ax[2] = 0
-    ax = ax / np.linalg.norm(ax) if np.linalg.norm(ax) > 1e-3 else np.array([1.0, 0, 0])
-    if panda:  # spread along the arms' line and lay the towel towards them, inside their reach
-        ax = np.array([1.0, 0.0, 0.0])
-    lay_dir = np.array([-ax[1], ax[0], 0.0]) * (-1.0 if panda else 1.0)
+    # one plan for every demo, as a person facing the towel would do it: spread the lifted edge
+    # along the robot's left-right axis (x); lay it away from the robot (floating hands) or
+    # towards the arms' bases, inside their reach (Pandas)
+    ax = np.array([1.0, 0.0, 0.0])
+    lay_dir = np.array([0.0, -1.0 if panda else 1.0, 0.0])
     half = 0.5 * tp["spread_fraction"] * world.W
     lift = [mid - ax * half + [0, 0, lift_h], mid + ax * half + [0, 0, lift_h]]
     lay_off = lay_dir * 0.9 * world.H
@@ -547,4 +596,16 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     grip = ((t >= tr) & (t < tr + tl + ty)).astype(int)[:, None] * np.ones((1, 2), int)
     stage = np.searchsorted(np.array([tr, tr + tl, tr + tl + ty]), t, side="right")
     return ControllerPlan(t, pos, vel, force, Kp, Kv, grip, stage,
-                          meta={"teacher": "towel_straighten", "speed": sp, "stretch_force_N": fmag.tolist()})
+                          meta={"teacher": "towel_straighten", "speed": sp, "stretch_force_N": fmag.tolist(),
+                                "grasp_nodes": [int(i) for i in grasp_idx], "grasp_points_m": corners.tolist(),
+                                "heap_centroid_m": heap.tolist()})
+
+
+def near_edge_corners(world: TowelWorld) -> tuple[int, int]:
+    """The two corners a person facing the towel from the robot's side (-y) takes: those of the near
+    long edge (of the two long edges, rows 0 and ny-1, the one whose corners' mean y is smaller), left
+    corner (smaller x) first, for the left hand. Privileged node state: the demonstrator's eyes."""
+    nd = world.nodes()
+    c0, c1, c2, c3 = world.corner_indices()
+    pair = (c0, c1) if nd[[c0, c1], 1].mean() <= nd[[c2, c3], 1].mean() else (c2, c3)
+    return pair if nd[pair[0], 0] <= nd[pair[1], 0] else (pair[1], pair[0])

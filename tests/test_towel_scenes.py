@@ -1,0 +1,101 @@
+"""Towel scenes a person would straighten by their corners (issue 16, item 3).
+
+The crumpled towel (:mod:`lfd.sim.towel`: laid onto a few low seeded bumps, yaw within +-30 deg of
+facing the robot) must show its four corners in the top-down cloud, be crumpled but not balled,
+and the teacher must grasp the same two corners (those of the near long edge) in every demo.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from lfd.sim.deformable import demo_seed
+from lfd.sim.towel import TowelWorld, near_edge_corners, towel_straighten_plan
+
+SIZES = {"68x42": (0.68, 0.42), "76x45": (0.76, 0.45), "90x42": (0.90, 0.42)}
+#: A corner counts as seen if a cloud point lies within this distance of it horizontally ...
+SEEN_XY_M = 0.02
+#: ... and the cloud point nearest to it in xy is at its height (within this): nothing covers it.
+ON_TOP_Z_M = 0.015
+
+
+@functools.lru_cache(maxsize=None)
+def _scene(size: str, seed: int) -> dict:
+    W, H = SIZES[size]
+    with TowelWorld({"width_m": W, "height_m": H}, seed=seed) as w:
+        return {"nodes": w.nodes(), "cloud": w.cloud(), "coverage": w.metrics()["coverage"],
+                "corners": w.corner_indices(), "W": W, "H": H}
+
+
+def _corner_visibility(scene: dict) -> list[tuple[float, float]]:
+    """Per corner node: (xy distance to the nearest cloud point, that point's height - the node's)."""
+    nd, cl = scene["nodes"], scene["cloud"]
+    tree = cKDTree(cl[:, :2])
+    out = []
+    for c in scene["corners"]:
+        d, j = tree.query(nd[c, :2])
+        out.append((float(d), float(cl[j, 2] - nd[c, 2])))
+    return out
+
+
+@pytest.mark.parametrize("size", list(SIZES))
+@pytest.mark.parametrize("seed", range(5))
+def test_four_corners_are_seen_on_top(size, seed):
+    vis = _corner_visibility(_scene(size, seed))
+    for k, (dxy, dz) in enumerate(vis):
+        assert dxy < SEEN_XY_M, (size, seed, k, vis)
+        assert abs(dz) < ON_TOP_Z_M, (size, seed, k, vis)  # the top-most cloth there is the corner's
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_crumpled_not_balled(seed):
+    """Crumpled: coverage < 0.8 (a fifth of the towel or more lies in ridges and fold-overs).
+    Not balled: coverage > 0.5 (the former drop from 0.5 m onto a sphere balled it to ~0.3), and the
+    corners stay spread -- the closest two at least H/2 apart, the farthest two at least 0.75 W (a
+    heap a person balled would gather its corners within a few cm of each other)."""
+    s = _scene("68x42", seed)
+    assert 0.5 < s["coverage"] < 0.8, s["coverage"]
+    C = s["nodes"][list(s["corners"]), :2]
+    d = np.linalg.norm(C[:, None] - C[None], axis=-1)[np.triu_indices(4, 1)]
+    assert d.min() > 0.5 * s["H"], d
+    assert d.max() > 0.75 * s["W"], d
+
+
+def _heap_frame(cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What the cloud shows of the heap: its xy centroid and its principal axis (pointing +x)."""
+    xy = cloud[:, :2]
+    c = xy.mean(0)
+    w, U = np.linalg.eigh(np.cov((xy - c).T))
+    a = U[:, -1] * np.sign(U[0, -1] or 1.0)
+    return c, np.array([a, [-a[1], a[0]]])
+
+
+#: Tolerance of (c): the grasp points, in the heap's frame, lie within this of their mean over the
+#: demos. The demos differ in bump layout and yaw (+-30 deg); in the frame the cloud shows the same
+#: corner lands within a few cm -- against 25-40 cm scatter of the former warped grasps (issue 16).
+GRASP_AGREE_M = 0.08
+
+
+@pytest.mark.slow
+def test_teacher_grasps_the_same_corners_in_every_demo():
+    rel, nodes = [], []
+    for k in range(5):
+        s = demo_seed(0, k)
+        with TowelWorld({}, seed=s) as w:
+            plan = towel_straighten_plan(w, s)
+            idx = plan.meta["grasp_nodes"]
+            assert tuple(idx) == near_edge_corners(w)
+            c, R = _heap_frame(w.cloud())
+            g = np.asarray(plan.meta["grasp_points_m"])[:, :2]
+            rel.append((g - c) @ R.T)
+            nodes.append(tuple(idx))
+    assert len(set(nodes)) == 1, nodes  # the same two corner nodes, left hand on the left one
+    nx = round(0.68 / 0.04) + 1
+    assert nodes[0] == (0, nx - 1)  # row 0: the long edge that faces the robot
+    rel = np.asarray(rel)  # (5, 2 arms, 2)
+    dev = np.linalg.norm(rel - rel.mean(0), axis=-1)
+    assert dev.max() < GRASP_AGREE_M, dev
