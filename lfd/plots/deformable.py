@@ -161,3 +161,26 @@ def placeholder(text: str):
     fig = plt.figure(figsize=(4, 2))
     fig.text(0.5, 0.5, text, ha="center", va="center")
     return fig
+
+
+def plot_rope_scenes(scenes: dict, footprint: tuple | None = None, title: str = ""):
+    """Top-down view of rope test scenes: ``{label: nodes (N+1, 3) m}``, with the camera footprint.
+
+    ``footprint`` is ``(x0, x1, y0, y1)`` in m (the table area the camera sees); the ends of
+    each rope are marked, so the shared end layout is visible.
+    """
+    fig, ax = plt.subplots(figsize=(7.5, 5.0))
+    for label, nodes in scenes.items():
+        nodes = np.asarray(nodes, float)
+        (line,) = ax.plot(nodes[:, 0], nodes[:, 1], lw=2, label=label)
+        ax.plot(nodes[[0, -1], 0], nodes[[0, -1], 1], "o", color=line.get_color(), ms=6)
+    if footprint is not None:
+        x0, x1, y0, y1 = footprint
+        ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], "k--", lw=1, label="camera view")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title or "test ropes: the demo rope's end layout, the extra length in the knot")
+    fig.tight_layout()
+    return fig
