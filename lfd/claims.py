@@ -26,6 +26,9 @@ A claim names its kind, the plan it is about and what it compares:
     does so on a majority of the seeds; the claim holds when every listed
     method does. So a claim that a method fails reads "held" when it fails.
 
+:func:`evaluate_claim` judges the deformable studies' (paper 001) ordering claims
+(``conf/claims/<study>.yaml``) on the per-method means of a summary table.
+
 The judging functions take plain tables (one row per method token and seed),
 so tests can hand-make them. numpy/pandas only.
 """
@@ -310,3 +313,45 @@ def judge_claim(claim: Mapping[str, Any], cells: pd.DataFrame, claims: ClaimSet)
 
 def held_label(held: bool | None) -> str:
     return "not run" if held is None else ("held" if held else "not held")
+
+
+# ------------------------------------------------ ordering claims on means
+def evaluate_claim(relation: str, means: dict[str, float], approx: float = 1.5) -> tuple[bool, str]:
+    """Check an ordering claim such as ``"lwpr ~ gwdl3 < lr, lwr"`` on ``means``.
+
+    Groups separated by ``<`` must be ordered (every member of a group below
+    every member of the next); inside a group, members joined by ``~`` must be
+    within a factor ``approx`` of each other, members joined by ``,`` are free.
+
+    Returns
+    -------
+    held : bool
+    ours : str
+        Our ordering of the named methods, e.g. ``"gwdl3 (0.0012) < lwpr (0.0031) < ..."``.
+    """
+    groups = [g.strip() for g in relation.split("<")]
+    names_in = []
+    held = True
+    parsed = []
+    for g in groups:
+        approx_members = [m.strip() for m in re.split(r"~", g)]
+        members = []
+        for am in approx_members:
+            members.append([x.strip() for x in am.split(",") if x.strip()])
+        flat = [x for m in members for x in m]
+        names_in += flat
+        parsed.append((members, flat))
+        for x in flat:
+            if x not in means or not np.isfinite(means[x]):
+                held = False
+    if held:
+        for members, _ in parsed:
+            if len(members) > 1:
+                vals = [means[m[0]] for m in members]
+                if max(vals) > approx * min(vals):
+                    held = False
+        for (_, a), (_, b) in zip(parsed, parsed[1:]):
+            if max(means[x] for x in a) >= min(means[x] for x in b):
+                held = False
+    ours = " < ".join(f"{n} ({means[n]:.3g})" if n in means and np.isfinite(means[n]) else f"{n} (failed)" for n in sorted(set(names_in), key=lambda n: means.get(n, np.inf) if np.isfinite(means.get(n, np.inf)) else np.inf))
+    return held, ours

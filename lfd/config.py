@@ -21,6 +21,10 @@ from typing import Any, Optional
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
+# the path templates' resolvers and scene parsing live in the light lfd.paths (re-exported here)
+from .paths import (DEFAULT_MEDIUM, KNOWN_METHODS, METHOD_OPTIONS, cell_medium, medium_dir, parse_scene,  # noqa: F401
+                    parse_variant, register_resolvers, scene_label, scene_override)
+
 __all__ = [
     "LfdConfig",
     "register_configs",
@@ -165,9 +169,6 @@ def _device_medium() -> tuple[type, dict[str, type]]:
     return (_schema_from_params(DeviceParams, "sim.device"), {m: _schema_from_params(cls, "sim.medium") for m, cls in MEDIA.items()})
 
 
-#: Medium of the sculpting world when none is chosen (conf/sim/sculpt.yaml's default); its
-#: results keep the paths without a ``medium=`` part.
-DEFAULT_MEDIUM = "clay"
 DeviceConfig, MEDIUM_SCHEMAS = _device_medium()
 MediumConfig = MEDIUM_SCHEMAS[DEFAULT_MEDIUM]
 
@@ -178,18 +179,6 @@ class SculptSimConfig:
     device: DeviceConfig = field(default_factory=DeviceConfig)
     # one of MEDIUM_SCHEMAS, chosen by the group sim/medium (conf/sim/medium/<name>.yaml)
     medium: Any = MISSING
-
-
-def medium_dir(task: str, medium: str) -> str:
-    """Path part of a sculpting medium: ``""`` for the default clay (and every other task),
-    ``"medium=<name>/"`` otherwise (a Snakemake wildcard ``{medium}`` passes through)."""
-    return "" if task != "sculpt" or medium == DEFAULT_MEDIUM else f"medium={medium}/"
-
-
-def cell_medium(medium: str, media: Any) -> str:
-    """Cell-name part of a medium: ``"medium=<name>,"`` in a study over media (``study.media``)
-    or for a medium other than the default; ``""`` otherwise."""
-    return f"medium={medium}," if (media or medium != DEFAULT_MEDIUM) else ""
 
 
 # -------------------------------------------------------------------- align
@@ -214,12 +203,6 @@ class AlignConfig:
 
 
 # ------------------------------------------------------------------- method
-#: Force-policy methods of paper 000 and the execution methods of paper 001.
-KNOWN_METHODS = ("lr", "lwr", "lwpr", "gwdl", "ours", "force_default_gains", "kinematic")
-#: Method group files (``conf/method/<file>.yaml``) that are variants of a known method.
-METHOD_OPTIONS = ("ours_paper_prior", "ours_pfactor")
-
-
 @dataclass
 class MethodConfig:
     """A force-policy method: estimator name, fixed params, and a CV grid.
@@ -238,7 +221,7 @@ class MethodConfig:
         if self.name != MISSING and self.name not in known:
             raise ValueError(f"config key method.name is {self.name!r}; known methods: {sorted(known)}")
         if self.name in ("ours", "force_default_gains", "kinematic"):
-            from .experiments.deformable import LearnerSettings
+            from .settings import LearnerSettings
 
             try:
                 LearnerSettings.from_dict(dict(self.params))
@@ -334,67 +317,6 @@ class LfdConfig:
                 raise ValueError(f"config key budget.studies names {unknown}, which are not in studies: {self.studies}")
         if self.seed < 0:
             raise ValueError(f"config key seed must be >= 0, got {self.seed}")
-
-
-def parse_scene(scene: Any, key: str = "scene") -> dict[str, float]:
-    """Task-parameter overrides of a test scene: ``"width_m=0.76,height_m=0.45"`` ->
-    ``{"width_m": 0.76, "height_m": 0.45}``; a mapping is checked and returned.
-
-    Values must be numbers (a size given as a string fails, naming the key).
-    """
-    if isinstance(scene, str):
-        if scene in ("", "default"):
-            return {}
-        out = {}
-        for part in scene.split(","):
-            k, sep, v = part.partition("=")
-            if not sep or not k:
-                raise ValueError(f"config key {key}: {scene!r} is not of the form 'param=value[,param=value]'")
-            try:
-                out[k.strip()] = float(v)
-            except ValueError:
-                raise ValueError(f"config key {key}: value of {k!r} must be a number, got {v!r}") from None
-        return _positive_sizes(out, key)
-    items = dict(scene or {})
-    for k, v in items.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise ValueError(f"config key {key}.{k} must be a number, got {v!r}")
-    return _positive_sizes({str(k): float(v) for k, v in items.items()}, key)
-
-
-def _positive_sizes(d: dict[str, float], key: str) -> dict[str, float]:
-    """A scene's overrides are sizes: each must be a finite number > 0."""
-    for k, v in d.items():
-        if not (math.isfinite(v) and v > 0):
-            raise ValueError(f"config key {key}: {k} must be a size > 0, got {v:g}")
-    return d
-
-
-def scene_override(label: str) -> str:
-    """Hydra override of a scene label: ``length_m=1.6`` -> ``scene='length_m=1.6'``."""
-    parse_scene(label)
-    return f"scene='{label}'"
-
-
-def scene_label(scene: Any) -> str:
-    """Directory-name part of a scene: ``{"length_m": 1.6}`` -> ``length_m=1.6``; ``{}`` -> ``default``."""
-    if isinstance(scene, str) and scene.startswith("{") and scene.endswith("}"):
-        return scene  # a Snakemake wildcard ("{scene}") passes through path templates
-    d = parse_scene(scene)
-    return ",".join(f"{k}={v:g}" for k, v in d.items()) or "default"
-
-
-def parse_variant(variant: str) -> list[str]:
-    """Hydra overrides of a method variant: ``"method=gwdl,order=3"`` ->
-    ``["method=gwdl", "method.params.order=3"]``."""
-    parts = [p for p in str(variant).split(",") if p]
-    kv = [p.split("=", 1) for p in parts]
-    if not kv or kv[0][0] != "method" or any(len(p) != 2 for p in kv):
-        raise ValueError(f"config key study.variants: {variant!r} is not of the form 'method=<name>[,key=value...]'")
-    known = set(KNOWN_METHODS) | set(METHOD_OPTIONS)
-    if kv[0][1] not in known:
-        raise ValueError(f"config key study.variants: unknown method {kv[0][1]!r} in {variant!r}; known: {sorted(known)}")
-    return [f"method={kv[0][1]}"] + [f"method.params.{k}={v}" for k, v in kv[1:]]
 
 
 def _quiet_import_pybullet() -> None:
@@ -496,13 +418,6 @@ TASK_SCHEMAS: dict[str, type] = {"sculpt": SculptTaskConfig}
 for _t in ("rope", "towel", "whiteboard", "pipe"):
     TASK_SCHEMAS[_t] = _deformable_task_schema(_t)
 SIM_SCHEMAS: dict[str, type] = {"sculpt": SculptSimConfig}
-
-
-def register_resolvers() -> None:
-    """Register the OmegaConf resolvers the path templates use (idempotent)."""
-    for name, fn in (("scene_label", scene_label), ("medium_dir", medium_dir), ("cell_medium", cell_medium)):
-        if not OmegaConf.has_resolver(name):
-            OmegaConf.register_new_resolver(name, fn)
 
 
 def register_configs() -> None:

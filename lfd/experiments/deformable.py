@@ -53,14 +53,14 @@ option ``method=ours_paper_prior``.
 from __future__ import annotations
 
 import logging
-import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..data import Demo
 from ..impedance import ImpedancePlan, fit_variable_impedance
+from ..settings import LearnerSettings  # noqa: F401  (defined in a light module: config validation imports it)
 from ..warped_demos import WarpedDemos, warp_and_align
 
 log = logging.getLogger(__name__)
@@ -96,69 +96,6 @@ def scene_seed(seed: int) -> int:
     from ..sim.deformable import demo_seed
 
     return demo_seed(int(seed), 1000)
-
-
-@dataclass
-class LearnerSettings:
-    """Settings of the method and its baselines (defaults: the paper's, Sec. VII).
-
-    Parameters
-    ----------
-    sigma : float
-        Temporal window of the covariance estimate, s.
-    K0p, K0v : float
-        Prior position (N/m) and velocity (N s/m) gains.
-    wp, wv : float
-        Prior weights.
-    nu : float or None
-        Inverse-Wishart degrees of freedom (``None``: the library default).
-    default_Kp_N_m : float
-        The robot's default position gain (baselines, ``pfactor``), N/m.
-    default_Kv_N_s_m : float
-        The robot's default velocity gain, N s/m.
-    execution : {"learned", "pfactor"}
-        How ``ours`` executes its gains (see the module docstring).
-    pfactor_ref_N_m : float
-        The learned stiffness that means the full default gains under
-        ``execution="pfactor"`` (the authors' 100 N/m).
-    """
-
-    sigma: float = 1.0
-    K0p: float = 1500.0
-    K0v: float = 197.5
-    wp: float = 0.1
-    wv: float = 10.0
-    nu: float | None = None
-    default_Kp_N_m: float = 1500.0
-    default_Kv_N_s_m: float = 197.5
-    execution: str = "learned"
-    pfactor_ref_N_m: float = 100.0
-
-    def __post_init__(self):
-        if self.execution not in ("learned", "pfactor"):
-            raise ValueError(f"method parameter execution must be 'learned' or 'pfactor', got {self.execution!r}")
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if v is None or f.name == "execution":
-                continue
-            if not (isinstance(v, (int, float)) and math.isfinite(v)):
-                raise ValueError(f"method parameter {f.name} must be a finite number, got {v!r}")
-            if f.name in ("sigma", "default_Kp_N_m", "pfactor_ref_N_m") and v <= 0:
-                raise ValueError(f"method parameter {f.name} must be > 0, got {v}")
-            if v < 0:
-                raise ValueError(f"method parameter {f.name} must be >= 0, got {v}")
-
-    @classmethod
-    def from_dict(cls, d: dict | None) -> "LearnerSettings":
-        d = dict(d or {})
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ValueError(f"unknown method parameter(s) {unknown}; known: {sorted(names)}")
-        return cls(**d)
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 @dataclass

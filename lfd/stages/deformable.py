@@ -27,7 +27,8 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from .. import tracking
-from ..config import LfdConfig, config_hash, flatten, parse_scene, scene_label
+from ..config import LfdConfig, config_hash, flatten
+from ..paths import parse_scene, scene_label
 from ..data import atomic_write_text, load_arrays, load_demo, save_arrays
 from ..sim.errors import SimulationDiverged
 
@@ -137,7 +138,7 @@ def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
     ss = scene_seed(c.seed)
     cell = Path(cfg.paths.scene_cell_dir)
     stages = list(c.study.stages or _stages(task))
-    label = f"{scene_label(scene)},{c.method.variant},seed={c.seed}"
+    label = cell.name  # the cell's directory name (lfd.paths.cell_dir): scene, method variant, seed
     info = tracking.read_init(cfg.paths.tracking_init, c.study.name) if c.tracking.enabled else {}
     h = config_hash(cfg)
     with tracking.cell_run(c.tracking, c.study.experiment, c.study.name, label, flatten(cfg), h,

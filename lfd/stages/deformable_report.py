@@ -1,5 +1,9 @@
 """The ``aggregate`` stage of the deformable-object studies (paper 001): tables, claims, figures.
 
+Reads the study's config, calls :func:`lfd.experiments.deformable_report.study_report` and
+writes what it returns (``all_cells.csv``, ``summary.csv``, ``claims.csv``, the figures and
+the study's page), then logs them to the study's MLflow parent run.
+
 Kept apart from :mod:`lfd.stages.deformable` (synth, warp, execute) so that editing how a
 study is summarised does not rerun its simulations (Snakemake tracks each job's code files).
 """
@@ -8,35 +12,27 @@ from __future__ import annotations
 
 import logging
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from .. import tracking
-from ..config import CONF_DIR, LfdConfig, parse_scene, parse_variant, scene_label
-from ..data import load_arrays
-from .deformable import _stages
+from ..config import CONF_DIR, LfdConfig
+from ..data import atomic_path, atomic_write_text
+from ..experiments import deformable_report as report
+# the report's helpers, importable from here as before
+from ..experiments.deformable_report import UNDEFINED, _extent_m, _fmt, _max_span_m, _metric_stats, _swept_keys  # noqa: F401
+from ..paths import cell_dir, path_for, scene_label
 
 log = logging.getLogger(__name__)
 
 __all__ = ["aggregate_deformable", "load_claims"]
 
 
-# ------------------------------------------------------------------ aggregate
 def _write(path, text):
-    from ..data import atomic_write_text
-
     atomic_write_text(path, text)
-
-
-def _path_for(cfg: DictConfig, key: str, **updates) -> str:
-    """``cfg.paths.<key>`` resolved with some top-level values replaced (e.g. another seed)."""
-    d = OmegaConf.to_container(cfg, resolve=False)
-    d.pop("hydra", None)
-    d.update(updates)
-    return str(OmegaConf.create(d).paths[key])
 
 
 def _claims_file(study: str) -> Path:
@@ -51,183 +47,46 @@ def load_claims(study: str) -> list[dict]:
     return list(OmegaConf.to_container(OmegaConf.load(f), resolve=True).get("claims", []))
 
 
-def _fmt(m: float, sd: float, scale: float, n_ok: int, n: int, n_undef: int = 0, undef: str = "undefined") -> str:
-    """``mean ± sd`` of the finished cells; diverged cells and cells whose metric is undefined counted."""
-    if n_ok == 0:
-        return f"failed {n}/{n}"
-    if n_ok == n_undef:
-        s = f"{undef} {n_undef}/{n}"
-    else:
-        s = f"{m * scale:.3g} ± {(0.0 if not np.isfinite(sd) else sd) * scale:.2g}"
-        if n_undef:
-            s += f" ({n_undef}/{n} {undef})"
-    if n_ok < n:
-        s += f" ({n - n_ok}/{n} failed)"
-    return s
+def _method_params(method: str) -> dict:
+    """The default ``params`` of ``conf/method/<method>.yaml`` (as written, unresolved)."""
+    mfile = CONF_DIR / "method" / f"{method}.yaml"
+    return OmegaConf.load(mfile).get("params", {}) if mfile.exists() else {}
 
 
-def _metric_stats(vals: pd.Series, cells: list[str], metric: str) -> tuple[float, float, int]:
-    """Mean, sd and the number of infinite values of one metric over the finished cells.
-
-    An infinite value is a defined outcome (a knot that came undone has no loop: ``inf``) and is
-    counted, not averaged. NaN is never a result of a finished cell: it is refused, naming the cells.
-    """
-    v = vals.to_numpy(float)
-    if np.isnan(v).any():
-        bad = [c for c, x in zip(cells, v) if np.isnan(x)]
-        raise ValueError(f"{metric} is NaN in finished cell(s) {bad}: their results.csv is damaged or the metric "
-                         "failed; delete those cell directories and rerun `snakemake`")
-    finite = v[np.isfinite(v)]
-    return (float(finite.mean()) if finite.size else np.nan,
-            float(finite.std(ddof=1)) if finite.size > 1 else 0.0, int(v.size - finite.size))
+def _variant_label(v: str, short: bool = False, swept: tuple = ()) -> str:
+    """:func:`lfd.experiments.deformable_report._variant_label` with the methods' defaults of ``conf/``."""
+    return report._variant_label(v, short=short, swept=swept, method_params=_method_params)
 
 
-#: How a cell whose metric is not finite (but whose simulation finished) reads in a table.
-UNDEFINED = {"loop_diameter_m": "knot lost"}
+def study_files(cfg: DictConfig) -> report.StudyFiles:
+    """Where a study's cells, warped demos and demos lie: the config's path templates (:mod:`lfd.paths`)."""
+    return report.StudyFiles(
+        study_dir=Path(cfg.paths.study_dir),
+        cell=lambda scene, variant, seed: cell_dir(cfg, variant=variant, seed=seed, scene=scene),
+        warped=lambda scene, seed: path_for(cfg, "warped_dir", scene=scene_label(scene), seed=seed),
+        demos=lambda seed: path_for(cfg, "demos_dir", seed=seed),
+        method_params=_method_params,
+    )
 
 
 def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
     """Study table (mean ± sd over seeds), paper numbers, claims, figures."""
-    from ..experiments.deformable import METHOD_LABELS, PRIMARY_METRICS
-    from ..plots.deformable import plot_gains, plot_metric_sweep, plot_variant_sweep, plot_warped, save_figure
+    from ..plots.deformable import placeholder, save_figure
 
     study_dir = Path(cfg.paths.study_dir)
-    task = c.study.task
-    frames = []
-    missing = []
-    for sc in c.study.scenes:
-        for v in c.study.variants:
-            for s in c.study.seeds:
-                p = study_dir / f"{scene_label(parse_scene(sc))},{v},seed={s}" / "results.csv"
-                if not p.exists() and c.aggregate_partial:
-                    missing.append(p.parent.name)
-                    continue
-                if not p.exists():
-                    raise FileNotFoundError(f"{p} is missing: run `python -m lfd execute study={c.study.name} "
-                                            f"task={task} {' '.join(parse_variant(v))} scene='{sc}' "
-                                            f"seed={s}` first")
-                frames.append(pd.read_csv(p).assign(scene=scene_label(parse_scene(sc)), variant=v, seed=s))
-    if not frames:
-        raise FileNotFoundError(f"no cell of study {c.study.name} has finished yet (looked in {study_dir})")
-    df = pd.concat(frames, ignore_index=True)
-    _write(study_dir / "all_cells.csv", df.drop(columns=["message"], errors="ignore").to_csv(
+    rep = report.study_report(c.study, study_files(cfg), partial=c.aggregate_partial, claims=load_claims(c.study.name))
+    summary, metrics = rep.summary, rep.metrics
+    _write(study_dir / "all_cells.csv", rep.all_cells.drop(columns=["message"], errors="ignore").to_csv(
         index=False, float_format="%.8g"))
-    metrics = [m for m in PRIMARY_METRICS[task] if m[0] in (c.study.stages or _stages(task))]
-    rows = []
-    for (sc, v), g in df.groupby(["scene", "variant"], sort=False):
-        row = {"scene": sc, "variant": v, "n_seeds": int(g.seed.nunique())}
-        for stage, key, *_ in metrics:
-            gs = g[g.stage == stage]
-            ok = gs[gs.status == "ok"]
-            vals = ok[key].astype(float) if key in ok else pd.Series(dtype=float)
-            mean, sd, n_undef = _metric_stats(vals, [f"{sc},{v},seed={s}" for s in ok.seed], f"{stage}.{key}")
-            row[f"{stage}.{key}.mean"], row[f"{stage}.{key}.sd"] = mean, sd
-            row[f"{stage}.{key}.n_undefined"] = n_undef
-            row[f"{stage}.n_ok"] = int(len(ok))
-        rows.append(row)
-    summary = pd.DataFrame(rows)
     _write(study_dir / "summary.csv", summary.to_csv(index=False, float_format="%.6g"))
     name = c.study.table or "table"
-    lines = [f"# {c.study.paper}: {c.study.name}", "",
-             f"Task `{task}`, test scenes {list(c.study.scenes)}, demos at the default size; mean ± sd over seeds "
-             f"{list(c.study.seeds)} (scene and demo seeds). Every cell ends in a physical outcome: an object "
-             "that slipped out of a gripper (past the grip limit) or an arm that stalled at its force limit is "
-             "counted in the table 'Slips and stalls'; a simulation that diverges is a bug in the world and stops "
-             "the study instead of entering a table."]
-    if missing:
-        lines += ["", f"**Incomplete: {len(missing)} of {len(missing) + len(frames)} cells have not run yet** "
-                  f"(aggregated with `aggregate_partial=true`; the n of each entry is in `summary.csv`). "
-                  f"Missing: {', '.join(missing[:12])}{' …' if len(missing) > 12 else ''}."]
     files = [study_dir / "summary.csv"]
-    for stage, key, title, scale, unit, lower in metrics:
-        tab = summary.pivot(index="scene", columns="variant", values=f"{stage}.{key}.mean")
-        cells = pd.DataFrame("not run", index=tab.index, columns=tab.columns, dtype=object)
-        for r in summary.itertuples(index=False):
-            rd = dict(zip(summary.columns, r))
-            txt = _fmt(rd[f"{stage}.{key}.mean"], rd[f"{stage}.{key}.sd"], scale, rd[f"{stage}.n_ok"], rd["n_seeds"],
-                       rd[f"{stage}.{key}.n_undefined"], UNDEFINED.get(key, "undefined"))
-            if rd["n_seeds"] < len(c.study.seeds):
-                txt += f" [n={rd['n_seeds']}]"
-            cells.loc[rd["scene"], rd["variant"]] = txt
-        cells = cells[[v for v in c.study.variants if v in cells.columns]]
-        cells.columns = [_variant_label(v, swept=_swept_keys(c.study.variants)) for v in cells.columns]
-        better = {True: " (lower is better)", False: " (higher is better)", None: ""}[lower]
-        lines += ["", f"## {title} [{unit}]{better}", "",
-                  cells.rename_axis("scene").to_markdown()]
-    lines += _slip_lines(df, list(c.study.variants), len(c.study.seeds))
-    paper = (c.study.params or {}).get("paper")
-    if paper:
-        unit = paper.get("unit", "")
-        pscenes = [str(x) for x in paper.get("scenes", c.study.scenes)]
-        ptab = pd.DataFrame({METHOD_LABELS.get(k, k): v for k, v in paper.items() if k not in ("unit", "note", "scenes")},
-                            index=pscenes)
-        lines += ["", f"## Paper [{unit}]", "", ptab.rename_axis("scene").to_markdown()]
-        if paper.get("note"):
-            lines += ["", str(paper["note"])]
-    lines += _initial_lines(df, metrics, list(c.study.variants))
-    lines += _teacher_lines(cfg, c, metrics)
-    span = _span_lines(cfg, c, study_dir)
-    if span:
-        lines += span
-    # claims: evaluated from the summary only
-    from .sculpt_generalize import evaluate_claim
-
-    claims_rows = []
-    for cl in load_claims(c.study.name):
-        sc = scene_label(parse_scene(cl.get("scene", "")))
-        col = f"{cl['stage']}.{cl['metric']}.mean"
-        sub = summary[summary.scene == sc]
-        if sub.empty:
-            continue  # scene not run on this budget
-        means = {}
-        for r in sub.itertuples(index=False):
-            rd = dict(zip(summary.columns, r))
-            means[parse_variant(rd["variant"])[0].split("=")[1]] = rd[col]
-        held, _ = evaluate_claim(cl["relation"], means, approx=float(cl.get("approx", 1.5)))
-        named = set(re.findall(r"[a-z_]+", cl["relation"]))
-        # our ordering, smallest first; methods that failed in every seed last, by name (deterministic)
-        order = sorted(sorted(named), key=lambda m: means[m] if np.isfinite(means.get(m, np.nan)) else np.inf)
-        ours = " < ".join(f"{m} ({means[m]:.3g})" if np.isfinite(means.get(m, np.nan)) else f"{m} (failed)" for m in order)
-        failed = sorted(m for m in named if not np.isfinite(means.get(m, np.nan)))
-        verdict = "held" if held else (f"undecided: {', '.join(failed)} failed in every seed" if failed else "not held")
-        claims_rows.append({"claim": cl["text"], "scene": sc, "metric": f"{cl['stage']}.{cl['metric']}",
-                            "paper": cl["relation"], "ours": ours, "held": verdict})
-    if claims_rows:
-        claims = pd.DataFrame(claims_rows)
-        _write(study_dir / "claims.csv", claims.to_csv(index=False))
-        lines += ["", "## Claims of the paper", "", claims.to_markdown(index=False)]
+    if rep.claims is not None:
+        _write(study_dir / "claims.csv", rep.claims.to_csv(index=False))
         files.append(study_dir / "claims.csv")
-    # figures
-    s0 = c.study.seeds[0]
-    if len(metrics) and (len(c.study.scenes) > 1 or c.study.table == "sweep"):
-        stage, key, title, scale, unit, lower = metrics[0]
-        if len(c.study.scenes) > 1:
-            fig = plot_metric_sweep(summary, f"{stage}.{key}", title=f"{c.study.name}: {title} (mean ± sd over seeds)",
-                                    scale=scale, unit=unit, variant_order=list(c.study.variants))
-        else:  # one scene, the method's parameters swept
-            fig = plot_variant_sweep(summary, f"{stage}.{key}", {v: _variant_label(v, short=True, swept=_swept_keys(c.study.variants)) for v in c.study.variants},
-                                     title=f"{c.study.name} ({summary.scene.iloc[0]}): {title}, mean ± sd over seeds",
-                                     scale=scale, unit=unit)
-        files.append(save_figure(fig, study_dir / "sweep.png"))
-    sc0 = scene_label(parse_scene(c.study.scenes[-1]))
-    first_stage = (c.study.stages or _stages(task))[0]
-    wfile = Path(_path_for(cfg, "warped_dir", scene=sc0, seed=s0)) / f"{first_stage}.npz"
-    if wfile.exists():
-        a, _ = load_arrays(wfile)
-        files.append(save_figure(plot_warped(a, title=f"{task} ({sc0}, seed {s0}): demos warped into the test scene"),
-                                 study_dir / "warped_demos.png"))
-    ours_v = [v for v in c.study.variants if v.startswith("method=ours")]
-    if ours_v:
-        pfile = study_dir / f"{sc0},{ours_v[0]},seed={s0}" / "plan.npz"
-        if pfile.exists():
-            a, _ = load_arrays(pfile)
-            files.append(save_figure(plot_gains(a, first_stage, title=f"{task} ({sc0}, seed {s0}): learned Kp over time"),
-                                     study_dir / "gains.png"))
+    for fname, fig in rep.figures.items():
+        files.append(save_figure(fig, study_dir / fname))
     # headline figure for the Snakemake report
-    import shutil
-
-    from ..data import atomic_path
-
     main = study_dir / ("sweep.png" if (study_dir / "sweep.png").exists() else "gains.png")
     if not main.exists():
         main = study_dir / "warped_demos.png"
@@ -235,25 +94,8 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
         with atomic_path(study_dir / "figure.png") as tmp:
             shutil.copyfile(main, tmp)
     else:
-        from ..plots.deformable import placeholder
-
         save_figure(placeholder("no figure: no warped demos or plans found"), study_dir / "figure.png")
-    lines += ["", "Figures: " + ", ".join(f"[{f.name}]({f.name})" for f in files if f.suffix == ".png")]
-    # before/after renders: the first seed's cells write them; show the scene where most exist
-    # (a diverged cell has none)
-    best = []
-    for sc in [sc0] + [scene_label(parse_scene(x)) for x in c.study.scenes]:
-        ba = [study_dir / f"{sc},{v},seed={s0}" / f"{st}_before_after.png" for v in c.study.variants
-              for st in (c.study.stages or _stages(task))]
-        ba = [f for f in ba if f.exists()]
-        if len(ba) > len(best[1] if best else []):
-            best = [sc, ba]
-    if best:
-        sc_ba, ba = best
-        lines += ["", "Before/after renders (seed " + str(s0) + ", " + sc_ba + "): " + ", ".join(
-            f"[{f.parent.name.split(',seed=')[0].split(',', sc_ba.count(',') + 1)[-1]} {f.stem.split('_')[0]}]"
-            f"({f.relative_to(study_dir)})" for f in ba)]
-    _write(study_dir / f"{name}.md", "\n".join(lines) + "\n")
+    _write(study_dir / f"{name}.md", rep.markdown)
     files.append(study_dir / f"{name}.md")
     if c.tracking.enabled:
         with tracking.study_parent_run(c.tracking, cfg.paths.tracking_init, c.study.name) as ml:
@@ -269,180 +111,3 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
                 ml.log_artifact(str(f), artifact_path="files")
     log.info("wrote %s", study_dir / f"{name}.md")
     return study_dir / f"{name}.md"
-
-
-def _slip_lines(df: pd.DataFrame, variants: list[str], n_seeds: int) -> list[str]:
-    """Table of the robot outcomes: cells in which an object slipped (largest force) and stall time."""
-    if "slipped" not in df:
-        return []
-    cells = {}
-    for (sc, v), g in df.groupby(["scene", "variant"], sort=False):
-        per_seed = g.groupby("seed").agg(slipped=("slipped", "max"), force=("slip_force_N", "max"),
-                                         stall=("stall_fraction", "max"))
-        n_slip = int((per_seed.slipped > 0).sum())
-        txt = f"slipped {n_slip}/{len(per_seed)}"
-        if n_slip:
-            txt += f" (at ≤ {per_seed.force[per_seed.slipped > 0].max():.0f} N)"
-        st = float(per_seed.stall.max())
-        txt += f", stalled {100 * st:.0f} % of steps" if st > 0 else ", no stall"
-        cells.setdefault(sc, {})[_variant_label(v, swept=_swept_keys(variants))] = txt
-    tab = pd.DataFrame(cells).T
-    cols = [_variant_label(v, swept=_swept_keys(variants)) for v in variants]
-    tab = tab[[c for c in cols if c in tab.columns]]
-    n_slip = int((df.slipped > 0).sum())
-    n_div = int((df.status != "ok").sum()) if "status" in df else 0
-    total = (f"In all: {len(df)} stage-cells of {df.groupby(['scene', 'variant', 'seed']).ngroups} cells, "
-             f"{n_div} diverged, {n_slip} in which an object slipped out of a gripper.")
-    return ["", "## Slips and stalls (cells of each method; largest stall time of an arm)", "",
-            tab.rename_axis("scene").to_markdown(), "", total]
-
-
-def _initial_lines(df: pd.DataFrame, metrics, variants: list[str]) -> list[str]:
-    """The test scenes before the plan: mean ± sd of ``initial_<metric>`` over the cells that finished.
-
-    Read next to the table, it says whether a method improved the scene or made it worse.
-    """
-
-    lines = []
-    for stage, key, title, scale, unit, _lower in metrics:
-        col = f"initial_{key}"
-        ok = df[(df.stage == stage) & (df.status == "ok")] if "status" in df else df.iloc[:0]
-        if col not in ok or ok[col].isna().all():
-            continue
-        tab = ok.groupby(["scene", "variant"], sort=False)[col].agg(
-            lambda v: f"{v.mean() * scale:.3g} ± {(v.std() if len(v) > 1 else 0.0) * scale:.2g} (n={len(v)})").unstack()
-        tab = tab[[v for v in variants if v in tab.columns]]
-        tab.columns = [_variant_label(v, swept=_swept_keys(variants)) for v in tab.columns]
-        lines += ["", f"## Before the plan: {title} [{unit}] of the test scenes (cells that finished)", "",
-                  tab.fillna("-").rename_axis("scene").to_markdown()]
-    return lines
-
-
-def _teacher_lines(cfg: DictConfig, c: LfdConfig, metrics) -> list[str]:
-    """The headline metrics the scripted teachers reached in their own demos (demo size, all seeds).
-
-    Read from each demo's ``metrics_after`` (the world's metrics at the end of the demo), so a
-    table can be read against what the demonstrations themselves achieved.
-    """
-    rows = []
-    for stage, key, title, scale, unit, _lower in metrics:
-        vals = []
-        for s in c.study.seeds:
-            for f in sorted((Path(_path_for(cfg, "demos_dir", seed=s)) / stage).glob("demo_*.npz")):
-                _, meta = load_arrays(f)
-                v = ((meta or {}).get("metrics_after") or {}).get(key)
-                if v is not None and np.isfinite(float(v)):
-                    vals.append(float(v))
-        if vals:
-            sd = np.std(vals, ddof=1) if len(vals) > 1 else 0.0
-            rows.append({"metric": f"{title} [{unit}]", "teachers' demos": f"{np.mean(vals) * scale:.3g} ± {sd * scale:.2g}",
-                         "range": f"{min(vals) * scale:.3g} – {max(vals) * scale:.3g}", "n demos": len(vals)})
-    if not rows:
-        return []
-    return ["", "## The teachers' own demos (demo size, mean ± sd)", "", pd.DataFrame(rows).to_markdown(index=False)]
-
-
-def _pm(vals) -> str:
-    return f"{np.mean(vals):.3g} ± {np.std(vals, ddof=1) if len(vals) > 1 else 0.0:.2g}"
-
-
-def _extent_m(cloud: np.ndarray) -> float:
-    """Extent [m] of a cloud (N, 3) along its principal axis in the table plane (x, y)."""
-    xy = cloud[:, :2] - cloud[:, :2].mean(axis=0)
-    axis = np.linalg.svd(xy, full_matrices=False)[2][0]
-    return float(np.ptp(xy @ axis))
-
-
-def _max_span_m(pos: np.ndarray) -> float:
-    """Largest distance between the two grippers over a trajectory ``pos`` of shape (T, 2, 3) [m]."""
-    return float(np.max(np.linalg.norm(pos[:, 0] - pos[:, 1], axis=-1)))
-
-
-def _span_lines(cfg: DictConfig, c: LfdConfig, study_dir: Path) -> list[str]:
-    """Diagnostic for knot tightening: how far apart the commanded grippers go, per rope length.
-
-    The ratio max_t |p_1(t) - p_2(t)| / L of the executed plan (the warped mean trajectory, the
-    same for every method of a cell's scene and seed) against the same ratio of the reference
-    demos. A ratio near or above 1 commands the ends further apart than the rope allows, so a
-    stiff controller must stretch the chain. Read from each cell's ``plan.npz``.
-    """
-    if c.study.task != "rope":  # only in knot tightening do the two grippers pull the rope's ends apart
-        return []
-    rows = []
-    for sc in c.study.scenes:
-        scene = parse_scene(sc)
-        if "length_m" not in scene:
-            return []
-        label = scene_label(scene)
-        ratios = []
-        for s in c.study.seeds:
-            for v in c.study.variants:
-                pfile = study_dir / f"{label},{v},seed={s}" / "plan.npz"
-                if pfile.exists():
-                    a, _ = load_arrays(pfile)
-                    pos = [a[k] for k in a if k.endswith(".pos_m") and a[k].ndim == 3 and a[k].shape[1] == 2]
-                    if pos:
-                        ratios.append(max(_max_span_m(x) for x in pos) / float(scene["length_m"]))
-                    break  # one plan per scene and seed: the mean trajectory is shared by the methods
-        spread = []
-        for s in c.study.seeds:
-            wfile = Path(_path_for(cfg, "warped_dir", scene=sc, seed=s)) / f"{(c.study.stages or _stages(c.study.task))[0]}.npz"
-            if wfile.exists():
-                a, _ = load_arrays(wfile)
-                demo = [_extent_m(a[k]) for k in a if re.fullmatch(r"demo_cloud_\d+", k)]
-                if demo and "test_cloud_m" in a:
-                    spread.append(_extent_m(a["test_cloud_m"]) / float(np.mean(demo)))
-        if ratios:
-            rows.append({"scene": label, "rope length [m]": float(scene["length_m"]),
-                         "max gripper span / length (plan)": _pm(ratios),
-                         "test / demo cloud extent": _pm(spread) if spread else "-",
-                         "n seeds": len(ratios)})
-    demo_ratios = []
-    for s in c.study.seeds:
-        ddir = Path(_path_for(cfg, "demos_dir", seed=s))
-        for f in sorted(ddir.glob("*/demo_*.npz")):
-            a, meta = load_arrays(f)
-            L = (meta or {}).get("params", {}).get("length_m") if isinstance(meta, dict) else None
-            if "pos_m" in a and a["pos_m"].ndim == 3 and a["pos_m"].shape[1] == 2 and L:
-                demo_ratios.append(_max_span_m(a["pos_m"]) / float(L))
-    if not rows:
-        return []
-    out = ["", "## Diagnostic: commanded gripper span", "",
-           "Largest distance between the two grippers along the executed plan (the warped mean trajectory, "
-           "shared by the three methods) divided by the test rope's length, mean ± sd over seeds; and the "
-           "extent of the test scene's cloud along its principal axis over the mean extent of the demo clouds "
-           "(a rough measure of how much TPS-RPM stretches the demonstrated motion; the demo rope is 1.3 m)."]
-    if demo_ratios:
-        out += [f"The teachers' demos reach {np.mean(demo_ratios):.3g} ± {np.std(demo_ratios, ddof=1):.2g} "
-                f"(n = {len(demo_ratios)} demos)."]
-    out += ["", pd.DataFrame(rows).to_markdown(index=False)]
-    return out
-
-
-def _variant_label(v: str, short: bool = False, swept: tuple = ()) -> str:
-    """A table label for a study variant: ``"method=ours,sigma=0.1"`` -> ``"ours (learned gains + force) (sigma=0.1)"``.
-
-    ``short`` drops the method's long name (``"ours (sigma=0.1)"``), for figure axes. ``swept``
-    names parameters other variants of the study override: a variant that leaves them at the
-    method's defaults (``conf/method/<name>.yaml``) shows those values, marked "default".
-    """
-    from ..experiments.deformable import METHOD_LABELS
-
-    method = parse_variant(v)[0].split("=", 1)[1]
-    name = method if short else METHOD_LABELS.get(method, method)
-    extra = dict(e.split("=", 1) for e in parse_variant(v)[1:])
-    extra = {k.split(".")[-1]: val for k, val in extra.items()}
-    missing = [k for k in swept if k not in extra]
-    if missing:
-        mfile = CONF_DIR / "method" / f"{method}.yaml"
-        params = OmegaConf.load(mfile).get("params", {}) if mfile.exists() else {}
-        shown = ", ".join(f"{k}={params[k]}" for k in missing if k in params)
-        if shown:
-            return name + f" ({', '.join([*(f'{k}={val}' for k, val in extra.items()), shown])}; default)"
-    return name + (" (" + ", ".join(f"{k}={val}" for k, val in extra.items()) + ")" if extra else "")
-
-
-def _swept_keys(variants) -> tuple:
-    """Method parameters that some variant of the study overrides, in first-seen order."""
-    keys = [e.split("=", 1)[0].split(".")[-1] for v in variants for e in parse_variant(v)[1:]]
-    return tuple(dict.fromkeys(keys))

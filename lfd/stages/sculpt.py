@@ -14,8 +14,8 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
 
-from .. import tracking
-from ..config import LfdConfig, config_hash, flatten
+from .. import paths, tracking
+from ..config import CONF_DIR, LfdConfig, config_hash, flatten
 from ..data import atomic_write_text, load_arrays, load_demo, save_arrays, save_demo
 
 log = logging.getLogger(__name__)
@@ -121,7 +121,7 @@ def table1(cfg: DictConfig, c: LfdConfig) -> Path:
     metrics = {f"mse_{d}_{col}": float(res.mse.loc[d, col]) for d in res.mse.index for col in res.mse.columns}
     h = config_hash(cfg)
     atomic_write_text(cell_dir / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h}, indent=2, sort_keys=True))
-    _log_cell(cfg, c, cell=f"method={c.method.name},seed={c.seed}", metrics=metrics, tables={"table1": res.mse.reset_index()}, files=[csv, cell_dir / "table1.md", fig], h=h)
+    _log_cell(cfg, c, cell=cell_dir.name, metrics=metrics, tables={"table1": res.mse.reset_index()}, files=[csv, cell_dir / "table1.md", fig], h=h)
     log.info("Table I (seed %d):\n%s", c.seed, res.mse.to_string(float_format=lambda v: f"{v:.4g}"))
     return csv
 
@@ -143,7 +143,7 @@ def aggregate_table1(cfg: DictConfig, c: LfdConfig) -> Path:
     frames = []
     for seed in c.study.seeds:
         for method in c.study.methods:
-            p = Path(cfg.paths.study_dir) / f"method={method},seed={seed}" / "table1.csv"
+            p = paths.cell_dir(cfg, variant=paths.method_variant(method, CONF_DIR), seed=seed) / "table1.csv"
             if not p.exists():
                 raise FileNotFoundError(f"{p} is missing: run the table1 stage for method={method} seed={seed} first")
             df = pd.read_csv(p, index_col="direction")

@@ -17,48 +17,18 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from .. import tracking
 from ..config import LfdConfig, parse_variant
 from ..data import atomic_path, atomic_write_text, load_arrays
+# the path functions live in lfd.paths (the rules call them too); importable here as before
+from ..paths import aggregate_aligned_paths, cell_dir, path_for, study_cell_dirs, study_media  # noqa: F401
 from .sculpt_generalize import variant_label, variant_token
 
 log = logging.getLogger(__name__)
 
 __all__ = ["aggregate_generalize", "aggregate_media", "path_for", "study_media", "aggregate_aligned_paths", "study_cell_dirs"]
-
-
-# -------------------------------------------------------------------- paths
-def path_for(cfg: DictConfig, key: str, **values) -> Path:
-    """``cfg.paths.<key>`` with some config values replaced, e.g.
-    ``path_for(cfg, "aligned", seed=3, **{"sim.medium.name": "viscoelastic"})``: the one way
-    an aggregate (and its Snakemake rule) names another cell's, seed's or medium's files."""
-    c = OmegaConf.to_container(cfg, resolve=False)
-    c.pop("hydra", None)
-    node = OmegaConf.create(c)
-    for k, v in values.items():
-        OmegaConf.update(node, k, v, merge=False, force_add=True)
-    return Path(str(node.paths[key]))
-
-
-def study_media(cfg: DictConfig) -> list[str]:
-    """The media of a study (``study.media``), or the configured medium."""
-    return [str(m) for m in (cfg.study.media or [])] or [str(cfg.sim.medium.name)]
-
-
-def aggregate_aligned_paths(cfg: DictConfig) -> list[str]:
-    """Aligned demos a generalisation study's aggregate reads (for its figures): those of
-    the study's first seed (``study.seeds[0]``), in each of its media. Snakemake declares
-    exactly these (workflow/rules/sculpt.smk), so the job and the DAG agree."""
-    s0 = int(cfg.study.seeds[0])
-    return [str(path_for(cfg, "aligned", seed=s0, **{"sim.medium.name": m})) for m in study_media(cfg)]
-
-
-def study_cell_dirs(cfg: DictConfig) -> list[tuple[str, str, int, Path]]:
-    """``(medium, variant, seed, cell_dir)`` of every cell of a generalisation study."""
-    return [(m, v, int(s), path_for(cfg, "cell_dir", **{"sim.medium.name": m, "method.variant": v, "seed": int(s)}))
-            for m in study_media(cfg) for v in cfg.study.variants for s in cfg.study.seeds]
 
 
 # ------------------------------------------------------------------ aggregate
@@ -176,7 +146,7 @@ def _execution_figure(cfg, medium: str, variants, s0: int, plan_index: int, alig
 
     execs, plan = {}, None
     for v in variants:
-        d = path_for(cfg, "cell_dir", **{"sim.medium.name": medium, "method.variant": v, "seed": s0})
+        d = cell_dir(cfg, medium=medium, variant=v, seed=s0)
         arrs, meta = load_arrays(d / "executions.npz")
         if meta["status"][plan_index] != "ok":
             continue

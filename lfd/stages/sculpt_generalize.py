@@ -13,7 +13,6 @@ import itertools
 import json
 import logging
 import pickle
-import re
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
 from .. import tracking
+from ..claims import evaluate_claim  # noqa: F401  (moved to lfd.claims; kept importable here)
 from ..config import LfdConfig, config_hash, flatten
 from ..data import atomic_path, atomic_write_text, load_arrays, load_demo, save_arrays
 from ..sim.errors import SimulationDiverged
@@ -166,45 +166,3 @@ def generalize(cfg: DictConfig, c: LfdConfig) -> Path:
         atomic_write_text(cell / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h}, indent=2, sort_keys=True))
     log.info("errors of %s seed %d:\n%s", c.method.variant, c.seed, df.to_string())
     return cell / "errors.csv"
-
-
-# ------------------------------------------------------------------- claims
-def evaluate_claim(relation: str, means: dict[str, float], approx: float = 1.5) -> tuple[bool, str]:
-    """Check an ordering claim such as ``"lwpr ~ gwdl3 < lr, lwr"`` on ``means``.
-
-    Groups separated by ``<`` must be ordered (every member of a group below
-    every member of the next); inside a group, members joined by ``~`` must be
-    within a factor ``approx`` of each other, members joined by ``,`` are free.
-
-    Returns
-    -------
-    held : bool
-    ours : str
-        Our ordering of the named methods, e.g. ``"gwdl3 (0.0012) < lwpr (0.0031) < ..."``.
-    """
-    groups = [g.strip() for g in relation.split("<")]
-    names_in = []
-    held = True
-    parsed = []
-    for g in groups:
-        approx_members = [m.strip() for m in re.split(r"~", g)]
-        members = []
-        for am in approx_members:
-            members.append([x.strip() for x in am.split(",") if x.strip()])
-        flat = [x for m in members for x in m]
-        names_in += flat
-        parsed.append((members, flat))
-        for x in flat:
-            if x not in means or not np.isfinite(means[x]):
-                held = False
-    if held:
-        for members, _ in parsed:
-            if len(members) > 1:
-                vals = [means[m[0]] for m in members]
-                if max(vals) > approx * min(vals):
-                    held = False
-        for (_, a), (_, b) in zip(parsed, parsed[1:]):
-            if max(means[x] for x in a) >= min(means[x] for x in b):
-                held = False
-    ours = " < ".join(f"{n} ({means[n]:.3g})" if n in means and np.isfinite(means[n]) else f"{n} (failed)" for n in sorted(set(names_in), key=lambda n: means.get(n, np.inf) if np.isfinite(means.get(n, np.inf)) else np.inf))
-    return held, ours

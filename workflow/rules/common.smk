@@ -8,7 +8,8 @@ from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
-from lfd.config import register_configs, register_resolvers, scene_label
+from lfd.config import register_configs
+from lfd.paths import cell_dir, method_variant, parse_scene, register_resolvers, scene_label, scene_override, template
 
 REPO = Path(workflow.current_basedir).resolve().parents[1]
 CONF = REPO / "conf"
@@ -85,16 +86,8 @@ def conf_files(cfg, *groups):
 
 
 def path_template(cfg, key, **wildcards):
-    """Resolve cfg.paths.<key> with some values replaced by {wildcards}."""
-    c = OmegaConf.to_container(cfg, resolve=False)
-    c.pop("hydra", None)
-    for k, v in wildcards.items():
-        node = c
-        *parents, leaf = k.split(".")
-        for p in parents:
-            node = node[p]
-        node[leaf] = v
-    return str(OmegaConf.create(c).paths[key])
+    """Resolve cfg.paths.<key> with some values replaced by {wildcards} (lfd.paths.template: the stages' resolver)."""
+    return template(cfg, key, **wildcards)
 
 
 def code_files(*patterns):
@@ -123,7 +116,7 @@ STUDY_TARGETS = {}
 
 def variant_overrides(variant):
     """Hydra overrides of a method variant (``method=gwdl,order=3``)."""
-    from lfd.config import parse_variant
+    from lfd.paths import parse_variant
 
     return parse_variant(variant)
 
@@ -171,8 +164,6 @@ def aggregate_conf(wildcards):
 
 
 # --- deformable-object studies (used by deformable.smk)
-from lfd.config import parse_scene, scene_label, scene_override
-
 DEF_STUDIES = [n for n, c in STUDIES.items() if c.study.task]
 DEF_TASKS = sorted({str(STUDIES[n].study.task) for n in DEF_STUDIES})
 TASK_CFG = {t: hydra_compose([f"task={t}"]) for t in DEF_TASKS}
@@ -184,7 +175,7 @@ TASK_CODE = {
     "whiteboard": code_files("sim/whiteboard.py"),
 }
 LEARN_CODE = code_files("registration/*.py", "align/*.py", "warped_demos.py", "impedance.py", "experiments/deformable.py", "stages/deformable.py")
-REPORT_CODE = code_files("stages/deformable_report.py", "plots/deformable.py")
+REPORT_CODE = code_files("stages/deformable_report.py", "experiments/deformable_report.py", "claims.py", "plots/deformable.py")
 
 
 # voxel size of the clouds given to TPS-RPM: a study setting, shared by every study of a task
@@ -240,7 +231,7 @@ def execute_overrides(wc):
 def deformable_cells(wc):
     cfg = STUDIES[wc.dstudy]
     return [
-        f"{RESULTS}/{wc.dstudy}/{scene_label(parse_scene(sc))},{v},seed={s}/results.csv"
+        f"{cell_dir(cfg, scene=sc, variant=v, seed=s, as_template=True)}/results.csv"
         for sc in cfg.study.scenes
         for v in cfg.study.variants
         for s in cfg.study.seeds
@@ -254,4 +245,4 @@ def deformable_warped(wc):
     return [def_warped(task).format(scene=sc, seed=cfg.study.seeds[0], stage=study_stages(wc.dstudy)[0])]
 
 
-DEF_CELL = f"{RESULTS}/{{dstudy}}/{{scene}},{{variant}},seed={{seed}}"
+DEF_CELL = path_template(BASE, "scene_cell_dir", scene="{scene}", seed="{seed}", **{"study.name": "{dstudy}", "method.variant": "{variant}"})

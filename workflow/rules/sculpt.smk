@@ -1,8 +1,10 @@
 # Sculpting studies of paper 000. Table I: python -m lfd table1 study=sculpt_table1 method=lr seed=<seed>
 
 T1 = STUDIES.get("sculpt_table1") or hydra_compose(["study=sculpt_table1"])
-T1_CELL = path_template(T1, "cell_dir", seed="{seed}", **{"method.variant": "method={method}"})
+T1_CELL = path_template(T1, "cell_dir", seed="{seed}", **{"method.variant": "{variant}"})
 T1_DIR = path_template(T1, "study_dir")
+# the cells of the study's methods, named as the stages name them (lfd.paths)
+T1_CELLS = [cell_dir(T1, variant=method_variant(m, CONF), seed=s, as_template=True) for s in T1.study.seeds for m in T1.study.methods]
 
 
 rule table1_cell:
@@ -16,14 +18,17 @@ rule table1_cell:
         md=f"{T1_CELL}/table1.md",
         fig=f"{T1_CELL}/fig3.png",
         metrics=f"{T1_CELL}/metrics.json",
+    wildcard_constraints:
+        variant=r"method=[^/]+",
+        seed=r"\d+",
     conda:
         "../envs/lfd.yaml"
     log:
-        f"{RESULTS}/logs/sculpt_table1/method={{method}},seed={{seed}}.log",
+        f"{RESULTS}/logs/sculpt_table1/{{variant}},seed={{seed}}.log",
     benchmark:
-        f"{RESULTS}/benchmarks/sculpt_table1/method={{method}},seed={{seed}}.tsv"
+        f"{RESULTS}/benchmarks/sculpt_table1/{{variant}},seed={{seed}}.tsv"
     params:
-        ov=lambda wc: overrides("task=sculpt", "study=sculpt_table1", f"method={wc.method}", f"seed={wc.seed}"),
+        ov=lambda wc: overrides("task=sculpt", "study=sculpt_table1", *variant_overrides(wc.variant), f"seed={wc.seed}"),
     threads: 1
     resources:
         mem_mb=2000,
@@ -34,7 +39,7 @@ rule table1_cell:
 
 rule table1_aggregate:
     input:
-        cells=expand(f"{T1_CELL}/table1.csv", seed=T1.study.seeds, method=T1.study.methods),
+        cells=[f"{d}/table1.csv" for d in T1_CELLS],
         conf=conf_files(T1, "study"),
     output:
         table=report(f"{T1_DIR}/table1.csv", caption="../report/table1.rst", category="Sculpting (paper 000)", subcategory="sculpt_table1"),
@@ -131,9 +136,8 @@ rule generalize_cell:
 # --- studies over media (study.media, e.g. sculpt_media): synth -> align -> fit-policy ->
 # generalize in each medium of conf/sim/medium/. The default medium's files are the rules'
 # above (shared with the other studies); another medium's lie under medium=<name>
-# (lfd.config.medium_dir). The cells of a study over media are named medium=<name>,<variant>.
-from lfd.config import DEFAULT_MEDIUM
-from lfd.stages.sculpt_aggregate import aggregate_aligned_paths, study_cell_dirs
+# (lfd.paths.medium_dir). The cells of a study over media are named medium=<name>,<variant>.
+from lfd.paths import aggregate_aligned_paths, study_cell_dirs
 
 MEDIA_STUDIES = [n for n in GEN_STUDIES if STUDIES[n].study.media]
 PLAIN_GEN_STUDIES = [n for n in GEN_STUDIES if n not in MEDIA_STUDIES]
@@ -234,7 +238,7 @@ use rule generalize_cell as generalize_cell_medium with:
 
 
 # --- the aggregate of a generalisation study: its inputs are named by the same path
-# functions the job uses (lfd.stages.sculpt_aggregate), so the DAG tracks what it reads
+# functions the job uses (lfd.paths), so the DAG tracks what it reads
 def aggregate_cells(wc):
     return [str(d / "errors.csv") for _m, _v, _s, d in study_cell_dirs(STUDIES[wc.study])]
 
