@@ -4,14 +4,25 @@
   artifacts under ``tracking.artifact_dir`` (set when an experiment is
   created). ``MLFLOW_TRACKING_URI`` in the environment wins, so cluster jobs
   can point at one ``mlflow server``.
-* One MLflow experiment per study, one run per cell, one parent run per study
+* One MLflow experiment per study, one run per cell and one study run per study
   (created by :func:`init_store`, the upstream ``init-tracking`` job, so that
-  parallel first writers never race on the sqlite schema migration).
-* A cell run is tagged ``lfd.study``, ``lfd.cell``, ``lfd.config_hash`` and
-  ``lfd.git_rev``. Rerunning a cell deletes its previous run first, so MLflow
-  holds exactly one run per cell, like the files on disk.
+  parallel first writers never race on the sqlite schema migration). The study
+  run (``lfd.role = parent``) holds the study's summary metrics and tables; the
+  cell runs are top-level runs beside it (tag ``lfd.study_run_id``), not nested
+  under it: MLflow's runs table hides nested runs behind a collapsed parent.
+* A cell run is tagged ``lfd.study``, ``lfd.cell``, ``lfd.config_hash``,
+  ``lfd.git_rev`` and, for the runs table, ``method``, ``scene`` and ``seed``.
+  Rerunning a cell deletes its previous run first, so MLflow holds exactly one
+  run per cell, like the files on disk.
 * Tables are logged with ``mlflow.log_table`` under a fixed name *after* the
   previous run is gone, so a rerun replaces instead of appending.
+* What a person sees (:func:`publish_study_page`, run when a study's aggregate
+  closes its study run): the study's markdown tables become the experiment's
+  description (shown above its runs table) and the study run's description
+  (its overview), and a saved view ``cells`` of the experiment lists every cell
+  with its method, scene, seed and main metrics as columns
+  (:func:`study_page_url`). MLflow 3's UI opens in its GenAI mode unless the URL
+  (or the toggle, remembered by the browser) asks for ``workflowType=machine_learning``.
 """
 
 from __future__ import annotations
@@ -20,13 +31,25 @@ import contextlib
 import json
 import logging
 import os
+import re
 import subprocess
+import tempfile
+import time
 from pathlib import Path
 from typing import Any, Iterator
 
 log = logging.getLogger(__name__)
 
-__all__ = ["init_store", "cell_run", "study_parent_run", "git_revision", "resolve_uri"]
+__all__ = ["init_store", "cell_run", "study_parent_run", "publish_study_page", "study_page_url", "main_metrics",
+           "git_revision", "resolve_uri", "CELLS_VIEW", "UI_MODE"]
+
+#: the saved view of every study's experiment that shows its cells (experiment tag ``mlflow.sharedViewState.cells``)
+CELLS_VIEW = "cells"
+#: the URL query that opens MLflow 3's UI in its model-training mode (its default is the GenAI mode)
+UI_MODE = "workflowType=machine_learning"
+_VIEW_TAG = "mlflow.sharedViewState."
+_NOTE = "mlflow.note.content"  # a run's or an experiment's description (markdown)
+_RUN_NOTE_MAX, _EXP_NOTE_MAX = 8000, 20000  # MLflow's limits of a run tag's and an experiment tag's value
 
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
@@ -118,12 +141,19 @@ def init_store(tracking_uri: str, artifact_dir: str, experiments: dict[str, str]
             filter_string=f"tags.`lfd.role` = 'parent' and tags.`lfd.study` = '{study}'",
             max_results=1,
         )
+        name = _study_run_name(study)
         if runs:
             parent = runs[0].info.run_id
+            if runs[0].info.run_name != name:  # a store from before the cells were un-nested
+                client.set_tag(parent, "mlflow.runName", name)
         else:
-            run = client.create_run(exp_id, run_name=f"{study} (all cells)", tags={"lfd.role": "parent", "lfd.study": study})
+            run = client.create_run(exp_id, run_name=name, tags={"lfd.role": "parent", "lfd.study": study})
             parent = run.info.run_id
             client.set_terminated(parent, "FINISHED")
+        exp = client.get_experiment(exp_id)
+        if not exp.tags.get(_NOTE):
+            client.set_experiment_tag(exp_id, _NOTE, f"**{study}**: every cell of the study is a run below; its table "
+                                      "appears here when the study's aggregate job has run.")
         out[study] = {"experiment": exp_name, "experiment_id": exp_id, "parent_run_id": parent}
     return out
 
@@ -171,9 +201,13 @@ def cell_run(
         "lfd.config_hash": config_hash,
         "lfd.git_rev": tracking.git_rev or git_revision(),
         "lfd.role": "cell",
+        **cell_tags(cell, params),
     }
+    if parent_run_id:
+        tags["lfd.study_run_id"] = parent_run_id
     mlflow.set_experiment(experiment_id=exp_id)
-    with mlflow.start_run(run_name=cell, tags=tags, parent_run_id=parent_run_id) as run:
+    # a top-level run, not nested under the study run: the runs table would hide it behind its parent
+    with mlflow.start_run(run_name=cell, tags=tags) as run:
         items = [(k, v) for k, v in params.items()]
         for i in range(0, len(items), 100):
             mlflow.log_params({k: _param_str(v) for k, v in items[i : i + 100]})
@@ -194,6 +228,11 @@ def study_parent_run(tracking: Any, init_file: str | os.PathLike, study: str) ->
     _set_tracking_uri(uri)
     with mlflow.start_run(run_id=info["parent_run_id"]):
         yield mlflow
+    try:
+        publish_study_page(uri, info["experiment_id"] or _client(uri).get_experiment_by_name(info["experiment"]).experiment_id,
+                           study, info["parent_run_id"])
+    except Exception:  # the runs and their files are logged; only what the UI shows first is missing
+        log.warning("could not publish the MLflow page of study %s (its runs are logged)", study, exc_info=True)
 
 
 def read_init(init_file: str | os.PathLike, study: str) -> dict[str, str]:
@@ -210,3 +249,136 @@ def read_init(init_file: str | os.PathLike, study: str) -> dict[str, str]:
 def _param_str(v: Any) -> str:
     s = json.dumps(v) if isinstance(v, (list, dict)) else str(v)
     return s if len(s) <= 6000 else s[:5997] + "..."
+
+
+def _study_run_name(study: str) -> str:
+    return f"{study}: study table"
+
+
+def cell_tags(cell: str, params: dict[str, Any]) -> dict[str, str]:
+    """The ``method``, ``scene`` and ``seed`` tags of a cell run (columns of MLflow's runs table).
+
+    ``method`` is the method variant (``gwdl,order=3``), ``seed`` the seed, ``scene`` what is left of
+    the cell's name (``length_m=1.3``, ``medium=viscoelastic``), else the ``scene`` param.
+
+    >>> cell_tags("length_m=1.3,method=gwdl,order=3,seed=2", {"method.variant": "method=gwdl,order=3", "seed": 2})
+    {'method': 'gwdl,order=3', 'scene': 'length_m=1.3', 'seed': '2'}
+    """
+    variant = str(params.get("method.variant") or params.get("method.name") or "")
+    seed = str(params.get("seed", ""))
+    rest = cell.split(",")
+    for tok in [*variant.split(","), f"seed={seed}"]:
+        if tok in rest:
+            rest.remove(tok)
+    scene = ",".join(t for t in rest if t) or str(params.get("scene") or "default")
+    return {"method": variant[len("method="):] if variant.startswith("method=") else variant, "scene": scene, "seed": seed}
+
+
+#: cell metrics that describe how a run went rather than its result (not columns of the cells view)
+_NOT_MAIN = re.compile(r"(^|[._])(initial|train|dev)_|diverged|_done$|steps_per_s$|wall_s$|slip_time_s$|stall_fraction$")
+
+
+def main_metrics(cell_keys, study_keys=(), limit: int = 12) -> list[str]:
+    """The cell metrics a study reports: those its study run summarises, else the non-diagnostic ones.
+
+    Parameters
+    ----------
+    cell_keys : iterable of str
+        Metric keys of the cell runs.
+    study_keys : iterable of str
+        Metric keys of the study run (summaries named ``<cell key>.<scene>.<method>`` or
+        ``<cell key>_mean.<method>...``).
+    limit : int
+        At most this many, in sorted order.
+
+    >>> main_metrics(["E_n", "E_p", "dev_n", "train_mse_normal_Demo1"], ["E_n_mean.LR.sn0.8.sp1", "E_p_mean.LR.sn0.8.sp1"])
+    ['E_n', 'E_p']
+    >>> main_metrics(["tighten.tension_N", "tighten.initial_tension_N", "tighten.wall_s"])
+    ['tighten.tension_N']
+    """
+    cell_keys, study_keys = sorted(set(cell_keys)), list(study_keys)
+    summarised = [k for k in cell_keys if any(s.startswith((k + ".", k + "_mean")) for s in study_keys)]
+    return (summarised or [k for k in cell_keys if not _NOT_MAIN.search(k)])[:limit]
+
+
+def study_page_url(experiment_id: str, base: str = "") -> str:
+    """URL of a study's cells view (``base`` is the server, e.g. ``http://127.0.0.1:5000``)."""
+    return f"{base}/#/experiments/{experiment_id}/runs?{UI_MODE}&viewStateShareKey={CELLS_VIEW}"
+
+
+def _clip(text: str, limit: int, note: str) -> str:
+    """``text`` cut at a line boundary to fit ``limit`` characters, ending with ``note`` when cut."""
+    if len(text) <= limit:
+        return text
+    cut = text[: max(0, limit - len(note) - 2)]
+    return cut[: cut.rfind("\n") + 1] + "\n" + note
+
+
+def _all_runs(client, exp_id: str, filt: str) -> list:
+    runs, token = [], None
+    while True:
+        page = client.search_runs([exp_id], filter_string=filt, max_results=1000, page_token=token)
+        runs += list(page)
+        token = page.token
+        if not token:
+            return runs
+
+
+def _study_markdown(client, run_id: str) -> tuple[str, list[str]]:
+    """The markdown tables logged to ``files/`` of the study run, joined; and their names."""
+    mds = sorted((f.path for f in client.list_artifacts(run_id, "files") if f.path.endswith(".md")),
+                 key=lambda p: (Path(p).name.startswith("claims"), p))  # the study's tables before its claims
+    with tempfile.TemporaryDirectory() as tmp:
+        texts = [Path(client.download_artifacts(run_id, p, tmp)).read_text() for p in mds]
+    return "\n\n".join(t.strip() for t in texts), [Path(p).name for p in mds]
+
+
+def publish_study_page(tracking_uri: str, experiment_id: str, study: str, study_run_id: str) -> dict[str, Any]:
+    """Make a study's MLflow pages answer the question without a click.
+
+    * cell runs logged before they were top-level lose their ``mlflow.parentRunId`` and get
+      their ``method``/``scene``/``seed`` tags;
+    * the study run's description (its overview) is the study's markdown tables
+      (its ``files/*.md``), the experiment's description (above its runs table) a line
+      linking the cells view followed by the same tables;
+    * the saved view ``cells`` (experiment tag ``mlflow.sharedViewState.cells``) lists the
+      finished cell runs by name with their method, scene, seed and main metrics
+      (:func:`main_metrics`) as columns.
+
+    Returns
+    -------
+    dict
+        ``{"view_columns": [...], "metrics": [...], "tables": [...]}``.
+    """
+    client = _client(resolve_uri(tracking_uri))
+    cells = _all_runs(client, experiment_id, f"tags.`lfd.role` = 'cell' and tags.`lfd.study` = '{study}'")
+    for r in cells:
+        if r.data.tags.get("mlflow.parentRunId"):
+            client.delete_tag(r.info.run_id, "mlflow.parentRunId")
+        if "method" not in r.data.tags:
+            for k, v in cell_tags(r.data.tags.get("lfd.cell", r.info.run_name), r.data.params).items():
+                client.set_tag(r.info.run_id, k, v)
+    study_run = client.get_run(study_run_id)
+    if study_run.info.run_name != _study_run_name(study):  # named "<study> (all cells)" while it nested them
+        client.set_tag(study_run_id, "mlflow.runName", _study_run_name(study))
+    metrics = main_metrics({k for r in cells for k in r.data.metrics}, study_run.data.metrics)
+    md, tables = _study_markdown(client, study_run_id)
+    if md:
+        client.set_tag(study_run_id, _NOTE, _clip(md, _RUN_NOTE_MAX, f"(cut here: the whole table is {', '.join(tables)} in this run's files)"))
+    head = (f"**{study}**: every cell with its method, scene, seed and metrics in the view "
+            f"[{CELLS_VIEW}]({study_page_url(experiment_id)}) (menu Views); the study's table below (expand) "
+            f"and on the run *{_study_run_name(study)}*.")
+    client.set_experiment_tag(experiment_id, _NOTE, _clip(head + ("\n\n" + md if md else ""), _EXP_NOTE_MAX,
+                                                         f"(cut here: see the run {_study_run_name(study)})"))
+    columns = ["tags.`method`", "tags.`scene`", "tags.`seed`", *(f"metrics.`{m}`" for m in metrics)]
+    state = {"searchFilter": "tags.`lfd.role` = 'cell'", "orderByKey": "tags.`mlflow.runName`", "orderByAsc": True,
+             "selectedColumns": columns, "columnOrder": columns,
+             "columnWidths": {c: 150 for c in columns if c.startswith("metrics.")}}
+    now = int(time.time() * 1000)
+    old = client.get_experiment(experiment_id).tags.get(_VIEW_TAG + CELLS_VIEW)
+    created = json.loads(old).get("createdAt", now) if old else now
+    client.set_experiment_tag(experiment_id, _VIEW_TAG + CELLS_VIEW, json.dumps(
+        {"name": CELLS_VIEW, "createdAt": created, "updatedAt": now,
+         "state": json.dumps(state)}))
+    log.info("MLflow page of %s: %d cells, view columns %s", study, len(cells), ", ".join(columns))
+    return {"view_columns": columns, "metrics": metrics, "tables": tables}
