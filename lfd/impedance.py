@@ -328,12 +328,6 @@ def windowed_covariance(t: np.ndarray, moments: np.ndarray, sigma: float) -> np.
     return out.reshape(m.shape)
 
 
-def _population_cov(x: np.ndarray) -> np.ndarray:
-    """Population covariance (divide by N) of samples x (N, k) -> (k, k)."""
-    xc = x - x.mean(axis=0)
-    return xc.T @ xc / x.shape[0]
-
-
 def _ridge(c: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Tiny ridge keeping a population covariance c (k, k) of samples x invertible.
 
@@ -521,9 +515,9 @@ def fit_gains(
     X = np.concatenate([Q - mq, Qd - mqd, U - mu], axis=2)  # (D, T, 3d), order (q, qd, u)
 
     # population covariances of all warped poses / velocities / forces (Sec. VI-B)
-    cQ = _ridge(_population_cov(Q.reshape(-1, d)), Q)
-    cV = _ridge(_population_cov(Qd.reshape(-1, d)), Qd)
-    cU = _ridge(_population_cov(U.reshape(-1, d)), U)
+    cQ = _ridge(np.atleast_2d(np.cov(Q.reshape(-1, d), rowvar=False, bias=True)), Q)
+    cV = _ridge(np.atleast_2d(np.cov(Qd.reshape(-1, d), rowvar=False, bias=True)), Qd)
+    cU = _ridge(np.atleast_2d(np.cov(U.reshape(-1, d), rowvar=False, bias=True)), U)
 
     if per_dof:
         # one 3x3 problem per degree of freedom: x_k = (q_k, qd_k, u_k)

@@ -203,12 +203,40 @@ def warp_to_scene(demos: list[Demo], test_cloud: np.ndarray, *, registration: di
 
 
 def fit_plan(warp: WarpResult, settings: LearnerSettings) -> ImpedancePlan:
-    """Mean trajectory, mean force and time-varying gains (Sec. VI) of the warped demos."""
+    """Mean trajectory, mean force and time-varying gains (Sec. VI) of the warped demos.
+
+    ``settings.covariance == "full"`` fits each arm on its own with full 3x3
+    covariances (:func:`lfd.impedance.fit_gains` with ``per_dof=False``) and
+    assembles block-diagonal gains (T, 3n, 3n); the returned plan's ``cov``
+    then holds the per-arm MAP covariances, shape (T, n_arms, 9, 9).
+    """
     kw: dict[str, Any] = dict(sigma=settings.sigma, K0p=settings.K0p, K0v=settings.K0v, wp=settings.wp,
                               wv=settings.wv)
     if settings.nu is not None:
         kw["nu"] = settings.nu
-    return fit_variable_impedance(warp.warped.as_mapping(), **kw)
+    data = warp.warped.as_mapping()
+    if settings.covariance == "diagonal":
+        return fit_variable_impedance(data, **kw)
+    n = warp.n_arms
+    arms = [fit_variable_impedance({"q": data["q"][..., 3 * a:3 * a + 3], "u": data["u"][..., 3 * a:3 * a + 3],
+                                    "t": data["t"]}, per_dof=False, **kw) for a in range(n)]
+    T = arms[0].n_steps
+
+    def blocks(name):
+        out = np.zeros((T, 3 * n, 3 * n))
+        for a, arm in enumerate(arms):
+            out[:, 3 * a:3 * a + 3, 3 * a:3 * a + 3] = getattr(arm, name)
+        return out
+
+    def cat(name):
+        return np.concatenate([getattr(arm, name) for arm in arms], axis=1)
+
+    a0 = arms[0]
+    return ImpedancePlan(t=a0.t, q_mean=cat("q_mean"), qd_mean=cat("qd_mean"), u_mean=cat("u_mean"),
+                         Kp=blocks("Kp"), Kv=blocks("Kv"), Kp_raw=blocks("Kp_raw"), Kv_raw=blocks("Kv_raw"),
+                         cov=np.stack([arm.cov for arm in arms], axis=1), sigma=a0.sigma, K0p=a0.K0p, K0v=a0.K0v,
+                         wp=a0.wp, wv=a0.wv, nu=a0.nu, per_dof=False, joint=a0.joint, constraint=a0.constraint,
+                         n_demos=a0.n_demos)
 
 
 def _arm_blocks(K: np.ndarray, n_arms: int) -> np.ndarray:
