@@ -7,6 +7,11 @@
 # The parameters live in the Hydra tree conf/ only; workflow/rules/common.smk
 # composes it (Hydra compose API) to find the cells of every study.
 
+from snakemake.utils import validate
+
+# Snakemake's own config only passes Hydra overrides through: a misspelt key fails here
+validate(config, "workflow/schemas/config.schema.yaml")
+
 
 report: "workflow/report/workflow.rst"
 

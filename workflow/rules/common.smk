@@ -9,7 +9,8 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
 from lfd.config import register_configs
-from lfd.paths import cell_dir, method_variant, parse_scene, register_resolvers, scene_label, scene_override, template
+from lfd.paths import (aggregate_aligned_paths, cell_dir, method_variant, parse_scene, register_resolvers, scene_label,
+                       scene_override, study_cell_dirs, template)
 
 REPO = Path(workflow.current_basedir).resolve().parents[1]
 CONF = REPO / "conf"
@@ -161,6 +162,27 @@ def aggregate_overrides(wildcards):
 
 def aggregate_conf(wildcards):
     return conf_files(STUDIES[wildcards.study], "study")
+
+
+# --- studies over media (used by sculpt.smk; MEDIUM_CFG is defined there)
+def medium_overrides(wc, *items):
+    return overrides("task=sculpt", f"sim/medium={wc.medium}", *items)
+
+
+def medium_cell_conf(wc):
+    cfg = hydra_compose(["task=sculpt", f"study={wc.study}", f"sim/medium={wc.medium}", *variant_overrides(wc.variant)])
+    return conf_files(cfg, "study", "method", "sim", "sim/medium")
+
+
+# --- the aggregate of a generalisation study: its inputs are named by the same path
+# functions the job uses (lfd.paths), so the DAG tracks what it reads
+def aggregate_cells(wc):
+    return [str(d / "errors.csv") for _m, _v, _s, d in study_cell_dirs(STUDIES[wc.study])]
+
+
+def aggregate_aligned(wc):
+    """The aligned demos of the study's first seed (per medium), which the aggregate plots."""
+    return aggregate_aligned_paths(STUDIES[wc.study])
 
 
 # --- deformable-object studies (used by deformable.smk)

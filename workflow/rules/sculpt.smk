@@ -137,8 +137,6 @@ rule generalize_cell:
 # generalize in each medium of conf/sim/medium/. The default medium's files are the rules'
 # above (shared with the other studies); another medium's lie under medium=<name>
 # (lfd.paths.medium_dir). The cells of a study over media are named medium=<name>,<variant>.
-from lfd.paths import aggregate_aligned_paths, study_cell_dirs
-
 MEDIA_STUDIES = [n for n in GEN_STUDIES if STUDIES[n].study.media]
 PLAIN_GEN_STUDIES = [n for n in GEN_STUDIES if n not in MEDIA_STUDIES]
 MEDIA = sorted({str(m) for n in MEDIA_STUDIES for m in STUDIES[n].study.media})
@@ -157,10 +155,6 @@ N_SCULPT_DEMOS = len(SCULPT.task.depths_m)
 
 wildcard_constraints:
     medium="|".join(MEDIA) or "no-such-medium",
-
-
-def medium_overrides(wc, *items):
-    return overrides("task=sculpt", f"sim/medium={wc.medium}", *items)
 
 
 use rule synth_sculpt as synth_sculpt_medium with:
@@ -211,11 +205,6 @@ use rule fit_policy as fit_policy_medium with:
         ov=lambda wc: medium_overrides(wc, *variant_overrides(wc.variant), f"seed={wc.seed}"),
 
 
-def medium_cell_conf(wc):
-    cfg = hydra_compose(["task=sculpt", f"study={wc.study}", f"sim/medium={wc.medium}", *variant_overrides(wc.variant)])
-    return conf_files(cfg, "study", "method", "sim", "sim/medium")
-
-
 use rule generalize_cell as generalize_cell_medium with:
     input:
         policy=lambda wc: f"{POLICY_OF[wc.medium].format(variant=wc.variant, seed=wc.seed)}/policy.pkl",
@@ -237,17 +226,8 @@ use rule generalize_cell as generalize_cell_medium with:
         ov=lambda wc: medium_overrides(wc, f"study={wc.study}", *variant_overrides(wc.variant), f"seed={wc.seed}"),
 
 
-# --- the aggregate of a generalisation study: its inputs are named by the same path
-# functions the job uses (lfd.paths), so the DAG tracks what it reads
-def aggregate_cells(wc):
-    return [str(d / "errors.csv") for _m, _v, _s, d in study_cell_dirs(STUDIES[wc.study])]
-
-
-def aggregate_aligned(wc):
-    """The aligned demos of the study's first seed (per medium), which the aggregate plots."""
-    return aggregate_aligned_paths(STUDIES[wc.study])
-
-
+# the aggregate of a generalisation study: its inputs are named by the same path functions the
+# job uses (lfd.paths; aggregate_cells, aggregate_aligned in common.smk), so the DAG tracks what it reads
 rule generalize_aggregate:
     input:
         cells=aggregate_cells,
