@@ -47,6 +47,7 @@ params:
   hang_s: 0.4
   lift_clearance_m: 0.08
   lay_height_m: 0.03
+  lay_touch_fraction: 0.25   # share of lay_s lowering the hanging towel onto the table first
   spread_Kp_N_m: 30.0
   stretch_force_N: 1.5
   spread_fraction: 0.9

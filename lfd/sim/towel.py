@@ -79,9 +79,11 @@ the robot-facing pose (row 0, a long edge, towards the robot at -y): a towel
 left in front of a person is roughly square to them, and within +-30 deg the
 near long edge is still the nearer of the two (its corners' mean y is the
 smaller one), so the demonstrator's choice of corners is unambiguous.
-Measured on seeds 0-4 and the synth demo seeds of the 68 x 42, 76 x 45 and
-90 x 42 cm towels: coverage 0.59-0.79, ridges up to ~15 cm high, every corner
-node on top of the cloth in the top-down cloud (``tests/test_towel_scenes.py``).
+Measured: coverage 0.68-0.76 on seeds 0-4 at 68 x 42 cm (0.68-0.75 on the five
+synth demo seeds of seed 0, 0.65-0.77 at 90 x 42 cm), ridges up to ~15 cm high,
+corners 34-42 cm apart at the closest pair; every corner node on top of the
+cloth in the top-down cloud on seeds 0-4 of all three sizes
+(``tests/test_towel_scenes.py``).
 (``resetMeshData`` must not be used to crumple: it re-bases the rest shape.)
 
 Stages: ``straighten`` (stage 1, from the crumpled heap) and ``fold``
@@ -166,6 +168,7 @@ TOWEL_RANGES: dict = {
 
 #: Range of the teacher's parameters.
 TOWEL_TEACHER_RANGES: dict = {"stretch_force_N": (0.0, 50.0), "spread_Kp_N_m": (0.0, 1e4),
+                              "lay_touch_fraction": (0.05, 0.95),
                               "spread_fraction": (0.1, 1.2)}
 
 #: Teacher parameters. Grasp the two corners of one long edge, lift and spread
@@ -179,6 +182,7 @@ TOWEL_TEACHER_DEFAULTS: dict = {
     "hang_s": 0.4,  # hold the lifted edge still so the towel hangs straight
     "lift_clearance_m": 0.08,  # lift height = towel height H + clearance
     "lay_height_m": 0.03,
+    "lay_touch_fraction": 0.25,  # share of lay_s spent lowering the hanging towel onto the table
     "spread_Kp_N_m": 30.0,
     "stretch_force_N": 1.5,
     "spread_fraction": 0.9,  # target edge span / W
@@ -538,16 +542,28 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     fingers would. Stage 1 (lift, force-driven in x): lift
     the edge to H + ``lift_clearance_m`` while spreading it to ``spread_fraction`` W
     with a soft spring along the edge and an outward stretching force, and
-    hold it for ``hang_s``; the spread axis is the robot's left-right axis x
-    in every demo (not the corners' axis, which varies with the heap). Stage 2
-    (lay): move by 0.9 H along +y (away from the robot; Pandas: -y, towards
-    their bases) while lowering to ``lay_height_m``. Stage 3 (release): open and hold.
+    hold it for ``hang_s``, above the heap's near half (heap centroid - 0.45 H
+    in y); the spread axis is the robot's left-right axis x in every demo (not
+    the corners' axis, which varies with the heap). Stage 2 (lay), as a person
+    lays a towel out: lower the hanging towel until its lower edge rests on
+    the table (edge at height H, the first ``lay_touch_fraction`` of
+    ``lay_s``), then draw the held edge away from the robot by 0.9 H (+y) while
+    lowering it to ``lay_height_m``, so the cloth is laid out behind it across
+    the heap's place. Stage 3 (release): open and hold.
 
-    With the Pandas (``mode="panda"``) the teacher works as a person
-    teleoperating two fixed-base arms would: the left arm takes the left
-    corner, the edge is spread along the arms' line (x) and the towel laid
-    towards the arms (inside their reach). The position-driven spring is the
-    robot's default stiffness ``default_Kp_N_m`` in both modes.
+    The same plan in both modes (``mode="panda"``: the left arm takes the left
+    corner; the lay ends 0.45 H beyond the heap centroid, inside the arms'
+    reach at ``panda_setback_straighten_m``). Issue 16: the former lay moved
+    the edge diagonally from the lift pose above the centroid (lowering and
+    moving at once; floating hands +y, the Pandas towards their bases, -y); on
+    the new scenes the hanging towel swung and landed folded: coverage fell in
+    2 (floating) and 3 (Pandas) of the 5 seed-0 demos, means 0.72 -> 0.75 for
+    both. With this lay (measured, seed 0): floating 0.72 -> 0.79, every demo
+    gains 0.04-0.14; Pandas 0.72 -> 0.71, two demos lose (0.70 -> 0.68, 0.73 ->
+    0.58): the demos only partly straighten this crumple. ``lay_touch_fraction``
+    (0.25) is chosen, not tuned: a quarter of ``lay_s`` for the 8 cm drop onto
+    the table. The position-driven spring is the robot's default stiffness
+    ``default_Kp_N_m`` in both modes.
     """
     tp = check_params(params, TOWEL_TEACHER_DEFAULTS, "towel teacher")
     rng = np.random.default_rng(30_000 + int(seed))
@@ -559,24 +575,29 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     nd = world.nodes()
     grasp_idx = near_edge_corners(world)
     corners = nd[list(grasp_idx)]
-    panda = world.params["mode"] == "panda"
     heap = nd.mean(0)
     mid = np.r_[heap[:2], 0.0]
-    # one plan for every demo, as a person facing the towel would do it: spread the lifted edge
-    # along the robot's left-right axis (x); lay it away from the robot (floating hands) or
-    # towards the arms' bases, inside their reach (Pandas)
+    # one plan for every demo and both robots, as a person facing the towel would do it: spread
+    # the lifted edge along the robot's left-right axis (x), lay it out away from the robot (+y)
     ax = np.array([1.0, 0.0, 0.0])
-    lay_dir = np.array([0.0, -1.0 if panda else 1.0, 0.0])
+    lay_dir = np.array([0.0, 1.0, 0.0])
     half = 0.5 * tp["spread_fraction"] * world.W
-    lift = [mid - ax * half + [0, 0, lift_h], mid + ax * half + [0, 0, lift_h]]
     lay_off = lay_dir * 0.9 * world.H
+    mid = mid - 0.5 * lay_off  # lift over the heap's near half, lay it out across the heap
+    lift = [mid - ax * half + [0, 0, lift_h], mid + ax * half + [0, 0, lift_h]]
     lay = [lift[k] + lay_off + [0, 0, tp["lay_height_m"] - lift_h] for k in range(2)]
     start, _ = world.robot.ee_pose()
     pos = np.empty((t.size, 2, 3))
     for k in range(2):
         a = min_jerk(t, 0, tr, start[k], corners[k] + [0, 0, 0.005])
         b = min_jerk(t, tr + 0.05, tr + tl - tp["hang_s"], corners[k] + [0, 0, 0.005], lift[k])
-        c = min_jerk(t, tr + tl, tr + tl + ty, lift[k], lay[k])
+        # lay as a person does: lower the hanging towel until its lower edge rests on the table
+        # (its hanging length is H: down to height H), then draw the edge along lay_dir while
+        # lowering it, so the cloth is laid out behind the edge instead of swinging
+        touch = lift[k] + [0, 0, world.H - lift_h]
+        t_touch = tr + tl + ty * tp["lay_touch_fraction"]
+        c = np.where((t <= t_touch)[:, None], min_jerk(t, tr + tl, t_touch, lift[k], touch),
+                     min_jerk(t, t_touch, tr + tl + ty, touch, lay[k]))
         pos[:, k] = np.where((t <= tr)[:, None], a, np.where((t <= tr + tl)[:, None], b, c))
         pos[:, k] += smooth_noise(rng, t, 3, tp["noise_m"]) * ((t > tr + 0.2) & (t < tr + tl + ty))[:, None]
     vel = np.gradient(pos, t, axis=0)
