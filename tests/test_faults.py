@@ -3,7 +3,6 @@
 import multiprocessing as mp
 import os
 import signal
-import sqlite3
 import subprocess
 import sys
 import time
@@ -12,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from test_workflow import _copy_repo
+from test_workflow import _copy_repo, _mlflow_runs
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -53,12 +52,8 @@ def test_killed_job_leaves_nothing_finished_and_rerun_completes(tmp_path):
     r = subprocess.run([*cmd, "--unlock"], cwd=wd, env=_env(), capture_output=True, text=True)
     r = subprocess.run(cmd, cwd=wd, env=_env(), capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    con = sqlite3.connect(wd / "results/mlflow.db")
-    rows = con.execute(
-        "select r.status from runs r join tags t on t.run_uuid = r.run_uuid "
-        "where t.key = 'lfd.cell' and t.value = 'method=lr,seed=0' and r.lifecycle_stage = 'active'"
-    ).fetchall()
-    assert rows == [("FINISHED",)]
+    runs = _mlflow_runs(wd / "results/mlflow.db", filter_string="tags.`lfd.cell` = 'method=lr,seed=0'")
+    assert [r.info.status for r in runs] == ["FINISHED"]
 
 
 def _writer(args):
@@ -84,11 +79,9 @@ def test_concurrent_writers_to_one_fresh_store_lose_nothing(tmp_path, n_writers)
     ctx = mp.get_context("spawn")
     with ctx.Pool(n_writers) as pool:
         cells = pool.map(_writer, [(uri, art, "stress", f"cell{i}", 15) for i in range(n_writers)])
-    con = sqlite3.connect(tmp_path / "mlflow.db")
-    runs = con.execute("select r.run_uuid from runs r join tags t on t.run_uuid=r.run_uuid where t.key='lfd.cell' and r.status='FINISHED'").fetchall()
+    runs = _mlflow_runs(tmp_path / "mlflow.db", "stress", "tags.`lfd.role` = 'cell' and attributes.status = 'FINISHED'")
     assert len(runs) == n_writers == len(cells)
-    n_metrics = con.execute("select count(*) from latest_metrics").fetchone()[0]
-    assert n_metrics == 15 * n_writers
+    assert sum(len(r.data.metrics) for r in runs) == 15 * n_writers
 
 
 def test_same_config_twice_gives_identical_tables(tmp_path):

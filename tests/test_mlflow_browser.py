@@ -4,6 +4,7 @@ Runs where Debian's `chromium` is installed (bootstrap installs it when run as
 root); skips with a reason elsewhere.
 """
 
+import json
 import shutil
 import subprocess
 import sys
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from lfd.mlflow_server import get_json, headless_chromium_flags, loopback_server
+from lfd.mlflow_server import get_json, loopback_server
 
 REPO = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -31,33 +32,53 @@ def mlflow_server(ci_run):
         pytest.fail(str(exc))
 
 
-def test_runs_params_and_metrics_through_rest_and_browser(mlflow_server, tmp_path):
+def test_cells_are_top_level_runs_with_their_method_scene_seed_and_metrics(mlflow_server):
     base = mlflow_server
     exp = get_json(base + "/api/2.0/mlflow/experiments/get-by-name?experiment_name=sculpt_interp")["experiment"]
     runs = get_json(base + "/api/2.0/mlflow/runs/search", {"experiment_ids": [exp["experiment_id"]], "max_results": 100})["runs"]
-    cells = {r["info"]["run_name"]: r for r in runs if any(t["key"] == "lfd.role" and t["value"] == "cell" for t in r["data"].get("tags", []))}
+    tags = {r["info"]["run_name"]: {t["key"]: t["value"] for t in r["data"].get("tags", [])} for r in runs}
+    cells = {r["info"]["run_name"]: r for r in runs if tags[r["info"]["run_name"]].get("lfd.role") == "cell"}
     assert "method=lwpr,seed=0" in cells and len(cells) == 6
     run = cells["method=lwpr,seed=0"]
     metrics = {m["key"]: m["value"] for m in run["data"]["metrics"]}
     params = {p["key"]: p["value"] for p in run["data"]["params"]}
     assert "E_n" in metrics and "E_p" in metrics
     assert params["method.name"] == "lwpr" and "chosen.normal.init_D" in params
-    # the page a user opens
-    shot = REPO / "results" / "mlflow_ui_sculpt_interp.png"
-    shot.parent.mkdir(exist_ok=True)
-    url = f"{base}/#/experiments/{exp['experiment_id']}/runs"
-    flags = headless_chromium_flags(tmp_path / 'chrome', virtual_time_ms=25_000)
-    dom = subprocess.run([CHROMIUM, *flags, "--dump-dom", url], capture_output=True, text=True, timeout=180).stdout
-    subprocess.run([CHROMIUM, *flags, f"--screenshot={shot}", url], capture_output=True, text=True, timeout=180)
-    assert "method=lwpr,seed=0" in dom or "sculpt_interp" in dom, dom[:2000]
-    assert shot.exists() and shot.stat().st_size > 10_000
+    # not nested (MLflow's runs table hides nested runs behind a collapsed parent), tagged for its columns
+    cell_tags = tags["method=lwpr,seed=0"]
+    assert "mlflow.parentRunId" not in cell_tags
+    assert (cell_tags["method"], cell_tags["scene"], cell_tags["seed"]) == ("lwpr", "default", "0")
+    study_run = tags["sculpt_interp: study table"]
+    assert cell_tags["lfd.study_run_id"] and study_run["lfd.role"] == "parent"
+    assert study_run["mlflow.note.content"].startswith("# 000 Table II")  # the study's table on its overview
+    etags = {t["key"]: t["value"] for t in exp["tags"]}
+    assert "# 000 Table II" in etags["mlflow.note.content"]  # and above the experiment's runs
+    view = json.loads(json.loads(etags["mlflow.sharedViewState.cells"])["state"])
+    assert view["selectedColumns"] == ["tags.`method`", "tags.`scene`", "tags.`seed`", "metrics.`E_n`", "metrics.`E_p`"]
 
 
-def test_store_check_script_agrees_with_the_cells_on_disk(ci_run):
-    """`make mlflow-check` on the ci store: every study's finished cell runs match its cells on disk."""
+def test_make_mlflow_check_reads_the_numbers_off_the_pages(ci_run):
+    """`make mlflow-check` on the ci store: cells on disk match the runs, and each study's page shows them."""
+    r = subprocess.run([sys.executable, str(REPO / "workflow/scripts/mlflow_check.py"), "--results", str(ci_run / "results")],
+                       capture_output=True, text=True, timeout=1200)
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = r.stdout.splitlines()
+    rows = {ln.split()[0]: ln.split()[1:3] for ln in lines[1:] if ln.strip() and not ln.startswith((" ", "pages", "screenshots"))}
+    assert rows["whiteboard_erase"] == ["3", "3"] and rows["sculpt_interp"] == ["6", "6"]
+    assert "whiteboard.md" in next(ln for ln in lines if ln.startswith("whiteboard_erase"))
+    page = next(ln for ln in lines if ln.strip().startswith("sculpt_interp") and "page shows" in ln)
+    # the first cell by name, its method, scene, seed and metric values, read off the rendered page
+    run = json.loads((ci_run / "results/sculpt_interp/method=gwdl,order=1,seed=0/metrics.json").read_text())["metrics"]
+    assert "row of 'method=gwdl,order=1,seed=0', method=gwdl,order=1, scene=default, seed=0" in page
+    assert f"E_n={run['E_n']:.6g}" in page
+    assert "methods gwdl,order=1, gwdl,order=2, gwdl,order=3, lr, lwpr, lwr" in page
+    assert "table '000 Table II, Fig. 4: sculpt_interp' (runs page and study run)" in page
+    assert "page shows" in next(ln for ln in lines if ln.strip().startswith("whiteboard_erase") and "page" in ln)
+    assert (ci_run / "results/mlflow_ui/sculpt_interp.png").stat().st_size > 10_000
+
+
+def test_the_store_check_without_a_browser(ci_run):
     r = subprocess.run([sys.executable, str(REPO / "workflow/scripts/mlflow_check.py"), "--results", str(ci_run / "results"),
                         "--no-browser"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
-    rows = {ln.split()[0]: ln.split()[1:3] for ln in r.stdout.splitlines()[1:] if ln.strip()}
-    assert rows["whiteboard_erase"] == ["3", "3"] and rows["sculpt_interp"] == ["6", "6"]
-    assert "whiteboard.md" in next(ln for ln in r.stdout.splitlines() if ln.startswith("whiteboard_erase"))
+    assert "page" not in r.stdout

@@ -3,7 +3,6 @@
 import json
 import os
 import shutil
-import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -97,15 +96,23 @@ def test_generalisation_studies_are_produced(ci_run):
     assert "bandwidth" in chosen["chosen"]["normal"]  # chosen by CV on the training demos
 
 
+def _mlflow_runs(db: Path, experiment: str | None = None, filter_string: str = "", deleted: bool = False) -> list:
+    """Runs of one MLflow experiment (all experiments when ``experiment`` is None), read with MlflowClient."""
+    from mlflow import MlflowClient
+    from mlflow.entities import ViewType
+
+    view = ViewType.ALL if deleted else ViewType.ACTIVE_ONLY
+    client = MlflowClient(f"sqlite:///{db}")
+    if experiment is None:
+        ids = [e.experiment_id for e in client.search_experiments(view_type=view)]
+    else:
+        exp = client.get_experiment_by_name(experiment)
+        ids = [] if exp is None else [exp.experiment_id]
+    return list(client.search_runs(ids, filter_string, run_view_type=view, max_results=50000)) if ids else []
+
+
 def _cell_runs(db: Path, experiment: str) -> int:
-    con = sqlite3.connect(db)
-    try:
-        return con.execute(
-            "select count(*) from runs r join experiments e on e.experiment_id = r.experiment_id join tags t on "
-            "t.run_uuid = r.run_uuid where e.name = ? and t.key = 'lfd.role' and t.value = 'cell' "
-            "and r.status = 'FINISHED' and r.lifecycle_stage = 'active'", (experiment,)).fetchone()[0]
-    finally:
-        con.close()
+    return len(_mlflow_runs(db, experiment, "tags.`lfd.role` = 'cell' and attributes.status = 'FINISHED'"))
 
 
 def test_deformable_study_is_produced(ci_run):
@@ -146,35 +153,23 @@ def test_rope_table1_on_the_ci_budget(tmp_path):
 
 
 def test_mlflow_holds_one_finished_run_per_cell(ci_run):
-    con = sqlite3.connect(ci_run / "results/mlflow.db")
-    rows = con.execute(
-        "select r.status, r.lifecycle_stage from runs r join tags t on t.run_uuid = r.run_uuid "
-        "join tags s on s.run_uuid = r.run_uuid "
-        "where t.key = 'lfd.cell' and t.value = 'method=lr,seed=0' and s.key = 'lfd.study' and s.value = 'sculpt_table1'"
-    ).fetchall()
-    active = [r for r in rows if r[1] == "active"]
-    assert active == [("FINISHED", "active")]
-    metrics = dict(con.execute(
-        "select m.key, m.value from metrics m join tags t on t.run_uuid = m.run_uuid "
-        "join runs r on r.run_uuid = m.run_uuid where t.key='lfd.cell' and r.lifecycle_stage='active'"
-    ).fetchall())
+    from mlflow import MlflowClient
+
+    db = ci_run / "results/mlflow.db"
+    runs = _mlflow_runs(db, "sculpt_table1", "tags.`lfd.cell` = 'method=lr,seed=0'")
+    assert [r.info.status for r in runs] == ["FINISHED"]
+    metrics = runs[0].data.metrics
     assert "mse_normal_Demo1" in metrics and np.isfinite(metrics["mse_normal_Demo1"])
-    exps = {r[0] for r in con.execute("select name from experiments where lifecycle_stage = 'active'")}
+    exps = {e.name for e in MlflowClient(f"sqlite:///{db}").search_experiments()}
     assert {"sculpt_table1", "sculpt_interp", "sculpt_extrap", "sculpt_both", "sculpt_sweep"} <= exps
-    n_cells = con.execute(
-        "select count(*) from runs r join tags t on t.run_uuid = r.run_uuid join experiments e on e.experiment_id = r.experiment_id "
-        "where t.key = 'lfd.role' and t.value = 'cell' and r.lifecycle_stage = 'active' and r.status = 'FINISHED' and e.name = 'sculpt_interp'"
-    ).fetchone()[0]
-    assert n_cells == 6
+    assert _cell_runs(db, "sculpt_interp") == 6
     cell_metrics = json.loads((ci_run / "results/sculpt_table1/method=lr,seed=0/metrics.json").read_text())["metrics"]
     assert metrics["mse_normal_Demo1"] == pytest.approx(cell_metrics["mse_normal_Demo1"])
 
 
 def _snapshot(wd):
     files = {p: p.stat().st_mtime_ns for p in (wd / "results").rglob("*") if p.is_file()}
-    con = sqlite3.connect(wd / "results/mlflow.db")
-    n_runs = con.execute("select count(*) from runs").fetchone()[0]
-    con.close()
+    n_runs = len(_mlflow_runs(wd / "results/mlflow.db", deleted=True))
     return files, n_runs
 
 

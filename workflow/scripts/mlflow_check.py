@@ -14,7 +14,10 @@ study's table must be on the page (the experiment's description) and on the stud
 
 Usage::
 
-    python workflow/scripts/mlflow_check.py [--results results] [--no-browser]
+    python workflow/scripts/mlflow_check.py [--results results] [--no-browser] [--publish]
+
+``--publish`` first writes the pages of every study that has a study run (what its aggregate job
+does since the pages exist; a store logged before needs it once). It only sets tags.
 
 Prints one row per study (and, with the browser, what each page showed) and exits 1 if a study's
 cells on disk and in MLflow disagree or a page does not show them.
@@ -67,12 +70,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--results", default="results", help="results directory holding mlflow.db (default: results)")
     ap.add_argument("--no-browser", action="store_true", help="skip the Chromium screenshots")
+    ap.add_argument("--publish", action="store_true",
+                    help="first write each study's page (description, saved view 'cells'; tags only) into the store")
     args = ap.parse_args(argv)
     res = Path(args.results).resolve()
     db = res / "mlflow.db"
     if not db.exists():
         print(f"mlflow_check: {db} not found: run the workflow first (snakemake)", file=sys.stderr)
         return 2
+    if args.publish:
+        _publish(f"sqlite:///{db}")
     chromium = None if args.no_browser else (shutil.which("chromium") or shutil.which("chromium-browser"))
     with ExitStack() as stack:
         try:
@@ -81,6 +88,19 @@ def main(argv: list[str] | None = None) -> int:
             print(f"mlflow_check: {exc}", file=sys.stderr)
             return 2
         return _check(base, res, chromium)
+
+
+def _publish(uri: str) -> None:
+    from mlflow import MlflowClient
+
+    from lfd.tracking import publish_study_page
+
+    client = MlflowClient(uri)
+    for e in client.search_experiments():
+        runs = client.search_runs([e.experiment_id], "tags.`lfd.role` = 'parent'", max_results=1)
+        if runs:
+            publish_study_page(uri, e.experiment_id, runs[0].data.tags.get("lfd.study", e.name), runs[0].info.run_id)
+            print(f"published the page of {e.name}")
 
 
 def _chromium(chromium: str, url: str, *args: str, window: str = "1600,1000") -> str:
