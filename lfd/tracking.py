@@ -365,18 +365,20 @@ def publish_study_page(tracking_uri: str, experiment_id: str, study: str, study_
     md, tables = _study_markdown(client, study_run_id)
     if md:
         client.set_tag(study_run_id, _NOTE, _clip(md, _RUN_NOTE_MAX, f"(cut here: the whole table is {', '.join(tables)} in this run's files)"))
-    head = (f"**{study}**: every cell with its method, scene, seed and metrics in the view "
-            f"[{CELLS_VIEW}]({study_page_url(experiment_id)}) (menu Views); the study's table below (expand) "
-            f"and on the run *{_study_run_name(study)}*.")
+    head = (f"**{study}**: the study's table (expand); every cell with its method, scene, seed and metrics: "
+            f"view [{CELLS_VIEW}]({study_page_url(experiment_id)}) (menu Views)")
     client.set_experiment_tag(experiment_id, _NOTE, _clip(head + ("\n\n" + md if md else ""), _EXP_NOTE_MAX,
                                                          f"(cut here: see the run {_study_run_name(study)})"))
     columns = ["tags.`method`", "tags.`scene`", "tags.`seed`", *(f"metrics.`{m}`" for m in metrics)]
     state = {"searchFilter": "tags.`lfd.role` = 'cell'", "orderByKey": "tags.`mlflow.runName`", "orderByAsc": True,
              "selectedColumns": columns, "columnOrder": columns,
-             "columnWidths": {c: 150 for c in columns if c.startswith("metrics.")}}
+             "columnWidths": {c: 130 for c in columns if c.startswith("metrics.")}}
     now = int(time.time() * 1000)
     old = client.get_experiment(experiment_id).tags.get(_VIEW_TAG + CELLS_VIEW)
-    created = json.loads(old).get("createdAt", now) if old else now
+    try:
+        created = int(json.loads(old)["createdAt"]) if old else now
+    except (ValueError, KeyError, TypeError):  # edited by hand: saved anew
+        created = now
     client.set_experiment_tag(experiment_id, _VIEW_TAG + CELLS_VIEW, json.dumps(
         {"name": CELLS_VIEW, "createdAt": created, "updatedAt": now,
          "state": json.dumps(state)}))
