@@ -63,7 +63,7 @@ _SCALAR_TYPES = {"float": float, "int": int, "bool": bool, "str": str}
 def _schema_from_params(params_cls: type, key: str) -> type:
     """A structured config with the fields, defaults and range checks of a simulator dataclass.
 
-    ``params_cls`` (e.g. :class:`lfd.sim.sculpt.DeviceParams`) stays the one list of fields:
+    ``params_cls`` (e.g. :class:`lfd.sim.sculpt_params.DeviceParams`) stays the one list of fields:
     composition checks the types, and ``__post_init__`` builds ``params_cls`` so its own range
     checks run, re-raising their message under the config key (``key`` + field name).
     """
@@ -164,7 +164,7 @@ class SculptTaskConfig:
 
 # ---------------------------------------------------------------------- sim
 def _device_medium() -> tuple[type, dict[str, type]]:
-    from .sim.sculpt import MEDIA, DeviceParams  # numpy only: cheap to import
+    from .sim.sculpt_params import MEDIA, DeviceParams  # plain dataclasses: no simulator is imported
 
     return (_schema_from_params(DeviceParams, "sim.device"), {m: _schema_from_params(cls, "sim.medium") for m, cls in MEDIA.items()})
 
@@ -319,44 +319,17 @@ class LfdConfig:
             raise ValueError(f"config key seed must be >= 0, got {self.seed}")
 
 
-def _quiet_import_pybullet() -> None:
-    """Import pybullet with its C-level "build time" banner kept off stdout
-    (so ``--cfg job`` prints clean YAML)."""
-    import os
-    import sys
-
-    if "pybullet" in sys.modules:
-        return
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as devnull:
-            os.dup2(devnull.fileno(), 1)
-            import pybullet  # noqa: F401
-
-            try:  # the banner sits in C's stdio buffer: flush it into /dev/null
-                import ctypes
-
-                ctypes.CDLL(None).fflush(None)
-            except (OSError, AttributeError):
-                pass
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-
-
 def _deformable_task_schema(task: str) -> type:
     """A structured config for a PyBullet task, generated from its defaults.
 
-    Field types come from ``lfd.sim.deformable.DEFAULTS[task]`` (so a size given
+    Field types come from ``lfd.sim.params.DEFAULTS[task]`` (so a size given
     as a string fails, naming the key) and ranges are checked in
     ``__post_init__``: a parameter whose default is positive must stay > 0, one
     whose default is 0 must stay >= 0.
     """
     import dataclasses
 
-    _quiet_import_pybullet()
-    from .sim.deformable import DEFAULTS, RANGES, STAGES
+    from .sim.params import DEFAULTS, RANGES, STAGES  # plain data: no simulator, no pybullet
 
     defaults = DEFAULTS[task]
     ranges = RANGES[task]
@@ -381,7 +354,7 @@ def _deformable_task_schema(task: str) -> type:
             fields.append((k, _ftype(v), field(default=v)))
 
     def _post(self):
-        from .sim.world import check_ranges
+        from .sim.params import check_ranges
 
         check_ranges({k: getattr(self, k) for k in defaults}, ranges)
         for k, v in defaults.items():

@@ -42,6 +42,9 @@ from typing import Any, Callable
 import numpy as np
 
 from lfd.data import Demo, load_demo, save_demo
+# the task tables (defaults, ranges, stages) are plain data in lfd.sim.params (lfd.config reads them there)
+from lfd.sim.params import COMMON as _COMMON
+from lfd.sim.params import DEFAULTS, RANGES, STAGES  # noqa: F401
 from lfd.sim.pybullet_util import write_cloud_ply
 from lfd.sim.world import ControllerPlan, World, execute_plan
 
@@ -69,46 +72,37 @@ def _tasks() -> dict[str, TaskSpec]:
 
     tasks = {
         "rope": TaskSpec(rope.RopeWorld, rope.ROPE_DEFAULTS, rope.rope_teacher_plan, rope.ROPE_TEACHER_DEFAULTS,
-                         ("tighten",), "rope", {**rope.ROPE_RANGES, **rope.ROPE_TEACHER_RANGES}),
+                         STAGES["rope"], "rope", RANGES["rope"]),
     }
     try:
         from lfd.sim import whiteboard
 
         tasks["whiteboard"] = TaskSpec(whiteboard.WhiteboardWorld, whiteboard.BOARD_DEFAULTS,
                                        whiteboard.whiteboard_teacher_plan, whiteboard.BOARD_TEACHER_DEFAULTS,
-                                       ("erase",), "whiteboard",
-                                       {**whiteboard.BOARD_RANGES, **whiteboard.BOARD_TEACHER_RANGES})
+                                       STAGES["whiteboard"], "whiteboard",
+                                       RANGES["whiteboard"])
     except ImportError as exc:  # pragma: no cover - module missing
         log.debug("whiteboard task unavailable: %s", exc)
     try:
         from lfd.sim import towel
 
         tasks["towel"] = TaskSpec(towel.TowelWorld, towel.TOWEL_DEFAULTS, towel.towel_teacher_plan,
-                                  towel.TOWEL_TEACHER_DEFAULTS, ("straighten", "fold"), "towel",
-                                  {**towel.TOWEL_RANGES, **towel.TOWEL_TEACHER_RANGES})
+                                  towel.TOWEL_TEACHER_DEFAULTS, STAGES["towel"], "towel",
+                                  RANGES["towel"])
     except ImportError as exc:  # pragma: no cover
         log.debug("towel task unavailable: %s", exc)
     try:
         from lfd.sim import pipe
 
         tasks["pipe"] = TaskSpec(pipe.PipeWorld, pipe.PIPE_DEFAULTS, pipe.pipe_teacher_plan,
-                                 pipe.PIPE_TEACHER_DEFAULTS, ("wrap",), "pipe",
-                                 {**pipe.PIPE_RANGES, **rope.ROPE_TEACHER_RANGES})
+                                 pipe.PIPE_TEACHER_DEFAULTS, STAGES["pipe"], "pipe",
+                                 RANGES["pipe"])
     except ImportError as exc:  # pragma: no cover
         log.debug("pipe task unavailable: %s", exc)
     return tasks
 
 
 TASKS: dict[str, TaskSpec] = _tasks()
-_COMMON = {"record_dt_s": 0.01}
-#: Flat per-task parameter defaults (world + teacher + ``record_dt_s``).
-DEFAULTS: dict[str, dict] = {
-    name: {**spec.world_defaults, **spec.teacher_defaults, **_COMMON} for name, spec in TASKS.items()
-}
-#: Stage names per task.
-STAGES: dict[str, tuple[str, ...]] = {name: spec.stages for name, spec in TASKS.items()}
-#: Physical ranges of each task's parameters (world and teacher): key -> (low, high), SI units.
-RANGES: dict[str, dict] = {name: dict(spec.ranges or {}) for name, spec in TASKS.items()}
 
 
 def _spec(task: str) -> TaskSpec:

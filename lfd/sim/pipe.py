@@ -35,29 +35,14 @@ import math
 import numpy as np
 import pybullet as p
 
-from lfd.sim.rope import (ROPE_DEFAULTS, ROPE_RANGES, ROPE_TEACHER_DEFAULTS, RopeWorld, resample_polyline,
-                           rope_teacher_plan)
+from lfd.sim.params import PIPE_DEFAULTS, PIPE_RANGES, PIPE_TEACHER_DEFAULTS  # noqa: F401
+from lfd.sim.rope import RopeWorld, resample_polyline, rope_teacher_plan
 from lfd.sim.world import demo_schema
 
 __all__ = ["PIPE_DEFAULTS", "PIPE_TEACHER_DEFAULTS", "PipeWorld", "pipe_teacher_plan", "pipe_metrics",
            "PIPE_SCHEMA", "PIPE_RANGES"]
 
 PIPE_SCHEMA = demo_schema("pipe", "(rope only)")
-
-PIPE_DEFAULTS: dict = {
-    **{k: v for k, v in ROPE_DEFAULTS.items() if k not in ("knot_scale_m", "knot_height_m")},
-    "pipe_radius_m": 0.02,
-    "pipe_height_m": 0.12,
-    "pipe_length_m": 0.4,
-    "wrap_radius_m": 0.10,
-    "wrap_pitch_m": 0.03,
-}
-
-#: Physical range the pipe world models (the rope's, plus the pipe).
-PIPE_RANGES: dict = {**{k: v for k, v in ROPE_RANGES.items() if k != "knot_scale_m"}, "pipe_radius_m": (0.005, 0.2),
-                     "wrap_radius_m": (0.02, 0.5)}
-
-PIPE_TEACHER_DEFAULTS: dict = {**ROPE_TEACHER_DEFAULTS, "pull_distance_m": 0.35, "lift_m": 0.1}
 
 
 def pipe_metrics(nodes: np.ndarray, axis_xz: np.ndarray, pipe_radius_m: float, rope_radius_m: float,

@@ -80,6 +80,9 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
+from lfd.sim.params import (DEFAULT_KP_N_M, DEFAULT_KV_N_S_M, GRIP_SLIP_FORCE_N,  # noqa: F401  (defined with the
+                            PANDA_CARTESIAN_MASS_KG, PANDA_MAX_FORCE_N, ROBOT_DEFAULTS,  # worlds' other parameters)
+                            ROBOT_RANGES, critical_damping)
 from lfd.sim.pybullet_util import SimulationDiverged, as_gain_matrix, quat_error_rotvec
 
 __all__ = ["FloatingGrippers", "PandaArms", "PandaTaskSpace", "GRAVITY", "PANDA_CARTESIAN_MASS_KG",
@@ -88,45 +91,8 @@ __all__ = ["FloatingGrippers", "PandaArms", "PandaTaskSpace", "GRAVITY", "PANDA_
            "ROBOT_RANGES"]
 
 GRAVITY = 9.81
-#: Translational Cartesian inertia of the Panda at the studies' start poses (kg); see the module docstring.
-PANDA_CARTESIAN_MASS_KG = 6.5
-#: Force the Panda can exert in every direction at those poses (N), from its joint torque limits.
-PANDA_MAX_FORCE_N = 50.0
-#: Franka Hand: 70 N continuous grasp force x friction 0.3 x two pads (N).
-GRIP_SLIP_FORCE_N = 2 * 0.3 * 70.0
 #: Distance (m) the grasped point may lag behind the fingers before it has slipped out (half a finger pad).
 SLIP_DISTANCE_M = 0.01
-#: The robot's default (position-driven) Cartesian stiffness (N/m): the teachers' reaching spring, the
-#: baselines' fixed gain and the prior of ours (paper 001 Sec. VI-B: K0 "on the same order as the default
-#: PD gains"). 1500 N/m holds a 6.5 kg hand to 4 mm against the heaviest feed-forward force of the demos.
-DEFAULT_KP_N_M = 1500.0
-
-
-def critical_damping(Kp: float, mass_kg: float, ratio: float = 1.0) -> float:
-    """Damping ``2 ζ sqrt(Kp m)`` (N s/m) of a mass-spring with ratio ``ζ``."""
-    return 2.0 * float(ratio) * math.sqrt(float(Kp) * float(mass_kg))
-
-
-#: The robot's default damping (N s/m): critical for the default stiffness and the arm's mass.
-DEFAULT_KV_N_S_M = round(critical_damping(DEFAULT_KP_N_M, PANDA_CARTESIAN_MASS_KG), 1)
-
-#: Physical range of the robot's parameters (task.params keys): key -> (low, high), SI units.
-ROBOT_RANGES: dict = {
-    "gripper_mass_kg": (0.05, 50.0),
-    "max_force_N": (1.0, 500.0),
-    "grip_force_limit_N": (1.0, 500.0),
-    "default_Kp_N_m": (1.0, 1e4),
-    "default_Kv_N_s_m": (0.0, 2e3),
-}
-
-#: Robot parameters shared by every PyBullet world (task.params keys); SI units.
-ROBOT_DEFAULTS: dict = {
-    "gripper_mass_kg": PANDA_CARTESIAN_MASS_KG,
-    "max_force_N": PANDA_MAX_FORCE_N,
-    "grip_force_limit_N": GRIP_SLIP_FORCE_N,
-    "default_Kp_N_m": DEFAULT_KP_N_M,
-    "default_Kv_N_s_m": DEFAULT_KV_N_S_M,
-}
 
 
 @dataclass

@@ -108,8 +108,9 @@ import math
 import numpy as np
 import pybullet as p
 
+from lfd.sim.params import ROPE_DEFAULTS, ROPE_RANGES, ROPE_TEACHER_DEFAULTS, ROPE_TEACHER_RANGES  # noqa: F401
 from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk, render_cloud, smooth_noise
-from lfd.sim.robot import ROBOT_DEFAULTS, ROBOT_RANGES, FloatingGrippers, critical_damping
+from lfd.sim.robot import FloatingGrippers, critical_damping
 from lfd.sim.world import ControllerPlan, World, check_ranges, demo_schema
 
 log = logging.getLogger(__name__)
@@ -132,72 +133,6 @@ __all__ = [
 ]
 
 ROPE_SCHEMA = demo_schema("rope", "(rope only)")
-
-#: World parameters (SI units). Mirrored by the Hydra group ``conf/world/rope``.
-ROPE_DEFAULTS: dict = {
-    "length_m": 1.30,  # rope length (paper: 130 / 160 / 200 cm)
-    "segment_m": 0.02,  # capsule length, 2 cm
-    "radius_m": 0.005,  # capsule radius, 5 mm (Lee et al. ROPE_RADIUS)
-    "line_density_kg_m": 0.2,  # 4 g per 2 cm segment
-    "friction": 0.5,
-    "lin_damping": 0.4,
-    "ang_damping": 0.4,
-    "joint_max_force_N": 1e4,
-    "dt_s": 1e-3,
-    "substeps": 4,  # solver sub-steps per dt (the chain's stretch under tension, see above)
-    "solver_iterations": 20,  # per sub-step
-    **ROBOT_DEFAULTS,
-    "max_stretch_ratio": 1.2,
-    "knot_scale_m": 0.03,  # trefoil unit; loop ~ 4.4 x this
-    "knot_height_m": 0.012,  # crossing height amplitude
-    "layout_length_m": 1.3,  # the ends lie as on a rope of this length; extra length goes into the knot's loop
-    "settle_s": 0.5,
-    "mode": "floating",  # "floating" | "panda"
-    "camera_height_m": 1.0,
-    "image_width": 320,
-    "image_height": 240,
-}
-
-#: Physical range the rope world models: key -> (low, high), SI units.
-ROPE_RANGES: dict = {
-    "length_m": (1.0, 3.0),
-    "segment_m": (0.01, 0.05),
-    "radius_m": (0.002, 0.02),
-    "line_density_kg_m": (0.01, 1.0),
-    "dt_s": (1e-4, 2e-3),
-    "substeps": (1, 16),
-    "solver_iterations": (1, 500),
-    **ROBOT_RANGES,
-    "knot_scale_m": (0.01, 0.1),
-    "layout_length_m": (1.0, 3.0),
-    "camera_height_m": (0.3, 3.0),
-}
-
-#: Range of the teacher's parameters (SI units).
-ROPE_TEACHER_RANGES: dict = {
-    "reach_s": (0.1, 30.0),
-    "tighten_s": (0.1, 30.0),
-    "pull_Kp_N_m": (0.0, 1e4),
-    "pull_force_N": (0.0, 50.0),
-    "pull_distance_m": (0.0, 1.0),
-}
-
-#: Teacher parameters (SI units). The demonstrator reaches both ends with the
-#: robot's default gains (``default_Kp_N_m``, ``default_Kv_N_s_m``), closes the
-#: grippers, then pulls the ends apart with a soft spring and an outward
-#: feed-forward force (force-driven).
-ROPE_TEACHER_DEFAULTS: dict = {
-    "reach_s": 1.0,
-    "tighten_s": 2.5,
-    "hold_s": 0.3,
-    "pull_Kp_N_m": 40.0,
-    "pull_force_N": 5.0,
-    "pull_distance_m": 0.25,
-    "lift_m": 0.03,
-    "speed_jitter": 0.15,  # relative
-    "force_jitter": 0.15,  # relative
-    "noise_m": 0.004,  # hand wobble std
-}
 
 
 def resample_polyline(pts: np.ndarray, spacing: float) -> np.ndarray:

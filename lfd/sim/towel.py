@@ -107,8 +107,9 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
+from lfd.sim.params import TOWEL_DEFAULTS, TOWEL_RANGES, TOWEL_TEACHER_DEFAULTS, TOWEL_TEACHER_RANGES  # noqa: F401
 from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk, render_cloud, smooth_noise
-from lfd.sim.robot import ROBOT_DEFAULTS, ROBOT_RANGES, FloatingGrippers, critical_damping
+from lfd.sim.robot import FloatingGrippers, critical_damping
 from lfd.sim.world import ControllerPlan, World, check_params, check_ranges, demo_schema
 
 __all__ = ["TOWEL_DEFAULTS", "TOWEL_TEACHER_DEFAULTS", "TowelWorld", "towel_teacher_plan", "towel_fold_plan",
@@ -116,80 +117,6 @@ __all__ = ["TOWEL_DEFAULTS", "TOWEL_TEACHER_DEFAULTS", "TowelWorld", "towel_teac
            "grid_mesh", "TOWEL_SCHEMA", "TOWEL_RANGES", "TOWEL_TEACHER_RANGES"]
 
 TOWEL_SCHEMA = demo_schema("towel", "(towel only)")
-
-#: World parameters (SI units).
-TOWEL_DEFAULTS: dict = {
-    "width_m": 0.68,
-    "height_m": 0.42,
-    "spacing_m": 0.04,
-    "areal_density_kg_m2": 0.9,
-    "stiffness_factor": 0.85,  # k = factor * m_node / dt^2
-    "damping_stiffness": 0.1,
-    "friction": 0.8,
-    "self_collision": False,
-    "dt_s": 1e-3,
-    "solver_iterations": 20,
-    **ROBOT_DEFAULTS,
-    "crumple": True,
-    "yaw_max_rad": 0.52,
-    "n_bumps_min": 3,
-    "n_bumps_max": 4,
-    "bump_radius_m": 0.06,
-    "bump_height_m": 0.10,
-    "bump_region": 0.45,
-    "drop_height_m": 0.03,
-    "drape_s": 0.7,
-    "settle_s": 0.6,
-    "max_stretch_ratio": 2.0,
-    "mode": "floating",  # "floating" | "panda"
-    "panda_setback_straighten_m": 0.6,  # mode "panda": arm bases this far in front of the towel's centroid
-    "panda_setback_fold_m": 0.56,
-    "image_width": 320,
-    "image_height": 240,
-}
-
-#: Physical range the towel world models: key -> (low, high), SI units (the paper's towels are
-#: 68 x 42 to 90 x 42 cm; the cloth mesh needs >= 3 nodes a side and <= 8k nodes).
-TOWEL_RANGES: dict = {
-    "width_m": (0.1, 1.5),
-    "height_m": (0.1, 1.5),
-    "spacing_m": (0.01, 0.1),
-    "areal_density_kg_m2": (0.05, 3.0),
-    "dt_s": (2e-4, 2.5e-3),
-    **ROBOT_RANGES,
-    "yaw_max_rad": (0.0, math.pi),
-    "n_bumps_min": (1, 10),
-    "n_bumps_max": (1, 10),
-    "bump_radius_m": (0.01, 0.3),
-    "bump_height_m": (0.01, 1.0),
-    "bump_region": (0.0, 1.0),
-    "drop_height_m": (0.0, 1.0),
-}
-
-#: Range of the teacher's parameters.
-TOWEL_TEACHER_RANGES: dict = {"stretch_force_N": (0.0, 50.0), "spread_Kp_N_m": (0.0, 1e4),
-                              "lay_touch_fraction": (0.05, 0.95),
-                              "spread_fraction": (0.1, 1.2)}
-
-#: Teacher parameters. Grasp the two corners of one long edge, lift and spread
-#: them (pulling outward with a soft spring and a stretching force), drag the
-#: hanging towel over the table while lowering, release.
-TOWEL_TEACHER_DEFAULTS: dict = {
-    "reach_s": 0.8,
-    "lift_s": 1.2,
-    "lay_s": 1.0,
-    "release_s": 0.4,
-    "hang_s": 0.4,  # hold the lifted edge still so the towel hangs straight
-    "lift_clearance_m": 0.08,  # lift height = towel height H + clearance
-    "lay_height_m": 0.03,
-    "lay_touch_fraction": 0.25,  # share of lay_s spent lowering the hanging towel onto the table
-    "spread_Kp_N_m": 30.0,
-    "stretch_force_N": 1.5,
-    "spread_fraction": 0.9,  # target edge span / W
-    "speed_jitter": 0.1,
-    "force_jitter": 0.15,
-    "noise_m": 0.005,
-}
 
 
 def grid_mesh(width_m: float, height_m: float, spacing_m: float) -> tuple[np.ndarray, np.ndarray, int, int]:

@@ -60,61 +60,15 @@ import math
 import numpy as np
 import pybullet as p
 
+from lfd.sim.params import BOARD_DEFAULTS, BOARD_RANGES, BOARD_TEACHER_DEFAULTS, BOARD_TEACHER_RANGES  # noqa: F401
 from lfd.sim.pybullet_util import SimulationDiverged, connect, min_jerk, smooth_noise
-from lfd.sim.robot import GRAVITY, ROBOT_DEFAULTS, ROBOT_RANGES, FloatingGrippers, PandaArms, PandaTaskSpace, _Grasp, critical_damping
+from lfd.sim.robot import GRAVITY, FloatingGrippers, PandaArms, PandaTaskSpace, _Grasp, critical_damping
 from lfd.sim.world import ControllerPlan, World, check_params, check_ranges, demo_schema
 
 __all__ = ["BOARD_DEFAULTS", "BOARD_TEACHER_DEFAULTS", "WhiteboardWorld", "EraserArm", "whiteboard_teacher_plan",
            "erased_fraction", "make_ink", "BOARD_SCHEMA", "BOARD_RANGES", "BOARD_TEACHER_RANGES"]
 
 BOARD_SCHEMA = demo_schema("whiteboard", "(ink marks)")
-
-#: World parameters (SI units).
-BOARD_DEFAULTS: dict = {
-    "board_size_m": (0.7, 0.5),
-    "ink_region_m": (0.36, 0.24),  # marks are drawn inside this centred region
-    "ink_cell_m": 0.005,
-    "stroke_width_m": 0.01,
-    "n_strokes": 4,
-    "eraser_size_m": (0.05, 0.12, 0.03),  # x (motion), y (long axis), z
-    "eraser_mass_kg": 0.1,
-    "friction": 0.4,
-    "k_wear": 0.03,  # 1/(Pa m)
-    "wear_threshold_N": 2.0,
-    "wear_every": 5,
-    "dt_s": 1e-3,
-    "solver_iterations": 20,
-    **ROBOT_DEFAULTS,
-    "mode": "floating",  # "floating" | "panda"
-}
-
-#: Physical range the whiteboard world models: key -> (low, high), SI units.
-BOARD_RANGES: dict = {
-    "board_size_m": (0.2, 2.0),
-    "ink_region_m": (0.05, 1.9),
-    "ink_cell_m": (0.001, 0.02),
-    "stroke_width_m": (0.002, 0.05),
-    "eraser_size_m": (0.01, 0.3),
-    "eraser_mass_kg": (0.01, 2.0),
-    "dt_s": (1e-4, 2e-3),
-    **ROBOT_RANGES,
-}
-
-#: Teacher parameters: position-driven approach, then a boustrophedon over the
-#: marks with stiff in-plane springs, a soft vertical spring and a pressing force.
-BOARD_TEACHER_DEFAULTS: dict = {
-    "reach_s": 1.0,
-    "pass_speed_m_s": 0.15,
-    "pass_overlap": 0.25,  # fraction of the eraser length shared by neighbouring passes
-    "margin_m": 0.02,
-    "z_Kp_N_m": 100.0,
-    "press_force_N": 6.0,
-    "lift_s": 0.4,
-    "speed_jitter": 0.15,
-    "force_jitter": 0.15,
-    "noise_m": 0.003,
-    "offset_m": 0.005,  # std of where the person places the wiping pattern (per demo, in x and y)
-}
 
 
 def make_ink(rng: np.random.Generator, region_m, cell_m: float, width_m: float, n_strokes: int) -> tuple[
@@ -304,15 +258,6 @@ class WhiteboardWorld(World):
         m = self.ink > 0.05
         xy = self.cells[m]
         return xy.min(0), xy.max(0)
-
-
-#: Range of the teacher's parameters (a person wiping a board).
-BOARD_TEACHER_RANGES: dict = {
-    "offset_m": (0.0, 0.05),
-    "pass_speed_m_s": (0.01, 1.0),
-    "press_force_N": (0.0, 40.0),
-    "z_Kp_N_m": (0.0, 1e4),
-}
 
 
 def whiteboard_teacher_plan(world: WhiteboardWorld, seed: int, params: dict | None = None,

@@ -12,7 +12,6 @@ stage), sampled every ``record_every`` physics steps.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -20,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from lfd.data import ChannelSpec, Schema, register_schema
+from lfd.sim.params import check_params, check_ranges  # noqa: F401  (pure checks, shared with lfd.config)
 from lfd.sim.pybullet_util import as_gain_matrix, disconnect
 
 log = logging.getLogger(__name__)
@@ -58,57 +58,6 @@ def demo_schema(kind: str, description: str = "") -> Schema:
             static=(ChannelSpec("cloud_m", (None, 3), "m", f"initial {kind} point cloud {description}".strip()),),
         )
     )
-
-
-def check_params(params: dict | None, defaults: dict, what: str) -> dict:
-    """Merge ``params`` over ``defaults``; unknown keys raise ``ValueError`` naming them."""
-    params = dict(params or {})
-    unknown = sorted(set(params) - set(defaults))
-    if unknown:
-        raise ValueError(f"unknown {what} parameter(s) {unknown}; known: {sorted(defaults)}")
-    out = dict(defaults)
-    out.update(params)
-    return out
-
-
-def check_ranges(params: dict, ranges: dict, prefix: str = "task.params") -> None:
-    """Refuse a parameter outside the physical range its world models, in one line.
-
-    Parameters
-    ----------
-    params : dict
-        Parameter values (SI units).
-    ranges : dict
-        ``key -> (low, high)``; a list value is checked element-wise.
-    prefix : str
-        Config path the keys are reported under.
-
-    Raises
-    ------
-    ValueError
-        Naming the key, the value, the range and, where the value looks like
-        centimetres or millimetres of a length in metres, the value in metres.
-    """
-    for key, (lo, hi) in ranges.items():
-        if key not in params:
-            continue
-        v = params[key]
-        vals = list(v) if isinstance(v, (list, tuple)) else [v]
-        for i, x in enumerate(vals):
-            name = f"{prefix}.{key}" + (f"[{i}]" if isinstance(v, (list, tuple)) else "")
-            try:
-                xf = float(x)
-            except (TypeError, ValueError):
-                raise ValueError(f"{name} must be a number, got {x!r}") from None
-            if math.isfinite(xf) and lo <= xf <= hi:
-                continue
-            hint = ""
-            if key.endswith("_m") and math.isfinite(xf):
-                for scale, unit in ((100.0, "centimetres"), (1000.0, "millimetres")):
-                    if lo <= xf / scale <= hi:
-                        hint = f" ({x:g} looks like {unit}: use {xf / scale:g} m)"
-                        break
-            raise ValueError(f"{name}={x!r} is outside the range this world models, [{lo:g}, {hi:g}]{hint}")
 
 
 @dataclass
