@@ -99,13 +99,15 @@ def loopback_server(backend_uri: str, *, cwd: str | Path | None = None, env: dic
             pass
 
 
-def headless_chromium_flags(user_data_dir: str | Path, virtual_time_ms: int = 20_000) -> list[str]:
+def headless_chromium_flags(user_data_dir: str | Path, virtual_time_ms: int = 20_000,
+                            window: tuple[int, int] = (1400, 900)) -> list[str]:
     """Flags for Debian's ``chromium`` to render a page headless, without sandbox, GPU or network chatter.
 
     ``virtual_time_ms`` lets the MLflow single-page app finish its REST calls before a
-    ``--screenshot`` or ``--dump-dom`` is taken.
+    ``--screenshot`` or ``--dump-dom`` is taken. ``window`` is (width, height) in pixels: the
+    runs table renders only the rows that fit, so read a long table through a tall window.
     """
     return ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
             "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage",
-            f"--user-data-dir={user_data_dir}", "--window-size=1400,900",
+            f"--user-data-dir={user_data_dir}", f"--window-size={window[0]},{window[1]}",
             f"--virtual-time-budget={virtual_time_ms}", "--hide-scrollbars"]

@@ -103,10 +103,10 @@ def _publish(uri: str) -> None:
             print(f"published the page of {e.name}")
 
 
-def _chromium(chromium: str, url: str, *args: str, window: str = "1600,1000") -> str:
+def _chromium(chromium: str, url: str, *args: str, window: tuple[int, int] = (1600, 1000)) -> str:
     """Run headless Chromium on ``url`` with ``args``; its stdout (the DOM with ``--dump-dom``)."""
     with tempfile.TemporaryDirectory() as prof:
-        flags = [*headless_chromium_flags(prof, virtual_time_ms=25_000), f"--window-size={window}", *args]
+        flags = [*headless_chromium_flags(prof, virtual_time_ms=25_000, window=window), *args]
         return subprocess.run([chromium, *flags, url], capture_output=True, text=True, timeout=240).stdout
 
 
@@ -150,7 +150,7 @@ def _page_check(chromium: str, base: str, exp: dict, cells: list[dict], study_ru
     """Open the study's cells view as a person would; does the page show the cells and the table?"""
     url = study_page_url(exp["experiment_id"], base)
     _chromium(chromium, url, f"--screenshot={shot}")
-    dom = _chromium(chromium, url, "--dump-dom", window="1600,4000")  # tall: the grid renders only visible rows
+    dom = _chromium(chromium, url, "--dump-dom", window=(1600, 4000))  # tall: the grid renders only visible rows
     text = _text(dom)
     tags = {t["key"]: t["value"] for t in exp.get("tags", [])}
     view = json.loads(json.loads(tags.get(f"mlflow.sharedViewState.{CELLS_VIEW}", "{}")).get("state", "{}"))
@@ -181,8 +181,9 @@ def _page_check(chromium: str, base: str, exp: dict, cells: list[dict], study_ru
             problems.append(f"its {m} = {km[m]!r} is not in its row")
     if not any(m in km for m in metrics):
         problems.append(f"none of the view's metrics {metrics} is logged by the cell")
-    methods = sorted({ctag(r).get("method", "?") for r in cells})
-    missing = [m for m in methods if m not in {ctag(r).get("method") for r in cells if " ".join(rows.rows.get(r["info"]["run_id"], []))}]
+    first = sorted(cells, key=lambda r: r["info"]["run_name"])[:100]  # the runs table's first page
+    methods = sorted({ctag(r).get("method", "?") for r in first})
+    missing = sorted(set(methods) - {ctag(r).get("method") for r in first if r["info"]["run_id"] in rows.rows})
     if missing:
         problems.append(f"methods without a row: {missing}")
     # the study's table: the experiment's description (above the runs) and the study run's overview
@@ -192,7 +193,7 @@ def _page_check(chromium: str, base: str, exp: dict, cells: list[dict], study_ru
         heading = re.sub(r"[*`]", "", heading)
         run_url = f"{base}/#/experiments/{exp['experiment_id']}/runs/{study_run_id}?{UI_MODE}"
         _chromium(chromium, run_url, f"--screenshot={shot.with_name(shot.stem + '_table.png')}")
-        run_text = _text(_chromium(chromium, run_url, "--dump-dom", window="1600,4000"))
+        run_text = _text(_chromium(chromium, run_url, "--dump-dom", window=(1600, 4000)))
         for where, t in (("runs page", text), ("study run's overview", run_text)):
             if heading not in t:
                 problems.append(f"the study's table ({heading!r}) is not on the {where}")
