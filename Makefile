@@ -30,8 +30,9 @@ lint: setup
 mlflow-ui: setup
 	$(RUN) MLFLOW_SERVER_ENABLE_JOB_EXECUTION=false mlflow ui --backend-store-uri sqlite:///results/mlflow.db --port 5000
 
+# MLFLOW_CHECK_ARGS=--publish first writes the study pages of a store logged before they existed (tags only)
 mlflow-check: setup
-	$(RUN) python workflow/scripts/mlflow_check.py
+	$(RUN) python workflow/scripts/mlflow_check.py $(MLFLOW_CHECK_ARGS)
 
 clean-results:
 	rm -rf results/* .snakemake && git checkout -- results/README.md

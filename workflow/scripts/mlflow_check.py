@@ -156,7 +156,8 @@ def _page_check(chromium: str, base: str, exp: dict, cells: list[dict], study_ru
     view = json.loads(json.loads(tags.get(f"mlflow.sharedViewState.{CELLS_VIEW}", "{}")).get("state", "{}"))
     metrics = [c[len("metrics.`"):-1] for c in view.get("selectedColumns", []) if c.startswith("metrics.`")]
     if not view:
-        return False, f"no saved view '{CELLS_VIEW}' on the experiment (publish_study_page did not run)"
+        return False, (f"no saved view '{CELLS_VIEW}' on the experiment: the store was logged before the pages existed; "
+                       "write them with --publish (make mlflow-check MLFLOW_CHECK_ARGS=--publish)")
     problems = []
     if not shot.exists() or shot.stat().st_size < 10_000:
         problems.append("no screenshot")
