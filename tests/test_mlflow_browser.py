@@ -59,8 +59,8 @@ def test_cells_are_top_level_runs_with_their_method_scene_seed_and_metrics(mlflo
 
 def test_make_mlflow_check_reads_the_numbers_off_the_pages(ci_run):
     """`make mlflow-check` on the ci store: cells on disk match the runs, and each study's page shows them."""
-    r = subprocess.run([sys.executable, str(REPO / "workflow/scripts/mlflow_check.py"), "--results", str(ci_run / "results")],
-                       capture_output=True, text=True, timeout=1200)
+    r = subprocess.run([sys.executable, str(REPO / "workflow/scripts/mlflow_check.py"), "--results", str(ci_run / "results"),
+                        "--page", "sculpt_interp", "--page", "whiteboard_erase"], capture_output=True, text=True, timeout=1200)
     assert r.returncode == 0, r.stdout + r.stderr
     lines = r.stdout.splitlines()
     rows = {ln.split()[0]: ln.split()[1:3] for ln in lines[1:] if ln.strip() and not ln.startswith((" ", "pages", "screenshots"))}

@@ -14,7 +14,7 @@ study's table must be on the page (the experiment's description) and on the stud
 
 Usage::
 
-    python workflow/scripts/mlflow_check.py [--results results] [--no-browser] [--publish]
+    python workflow/scripts/mlflow_check.py [--results results] [--no-browser] [--page STUDY ...] [--publish]
 
 ``--publish`` first writes the pages of every study that has a study run (what its aggregate job
 does since the pages exist; a store logged before needs it once). It only sets tags.
@@ -70,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--results", default="results", help="results directory holding mlflow.db (default: results)")
     ap.add_argument("--no-browser", action="store_true", help="skip the Chromium screenshots")
+    ap.add_argument("--page", action="append", metavar="STUDY",
+                    help="open only these studies' pages in the browser (repeatable; default: every study)")
     ap.add_argument("--publish", action="store_true",
                     help="first write each study's page (description, saved view 'cells'; tags only) into the store")
     args = ap.parse_args(argv)
@@ -87,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         except RuntimeError as exc:  # the server did not start
             print(f"mlflow_check: {exc}", file=sys.stderr)
             return 2
-        return _check(base, res, chromium)
+        return _check(base, res, chromium, args.page)
 
 
 def _publish(uri: str) -> None:
@@ -204,7 +206,7 @@ def _page_check(chromium: str, base: str, exp: dict, cells: list[dict], study_ru
     return not problems, msg
 
 
-def _check(base: str, res: Path, chromium: str | None) -> int:
+def _check(base: str, res: Path, chromium: str | None, pages_of: list[str] | None = None) -> int:
     """Print one row per study; the number of studies whose cells on disk and in MLflow differ."""
     bad, pages = 0, []
     exps = _get(base + "/api/2.0/mlflow/experiments/search", {"max_results": 1000}).get("experiments", [])
@@ -221,7 +223,7 @@ def _check(base: str, res: Path, chromium: str | None) -> int:
         flag = "" if on_disk == len(cells) else "   <-- differ"
         bad += bool(flag)
         print(f"{e['name']:22s} {on_disk:13d} {len(cells):13d}  {', '.join(tables) or '-'}{flag}")
-        if chromium and cells:
+        if chromium and cells and (not pages_of or e["name"] in pages_of):
             shot = res / "mlflow_ui" / f"{e['name']}.png"
             shot.parent.mkdir(exist_ok=True)
             shot.unlink(missing_ok=True)
