@@ -42,8 +42,12 @@ def _corner_visibility(scene: dict) -> list[tuple[float, float]]:
     return out
 
 
-@pytest.mark.parametrize("size", list(SIZES))
-@pytest.mark.parametrize("seed", range(5))
+# CI: the demo size on seeds 0-4 and every test size on seed 0; the other 8 scenes are slow (10 s each)
+_CORNER_CASES = [pytest.param(size, seed, marks=() if size == "68x42" or seed == 0 else pytest.mark.slow)
+                 for size in SIZES for seed in range(5)]
+
+
+@pytest.mark.parametrize("size,seed", _CORNER_CASES)
 def test_four_corners_are_seen_on_top(size, seed):
     vis = _corner_visibility(_scene(size, seed))
     for k, (dxy, dz) in enumerate(vis):
