@@ -98,7 +98,6 @@ def parse_variant(variant: str) -> list[str]:
     return [f"method={kv[0][1]}"] + [f"method.params.{k}={v}" for k, v in kv[1:]]
 
 
-
 def method_variant(method: str, conf_dir: str | Path) -> str:
     """Cell-name part of a method group at its defaults: ``method.variant`` of
     ``<conf_dir>/method/<method>.yaml`` (``gwdl`` -> ``"method=gwdl,order=3"``)."""

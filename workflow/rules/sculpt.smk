@@ -101,7 +101,7 @@ rule fit_policy:
         "python -m lfd fit-policy {params.ov} > {log} 2>&1"
 
 
-GEN_CODE = code_files("sim/sculpt.py", "experiments/sculpt_generalize.py", "stages/sculpt.py", "stages/sculpt_generalize.py")
+GEN_CODE = code_files("sim/sculpt.py", "sim/sculpt_params.py", "experiments/sculpt_generalize.py", "stages/sculpt.py", "stages/sculpt_generalize.py")
 
 
 rule generalize_cell:
