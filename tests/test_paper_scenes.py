@@ -131,3 +131,20 @@ def test_panda_force_estimate_takes_out_the_arm_dynamics():
     reach = (st == 0) & (fn < 1e-6)
     assert reach.sum() > 20
     assert np.percentile(np.linalg.norm(F[reach], axis=1), 90) < 2.0
+
+
+def test_a_slip_on_the_pandas_is_recorded_and_released():
+    """A rope pulled out of a Panda's fingers is a recorded slip (not a crash), as with the floating hands."""
+    import pybullet as p
+
+    with RopeWorld({"mode": "panda", "settle_s": 0.0}, seed=0) as w:
+        pos, _ = w.robot.ee_pose()
+        body, link, local = w.grasp_target(0, w.nodes()[0]) or (None, None, None)
+        assert body is not None
+        w.robot.grasp(0, body, link, local)
+        x, q = p.getBasePositionAndOrientation(body, physicsClientId=w.cid)
+        p.resetBasePositionAndOrientation(body, [x[0] + 0.05, x[1], x[2]], q, physicsClientId=w.cid)
+        w.handle_slips()
+        assert w.robot.grasps[0] is None
+        assert w.outcomes()["slipped"] == 1.0
+        assert w.robot.grip_limit == w.params["grip_force_limit_N"]

@@ -702,6 +702,11 @@ class PandaTaskSpace:
     def grasps(self):
         return self.arms.grasps
 
+    @property
+    def grip_limit(self) -> float:
+        """Largest force a grasp transmits before the object slips (N), the arms' :attr:`PandaArms.grip_limit`."""
+        return self.arms.grip_limit
+
     def ee_pose(self):
         return self.arms.ee_pose()
 
