@@ -20,7 +20,7 @@ zero. By default each degree of freedom is treated in isolation, as in the
 paper (Sec. VI-C, last paragraph).
 
 :func:`to_joint_space` and :func:`joint_torque` convert the plan into
-joint-space gains and torques (Sec. VI-D).
+joint-space gains and torques (Sec. VI-D), through :mod:`lfd.control`.
 
 Only numpy and scipy are used.
 
@@ -41,6 +41,10 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import nnls
+
+# the control law and the joint-space conversion on plain arrays live in lfd.control
+from .control.gains import to_joint_space as _joint_gains
+from .control.laws import impedance_law, joint_torque  # noqa: F401  (joint_torque: importable here as before)
 
 __all__ = [
     "ImpedancePlan",
@@ -184,11 +188,8 @@ class ImpedancePlan:
         q = _as_vector(q, "q", self.n_dims)
         qd = _as_vector(qd, "qd", self.n_dims)
         # eq. (2), mean
-        return (
-            self.Kp[step] @ (self.q_mean[step] - q)
-            + self.Kv[step] @ (self.qd_mean[step] - qd)
-            + self.u_mean[step]
-        )
+        return impedance_law(self.Kp[step], self.Kv[step], self.q_mean[step], q, self.qd_mean[step], qd,
+                             self.u_mean[step])
 
 
 # ----------------------------------------------------------------------------
@@ -731,23 +732,6 @@ def fit_variable_impedance(aligned_demos, *, t=None, **kwargs) -> ImpedancePlan:
 # ----------------------------------------------------------------------------
 
 
-def _pd_matrix(k, n: int, name: str) -> np.ndarray:
-    a = np.asarray(k, dtype=float)
-    if a.ndim == 0:
-        m = float(a) * np.eye(n)
-    elif a.shape == (n,):
-        m = np.diag(a)
-    elif a.shape == (n, n):
-        m = a.copy()
-    else:
-        raise ValueError(f"{name} must be a scalar, shape ({n},) or ({n}, {n}), got shape {a.shape}")
-    if not np.all(np.isfinite(m)):
-        raise ValueError(f"{name} contains NaN or infinite values")
-    if np.any(np.diag(m) < 0):
-        raise ValueError(f"{name} must have non-negative diagonal gains, got {np.diag(m)}")
-    return m
-
-
 def to_joint_space(plan: ImpedancePlan, jacobians, kp_pd, kv_pd) -> tuple[np.ndarray, np.ndarray]:
     """Joint-space gains along the trajectory (Sec. VI-D).
 
@@ -782,83 +766,4 @@ def to_joint_space(plan: ImpedancePlan, jacobians, kp_pd, kv_pd) -> tuple[np.nda
         raise ValueError(
             f"jacobians must have shape (T={T}, d={d}, n_joints), got shape {J.shape}"
         )
-    if not np.all(np.isfinite(J)):
-        raise ValueError("jacobians contain NaN or infinite values")
-    n = J.shape[2]
-    Kpd = _pd_matrix(kp_pd, n, "kp_pd")
-    Kvd = _pd_matrix(kv_pd, n, "kv_pd")
-    Jt = np.swapaxes(J, 1, 2)
-    Kp_theta = Jt @ plan.Kp @ J + Kpd  # Sec. VI-D
-    Kv_theta = Jt @ plan.Kv @ J + Kvd  # Sec. VI-D
-    return Kp_theta, Kv_theta
-
-
-def joint_torque(
-    theta,
-    thetad,
-    *,
-    theta_ref,
-    thetad_ref,
-    kp_theta,
-    kv_theta,
-    jacobian,
-    u_ref,
-) -> np.ndarray:
-    """Joint torque of the variable-impedance law (Sec. VI-D).
-
-    ``f_t = Kθp_t (θ_t - θ) + Kθv_t (θ̇_t - θ̇) + J(θ)^T ū_t``.
-    Leading batch axes (e.g. time) broadcast.
-
-    Parameters
-    ----------
-    theta, thetad : ndarray, shape (..., n_joints)
-        Observed joint angles (rad) and velocities (rad/s).
-    theta_ref, thetad_ref : ndarray, shape (..., n_joints)
-        Planned joint angles θ_t and velocities θ̇_t.
-    kp_theta, kv_theta : ndarray, shape (..., n_joints, n_joints)
-        Joint gains from :func:`to_joint_space`.
-    jacobian : ndarray, shape (..., d, n_joints)
-        End-effector Jacobian at the observed angles ``J(θ)``.
-    u_ref : ndarray, shape (..., d)
-        Feed-forward force ``ū_t``, N.
-
-    Returns
-    -------
-    tau : ndarray, shape (..., n_joints)
-        Joint torques, N m.
-    """
-    arrs = {}
-    for name, v in (
-        ("theta", theta),
-        ("thetad", thetad),
-        ("theta_ref", theta_ref),
-        ("thetad_ref", thetad_ref),
-        ("kp_theta", kp_theta),
-        ("kv_theta", kv_theta),
-        ("jacobian", jacobian),
-        ("u_ref", u_ref),
-    ):
-        a = np.asarray(v, dtype=float)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name} contains NaN or infinite values")
-        arrs[name] = a
-    n = arrs["theta"].shape[-1] if arrs["theta"].ndim else 0
-    for name in ("thetad", "theta_ref", "thetad_ref"):
-        if arrs[name].shape[-1:] != (n,):
-            raise ValueError(f"{name} must end in n_joints={n}, got shape {arrs[name].shape}")
-    for name in ("kp_theta", "kv_theta"):
-        if arrs[name].shape[-2:] != (n, n):
-            raise ValueError(f"{name} must end in ({n}, {n}), got shape {arrs[name].shape}")
-    Jm = arrs["jacobian"]
-    if Jm.ndim < 2 or Jm.shape[-1] != n:
-        raise ValueError(f"jacobian must have shape (..., d, {n}), got shape {Jm.shape}")
-    if arrs["u_ref"].shape[-1:] != Jm.shape[-2:-1]:
-        raise ValueError(
-            f"u_ref must end in d={Jm.shape[-2]} (rows of jacobian), got shape {arrs['u_ref'].shape}"
-        )
-    mv = lambda M, x: np.einsum("...ij,...j->...i", M, x)  # noqa: E731
-    return (
-        mv(arrs["kp_theta"], arrs["theta_ref"] - arrs["theta"])
-        + mv(arrs["kv_theta"], arrs["thetad_ref"] - arrs["thetad"])
-        + np.einsum("...ji,...j->...i", Jm, arrs["u_ref"])  # J(θ)^T ū_t
-    )
+    return _joint_gains(plan.Kp, plan.Kv, J, kp_pd, kv_pd)  # Sec. VI-D

@@ -71,3 +71,9 @@ def test_the_worlds_use_the_parameter_tables_the_config_is_built_from():
         flat = {**spec.world_defaults, **spec.teacher_defaults, **params.COMMON}
         assert list(flat.items()) == list(params.DEFAULTS[name].items()), name
         assert spec.stages == params.STAGES[name] and spec.ranges == params.RANGES[name]
+
+
+def test_the_controllers_are_plain_arrays():
+    """lfd.control (the control laws the worlds call) imports numpy only: no simulator, no pybullet."""
+    mods = _modules_after("import lfd.control")
+    assert not [m for m in mods if m.startswith(("pybullet", "scipy", "lfd.sim", "lfd.experiments"))]

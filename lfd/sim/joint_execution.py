@@ -13,7 +13,7 @@ by Jacobian-transpose control (which can drive the arm into singularities) but
        Kθp_t = J(θ_t)ᵀ Kp_t J(θ_t) + Kθp,pd
        Kθv_t = J(θ_t)ᵀ Kv_t J(θ_t) + Kθv,pd
 
-   (:func:`joint_plan`, through :func:`lfd.impedance.to_joint_space`), and
+   (:func:`joint_plan`, through :func:`lfd.control.to_joint_space`), and
 3. applies, every physics step (:func:`execute_joint_plan`)::
 
        τ = Kθp_t (θ_t − θ) + Kθv_t (θ̇_t − θ̇) + J(θ)ᵀ ū_t        (+ g(θ) by PandaArms.step)
@@ -60,7 +60,7 @@ import pybullet as p
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from lfd.impedance import ImpedancePlan, to_joint_space
+from lfd.control import to_joint_space
 from lfd.sim.pybullet_util import quat_error_rotvec
 from lfd.sim.robot import PandaArms
 from lfd.sim.world import ControllerPlan, World
@@ -432,7 +432,7 @@ def joint_plan(world: World, plan: ControllerPlan, kp_pd=DEFAULT_KP_PD, kv_pd=DE
     robot's ``quat_des`` (fingers down); θ̇_t = ``np.gradient(θ, t_s)``; the
     gains follow Sec. VI-D, ``Kθp_t = J(θ_t)ᵀ Kp_t J(θ_t) + Kθp,pd`` and
     ``Kθv_t = J(θ_t)ᵀ Kv_t J(θ_t) + Kθv,pd``, computed per arm by
-    :func:`lfd.impedance.to_joint_space` with the linear 3x7 Jacobian.
+    :func:`lfd.control.to_joint_space` with the linear 3x7 Jacobian.
 
     Parameters
     ----------
@@ -470,10 +470,7 @@ def joint_plan(world: World, plan: ControllerPlan, kp_pd=DEFAULT_KP_PD, kv_pd=DE
     Kp_theta = np.empty((T, n, 7, 7))
     Kv_theta = np.empty((T, n, 7, 7))
     for k in range(n):
-        ip = ImpedancePlan(t=plan.t_s, q_mean=plan.pos_m[:, k], qd_mean=plan.vel_m_s[:, k],
-                           u_mean=plan.force_N[:, k], Kp=plan.Kp[:, k], Kv=plan.Kv[:, k], Kp_raw=plan.Kp[:, k],
-                           Kv_raw=plan.Kv[:, k], cov=np.zeros((T, 3, 3, 3)))
-        Kp_theta[:, k], Kv_theta[:, k] = to_joint_space(ip, J[:, k], kp_pd, kv_pd)  # Sec. VI-D
+        Kp_theta[:, k], Kv_theta[:, k] = to_joint_space(plan.Kp[:, k], plan.Kv[:, k], J[:, k], kp_pd, kv_pd)  # Sec. VI-D
     return JointPlan(plan.t_s.copy(), theta, thetad, Kp_theta, Kv_theta, plan.force_N.copy(), plan.grip.copy(),
                      plan.stage.copy(), info["fk_error_m"], J)
 

@@ -20,6 +20,8 @@ from typing import Iterable
 import numpy as np
 import pybullet as p
 
+from lfd.control.gains import as_gain_matrix  # noqa: F401  (gain broadcasting, on plain arrays)
+
 log = logging.getLogger(__name__)
 
 __all__ = [
@@ -255,21 +257,3 @@ def segment_polyline_distance(points: np.ndarray, poly: np.ndarray) -> np.ndarra
     t = np.clip(((x - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-18), 0, 1)
     d = np.linalg.norm(x - (a + t[..., None] * ab), axis=-1)
     return d.min(1)
-
-
-def as_gain_matrix(K, n_arms: int, dim: int, T: int | None = None) -> np.ndarray:
-    """Broadcast a scalar, (dim,), (dim,dim), (n_arms,dim,dim) gain to full shape.
-
-    Returns shape ``(n_arms, dim, dim)`` or, with ``T``, ``(T, n_arms, dim, dim)``.
-    """
-    K = np.asarray(K, float)
-    lead = () if T is None else (T,)
-    if K.ndim == 0:
-        out = np.broadcast_to(K * np.eye(dim), lead + (n_arms, dim, dim))
-    elif K.shape == (dim,):
-        out = np.broadcast_to(np.diag(K), lead + (n_arms, dim, dim))
-    elif K.shape[-2:] == (dim, dim):
-        out = np.broadcast_to(K, lead + (n_arms, dim, dim))
-    else:
-        raise ValueError(f"gain of shape {K.shape} cannot be broadcast to {lead + (n_arms, dim, dim)}")
-    return np.array(out, float)

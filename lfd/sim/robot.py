@@ -80,6 +80,7 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
+from lfd.control import clip_torque, impedance_law, limit_norm, stable_pd_force, task_space_torque
 from lfd.sim.params import (DEFAULT_KP_N_M, DEFAULT_KV_N_S_M, GRIP_SLIP_FORCE_N,  # noqa: F401  (defined with the
                             PANDA_CARTESIAN_MASS_KG, PANDA_MAX_FORCE_N, ROBOT_DEFAULTS,  # worlds' other parameters)
                             ROBOT_RANGES, critical_damping)
@@ -335,13 +336,9 @@ class FloatingGrippers:
             a = min(1.0, dt / 0.01)  # 10 ms low-pass
             self._felt += a * (felt - self._felt)
         # stable PD (Tan et al. 2011): the PD term at the predicted next state
-        pd = np.einsum("nij,nj->ni", Kp, q_des - pos - dt * vel) + np.einsum("nij,nj->ni", Kv, qd_des - vel)
-        A = np.eye(3)[None] + Kv * (dt / m)
-        F = np.linalg.solve(A, pd[..., None])[..., 0] + u_ff
-        mag = np.linalg.norm(F, axis=1)
-        over = mag > self.max_force
+        F = stable_pd_force(Kp, Kv, q_des, pos, qd_des, vel, u_ff, dt, m)
+        F, over = limit_norm(F, self.max_force)
         if np.any(over):  # the arm's force limit: a stall, not a failure
-            F[over] *= (self.max_force / mag[over])[:, None]
             self.saturated_steps += over
         self.steps += 1
         self.last_force = F
@@ -607,10 +604,9 @@ class PandaArms:
         self._qd_before = qd
         self.steps += 1
         for k, b in enumerate(self.ids):
-            tau = Kp[k] @ (q_des[k] - q[k]) + Kv[k] @ (qd_des[k] - qd[k]) + u_ff[k]
-            over = np.abs(tau) > self.tau_max
-            if np.any(over):  # the motors' torque limits: the arm stalls
-                tau = np.clip(tau, -self.tau_max, self.tau_max)
+            tau = impedance_law(Kp[k], Kv[k], q_des[k], q[k], qd_des[k], qd[k], u_ff[k])
+            tau, clipped = clip_torque(tau, self.tau_max)
+            if clipped:  # the motors' torque limits: the arm stalls
                 self.saturated_steps[k] += 1
             self.last_tau = self.last_tau.copy()
             self.last_tau[k] = tau
@@ -754,13 +750,11 @@ class PandaTaskSpace:
             J = self.arms.jacobian(k, q[k])
             xd = J[:3] @ qd[k]
             w = J[3:] @ qd[k]
-            f = Kp[k] @ (x_des[k] - pos[k]) + Kv[k] @ (xd_des[k] - xd) + u[k]
+            f = impedance_law(Kp[k], Kv[k], x_des[k], pos[k], xd_des[k], xd, u[k])
             m = self.k_rot * quat_error_rotvec(self.quat_des[k], quat[k]) - self.d_rot * w
             self.last_force[k], self.last_torque[k] = f, m
             # posture torque projected into the null space of the task Jacobian
-            Jp = np.linalg.pinv(J)
-            N = np.eye(7) - J.T @ Jp.T
-            tau[k] = J[:3].T @ f + J[3:].T @ m + N @ (self.k_null * (self.q0[k] - q[k]))
+            tau[k] = task_space_torque(J, f, m, q[k], self.q0[k], self.k_null)
         self.arms.step(q, np.zeros((n, 7)), tau, 0.0, self.d_joint, step_sim=step_sim)
 
     def check(self) -> None:
