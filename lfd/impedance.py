@@ -733,30 +733,13 @@ def fit_variable_impedance(aligned_demos, *, t=None, **kwargs) -> ImpedancePlan:
 
 
 def to_joint_space(plan: ImpedancePlan, jacobians, kp_pd, kv_pd) -> tuple[np.ndarray, np.ndarray]:
-    """Joint-space gains along the trajectory (Sec. VI-D).
+    """Joint-space gains of a plan along its trajectory (Sec. VI-D): :func:`lfd.control.to_joint_space`
+    on ``plan.Kp``, ``plan.Kv``.
 
-    ``Kθp_t = J(θ_t)^T Kp_t J(θ_t) + Kθp,pd`` and
-    ``Kθv_t = J(θ_t)^T Kv_t J(θ_t) + Kθv,pd``, where ``Kθ·,pd`` are low PD
-    gains (the paper uses 1 % of the robot's defaults) that keep the robot
-    moving in the null space of ``J``.
-
-    Parameters
-    ----------
-    plan : ImpedancePlan
-        Task-space plan with gains ``(T, d, d)``.
-    jacobians : ndarray, shape (T, d, n_joints)
-        End-effector Jacobians at the planned joint angles θ_t (m/rad).
-    kp_pd : float or ndarray of shape (n_joints,) or (n_joints, n_joints)
-        Joint PD position gains, N m/rad.
-    kv_pd : float or ndarray of shape (n_joints,) or (n_joints, n_joints)
-        Joint PD velocity gains, N m s/rad.
-
-    Returns
-    -------
-    Kp_theta : ndarray, shape (T, n_joints, n_joints)
-        Joint stiffness, N m/rad.
-    Kv_theta : ndarray, shape (T, n_joints, n_joints)
-        Joint damping, N m s/rad.
+    ``Kθp_t = J(θ_t)^T Kp_t J(θ_t) + Kθp,pd`` and ``Kθv_t = J(θ_t)^T Kv_t J(θ_t) + Kθv,pd``, with
+    ``jacobians`` of shape (T, d, n_joints) at the planned joint angles (m/rad) and the low joint PD
+    gains ``kp_pd`` (N m/rad), ``kv_pd`` (N m s/rad); returns ``(Kp_theta, Kv_theta)``, each of shape
+    (T, n_joints, n_joints).
     """
     if not isinstance(plan, ImpedancePlan):
         raise ValueError(f"plan must be an ImpedancePlan, got {type(plan).__name__}")
