@@ -74,7 +74,8 @@ METHODS = ("ours", "force_default_gains", "kinematic")
 METHOD_LABELS = {"ours": "ours (learned gains + force)", "force_default_gains": "default gains + force",
                  "kinematic": "kinematic only",
                  "ours_paper_prior": "ours, paper's prior (K0p=100 N/m, K0v=20 N s/m)",
-                 "ours_pfactor": "ours, paper's prior + pfactor x default PD (authors' execution)"}
+                 "ours_pfactor": "ours, paper's prior + pfactor x default PD (authors' execution)",
+                 "ours_fullcov": "ours, full 3x3 covariances per arm"}
 
 #: Headline metric(s) per task and stage: (stage, metric key, table label, unit scale, unit,
 #: True = lower is better / False = higher is better / None = context, no direction).
