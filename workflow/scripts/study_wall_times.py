@@ -2,9 +2,9 @@
 
 Each Snakemake invocation logs its jobs and ends with ``Elapsed time: H:MM:SS``. This script
 attributes every invocation to the studies whose cells (``results/<study>/...``) it produced and
-sums the elapsed times per study, so a study run in two invocations (e.g. after a failed cell)
-counts both. Jobs shared by several studies (demos, warped demos) run in the invocation of the
-first study that needs them and count there.
+reports, per study, its latest complete invocation (every scheduled job done). Jobs shared by
+several studies (demos, warped demos) run in the invocation of the first study that needs them and
+count there.
 
     python workflow/scripts/study_wall_times.py [--logs .snakemake/log] [--out results/study_wall_times.md]
 """
@@ -47,23 +47,29 @@ def _fmt(td: timedelta) -> str:
 
 
 def table(logs: list[Path]) -> str:
-    per: dict[str, dict] = {}
-    for f in sorted(logs):
+    """Markdown table: per study, the Elapsed time and jobs of its latest complete invocation.
+
+    A complete invocation is one whose last progress line reads ``N of N steps``; earlier
+    invocations of the same study (failed ones, or ones whose results a later run replaced) are
+    counted in the ``runs`` column only.
+    """
+    per: dict[str, list[dict]] = {}
+    for f in sorted(logs):  # Snakemake names its logs by start time
         info = parse_log(f.read_text(errors="replace"))
         if info is None or not info["studies"]:
             continue
-        name = ", ".join(sorted(info["studies"]))
-        row = per.setdefault(name, {"elapsed": timedelta(), "runs": 0, "jobs": 0})
-        row["elapsed"] += info["elapsed"]
-        row["runs"] += 1
-        row["jobs"] += info["done"]
-    lines = ["| study | Snakemake runs | jobs | wall time (Elapsed time, summed) |", "| --- | --- | --- | --- |"]
-    total = timedelta()
-    for name, row in per.items():
-        lines.append(f"| `{name}` | {row['runs']} | {row['jobs']} | {_fmt(row['elapsed'])} |")
-        total += row["elapsed"]
-    lines.append(f"| all of the above | {sum(r['runs'] for r in per.values())} | "
-                 f"{sum(r['jobs'] for r in per.values())} | {_fmt(total)} |")
+        per.setdefault(", ".join(sorted(info["studies"])), []).append(info)
+    lines = ["| study | Snakemake runs | jobs (latest complete run) | wall time (its Elapsed time) |",
+             "| --- | --- | --- | --- |"]
+    total, jobs = timedelta(), 0
+    for name, runs in per.items():
+        complete = [r for r in runs if r["total"] and r["done"] == r["total"]]
+        last = complete[-1] if complete else runs[-1]
+        note = "" if complete else " (incomplete)"
+        lines.append(f"| `{name}` | {len(runs)} | {last['done']}{note} | {_fmt(last['elapsed'])} |")
+        total += last["elapsed"]
+        jobs += last["done"]
+    lines.append(f"| all of the above | {sum(len(r) for r in per.values())} | {jobs} | {_fmt(total)} |")
     return "\n".join(lines) + "\n"
 
 
