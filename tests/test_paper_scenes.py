@@ -148,3 +148,28 @@ def test_a_slip_on_the_pandas_is_recorded_and_released():
         assert w.robot.grasps[0] is None
         assert w.outcomes()["slipped"] == 1.0
         assert w.robot.grip_limit == w.params["grip_force_limit_N"]
+
+
+def test_an_unreachable_plan_is_refused_and_the_arms_hold():
+    """A plan whose target lies beyond the arms' workspace cannot be planned in joint space: the robot
+    refuses it and holds its pose (a physical outcome reported as ``unreachable``, not a crash)."""
+    from lfd.sim.joint_execution import execute_joint_plan
+    from lfd.sim.world import ControllerPlan
+
+    with RopeWorld({"mode": "panda", "settle_s": 0.0}, seed=0) as w:
+        start, _ = w.robot.ee_pose()
+        t = np.arange(0.0, 1.5, 0.01)
+        r = np.clip(t / 1.2, 0.0, 1.0)
+        s = (3 * r**2 - 2 * r**3)[:, None, None]
+        out = np.array([[-1.0, 0.0, 0.2], [1.0, 0.0, 0.2]])  # 1 m further out than each arm's start
+        pos = start[None] + s * out[None]
+        vel = np.gradient(pos, t, axis=0)
+        T = t.size
+        Kp = np.broadcast_to(1500.0 * np.eye(3), (T, 2, 3, 3)).copy()
+        Kv = np.broadcast_to(197.5 * np.eye(3), (T, 2, 3, 3)).copy()
+        plan = ControllerPlan(t, pos, vel, np.zeros((T, 2, 3)), Kp, Kv, np.zeros((T, 2), int), np.zeros(T, int))
+        ch, info = execute_joint_plan(w, plan)
+        end, _ = w.robot.ee_pose()
+    assert info["unreachable"] == 1.0 and info["max_fk_error_m"] > 0.02
+    assert np.linalg.norm(end - start, axis=1).max() < 0.01  # the arms held their pose
+    assert ch["pos_m"].shape[0] > 10

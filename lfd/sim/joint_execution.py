@@ -77,8 +77,17 @@ __all__ = [
     "joint_trajectory",
     "joint_plan",
     "execute_joint_plan",
+    "UnreachableTarget",
     "panda_arms_of",
 ]
+
+class UnreachableTarget(ValueError):
+    """A plan's target lies outside the arm's workspace (beyond ``tol_m`` of the best IK solution)."""
+
+    def __init__(self, message: str, error_m: float):
+        super().__init__(message)
+        self.error_m = float(error_m)
+
 
 #: Franka Panda joint stiffness of libfranka's joint impedance example, N m/rad.
 PANDA_DEFAULT_KP = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
@@ -308,11 +317,10 @@ def joint_trajectory(arms: PandaArms, pos_m, quat_xyzw, t_s, q_start, *, tol_m: 
                 total_iters += it + 1
                 err = float(np.linalg.norm(residual(sh, k, t, q)[:3]))
                 if err > tol_m:
-                    raise ValueError(
+                    raise UnreachableTarget(
                         f"joint_trajectory: target of arm {k} at t={t_s[t]:.3f} s is unreachable: "
                         f"IK position error {err:.4f} m > tol_m={tol_m} m (target {np.round(pos_m[t, k], 4).tolist()} "
-                        f"m); move the target into the Panda's workspace (~0.85 m from its base) or raise tol_m"
-                    )
+                        f"m); move the target into the Panda's workspace (~0.85 m from its base) or raise tol_m", err)
                 theta[t, k] = q
 
             if smooth_s > 0 and T >= 4:
@@ -329,10 +337,10 @@ def joint_trajectory(arms: PandaArms, pos_m, quat_xyzw, t_s, q_start, *, tol_m: 
                     rot_err[t, k] = np.linalg.norm(e[3:])
     worst = np.unravel_index(int(np.argmax(fk_err)), fk_err.shape)
     if fk_err[worst] > tol_m:
-        raise ValueError(
+        raise UnreachableTarget(
             f"joint_trajectory: target of arm {worst[1]} at t={t_s[worst[0]]:.3f} s is unreachable after "
-            f"smoothing: position error {fk_err[worst]:.4f} m > tol_m={tol_m} m; lower smooth_s or raise tol_m"
-        )
+            f"smoothing: position error {fk_err[worst]:.4f} m > tol_m={tol_m} m; lower smooth_s or raise tol_m",
+            fk_err[worst])
     log.info("joint_trajectory: %d steps x %d arms, max FK error %.2e m, %d IK iterations", T, arms.n_arms,
              fk_err.max(), total_iters)
     if return_info:
@@ -478,6 +486,25 @@ def joint_plan(world: World, plan: ControllerPlan, kp_pd=DEFAULT_KP_PD, kv_pd=DE
 # ------------------------------------------------------------------------------------------
 # execution
 # ------------------------------------------------------------------------------------------
+def _hold_pose(world: World, plan: ControllerPlan, record_every: int) -> dict[str, np.ndarray]:
+    """Hold the arms' current joint angles (the Panda's default joint impedance) for the plan's duration."""
+    from lfd.sim.world import Recorder
+
+    arms = panda_arms_of(world)
+    q0, _ = arms.joint_state()
+    recorder = Recorder(world)
+    n_steps = int(round(plan.duration_s / world.dt)) + 1
+    zero = np.zeros_like(q0)
+    for i in range(n_steps):
+        arms.step(q0, zero, zero, PANDA_DEFAULT_KP, PANDA_DEFAULT_KV)
+        world.post_step(i)
+        if i % world.check_every == 0:
+            world.check()
+        if i % record_every == 0:
+            recorder.sample(i * world.dt, 0)
+    return recorder.channels()
+
+
 def execute_joint_plan(world: World, plan: ControllerPlan, record_every: int = 10,
                        grip_default: int | None = None, jplan: JointPlan | None = None,
                        **kw) -> tuple[dict[str, np.ndarray], dict[str, float]]:
@@ -516,13 +543,24 @@ def execute_joint_plan(world: World, plan: ControllerPlan, record_every: int = 1
         ``t_s, pos_m, quat_xyzw, force_N, torque_Nm, stage, grip`` (see
         :func:`lfd.sim.world.demo_schema`).
     info : dict
-        ``steps``, ``wall_s``, ``steps_per_s`` (of the physics loop, excluding the IK).
+        ``steps``, ``wall_s``, ``steps_per_s`` (of the physics loop, excluding the IK). When the
+        plan cannot be planned (a target outside the workspace, :class:`UnreachableTarget`), the
+        arms hold their pose instead and ``info`` has ``unreachable`` = 1 and ``max_fk_error_m``.
     """
     robot = world.robot
     arms = panda_arms_of(world)
     if plan.n_arms != robot.n_arms:
         raise ValueError(f"plan has {plan.n_arms} arms, the world's robot has {robot.n_arms}")
-    jp = joint_plan(world, plan, **kw) if jplan is None else jplan
+    try:
+        jp = joint_plan(world, plan, **kw) if jplan is None else jplan
+    except UnreachableTarget as exc:
+        # a physical outcome, not a crash: the planner finds no joint trajectory that reaches the plan
+        # (a target beyond the arm's workspace), so the robot refuses it and holds its pose, as a real
+        # robot whose trajectory optimiser fails would; the episode's metrics are the scene's own
+        log.warning("%s -- the arms hold their pose (plan refused)", exc)
+        ch = _hold_pose(world, plan, record_every)
+        return ch, {"steps": 0, "wall_s": 0.0, "steps_per_s": 0.0, "unreachable": 1.0,
+                    "max_fk_error_m": exc.error_m}
     if jp.theta.shape[:2] != (plan.t_s.size, robot.n_arms):
         raise ValueError(f"jplan.theta has shape {jp.theta.shape}, expected ({plan.t_s.size}, {robot.n_arms}, 7)")
     n_steps = int(round(plan.duration_s / world.dt)) + 1

@@ -189,7 +189,7 @@ def aggregate_aligned(wc):
 DEF_STUDIES = [n for n, c in STUDIES.items() if c.study.task]
 DEF_TASKS = sorted({str(STUDIES[n].study.task) for n in DEF_STUDIES})
 TASK_CFG = {t: hydra_compose([f"task={t}"]) for t in DEF_TASKS}
-SIM_CODE = code_files("sim/deformable.py", "sim/params.py", "sim/world.py", "sim/robot.py", "sim/pybullet_util.py", "sim/errors.py", "control/*.py", "data.py")
+SIM_CODE = code_files("sim/deformable.py", "sim/params.py", "sim/world.py", "sim/robot.py", "sim/pybullet_util.py", "sim/errors.py", "sim/joint_execution.py", "control/*.py", "data.py")
 TASK_CODE = {
     "rope": code_files("sim/rope.py"),
     "pipe": code_files("sim/rope.py", "sim/pipe.py"),
