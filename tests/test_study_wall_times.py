@@ -28,12 +28,14 @@ def test_one_log_is_attributed_to_its_study(tmp_path):
     assert set(info["studies"]) == {"rope_tighten"} and (info["done"], info["total"]) == (2, 3)
 
 
-def test_the_latest_complete_run_of_a_study_counts(tmp_path):
-    (tmp_path / "a.snakemake.log").write_text(LOG)  # 2 of 3 steps: incomplete
-    (tmp_path / "b.snakemake.log").write_text(LOG.replace("0:45:07.875991", "0:13:42.8").replace("2 of 3", "3 of 3"))
-    (tmp_path / "c.snakemake.log").write_text("no elapsed line: a killed run\n")
+def test_a_failed_run_and_its_completion_are_summed(tmp_path):
+    full = LOG.replace("2 of 3", "3 of 3")
+    (tmp_path / "a.snakemake.log").write_text(full.replace("0:45:07.875991", "0:10:00"))  # older, complete
+    (tmp_path / "b.snakemake.log").write_text(LOG)  # 2 of 3 steps: a cell failed
+    (tmp_path / "c.snakemake.log").write_text(full.replace("0:45:07.875991", "0:00:40"))  # reruns it
+    (tmp_path / "d.snakemake.log").write_text("no elapsed line: a killed run\n")
     text = swt.table(sorted(tmp_path.glob("*.log")))
-    assert "| `rope_tighten` | 2 | 3 | 0:13:43 |" in text
+    assert "| `rope_tighten` | 2 | 5 | 0:45:48 |" in text
 
 
 def test_an_incomplete_study_says_so(tmp_path):

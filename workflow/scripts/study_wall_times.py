@@ -2,7 +2,8 @@
 
 Each Snakemake invocation logs its jobs and ends with ``Elapsed time: H:MM:SS``. This script
 attributes every invocation to the studies whose cells (``results/<study>/...``) it produced and
-reports, per study, its latest complete invocation (every scheduled job done). Jobs shared by
+sums, per study, its latest complete invocation (every scheduled job done) and the incomplete
+invocations right before it. Jobs shared by
 several studies (demos, warped demos) run in the invocation of the first study that needs them and
 count there.
 
@@ -47,11 +48,11 @@ def _fmt(td: timedelta) -> str:
 
 
 def table(logs: list[Path]) -> str:
-    """Markdown table: per study, the Elapsed time and jobs of its latest complete invocation.
+    """Markdown table: per study, the Elapsed time and jobs of the runs that produced its results.
 
-    A complete invocation is one whose last progress line reads ``N of N steps``; earlier
-    invocations of the same study (failed ones, or ones whose results a later run replaced) are
-    counted in the ``runs`` column only.
+    Those are its latest complete invocation (last progress line ``N of N steps``) and the
+    incomplete invocations right before it, which it completed (e.g. a run with a failed cell and
+    the rerun of that cell); older runs are not counted.
     """
     per: dict[str, list[dict]] = {}
     for f in sorted(logs):  # Snakemake names its logs by start time
@@ -59,16 +60,22 @@ def table(logs: list[Path]) -> str:
         if info is None or not info["studies"]:
             continue
         per.setdefault(", ".join(sorted(info["studies"])), []).append(info)
-    lines = ["| study | Snakemake runs | jobs (latest complete run) | wall time (its Elapsed time) |",
+    lines = ["| study | Snakemake runs | jobs | wall time (Elapsed time, summed) |",
              "| --- | --- | --- | --- |"]
     total, jobs = timedelta(), 0
     for name, runs in per.items():
-        complete = [r for r in runs if r["total"] and r["done"] == r["total"]]
-        last = complete[-1] if complete else runs[-1]
-        note = "" if complete else " (incomplete)"
-        lines.append(f"| `{name}` | {len(runs)} | {last['done']}{note} | {_fmt(last['elapsed'])} |")
-        total += last["elapsed"]
-        jobs += last["done"]
+        done = [i for i, r in enumerate(runs) if r["total"] and r["done"] == r["total"]]
+        if done:  # the last complete run and the incomplete runs right before it (which it completed)
+            end = done[-1]
+            start = max([i + 1 for i in done[:-1]] or [0])
+            chain, note = runs[start:end + 1], ""
+        else:
+            chain, note = runs, " (incomplete)"
+        el = sum((r["elapsed"] for r in chain), timedelta())
+        n = sum(r["done"] for r in chain)
+        lines.append(f"| `{name}` | {len(chain)} | {n}{note} | {_fmt(el)} |")
+        total += el
+        jobs += n
     lines.append(f"| all of the above | {sum(len(r) for r in per.values())} | {jobs} | {_fmt(total)} |")
     return "\n".join(lines) + "\n"
 
