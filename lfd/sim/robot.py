@@ -707,8 +707,10 @@ class PandaTaskSpace:
         return self.arms.ee_pose()
 
     def ee_wrench(self):
-        """End-effector wrench estimated from the motor torques (the paper's PR2 method)."""
-        return self.arms.ee_wrench()
+        """End-effector wrench estimated from the motor torques (the paper's PR2 method), without the
+        support of a held payload (:attr:`PandaArms.support_force_N`)."""
+        F, M = self.arms.ee_wrench()
+        return F - self.arms.support_force_N, M
 
     def grasp(self, arm, body, link=-1, local_pos=(0.0, 0.0, 0.0), max_force_N=None):
         self.arms.grasp(arm, body, link, local_pos, max_force_N)
@@ -739,7 +741,7 @@ class PandaTaskSpace:
         n = self.n_arms
         x_des = np.asarray(q_des, float).reshape(n, 3)
         xd_des = np.asarray(qd_des, float).reshape(n, 3)
-        u = np.asarray(u_ff, float).reshape(n, 3)
+        u = np.asarray(u_ff, float).reshape(n, 3) + self.arms.support_force_N  # a held payload's weight
         Kp = as_gain_matrix(Kp, n, 3)
         Kv = as_gain_matrix(Kv, n, 3)
         self._Kp_max = max(self._Kp_max, float(np.abs(Kp).max()))

@@ -122,24 +122,17 @@ def erased_fraction(ink0: np.ndarray, ink: np.ndarray) -> float:
 class EraserArm(PandaTaskSpace):
     """One Panda holding a rigid payload of ``payload_kg`` at its fingertips.
 
-    The payload's weight is part of the arm's model: :meth:`step` adds
-    ``payload_kg * g`` upward to the commanded Cartesian force, and
-    :meth:`ee_wrench` reports the force on the environment without it (the
-    floating gripper's convention: commanded force minus gravity support).
+    The payload's weight is part of the arm's model (``arms.support_force_N``):
+    :meth:`PandaTaskSpace.step` and joint-space execution add ``payload_kg * g``
+    upward to the commanded Cartesian force, and :meth:`PandaTaskSpace.ee_wrench`
+    reports the force on the environment without it (the floating gripper's
+    convention: commanded force minus gravity support).
     """
 
     def __init__(self, cid, base, base_yaw, start_pos, dt_s, payload_kg):
         super().__init__(cid, [base], [base_yaw], [start_pos], dt_s)
-        self._support = np.array([[0.0, 0.0, float(payload_kg) * GRAVITY]])
-        self.arms.support_force_N = self._support.copy()  # joint-space execution adds it too
-
-    def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
-        u = np.asarray(u_ff, float).reshape(1, 3) + self._support
-        super().step(q_des, qd_des, u, Kp, Kv, step_sim=step_sim)
-
-    def ee_wrench(self):
-        F, M = super().ee_wrench()
-        return F - self._support, M
+        # the arm's model (PandaTaskSpace.step / ee_wrench, joint-space execution) adds and removes it
+        self.arms.support_force_N = np.array([[0.0, 0.0, float(payload_kg) * GRAVITY]])
 
 
 class WhiteboardWorld(World):
