@@ -16,8 +16,8 @@ import pybullet_data
 import pytest
 
 from lfd.impedance import joint_torque
-from lfd.sim.joint_execution import (DEFAULT_KP_PD, DEFAULT_KV_PD, execute_joint_plan, joint_limits, joint_plan,
-                                     joint_trajectory)
+from lfd.sim.joint_execution import (DEFAULT_KP_PD, DEFAULT_KV_PD, DEFAULT_ROT_KP, DEFAULT_ROT_KV, execute_joint_plan,
+                                     joint_limits, joint_plan, joint_trajectory)
 from lfd.sim.pybullet_util import connect, min_jerk
 from lfd.sim.robot import PandaArms, PandaTaskSpace
 from lfd.sim.world import ControllerPlan, World
@@ -58,6 +58,24 @@ def fd_jacobian(arms: PandaArms, k: int, q, h: float = 1e-3) -> np.ndarray:
     h = 1e-3 rad: truncation ~h^2 |x'''| ~ 1e-7, rounding ~1e-7 / h = 1e-4 m/rad."""
     q = np.asarray(q, float)
     return np.stack([(fk(arms, k, q + h * e) - fk(arms, k, q - h * e)) / (2 * h) for e in np.eye(7)], 1)
+
+
+def fk_rot(arms: PandaArms, k: int, q) -> np.ndarray:
+    """Independent FK of the fingertip frame's orientation (3, 3) (simulator link state)."""
+    for j in range(7):
+        p.resetJointState(arms.ids[k], j, float(q[j]), 0.0, physicsClientId=arms.cid)
+    quat = p.getLinkState(arms.ids[k], arms.EE_LINK, computeForwardKinematics=True, physicsClientId=arms.cid)[5]
+    return np.asarray(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+
+
+def fd_angular_jacobian(arms: PandaArms, k: int, q, h: float = 1e-3) -> np.ndarray:
+    """Angular velocity per joint rate (3, 7) by central differences: vee(log(R(q+h) R(q-h)^T)) / 2h."""
+    from scipy.spatial.transform import Rotation
+
+    q = np.asarray(q, float)
+    cols = [Rotation.from_matrix(fk_rot(arms, k, q + h * e) @ fk_rot(arms, k, q - h * e).T).as_rotvec() / (2 * h)
+            for e in np.eye(7)]
+    return np.stack(cols, 1)
 
 
 def reach_path(world: World, T_s: float = 1.0, offset=(0.15, 0.1, 0.1)):
@@ -169,8 +187,20 @@ def test_joint_gains_match_finite_difference_jacobian(world):
     for i in (0, T // 2, T - 1):
         for k in range(n):
             J = fd_jacobian(arms, k, jp.theta[i, k])
-            np.testing.assert_allclose(jp.Kp_theta[i, k], kp * J.T @ J + np.diag(DEFAULT_KP_PD), atol=0.2)
-            np.testing.assert_allclose(jp.Kv_theta[i, k], kv * J.T @ J + np.diag(DEFAULT_KV_PD), atol=0.02)
+            Jw = fd_angular_jacobian(arms, k, jp.theta[i, k])
+            # the paper's 6-DOF gains: positions (the plan's) and orientations (the robot's hold)
+            np.testing.assert_allclose(jp.Kp_theta[i, k], kp * J.T @ J + DEFAULT_ROT_KP * Jw.T @ Jw
+                                       + np.diag(DEFAULT_KP_PD), atol=0.2)
+            np.testing.assert_allclose(jp.Kv_theta[i, k], kv * J.T @ J + DEFAULT_ROT_KV * Jw.T @ Jw
+                                       + np.diag(DEFAULT_KV_PD), atol=0.02)
+    # rot_kp = 0: positions only
+    jp0 = joint_plan(world, plan, rot_kp=0.0, rot_kv=0.0)
+    J = fd_jacobian(arms, 0, jp0.theta[0, 0])
+    np.testing.assert_allclose(jp0.Kp_theta[0, 0], kp * J.T @ J + np.diag(DEFAULT_KP_PD), atol=0.2)
+    with pytest.raises(ValueError, match="rot_kp"):
+        joint_plan(world, plan, rot_kp=-1.0)
+    # the orientation hold of the teachers' task-space controller, critically damped for 0.05 kg m^2
+    assert DEFAULT_ROT_KP == 30.0 and DEFAULT_ROT_KV == pytest.approx(2 * np.sqrt(30.0 * 0.05))
     # 1 % of libfranka's joint impedance example gains
     np.testing.assert_allclose(DEFAULT_KP_PD, [6, 6, 6, 6, 2.5, 1.5, 0.5])
     np.testing.assert_allclose(DEFAULT_KV_PD, [0.5, 0.5, 0.5, 0.5, 0.3, 0.25, 0.15])
@@ -185,7 +215,8 @@ def test_hold_with_pd_only_drifts_little(world):
     plan = ControllerPlan(t, np.broadcast_to(x0, (T, 2, 3)), z, z, 0.0, 0.0, np.zeros((T, 2), int),
                           np.zeros(T, int))
     ch, info = execute_joint_plan(world, plan)
-    assert set(info) == {"steps", "wall_s", "steps_per_s"} and info["steps"] == 1001
+    assert set(info) == {"steps", "wall_s", "steps_per_s", "unreachable", "max_fk_error_m"} and info["steps"] == 1001
+    assert info["unreachable"] == 0.0 and info["max_fk_error_m"] < 1e-3
     assert np.linalg.norm(ch["pos_m"] - x0, axis=-1).max() < 1e-4
     # without gravity compensation the same low gains let the arms sag by decimetres
     w2 = BareWorld()
@@ -275,3 +306,41 @@ def test_rope_run_episode_joint_space_tightens():
         plan = deformable.teacher_plan("rope", w, 0)
     out = deformable.run_episode("rope", params, 0, plan, joint_space=True)
     assert out["loop_diameter_m"] < 0.5 * out["initial_loop_diameter_m"]
+
+
+def _wipe_tilts(rot_kp: float) -> np.ndarray:
+    """Eraser tilt (deg) every 10 ms while a Panda replays the whiteboard teacher's wipe kinematically
+    (its positions with the default gains, no pressing force) in joint space."""
+    from dataclasses import replace
+
+    from lfd.sim.whiteboard import WhiteboardWorld, whiteboard_teacher_plan
+
+    with WhiteboardWorld({"mode": "panda"}, seed=0) as w:
+        plan = whiteboard_teacher_plan(w, 0)
+        kp = w.params["default_Kp_N_m"]
+        plan = replace(plan, force_N=np.zeros_like(plan.force_N), Kp=np.full_like(plan.Kp, 0.0) + kp * np.eye(3),
+                       Kv=np.zeros_like(plan.Kv) + w.params["default_Kv_N_s_m"] * np.eye(3))
+        tilts = []
+        post = w.post_step
+
+        def spy(i):
+            post(i)
+            if i % 10 == 0 and plan.stage[min(np.searchsorted(plan.t_s, i * w.dt), plan.t_s.size - 1)] == 1:
+                _, q = p.getBasePositionAndOrientation(w.eraser, physicsClientId=w.cid)
+                R = np.asarray(p.getMatrixFromQuaternion(q)).reshape(3, 3)
+                tilts.append(np.degrees(np.arccos(min(abs(R[2, 2]), 1.0))))  # box axis vs vertical
+
+        w.post_step = spy
+        execute_joint_plan(w, plan, rot_kp=rot_kp, rot_kv=DEFAULT_ROT_KV if rot_kp else 0.0)
+    return np.asarray(tilts)
+
+
+def test_held_eraser_stays_flat_under_the_orientation_block():
+    """Sec. VI-C's gains cover orientations: with the robot's orientation hold in Kθ a wiped eraser
+    stays within a few degrees of flat; with positions only (the 1 % PD gains hold the wrist) friction
+    tips it over by several degrees, the failure this block removes."""
+    flat = _wipe_tilts(DEFAULT_ROT_KP)
+    loose = _wipe_tilts(0.0)
+    assert flat.size > 100
+    assert np.median(flat) < 2.0 and flat.max() < 8.0, (np.median(flat), flat.max())
+    assert np.median(loose) > 2 * np.median(flat) and loose.max() > 10.0, (np.median(loose), loose.max())

@@ -87,6 +87,8 @@ def test_study_cell_runs_in_joint_space_on_the_arms():
     res = run_episode("whiteboard", params, 0, plan)
     assert res["joint_space"] == 1.0
     assert res["erased_fraction"] > 0.3
+    # the plan's reach is a cell metric: reached (not refused), within the IK tolerance
+    assert res["unreachable"] == 0.0 and 0.0 <= res["max_fk_error_m"] < 0.02
 
 
 def test_studies_default_to_the_pandas():

@@ -103,3 +103,36 @@ def test_teacher_grasps_the_same_corners_in_every_demo():
     rel = np.asarray(rel)  # (5, 2 arms, 2)
     dev = np.linalg.norm(rel - rel.mean(0), axis=-1)
     assert dev.max() < GRASP_AGREE_M, dev
+
+
+def _teacher_reach_error(stage: str, k: int) -> float:
+    """Largest distance (m) between the towel teacher's plan for demo ``k`` of master seed 0 and the
+    fingertips the joint-space IK reaches on the parked Pandas (fingers down, the studies' execution)."""
+    import math
+
+    import pybullet as p
+
+    from lfd.sim.deformable import make_world, teacher_plan
+    from lfd.sim.joint_execution import joint_trajectory, panda_arms_of
+
+    s = demo_seed(0, k)
+    with make_world("towel", {"mode": "panda"}, s, stage) as w:
+        plan = teacher_plan("towel", w, s, None, stage)
+        arms = panda_arms_of(w)
+        q0, _ = arms.joint_state()
+        down = np.asarray(p.getQuaternionFromEuler([math.pi, 0, 0]))
+        quat = np.broadcast_to(down, plan.pos_m.shape[:2] + (4,))
+        _, info = joint_trajectory(arms, plan.pos_m, quat, plan.t_s, q0, return_info=True, tol_m=10.0)
+    return info["max_fk_error_m"]
+
+
+_REACH_CASES = [pytest.param(stage, k, marks=() if k == 0 else pytest.mark.slow)
+                for stage in ("straighten", "fold") for k in range(5)]
+
+
+@pytest.mark.parametrize("stage,k", _REACH_CASES)
+def test_teacher_plans_lie_inside_the_parked_arms_workspace(stage, k):
+    """Issue 16: the arms park where the demonstrated task lies inside their fingers-down workspace
+    (the former placement missed seed 0's fold demo 1 by 13.7 cm), so a demo is reachable to within
+    the IK smoothing's ~7 mm floor on the fast reach, well inside the 2 cm at which a plan is refused."""
+    assert _teacher_reach_error(stage, k) < 0.01

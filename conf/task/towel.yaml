@@ -36,8 +36,8 @@ params:
   settle_s: 0.6
   max_stretch_ratio: 2.0
   mode: "panda"               # or "floating": task-space floating grippers (the Panda's Cartesian inertia)
-  panda_setback_straighten_m: 0.6
-  panda_setback_fold_m: 0.56
+  panda_setback_m: 0.42         # panda: bases 0.42 m in front of the towel's centroid (both stages: parked once)
+  panda_lateral_offset_m: 0.3   # ... and 0.3 m outside its half-width; chosen on the demos' reach (docs/worlds.md)
   image_width: 320
   image_height: 240
   reach_s: 0.8

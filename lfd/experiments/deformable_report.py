@@ -297,14 +297,20 @@ def _slip_lines(df: pd.DataFrame, variants: list[str], n_seeds: int, label: Call
             txt += f" (at ≤ {per_seed.force[per_seed.slipped > 0].max():.0f} N)"
         st = float(per_seed.stall.max())
         txt += f", stalled {100 * st:.0f} % of steps" if st > 0 else ", no stall"
+        if "unreachable" in g and (g.unreachable > 0).any():  # a plan the arms cannot reach, refused
+            n_ref = int((g.groupby("seed").unreachable.max() > 0).sum())
+            txt += f", plan refused (out of reach) {n_ref}/{len(per_seed)}"
         cells.setdefault(sc, {})[label(v)] = txt
     tab = pd.DataFrame(cells).T
     cols = [label(v) for v in variants]
     tab = tab[[c for c in cols if c in tab.columns]]
     n_slip = int((df.slipped > 0).sum())
     n_div = int((df.status != "ok").sum()) if "status" in df else 0
+    n_ref = int((df.unreachable > 0).sum()) if "unreachable" in df else 0
     total = (f"In all: {len(df)} stage-cells of {df.groupby(['scene', 'variant', 'seed']).ngroups} cells, "
-             f"{n_div} diverged, {n_slip} in which an object slipped out of a gripper.")
+             f"{n_div} diverged, {n_slip} in which an object slipped out of a gripper"
+             + (f", {n_ref} whose plan the arms could not reach (refused, the arms held their pose)." if n_ref
+                else "."))
     return ["", "## Slips and stalls (cells of each method; largest stall time of an arm)", "",
             tab.rename_axis("scene").to_markdown(), "", total]
 

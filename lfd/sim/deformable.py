@@ -193,7 +193,14 @@ def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir:
 
     Demo ``k`` uses scene and teacher seed :func:`demo_seed` ``(seed, k)``, so
     demos differ (object placement and shape, teacher speed, force and noise)
-    and the same call reproduces the same files.
+    and the same call reproduces the same files. On the Pandas (``mode:
+    panda``) the teacher's plan is executed in joint space
+    (:func:`lfd.sim.joint_execution.execute_joint_plan`), as the paper replays
+    a kinesthetic demonstration on the robot to record its forces (Sec. VII);
+    task-space control through the Jacobian transpose left the towel
+    teacher's lay 23-35 cm off its path (joint limits it does not know of)
+    and the towel less spread than before (seed 0: coverage 0.72 -> 0.61; in
+    joint space 0.72 -> 0.80).
 
     Parameters
     ----------
@@ -222,6 +229,10 @@ def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir:
     _, teacher_p, common = split_params(task, params)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    world_p, _, _ = split_params(task, params)
+    joint = {**spec.world_defaults, **world_p}.get("mode", "floating") == "panda"
+    if joint:
+        from lfd.sim.joint_execution import execute_joint_plan
     paths = []
     try:
         from tqdm import tqdm
@@ -236,7 +247,17 @@ def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir:
             cloud = world.cloud()
             before = world.metrics()
             plan = spec.teacher(world, s, teacher_p)
-            ch, info = execute_plan(world, plan, record_every=_record_every(world, common))
+            # on the Pandas the demonstration is executed as the paper's kinesthetic replay (Sec. VII: the
+            # robot replays it with its own controller and records the forces): in joint space, the same
+            # execution as at test time; a plan out of the arms' reach is an error of the scene, not a demo
+            if joint:
+                ch, info = execute_joint_plan(world, plan, record_every=_record_every(world, common))
+                if info["unreachable"]:
+                    raise ValueError(f"{task}/{stage} demo {k} (seed {s}): the teacher's plan leaves the Pandas' "
+                                     f"workspace (IK misses it by {100 * info['max_fk_error_m']:.1f} cm); move the "
+                                     "arms' bases (the task's panda_* parameters) so the demonstration is reachable")
+            else:
+                ch, info = execute_plan(world, plan, record_every=_record_every(world, common))
             after = world.metrics()
         ch["cloud_m"] = cloud
         meta = {
@@ -348,6 +369,9 @@ def run_episode(task: str, params: dict | None, seed: int, controller_plan: Cont
     out["wall_s"] = info["wall_s"]
     out["steps_per_s"] = info["steps_per_s"]
     out["joint_space"] = float(bool(joint_space))
+    if joint_space:  # the plan's reach on the arms: refused (held pose) when IK misses a target by > tol
+        out["unreachable"] = float(info.get("unreachable", 0.0))
+        out["max_fk_error_m"] = float(info["max_fk_error_m"])
     if return_recording:
         out["recording"] = ch
     return out

@@ -21,11 +21,28 @@ by Jacobian-transpose control (which can drive the arm into singularities) but
    with the feed-forward mapped at the *observed* angles θ, as in
    :func:`lfd.impedance.joint_torque`.
 
-Our plans command positions only, so ``J`` is the 3x7 linear (fingertip
-position) Jacobian; the orientation and the one redundant degree of freedom
-are held by the low PD gains ``Kθ·,pd`` around a θ_t whose IK target included
-the orientation (the plan's ``quat_xyzw`` or the robot's ``quat_des``,
-fingers down).
+The paper's gains cover "each of the six degrees of freedom of the end
+effector" (Sec. VI-C): positions and orientations. Our plans command positions
+(``Kp_t``, ``Kv_t`` are 3x3 per arm) and keep the hand at a fixed orientation
+(fingers down, the demonstrations never rotate it), so the rotational block of
+the 6x6 task gains is the robot's orientation hold, the same for every method:
+``K_R`` = :data:`DEFAULT_ROT_KP` = 30 N m/rad and ``D_R`` =
+:data:`DEFAULT_ROT_KV` = 2 sqrt(30 N m/rad x 0.05 kg m^2) = 2.45 N m s/rad, the
+values of the task-space controller the teachers demonstrate with
+(:class:`lfd.sim.robot.PandaTaskSpace`). With demonstrations whose orientation
+error is that controller's own, the paper's per-DOF rule would learn this
+stiffness back. ``J`` is therefore the 6x7 geometric fingertip Jacobian and::
+
+    Kθp_t = Jvᵀ Kp_t Jv + Jωᵀ K_R Jω + Kθp,pd,   Kθv_t = Jvᵀ Kv_t Jv + Jωᵀ D_R Jω + Kθv,pd
+
+around a θ_t whose IK target included the orientation (the plan's
+``quat_xyzw`` or the robot's ``quat_des``, fingers down); the one redundant
+degree of freedom is held by the low PD gains ``Kθ·,pd``. Issue 16: with the
+positions alone (``Jv``, orientation held only by ``Kθ·,pd``, 0.5-2.5 N m/rad
+at the wrist) a held eraser tilted by a median 7.9 deg and up to 34 deg while
+wiping (seed 0, kinematic baseline), and the tilted box, its centre held
+stiffly, wedged its edge into the board with 8 N: the force-free replay erased
+the board. ``rot_kp=0`` restores the position-only conversion.
 
 Default PD gains
 ----------------
@@ -72,6 +89,8 @@ __all__ = [
     "PANDA_DEFAULT_KV",
     "DEFAULT_KP_PD",
     "DEFAULT_KV_PD",
+    "DEFAULT_ROT_KP",
+    "DEFAULT_ROT_KV",
     "JointPlan",
     "joint_limits",
     "joint_trajectory",
@@ -97,6 +116,11 @@ PANDA_DEFAULT_KV = np.array([50.0, 50.0, 50.0, 50.0, 30.0, 25.0, 15.0])
 DEFAULT_KP_PD = 0.01 * PANDA_DEFAULT_KP
 #: Null-space / orientation PD damping Kθv,pd: 1 % of the defaults, N m s/rad.
 DEFAULT_KV_PD = 0.01 * PANDA_DEFAULT_KV
+#: Rotational block K_R of the task stiffness, N m/rad: the orientation hold of
+#: :class:`lfd.sim.robot.PandaTaskSpace` (the teachers' controller), 30 N m/rad.
+DEFAULT_ROT_KP = 30.0
+#: Rotational block D_R of the task damping, N m s/rad: critical for the hand's 0.05 kg m^2 at K_R.
+DEFAULT_ROT_KV = 2.0 * float(np.sqrt(DEFAULT_ROT_KP * 0.05))
 
 
 # ------------------------------------------------------------------------------------------
@@ -388,9 +412,9 @@ class JointPlan:
     thetad : ndarray, shape (T, n_arms, 7)
         Planned joint velocities θ̇_t (``np.gradient`` of θ over ``t_s``), rad/s.
     Kp_theta : ndarray, shape (T, n_arms, 7, 7)
-        Joint stiffness ``J(θ_t)ᵀ Kp_t J(θ_t) + Kθp,pd``, N m/rad.
+        Joint stiffness ``Jvᵀ Kp_t Jv + Jωᵀ K_R Jω + Kθp,pd`` at θ_t, N m/rad.
     Kv_theta : ndarray, shape (T, n_arms, 7, 7)
-        Joint damping ``J(θ_t)ᵀ Kv_t J(θ_t) + Kθv,pd``, N m s/rad.
+        Joint damping ``Jvᵀ Kv_t Jv + Jωᵀ D_R Jω + Kθv,pd`` at θ_t, N m s/rad.
     force_N : ndarray, shape (T, n_arms, 3)
         Task-space feed-forward force ū_t, N (mapped by ``J(θ)ᵀ`` at execution).
     grip : ndarray, shape (T, n_arms), int
@@ -432,7 +456,7 @@ def panda_arms_of(world: World) -> PandaArms:
 
 
 def joint_plan(world: World, plan: ControllerPlan, kp_pd=DEFAULT_KP_PD, kv_pd=DEFAULT_KV_PD,
-               **ik_kw) -> JointPlan:
+               rot_kp: float = DEFAULT_ROT_KP, rot_kv: float = DEFAULT_ROT_KV, **ik_kw) -> JointPlan:
     """Convert a task-space plan into a joint-space impedance plan for ``world``'s Panda arms.
 
     θ_t comes from :func:`joint_trajectory` started at the arms' current joint
@@ -440,7 +464,9 @@ def joint_plan(world: World, plan: ControllerPlan, kp_pd=DEFAULT_KP_PD, kv_pd=DE
     robot's ``quat_des`` (fingers down); θ̇_t = ``np.gradient(θ, t_s)``; the
     gains follow Sec. VI-D, ``Kθp_t = J(θ_t)ᵀ Kp_t J(θ_t) + Kθp,pd`` and
     ``Kθv_t = J(θ_t)ᵀ Kv_t J(θ_t) + Kθv,pd``, computed per arm by
-    :func:`lfd.control.to_joint_space` with the linear 3x7 Jacobian.
+    :func:`lfd.control.to_joint_space` with the 6x7 geometric Jacobian and the
+    6x6 task gains ``diag(Kp_t, rot_kp I)``, ``diag(Kv_t, rot_kv I)`` (the
+    orientation block: see the module docstring).
 
     Parameters
     ----------
@@ -452,6 +478,10 @@ def joint_plan(world: World, plan: ControllerPlan, kp_pd=DEFAULT_KP_PD, kv_pd=DE
         Joint PD stiffness Kθp,pd, N m/rad (default :data:`DEFAULT_KP_PD`, 1 % of the Panda defaults).
     kv_pd : float or ndarray, shape (7,) or (7, 7)
         Joint PD damping Kθv,pd, N m s/rad (default :data:`DEFAULT_KV_PD`).
+    rot_kp : float
+        Orientation stiffness K_R, N m/rad (default :data:`DEFAULT_ROT_KP`; 0: positions only).
+    rot_kv : float
+        Orientation damping D_R, N m s/rad (default :data:`DEFAULT_ROT_KV`).
     **ik_kw
         Passed to :func:`joint_trajectory` (``tol_m``, ``smooth_s``, ...).
 
@@ -471,16 +501,22 @@ def joint_plan(world: World, plan: ControllerPlan, kp_pd=DEFAULT_KP_PD, kv_pd=DE
     q_start, _ = arms.joint_state()
     theta, info = joint_trajectory(arms, plan.pos_m, quat, plan.t_s, q_start, return_info=True, **ik_kw)
     thetad = np.gradient(theta, plan.t_s, axis=0)
-    J = np.empty((T, n, 3, 7))
+    if not (np.isfinite(rot_kp) and rot_kp >= 0 and np.isfinite(rot_kv) and rot_kv >= 0):
+        raise ValueError(f"rot_kp and rot_kv must be finite and >= 0 (N m/rad, N m s/rad), got {rot_kp}, {rot_kv}")
+    J6 = np.empty((T, n, 6, 7))
     for t in range(T):
         for k in range(n):
-            J[t, k] = arms.jacobian(k, theta[t, k])[:3]
+            J6[t, k] = arms.jacobian(k, theta[t, k])
+    Kp6 = np.zeros((T, n, 6, 6))
+    Kv6 = np.zeros((T, n, 6, 6))
+    Kp6[..., :3, :3], Kv6[..., :3, :3] = plan.Kp, plan.Kv
+    Kp6[..., 3:, 3:], Kv6[..., 3:, 3:] = float(rot_kp) * np.eye(3), float(rot_kv) * np.eye(3)
     Kp_theta = np.empty((T, n, 7, 7))
     Kv_theta = np.empty((T, n, 7, 7))
     for k in range(n):
-        Kp_theta[:, k], Kv_theta[:, k] = to_joint_space(plan.Kp[:, k], plan.Kv[:, k], J[:, k], kp_pd, kv_pd)  # Sec. VI-D
+        Kp_theta[:, k], Kv_theta[:, k] = to_joint_space(Kp6[:, k], Kv6[:, k], J6[:, k], kp_pd, kv_pd)  # Sec. VI-D
     return JointPlan(plan.t_s.copy(), theta, thetad, Kp_theta, Kv_theta, plan.force_N.copy(), plan.grip.copy(),
-                     plan.stage.copy(), info["fk_error_m"], J)
+                     plan.stage.copy(), info["fk_error_m"], J6[:, :, :3].copy())
 
 
 # ------------------------------------------------------------------------------------------
@@ -602,4 +638,5 @@ def execute_joint_plan(world: World, plan: ControllerPlan, record_every: int = 1
     world.check()
     wall = time.perf_counter() - t0
     ch = recorder.channels()
-    return ch, {"steps": n_steps, "wall_s": wall, "steps_per_s": n_steps / max(wall, 1e-9)}
+    return ch, {"steps": n_steps, "wall_s": wall, "steps_per_s": n_steps / max(wall, 1e-9), "unreachable": 0.0,
+                "max_fk_error_m": jp.max_fk_error_m}

@@ -266,8 +266,8 @@ TOWEL_DEFAULTS: dict = {
     "settle_s": 0.6,
     "max_stretch_ratio": 2.0,
     "mode": "floating",  # "floating" | "panda"
-    "panda_setback_straighten_m": 0.6,  # mode "panda": arm bases this far in front of the towel's centroid
-    "panda_setback_fold_m": 0.56,
+    "panda_setback_m": 0.42,  # mode "panda": arm bases this far in front of the towel's centroid (-y)
+    "panda_lateral_offset_m": 0.3,  # ... and this far outside the towel's half-width (x = c_x -+ (W/2 + offset))
     "image_width": 320,
     "image_height": 240,
 }
@@ -288,6 +288,8 @@ TOWEL_RANGES: dict = {
     "bump_height_m": (0.01, 1.0),
     "bump_region": (0.0, 1.0),
     "drop_height_m": (0.0, 1.0),
+    "panda_setback_m": (0.0, 1.5),
+    "panda_lateral_offset_m": (0.0, 1.0),
 }
 
 #: Range of the teacher's parameters.

@@ -47,10 +47,23 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2b and 4)
   then the grippers are replaced by two Franka Pandas under Cartesian
   impedance through joint torques (:class:`lfd.sim.robot.PandaTaskSpace`),
   placed like a mobile robot parked in front of the towel: bases at
-  x = c_x -+ W/2 and ``panda_setback_*_m`` (straighten 0.6 m, fold 0.56 m, the
-  reach the teachers' paths need) in front of the centroid c of the towel's
-  rendered cloud (what the robot sees; not the node state), facing
-  it. A pinch anchors the cloth nodes to the fingertip-centre link. Measured
+  x = c_x -+ (W/2 + ``panda_lateral_offset_m``) and ``panda_setback_m`` in
+  front of the centroid c of the towel's rendered cloud (what the robot sees;
+  not the node state), facing it, the same for both stages (the robot parks
+  once). Issue 16: the former bases (x = c_x -+ W/2, 0.6 m in front for the
+  straightening, 0.56 m for the folding) put the teacher's path at both ends
+  of the Panda's fingers-down workspace, an annulus about 0.3-0.8 m from the
+  base at table height: the corners of a yawed towel near the base, the lay's
+  end at its far rim; 39 of 45 test cells' warped plans left it. The 0.3 m
+  lateral offset moves the near corners out of the inner hole and lets the
+  bases come 0.18 m closer. Both values are chosen on the training
+  demonstrations only (seed 0's five demos per stage), on the largest
+  distance of the joint-space IK (:func:`lfd.sim.joint_execution.joint_trajectory`)
+  from the teacher's plans over a grid of setbacks 0.40-0.60 m and offsets
+  0-0.40 m: every point of setbacks 0.40-0.45 m x offsets 0.25-0.35 m reaches
+  both stages' plans within 0.72 cm (the smoothing's floor on the fast reach);
+  the old placement 0.69 / 13.7 cm (straighten / fold); setback 0.5 m with
+  offset 0.35 m 0.81 / 17 cm; we take the region's middle, 0.42 m and 0.3 m. A pinch anchors the cloth nodes to the fingertip-centre link. Measured
   here: anchors to that link hold and ``removeConstraint`` releases them in
   the deformable world (the reference notes found anchors to multibody links
   failing only in the default world). The arms' links do not collide with
@@ -288,9 +301,9 @@ class TowelWorld(World):
         for b in self.robot.ids:
             p.removeBody(b, physicsClientId=cid)
         c = self.cloud()[:, :2].mean(0)  # parked in front of the towel the robot sees (no node state)
-        setback = prm["panda_setback_straighten_m"] if self.stage == "straighten" else prm["panda_setback_fold_m"]
         side = np.array([[-self.W / 2, 0.0], [self.W / 2, 0.0]])
-        bases = np.c_[c + side - [0.0, setback], np.zeros(2)]
+        wide = side * (1.0 + 2.0 * prm["panda_lateral_offset_m"] / self.W)  # x = c_x -+ (W/2 + offset)
+        bases = np.c_[c + wide - [0.0, prm["panda_setback_m"]], np.zeros(2)]
         start = np.c_[c + side - [0.0, self.H / 2 + 0.1], np.full(2, 0.3)]  # as the floating grippers' start
         self.robot = PandaTaskSpace(cid, bases, [math.pi / 2, math.pi / 2], start, self.dt)
         self.robot.arms.grip_limit = float(prm["grip_force_limit_N"])
@@ -480,7 +493,7 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
 
     The same plan in both modes (``mode="panda"``: the left arm takes the left
     corner; the lay ends 0.45 H beyond the heap centroid, inside the arms'
-    reach at ``panda_setback_straighten_m``). Issue 16: the former lay moved
+    reach at ``panda_setback_m``). Issue 16: the former lay moved
     the edge diagonally from the lift pose above the centroid (lowering and
     moving at once; floating hands +y, the Pandas towards their bases, -y); on
     the new scenes the hanging towel swung and landed folded: coverage fell in
