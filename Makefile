@@ -46,3 +46,13 @@ slurm-down:
 readme: setup
 	$(RUN) python workflow/scripts/bad_input_table.py
 	$(RUN) python workflow/scripts/update_readme.py
+
+# Where the reproduction's time goes (per study and stage, measured per-job overhead, critical
+# path on 2 cores) from Snakemake's benchmark files; PROFILE_ARGS="--out results/profile.md" saves it
+.PHONY: profile bench-quick
+profile: setup
+	$(RUN) python workflow/scripts/profile_reproduction.py --results results $(PROFILE_ARGS)
+
+# One short cell per world and one sculpting cell, as ratios against benchmarks/reference_quick.json
+bench-quick: setup
+	$(RUN) python benchmarks/quick.py $(BENCH_ARGS)
