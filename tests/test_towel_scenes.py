@@ -136,3 +136,37 @@ def test_teacher_plans_lie_inside_the_parked_arms_workspace(stage, k):
     (the former placement missed seed 0's fold demo 1 by 13.7 cm), so a demo is reachable to within
     the IK smoothing's ~7 mm floor on the fast reach, well inside the 2 cm at which a plan is refused."""
     assert _teacher_reach_error(stage, k) < 0.01
+
+
+def test_the_robot_parks_for_a_plan_beyond_its_reach():
+    """A mobile robot places its base for the plan it will execute (TowelWorld.park_for_plan): a demo's
+    own plan keeps the default placement; the same plan carried 20 cm further out (TPS-RPM puts warped
+    lays up to 13 cm beyond the demos'), 5.8 cm out of reach from there, is reached after the bases
+    drive towards the towel."""
+    import math
+
+    import pybullet as p
+
+    from lfd.sim.deformable import make_world, teacher_plan
+    from lfd.sim.joint_execution import joint_trajectory, panda_arms_of
+
+    s = demo_seed(0, 0)
+    with make_world("towel", {"mode": "panda"}, s, "straighten") as w:
+        plan = teacher_plan("towel", w, s, None, "straighten")
+        assert w.park_for_plan(plan.pos_m) == {"park_shift_y_m": 0.0, "park_shift_x_m": 0.0,
+                                               "park_ik_error_m": pytest.approx(0.0, abs=0.01)}
+        far = plan.pos_m + [0.0, 0.20, 0.0]
+        arms = panda_arms_of(w)
+        q0, _ = arms.joint_state()
+        quat = np.broadcast_to(np.asarray(p.getQuaternionFromEuler([math.pi, 0, 0])), far.shape[:2] + (4,))
+        _, info = joint_trajectory(arms, far, quat, plan.t_s, q0, tol_m=10.0, smooth_s=0.0, return_info=True)
+        assert info["max_fk_error_m"] > 0.02  # out of reach from the default placement
+        bases0 = np.array([p.getBasePositionAndOrientation(b, physicsClientId=w.cid)[0] for b in w.robot.ids])
+        park = w.park_for_plan(far)
+        bases1 = np.array([p.getBasePositionAndOrientation(b, physicsClientId=w.cid)[0] for b in w.robot.ids])
+        assert park["park_shift_y_m"] > 0 and park["park_ik_error_m"] <= 0.01
+        np.testing.assert_allclose(bases1[:, 1] - bases0[:, 1], park["park_shift_y_m"], atol=1e-6)
+        arms = panda_arms_of(w)  # remounted
+        q0, _ = arms.joint_state()
+        _, info = joint_trajectory(arms, far, quat, plan.t_s, q0, tol_m=10.0, smooth_s=0.0, return_info=True)
+        assert info["max_fk_error_m"] <= 0.01

@@ -247,6 +247,8 @@ def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir:
             cloud = world.cloud()
             before = world.metrics()
             plan = spec.teacher(world, s, teacher_p)
+            if joint and hasattr(world, "park_for_plan"):  # the robot parks for what it will do
+                world.park_for_plan(plan.pos_m)
             # on the Pandas the demonstration is executed as the paper's kinesthetic replay (Sec. VII: the
             # robot replays it with its own controller and records the forces): in joint space, the same
             # execution as at test time; a plan out of the arms' reach is an error of the scene, not a demo
@@ -354,6 +356,7 @@ def run_episode(task: str, params: dict | None, seed: int, controller_plan: Cont
         from lfd.sim.joint_execution import execute_joint_plan
     images = {}
     with make_world(task, params, seed, stage) as world:
+        park = world.park_for_plan(plan.pos_m) if joint_space and hasattr(world, "park_for_plan") else {}
         before = world.metrics()
         if return_images:
             images["before"] = render_rgb(world)
@@ -372,6 +375,7 @@ def run_episode(task: str, params: dict | None, seed: int, controller_plan: Cont
     if joint_space:  # the plan's reach on the arms: refused (held pose) when IK misses a target by > tol
         out["unreachable"] = float(info.get("unreachable", 0.0))
         out["max_fk_error_m"] = float(info["max_fk_error_m"])
+        out.update(park)  # where a mobile robot parked for its plan (towel: lfd.sim.towel.TowelWorld.park_for_plan)
     if return_recording:
         out["recording"] = ch
     return out

@@ -202,7 +202,8 @@ def _third_difference(t: np.ndarray) -> sp.csr_matrix:
 def joint_trajectory(arms: PandaArms, pos_m, quat_xyzw, t_s, q_start, *, tol_m: float = 0.02,
                      rot_weight_m: float = 0.2, smooth_s: float = 0.015, lever_m: float = 0.5,
                      damping_m: float = 0.01, max_iters: int = 100, limit_margin_rad: float = 0.2,
-                     limit_gain: float = 0.05, gn_iters: int = 3, return_info: bool = False):
+                     limit_gain: float = 0.05, gn_iters: int = 3, return_info: bool = False,
+                     smoothed_tol_m: float | None | str = "tol"):
     """Joint trajectory reproducing an end-effector path within the joint limits (IK optimisation).
 
     Two passes per arm:
@@ -266,6 +267,12 @@ def joint_trajectory(arms: PandaArms, pos_m, quat_xyzw, t_s, q_start, *, tol_m: 
         Step (rad per iteration) of the null-space repulsion at the limit.
     gn_iters : int
         Gauss-Newton iterations of the smoothing pass.
+    smoothed_tol_m : float, None or "tol"
+        Largest acceptable error of the *smoothed* trajectory, m (default ``"tol"``: ``tol_m``).
+        ``None`` reports it (``fk_error_m``) without raising: the smoothed trajectory is what the
+        arm can follow, and a plan that jumps faster than the smoothing's band (a warped mean
+        trajectory can) is followed with a lag, as a trajectory optimiser with a smoothness cost
+        would return it; only targets the per-step IK cannot reach (outside the workspace) raise.
     return_info : bool
         Also return a dict with ``fk_error_m`` (T, n_arms) m, ``max_fk_error_m``,
         ``rot_error_rad`` (T, n_arms) (NaN without ``quat_xyzw``) and
@@ -360,10 +367,15 @@ def joint_trajectory(arms: PandaArms, pos_m, quat_xyzw, t_s, q_start, *, tol_m: 
                 if quat is not None:
                     rot_err[t, k] = np.linalg.norm(e[3:])
     worst = np.unravel_index(int(np.argmax(fk_err)), fk_err.shape)
-    if fk_err[worst] > tol_m:
+    s_tol = tol_m if isinstance(smoothed_tol_m, str) and smoothed_tol_m == "tol" else smoothed_tol_m
+    if s_tol is None and fk_err[worst] > tol_m:
+        log.warning("joint_trajectory: the smoothed trajectory of arm %d lags its target at t=%.3f s by %.4f m "
+                    "(the plan moves faster than the smoothing band there); executed as smoothed", worst[1],
+                    t_s[worst[0]], fk_err[worst])
+    if s_tol is not None and fk_err[worst] > s_tol:
         raise UnreachableTarget(
             f"joint_trajectory: target of arm {worst[1]} at t={t_s[worst[0]]:.3f} s is unreachable after "
-            f"smoothing: position error {fk_err[worst]:.4f} m > tol_m={tol_m} m; lower smooth_s or raise tol_m",
+            f"smoothing: position error {fk_err[worst]:.4f} m > {s_tol} m; lower smooth_s or raise tol_m",
             fk_err[worst])
     log.info("joint_trajectory: %d steps x %d arms, max FK error %.2e m, %d IK iterations", T, arms.n_arms,
              fk_err.max(), total_iters)
@@ -499,6 +511,7 @@ def joint_plan(world: World, plan: ControllerPlan, kp_pd=DEFAULT_KP_PD, kv_pd=DE
     else:
         quat = np.broadcast_to(np.asarray(world.robot.quat_des, float).reshape(1, n, 4), (T, n, 4))
     q_start, _ = arms.joint_state()
+    ik_kw.setdefault("smoothed_tol_m", None)  # a plan is refused only for targets outside the workspace
     theta, info = joint_trajectory(arms, plan.pos_m, quat, plan.t_s, q_start, return_info=True, **ik_kw)
     thetad = np.gradient(theta, plan.t_s, axis=0)
     if not (np.isfinite(rot_kp) and rot_kp >= 0 and np.isfinite(rot_kv) and rot_kv >= 0):

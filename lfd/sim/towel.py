@@ -63,7 +63,22 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2b and 4)
   0-0.40 m: every point of setbacks 0.40-0.45 m x offsets 0.25-0.35 m reaches
   both stages' plans within 0.72 cm (the smoothing's floor on the fast reach);
   the old placement 0.69 / 13.7 cm (straighten / fold); setback 0.5 m with
-  offset 0.35 m 0.81 / 17 cm; we take the region's middle, 0.42 m and 0.3 m. A pinch anchors the cloth nodes to the fingertip-centre link. Measured
+  offset 0.35 m 0.81 / 17 cm; we take the region's middle, 0.42 m and 0.3 m.
+  Parking for the plan (:meth:`TowelWorld.park_for_plan`, called by
+  :func:`lfd.sim.deformable.run_episode` and ``synthesize`` before the arms
+  move): like a mobile manipulator that places its base for the trajectory it
+  is about to execute, the robot keeps this placement when the plan lies
+  within its reach and otherwise drives both bases by the smallest shift
+  (``PARK_SHIFTS_M``: up to 0.15 m towards or away from the towel, and 0.1 m
+  wider or narrower) after which the per-step IK reaches every target within
+  ``park_tol_m`` (1 cm). Nothing privileged: it looks at the plan only.
+  Measured on the first rerun with the fixed placement (33 of 90
+  towel_flatten stage-cells refused): TPS-RPM puts the warped lay's end
+  0.22-0.35 m beyond the test cloud's centroid where the demos had it at
+  0.18-0.23 m, which the per-step IK missed by 2.1-2.4 cm; and the warped
+  mean trajectories jump at 1.2-2 m/s in places, which the smoothed joint
+  trajectory follows with a lag of up to 11 cm (no longer a refusal, see
+  :func:`lfd.sim.joint_execution.joint_trajectory`, ``smoothed_tol_m``). A pinch anchors the cloth nodes to the fingertip-centre link. Measured
   here: anchors to that link hold and ``removeConstraint`` releases them in
   the deformable world (the reference notes found anchors to multibody links
   failing only in the default world). The arms' links do not collide with
@@ -111,6 +126,7 @@ than ``max_stretch_ratio`` (2.0) raise ``SimulationDiverged``.
 
 from __future__ import annotations
 
+import logging
 import math
 import os
 import shutil
@@ -124,6 +140,8 @@ from lfd.sim.params import TOWEL_DEFAULTS, TOWEL_RANGES, TOWEL_TEACHER_DEFAULTS,
 from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk, render_cloud, smooth_noise
 from lfd.sim.robot import FloatingGrippers, critical_damping
 from lfd.sim.world import ControllerPlan, World, check_params, check_ranges, demo_schema
+
+log = logging.getLogger(__name__)
 
 __all__ = ["TOWEL_DEFAULTS", "TOWEL_TEACHER_DEFAULTS", "TowelWorld", "towel_teacher_plan", "towel_fold_plan",
            "towel_straighten_plan", "fold_error", "coverage_raster",
@@ -293,21 +311,76 @@ class TowelWorld(World):
         if prm["mode"] == "panda":
             self._mount_pandas()
 
-    def _mount_pandas(self) -> None:
-        """Replace the floating grippers by two Pandas parked in front of the (settled) towel."""
+    #: Base shifts (towards the towel along +y, outwards along x per arm), m, the parked robot may
+    #: drive by to reach its plan (:meth:`park_for_plan`), nearest first.
+    PARK_SHIFTS_M = tuple(sorted(((dy, dx) for dy in (0.0, 0.05, -0.05, 0.1, -0.1, 0.15, -0.15)
+                                  for dx in (0.0, -0.1, 0.1)), key=lambda s: (abs(s[0]) + abs(s[1]), -s[0], s[1])))
+
+    def _mount_pandas(self, shift_m=(0.0, 0.0)) -> None:
+        """Replace the floating grippers (or the Pandas) by two Pandas parked in front of the towel,
+        moved by ``shift_m`` = (towards the towel, outwards) from the default placement."""
         from lfd.sim.robot import PandaArms, PandaTaskSpace
 
         prm, cid = self.params, self.cid
         for b in self.robot.ids:
             p.removeBody(b, physicsClientId=cid)
-        c = self.cloud()[:, :2].mean(0)  # parked in front of the towel the robot sees (no node state)
+        if not hasattr(self, "_park_centre"):
+            self._park_centre = self.cloud()[:, :2].mean(0)  # in front of the towel the robot sees (no node state)
+        c = self._park_centre
+        dy, dx = float(shift_m[0]), float(shift_m[1])
         side = np.array([[-self.W / 2, 0.0], [self.W / 2, 0.0]])
-        wide = side * (1.0 + 2.0 * prm["panda_lateral_offset_m"] / self.W)  # x = c_x -+ (W/2 + offset)
-        bases = np.c_[c + wide - [0.0, prm["panda_setback_m"]], np.zeros(2)]
+        out = np.array([[-1.0, 0.0], [1.0, 0.0]])
+        bases = np.c_[c + side + out * (prm["panda_lateral_offset_m"] + dx) - [0.0, prm["panda_setback_m"] - dy],
+                      np.zeros(2)]  # x = c_x -+ (W/2 + offset + dx), y = c_y - (setback - dy)
         start = np.c_[c + side - [0.0, self.H / 2 + 0.1], np.full(2, 0.3)]  # as the floating grippers' start
         self.robot = PandaTaskSpace(cid, bases, [math.pi / 2, math.pi / 2], start, self.dt)
         self.robot.arms.grip_limit = float(prm["grip_force_limit_N"])
         self._ee_link = PandaArms.EE_LINK
+        self.park_shift_m = (dy, dx)
+
+    def park_for_plan(self, pos_m: np.ndarray, park_tol_m: float = 0.01) -> dict:
+        """Park the arms where the fingertip path ``pos_m`` (T, 2, 3), m, is within reach.
+
+        Tries the shifts of :attr:`PARK_SHIFTS_M` nearest first (the default placement first) and
+        keeps the first whose per-step IK (:func:`lfd.sim.joint_execution.joint_trajectory` without
+        smoothing, fingers down) reaches every target within ``park_tol_m``; if none does, the one
+        with the smallest largest miss. A shift is evaluated by moving the path the opposite way in
+        each arm's frame (the arms' kinematics do not depend on where the base stands), so only the
+        chosen placement is remounted. Floating grippers need no parking. Returns ``park_shift_y_m``,
+        ``park_shift_x_m`` and ``park_ik_error_m`` (the chosen placement's largest miss).
+        """
+        if self.params["mode"] != "panda":
+            return {}
+        from lfd.sim.joint_execution import joint_trajectory
+
+        pos_m = np.asarray(pos_m, float)
+        if pos_m.ndim != 3 or pos_m.shape[1:] != (2, 3):
+            raise ValueError(f"pos_m must have shape (T, 2, 3), got {pos_m.shape}")
+        arms = self.robot.arms
+        q0, _ = arms.joint_state()
+        down = np.asarray(p.getQuaternionFromEuler([math.pi, 0, 0]))
+        quat = np.broadcast_to(down, pos_m.shape[:2] + (4,))
+        t = np.arange(pos_m.shape[0], dtype=float)  # unused without smoothing
+        cur = np.asarray(self.park_shift_m)
+        out = np.array([-1.0, 1.0])
+        best = None
+        for dy, dx in self.PARK_SHIFTS_M:
+            move = np.zeros((2, 3))
+            move[:, 1] = -(dy - cur[0])          # the bases move +dy: the path moves -dy in their frames
+            move[:, 0] = -(dx - cur[1]) * out    # the bases move outwards: the path moves inwards
+            _, info = joint_trajectory(arms, pos_m + move, quat, t, q0, tol_m=10.0, smooth_s=0.0,
+                                       return_info=True)
+            err = info["max_fk_error_m"]
+            if best is None or err < best[0]:
+                best = (err, dy, dx)
+            if err <= park_tol_m:
+                break
+        err, dy, dx = best
+        if (dy, dx) != tuple(cur):
+            self._mount_pandas((dy, dx))
+            log.info("towel: arms parked %+.2f m towards the towel, %+.2f m outwards, for the plan (IK miss %.1f cm)",
+                     dy, dx, 100 * err)
+        return {"park_shift_y_m": float(dy), "park_shift_x_m": float(dx), "park_ik_error_m": float(err)}
 
     def _check_node_order(self, V, base, orn):
         R = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
