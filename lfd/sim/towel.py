@@ -572,8 +572,11 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     the new scenes the hanging towel swung and landed folded: coverage fell in
     2 (floating) and 3 (Pandas) of the 5 seed-0 demos, means 0.72 -> 0.75 for
     both. With this lay (measured, seed 0): floating 0.72 -> 0.79, every demo
-    gains 0.04-0.14; Pandas 0.72 -> 0.71, two demos lose (0.70 -> 0.68, 0.73 ->
-    0.58): the demos only partly straighten this crumple. ``lay_touch_fraction``
+    gains 0.04-0.14; Pandas (under task-space control at the former placement)
+    0.72 -> 0.71, two demos lose; Pandas replayed in joint space at the
+    current placement 0.72 -> 0.80, no demo loses (0.73 -> 0.73 the least,
+    0.68 -> 0.85 the most); the 25 demos of the studies reach 0.815 +- 0.07.
+    ``lay_touch_fraction``
     (0.25) is chosen, not tuned: a quarter of ``lay_s`` for the 8 cm drop onto
     the table. The position-driven spring is the robot's default stiffness
     ``default_Kp_N_m`` in both modes.
