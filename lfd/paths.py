@@ -13,6 +13,8 @@ Imports only omegaconf (no Hydra, no simulator): cheap for every job that compos
 
 from __future__ import annotations
 
+import re
+
 import math
 from pathlib import Path
 from typing import Any
@@ -129,23 +131,74 @@ def register_resolvers() -> None:
 
 
 # ------------------------------------------------------------------- paths
+_REF = re.compile(r"\$\{(?:oc\.select:)?([A-Za-z_][\w.]*)")
+
+
+def _select(c: Any, dotted: str) -> tuple[bool, Any]:
+    node = c
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return False, None
+        node = node[part]
+    return True, node
+
+
+def _put(c: dict, dotted: str, value: Any) -> None:
+    *parents, leaf = dotted.split(".")
+    node = c
+    for p in parents:
+        node = node.setdefault(p, {})
+    node[leaf] = value
+
+
+def _pruned(c: dict, key: str) -> dict:
+    """The part of a config container that ``paths.<key>`` interpolates (recursively): the
+    template string and every value it refers to (``${a.b}``, ``${oc.select:a.b,default}``,
+    the arguments of the path resolvers). Resolving it gives what the whole config gives."""
+    out: dict = {}
+    todo = [f"paths.{key}"]
+    seen = set()
+    while todo:
+        k = todo.pop()
+        if k in seen:
+            continue
+        seen.add(k)
+        found, v = _select(c, k)
+        if not found:  # a resolver's name, or an oc.select whose default applies
+            continue
+        _put(out, k, v)
+        for s in _strings(v):
+            todo += _REF.findall(s)
+    return out
+
+
+def _strings(v: Any):
+    if isinstance(v, str):
+        yield v
+    elif isinstance(v, dict):
+        for x in v.values():
+            yield from _strings(x)
+    elif isinstance(v, (list, tuple)):
+        for x in v:
+            yield from _strings(x)
+
+
 def template(cfg: DictConfig, key: str, **values: Any) -> str:
     """``cfg.paths.<key>`` resolved with some config values replaced (dotted keys), as a string.
 
     ``template(cfg, "cell_dir", seed="{seed}", **{"method.variant": "{variant}"})`` gives a
     Snakemake pattern; ``template(cfg, "aligned", seed=3, **{"sim.medium.name": "viscoelastic"})``
     another seed's and medium's file.
+
+    Only the values the template refers to are resolved (:func:`_pruned`), so naming hundreds of
+    cells (a Snakemake DAG) costs milliseconds each, not a copy of the whole config.
     """
     register_resolvers()
     c = OmegaConf.to_container(cfg, resolve=False)
     c.pop("hydra", None)
     for k, v in values.items():
-        node = c
-        *parents, leaf = k.split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[leaf] = v
-    return str(OmegaConf.create(c).paths[key])
+        _put(c, k, v)
+    return str(OmegaConf.create(_pruned(c, key)).paths[key])
 
 
 def path_for(cfg: DictConfig, key: str, **values: Any) -> Path:

@@ -77,3 +77,28 @@ def test_no_stage_or_rule_spells_a_cell_name_itself():
             if re.search(r",seed=\{", line) and not re.search(r"/(logs|benchmarks)/", line):
                 offenders.append(f"{f.relative_to(REPO)}:{i}: {line.strip()}")
     assert not offenders, "\n".join(offenders)
+
+
+@pytest.mark.parametrize("overrides", [
+    ("study=rope_sigma_sweep", "task=rope", "seed=3"),
+    ("task=sculpt", "study=sculpt_media", "sim/medium=viscoelastic", "method=gwdl"),
+    ("task=sculpt", "study=sculpt_interp", "method=lwpr", "results_dir=/tmp/elsewhere"),
+    ("study=towel_flatten", "task=towel", "scene='width_m=0.76,height_m=0.45'"),
+])
+def test_template_resolves_as_the_whole_config_does(overrides):
+    """template() resolves only the values a path refers to; it must give what resolving the
+    whole (replaced) config gives, for every path and with replaced values."""
+    from omegaconf import OmegaConf
+
+    cfg = _compose(*overrides)
+    replaced = {"seed": 7, "method.variant": "method=lr", "sim.medium.name": "coupled_clay"}
+    for key in cfg.paths:
+        for values in ({}, replaced):
+            c = OmegaConf.to_container(cfg, resolve=False)
+            for k, v in values.items():
+                node = c
+                *parents, leaf = k.split(".")
+                for p in parents:
+                    node = node.setdefault(p, {})
+                node[leaf] = v
+            assert template(cfg, key, **values) == str(OmegaConf.create(c).paths[key]), (key, values)

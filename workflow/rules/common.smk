@@ -39,10 +39,20 @@ def _source_hash():
 _COMPOSE_CACHE = REPO / ".snakemake" / "lfd-compose" / _source_hash()[:16]
 
 
+_COMPOSED = {}
+
+
 def hydra_compose(extra=()):
+    """The composed config of OVERRIDES + extra (composed once per DAG: callers must not mutate it)."""
+    key = tuple(OVERRIDES) + tuple(extra)
+    if key not in _COMPOSED:
+        _COMPOSED[key] = _hydra_compose(list(key))
+    return _COMPOSED[key]
+
+
+def _hydra_compose(ov):
     import hashlib
 
-    ov = OVERRIDES + list(extra)
     use_cache = os.environ.get("LFD_COMPOSE_CACHE", "1") != "0"
     f = _COMPOSE_CACHE / (hashlib.sha256("\0".join(ov).encode()).hexdigest()[:24] + ".yaml")
     if use_cache and f.exists():
@@ -217,7 +227,16 @@ def def_demos_dir(task):
     return path_template(TASK_CFG[task], "demos_dir", seed="{seed}")
 
 
+_DEF_WARPED = {}
+
+
 def def_warped(task):
+    if task not in _DEF_WARPED:
+        _DEF_WARPED[task] = _def_warped(task)
+    return _DEF_WARPED[task]
+
+
+def _def_warped(task):
     return os.path.join(path_template(TASK_CFG[task], "warped_dir", seed="{seed}", scene="{scene}"), "{stage}.npz")
 
 
