@@ -131,7 +131,7 @@ def register_resolvers() -> None:
 
 
 # ------------------------------------------------------------------- paths
-_REF = re.compile(r"\$\{(?:oc\.select:)?([A-Za-z_][\w.]*)")
+_REF = re.compile(r"\$\{(?:oc\.select:)?(\.*[A-Za-z_][\w.]*)")
 
 
 def _select(c: Any, dotted: str) -> tuple[bool, Any]:
@@ -167,20 +167,27 @@ def _pruned(c: dict, key: str) -> dict:
         if not found:  # a resolver's name, or an oc.select whose default applies
             continue
         _put(out, k, v)
-        for s in _strings(v):
-            todo += _REF.findall(s)
+        for where, s in _strings(v, k):
+            for ref in _REF.findall(s):
+                dots = len(ref) - len(ref.lstrip("."))
+                if dots:  # relative (``${.params.order}``): from the node holding the string
+                    parent = where.split(".")[:-1]
+                    parent = parent[:len(parent) - (dots - 1)] if dots > 1 else parent
+                    ref = ".".join([*parent, ref[dots:]])
+                todo.append(ref)
     return out
 
 
-def _strings(v: Any):
+def _strings(v: Any, where: str):
+    """``(dotted key, string)`` of every string in a container value."""
     if isinstance(v, str):
-        yield v
+        yield where, v
     elif isinstance(v, dict):
-        for x in v.values():
-            yield from _strings(x)
+        for k, x in v.items():
+            yield from _strings(x, f"{where}.{k}")
     elif isinstance(v, (list, tuple)):
-        for x in v:
-            yield from _strings(x)
+        for i, x in enumerate(v):
+            yield from _strings(x, f"{where}.{i}")
 
 
 def template(cfg: DictConfig, key: str, **values: Any) -> str:
