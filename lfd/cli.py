@@ -28,6 +28,7 @@ STAGES: dict[str, str] = {
     "execute": "deformable tasks: run one method in one test scene (study=, task=, method=, scene=, seed=)",
     "aggregate": "study-level tables over seeds (study=<name>)",
     "report": "results/REPORT.md: every study's tables, claims, figures, wall time",
+    "batch": "run one stage on several cells in one process: batch <stage> --cell '<overrides>' ... [overrides]",
 }
 
 USAGE = """usage: python -m lfd <stage> [key=value ...] [hydra options]
@@ -40,6 +41,8 @@ Examples:
   python -m lfd table1 seed=0 --cfg job        # print the composed config
   python -m lfd synth -m seed=0,1,2             # Hydra multirun sweep
   python -m lfd <stage> --help                  # Hydra help: config groups and options
+  python -m lfd batch execute study=rope_tighten task=rope seed=0 \\
+      --cell "method=ours scene='length_m=1.3'" --cell "method=kinematic scene='length_m=1.3'"
 
 The config tree is conf/ (see README.md); every run reads and writes files
 under results/ and logs to MLflow (sqlite:///results/mlflow.db).
@@ -116,7 +119,9 @@ def _aggregate(cfg, c):
     raise StageError(f"study={c.study.name} has no aggregate step")
 
 
-def _run(stage: str, cfg) -> None:
+def _run(stage: str, cfg, exit_on_error: bool = True) -> bool:
+    """Validate ``cfg`` and run ``stage`` on it; a user-facing error is logged and printed, then
+    exits with status 1 (``exit_on_error``) or returns False."""
     from .config import validate
     from .data import DemoValidationError
     from .sim.errors import SimulationDiverged
@@ -130,7 +135,103 @@ def _run(stage: str, cfg) -> None:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         log.error("%s failed: %s", stage, msg)
         print(f"lfd {stage}: error: {msg}", file=sys.stderr)
-        sys.exit(1)
+        if exit_on_error:
+            sys.exit(1)
+        return False
+    return True
+
+
+BATCH_USAGE = """usage: python -m lfd batch <stage> --cell '<overrides>' [--cell '<overrides>' ...] [overrides ...]
+
+Runs <stage> once per --cell, in this one process: each cell's config is composed from
+conf/ with the common overrides followed by the cell's own (space-separated, each written as
+Hydra receives it after the shell, quotes kept: --cell "method=ours scene='length_m=1.3'"), as `python -m lfd <stage> <overrides> <cell overrides>` composes it, and the
+interpreter start, the imports and the MLflow set-up are paid once. The workflow batches the
+cells of one study and seed this way. A failing cell is reported and the others still run;
+the exit status is 1 if any cell failed. Hydra flags (-m, --cfg) are not supported here:
+use the stage itself for those.
+"""
+
+
+def _batch(argv: list[str]) -> int:
+    """``python -m lfd batch <stage> --cell '<overrides>' ... [common overrides]``."""
+    import shlex
+    import time
+
+    t_start = time.perf_counter()
+    if not argv or argv[0] in ("-h", "--help"):
+        print(BATCH_USAGE)
+        return 0
+    stage, rest = argv[0], argv[1:]
+    if stage not in STAGES or stage == "batch":
+        print(f"lfd batch: error: unknown stage {stage!r}; choose one of: "
+              f"{', '.join(s for s in STAGES if s != 'batch')}", file=sys.stderr)
+        return 2
+    cells, common = [], []
+    i = 0
+    while i < len(rest):
+        a = rest[i]
+        if a == "--cell" or a.startswith("--cell="):
+            if a == "--cell":
+                if i + 1 >= len(rest):
+                    print("lfd batch: error: --cell needs a value, e.g. --cell \"method=ours seed=1\"", file=sys.stderr)
+                    return 2
+                val, i = rest[i + 1], i + 1
+            else:
+                val = a.split("=", 1)[1]
+            cells.append(shlex.split(val, posix=False))  # keeps Hydra's quotes: scene='length_m=1.3'
+        elif a.startswith("-"):
+            print(f"lfd batch: error: option {a!r} is not supported in a batch (only --cell); "
+                  f"run `python -m lfd {stage} {a} ...` for one cell", file=sys.stderr)
+            return 2
+        else:
+            common.append(a)
+        i += 1
+    if not cells:
+        print("lfd batch: error: no --cell given; e.g. lfd batch execute study=rope_tighten task=rope seed=0 "
+              "--cell \"method=ours scene='length_m=1.3'\"", file=sys.stderr)
+        return 2
+
+    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s",
+                        stream=sys.stdout, force=True)
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from .config import CONF_DIR, register_configs
+
+    register_configs()
+    conf_dir = os.environ.get("LFD_CONF_DIR", str(CONF_DIR))
+    failed = []
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=conf_dir, version_base="1.3", job_name=stage):
+        for k, cell in enumerate(cells, 1):
+            ov = [*common, *cell]
+            log.info("batch %s: cell %d/%d: %s", stage, k, len(cells), " ".join(ov))
+            t0 = time.perf_counter()
+            try:
+                cfg = compose(config_name="config", overrides=ov)
+                ok = _run(stage, cfg, exit_on_error=False)
+            except Exception as exc:  # a bad override or a bug: report it, run the other cells
+                if os.environ.get("LFD_DEBUG"):
+                    raise
+                log.exception("batch %s: cell %d/%d failed", stage, k, len(cells))
+                print(f"lfd batch {stage}: error in cell {k} ({' '.join(cell)}): {exc}", file=sys.stderr)
+                ok = False
+            if not ok:
+                failed.append(k)
+            log.info("batch %s: cell %d/%d %s in %.1f s", stage, k, len(cells), "done" if ok else "FAILED",
+                     time.perf_counter() - t0)
+    import resource
+
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    # read by workflow/scripts/profile_reproduction.py (the process's own CPU, start-up included)
+    log.info("batch %s: %d cells, %d done, %.1f s wall, %.1f s CPU", stage, len(cells), len(cells) - len(failed),
+             time.perf_counter() - t_start, ru.ru_utime + ru.ru_stime)
+    if failed:
+        print(f"lfd batch {stage}: {len(failed)} of {len(cells)} cells failed: {failed} (see the log above); "
+              "the others completed", file=sys.stderr)
+        return 1
+    return 0
 
 
 _VALUE_FLAGS = {"--cfg", "-c", "--package", "-p", "--config-path", "-cp", "--config-name", "-cn",
@@ -164,6 +265,8 @@ def main(argv: list[str] | None = None) -> int:
         print(USAGE.format(stages="\n".join(f"  {k:<14} {v}" for k, v in STAGES.items())))
         return 0
     stage = argv[0]
+    if stage == "batch":
+        return _batch(argv[1:])
     if stage not in STAGES:
         print(f"lfd: error: unknown stage {stage!r}; choose one of: {', '.join(STAGES)}", file=sys.stderr)
         return 2

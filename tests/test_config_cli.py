@@ -109,3 +109,76 @@ def test_sculpt_config_schemas_agree_with_the_simulator_dataclasses(pair):
                 except ValueError:
                     rejected.append(True)
             assert rejected[0] == rejected[1], f"{pair}.{name}={bad}: config rejects {rejected[0]}, simulator {rejected[1]}"
+
+
+# ---------------------------------------------------------------- python -m lfd batch
+def _capture(monkeypatch):
+    """Replace every stage by one that records the config it is given."""
+    import lfd.cli as cli
+    from omegaconf import OmegaConf
+
+    seen = []
+
+    def fake_stage(stage):
+        def run(cfg, c):
+            if str(cfg.method.name) == "no_such_thing":
+                raise ValueError("a cell that fails")
+            seen.append(OmegaConf.to_yaml(cfg, resolve=True))
+        return run
+
+    monkeypatch.setattr(cli, "_stage_fn", fake_stage)
+    return seen
+
+
+CELLS = [["method=ours", "scene='length_m=1.3'"],
+         ["method=ours", "method.params.sigma=0.3", "method.variant='method=ours,sigma=0.3'", "scene='length_m=1.6'"]]
+
+
+def test_a_batched_cell_gets_the_config_a_single_run_gets(monkeypatch, tmp_path):
+    """`lfd batch <stage> --cell X` composes exactly what `lfd <stage> X` gives the stage
+    (hydra.main), quotes and all, for every cell; the common overrides apply to each."""
+    import lfd.cli as cli
+
+    seen = _capture(monkeypatch)
+    common = ["study=rope_sigma_sweep", "task=rope", "seed=2", f"results_dir={tmp_path}", "tracking=off"]
+    for cell in CELLS:
+        cli.main(["execute", *common, *cell])
+    single = list(seen)
+    seen.clear()
+    argv = ["execute", *common]
+    for cell in CELLS:
+        argv += ["--cell", " ".join(cell)]
+    assert cli.main(["batch", *argv]) == 0
+    assert len(single) == len(seen) == 2
+    assert seen == single
+    assert "scene_cell_dir: " + str(tmp_path) + "/rope_sigma_sweep/length_m=1.6,method=ours,sigma=0.3,seed=2" in seen[1]
+
+
+def test_a_failing_cell_fails_the_batch_after_the_others_ran(monkeypatch, tmp_path, capsys):
+    import lfd.cli as cli
+
+    seen = _capture(monkeypatch)
+    rc = cli.main(["batch", "execute", "study=rope_tighten", "task=rope", f"results_dir={tmp_path}", "tracking=off",
+                   "--cell", "method=no_such_method", "--cell", "method=ours method.name=no_such_thing",
+                   "--cell", "method=kinematic"])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert len(seen) == 1 and "name: kinematic" in seen[0]  # the third cell still ran
+    assert "2 of 3 cells failed: [1, 2]" in err
+    assert "no_such_method" in err  # the bad override is named
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["batch"], "usage: python -m lfd batch"),
+    (["batch", "no-such-stage", "--cell", "seed=1"], "unknown stage 'no-such-stage'"),
+    (["batch", "execute", "seed=1"], "no --cell given"),
+    (["batch", "execute", "-m", "--cell", "seed=1"], "not supported in a batch"),
+    (["batch", "execute", "--cell"], "--cell needs a value"),
+])
+def test_batch_usage_errors_say_what_to_change(argv, message, capsys):
+    import lfd.cli as cli
+
+    rc = cli.main(argv)
+    out = capsys.readouterr()
+    assert message in out.out + out.err
+    assert rc == (0 if argv == ["batch"] else 2)

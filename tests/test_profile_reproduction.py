@@ -146,3 +146,23 @@ def test_empty_results_dir_is_a_clear_error(tmp_path, capsys):
 def test_no_measure_needs_overhead(results):
     with pytest.raises(SystemExit):
         prof.main(["--results", str(results), "--no-measure"])
+
+
+def test_a_batch_job_counts_its_cells_and_its_own_cpu(tmp_path):
+    """A `python -m lfd batch` job: cells and CPU come from the summary line of its log (Snakemake's
+    sampled cpu_time undercounts); its overhead is one start-up plus one composition per further cell."""
+    _tsv(tmp_path / "benchmarks/rope_tighten/seed=0.tsv", 100.0, 60.0)
+    log = tmp_path / "logs/rope_tighten/seed=0.log"
+    log.parent.mkdir(parents=True)
+    log.write_text("[2026-12-15 06:00:00,000][lfd][INFO] - batch execute: cell 1/9: ...\n"
+                   "[2026-12-15 06:01:40,000][lfd][INFO] - batch execute: 9 cells, 9 done, 98.5 s wall, 90.0 s CPU\n")
+    _tsv(tmp_path / "benchmarks/rope_tighten/aggregate.tsv", 5.0, 4.0)  # no log: Snakemake's numbers
+    jobs = {j.path: j for j in prof.collect(tmp_path, TASKS)}
+    b = jobs["rope_tighten/seed=0.tsv"]
+    assert (b.stage, b.n_cells, b.cpu_s, b.wall_s) == ("execute", 9, 90.0, 100.0)
+    assert (jobs["rope_tighten/aggregate.tsv"].n_cells, jobs["rope_tighten/aggregate.tsv"].cpu_s) == (1, 4.0)
+    o = prof.Overhead(2.0, 2.5, compose_wall_s=0.4, compose_cpu_s=0.5)
+    assert prof._overhead_of(b, o).cpu_s == pytest.approx(2.5 + 8 * 0.5)
+    assert prof._overhead_of(jobs["rope_tighten/aggregate.tsv"], o).cpu_s == 2.5
+    row = _rows(list(jobs.values()), ("study",), o)[("rope_tighten",)]
+    assert row.cpu_s == pytest.approx(94.0) and row.overhead_cpu_s == pytest.approx(6.5 + 2.5)

@@ -60,7 +60,7 @@ def test_sweep_variants_get_their_own_cells(tmp_path):
     out = r.stdout + r.stderr
     assert r.returncode == 0, out[-3000:]
     assert "results/rope_sigma_sweep/length_m=1.6,method=ours,sigma=0.1,seed=0/results.csv" in out
-    assert "method.params.sigma=0.1" in out and "method.variant='\"'\"'method=ours,sigma=0.1'\"'\"''" in out
+    assert "method.params.sigma=0.1" in out and "method.variant='method=ours,sigma=0.1'" in out
 
 
 def test_table1_is_produced_and_finite(ci_run):
@@ -207,11 +207,11 @@ def test_second_run_is_a_noop_and_group_edit_reruns_only_dependents(ci_run):
     # editing a study file reruns that study's cells in the same invocation, and not the MLflow
     # set-up (whose rerun would hide the cells' edited input from Snakemake until a second run)
     out = _dry_run_with_edited(ci_run, "conf/study/whiteboard_erase.yaml")
-    assert "execute_cell" in out and "aggregate_deformable" in out, out[-3000:]
+    assert "execute_whiteboard_erase" in out and "aggregate_deformable" in out, out[-3000:]
     assert "tracking_init" not in out
     # a deformable cell depends on its own task's module: a towel edit leaves the whiteboard alone,
     # a whiteboard edit resynthesises its demos and reruns its cells
     out = _dry_run_with_edited(ci_run, "lfd/sim/towel.py")
     assert "Nothing to be done" in out, out[-3000:]
     out = _dry_run_with_edited(ci_run, "lfd/sim/whiteboard.py")
-    assert "synth_whiteboard" in out and "execute_cell" in out, out[-3000:]
+    assert "synth_whiteboard" in out and "execute_whiteboard_erase" in out, out[-3000:]

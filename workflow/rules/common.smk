@@ -3,6 +3,7 @@
 import os
 import shlex
 from pathlib import Path
+from types import SimpleNamespace
 
 from hydra import compose, initialize_config_dir
 from hydra.core.global_hydra import GlobalHydra
@@ -245,28 +246,72 @@ def study_stages(study):
     return list(cfg.study.stages) or task_stages(str(cfg.study.task))
 
 
-def execute_inputs(wc):
-    task = str(STUDIES[wc.dstudy].study.task)
-    return [def_warped(task).format(scene=wc.scene, seed=wc.seed, stage=s) for s in study_stages(wc.dstudy)]
+def variant_cells(variants):
+    """Per-cell overrides of method variants (``method=gwdl,order=3`` -> its group and parameter overrides)."""
+    return [list(variant_overrides(v)) for v in variants]
 
 
-_EXEC_CONF = {}
+def union_of(lists):
+    """The items of several lists, first occurrence order, without repeats."""
+    out = []
+    for xs in lists:
+        out += [x for x in xs if x not in out]
+    return out
 
 
-def execute_conf(wc):
-    key = (wc.dstudy, wc.variant)
-    if key not in _EXEC_CONF:
-        cfg = STUDIES[wc.dstudy]
-        _EXEC_CONF[key] = conf_files(hydra_compose([f"study={wc.dstudy}", f"task={cfg.study.task}", *variant_overrides(wc.variant)]), "study", "task", "method")
-    return _EXEC_CONF[key]
+def cell_args(cells):
+    """``--cell "<overrides>"`` arguments of ``python -m lfd batch``: a cell's overrides as typed
+    after the shell (``scene='length_m=1.6'``), space-separated, double-quoted for the shell."""
+    out = []
+    for cell in cells:
+        if any(" " in o for o in cell):
+            raise ValueError(f"an override of a batched cell contains a space: {cell}")
+        inner = " ".join(cell)
+        out.append("--cell " + (f'"{inner}"' if not any(ch in inner for ch in '"$`\\!') else shlex.quote(inner)))
+    return " ".join(out)
 
 
-def execute_overrides(wc):
-    cfg = STUDIES[wc.dstudy]
-    # method.variant names the cell (a sweep variant such as method=ours,sigma=0.3 is not the group file's)
-    ov = variant_overrides(wc.variant)
-    name = [f"method.variant='{wc.variant}'"] if len(ov) > 1 else []
-    return overrides(f"study={wc.dstudy}", f"task={cfg.study.task}", *ov, *name, scene_override(wc.scene), f"seed={wc.seed}")
+def study_scenes(study):
+    """Scene labels of a deformable study (the cells' and warped files' names)."""
+    return [scene_label(parse_scene(sc)) for sc in STUDIES[study].study.scenes]
+
+
+def task_warps(task):
+    """(scene label, stage) of every warped file the task's studies read, in study order."""
+    out = []
+    for n in DEF_STUDIES:
+        if str(STUDIES[n].study.task) == task:
+            out += [(sc, st) for sc in study_scenes(n) for st in study_stages(n) if (sc, st) not in out]
+    return out
+
+
+def study_exec_cells(study):
+    """Per-cell overrides of a deformable study's executions (seed, study and task are common)."""
+    cells = []
+    for sc in study_scenes(study):
+        for v in STUDIES[study].study.variants:
+            ov = variant_overrides(v)
+            # method.variant names the cell (a sweep variant such as method=ours,sigma=0.3 is not the group file's)
+            name = [f"method.variant='{v}'"] if len(ov) > 1 else []
+            cells.append([*ov, *name, scene_override(sc)])
+    return cells
+
+
+def study_exec_dirs(study):
+    """Cell directories of a study's executions, with a {seed} wildcard, in study_exec_cells order."""
+    cfg = STUDIES[study]
+    return [cell_dir(cfg, scene=sc, variant=v, seed="{seed}", as_template=True) for sc in study_scenes(study) for v in cfg.study.variants]
+
+
+def study_exec_conf(study):
+    """YAML inputs of a study's executions: every variant's study, task and method files."""
+    cfg = STUDIES[study]
+    files = []
+    for v in cfg.study.variants:
+        for f in conf_files(hydra_compose([f"study={study}", f"task={cfg.study.task}", *variant_overrides(v)]), "study", "task", "method"):
+            if f not in files:
+                files.append(f)
+    return files
 
 
 def deformable_cells(wc):
@@ -286,4 +331,3 @@ def deformable_warped(wc):
     return [def_warped(task).format(scene=sc, seed=cfg.study.seeds[0], stage=study_stages(wc.dstudy)[0])]
 
 
-DEF_CELL = path_template(BASE, "scene_cell_dir", scene="{scene}", seed="{seed}", **{"study.name": "{dstudy}", "method.variant": "{variant}"})

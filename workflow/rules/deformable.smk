@@ -37,57 +37,67 @@ for _task in DEF_TASKS:
         shell:
             "python -m lfd synth {params.ov} > {log} 2>&1"
 
+    # warps: one job per (task, seed), every scene and stage the task's studies use, in one
+    # process (python -m lfd batch warp): the work of a warp is seconds, its start-up 2-3 s
     rule:
         name:
             f"warp_{_task}"
         input:
-            demos=[f"{def_demos_dir(_task)}/{{stage}}/demo_{k}.npz" for k in range(TASK_CFG[_task].task.n_demos)],
+            demos=[f"{def_demos_dir(_task)}/{st}/demo_{k}.npz" for st in task_stages(_task) for k in range(TASK_CFG[_task].task.n_demos)],
             conf=conf_files(TASK_CFG[_task], "task"),
             code=SIM_CODE + TASK_CODE[_task] + LEARN_CODE,
         output:
-            warped=def_warped(_task),
-        wildcard_constraints:
-            stage="|".join(task_stages(_task)),
+            warped=[def_warped(_task).format(scene=sc, stage=st, seed="{seed}") for sc, st in task_warps(_task)],
         conda:
             "../envs/lfd.yaml"
         log:
-            f"{RESULTS}/logs/warp/{_task}/{{scene}},seed={{seed}}/{{stage}}.log",
+            f"{RESULTS}/logs/warp/{_task}/seed={{seed}}.log",
         benchmark:
-            f"{RESULTS}/benchmarks/warp/{_task}/{{scene}},seed={{seed}}/{{stage}}.tsv"
+            f"{RESULTS}/benchmarks/warp/{_task}/seed={{seed}}.tsv"
         params:
-            ov=lambda wc, t=_task: overrides(f"task={t}", f"task.stage={wc.stage}", scene_override(wc.scene), f"seed={wc.seed}", *WARP_VOXEL[t]),
+            common=lambda wc, t=_task: overrides(f"task={t}", f"seed={wc.seed}", *WARP_VOXEL[t]),
+            cells=lambda wc, t=_task: cell_args([[f"task.stage={st}", scene_override(sc)] for sc, st in task_warps(t)]),
         threads: 1
         resources:
             mem_mb=3000,
-            runtime=30,
+            runtime=lambda wc, t=_task: 10 + 2 * len(task_warps(t)),
         shell:
-            "python -m lfd warp {params.ov} > {log} 2>&1"
+            "python -m lfd batch warp {params.common} {params.cells} > {log} 2>&1"
 
 
-rule execute_cell:
-    input:
-        warped=execute_inputs,
-        init=ancient(rules.tracking_init.output),
-        conf=execute_conf,
-        code=lambda wc: SIM_CODE + LEARN_CODE + TASK_CODE[str(STUDIES[wc.dstudy].study.task)],
-    output:
-        results=f"{DEF_CELL}/results.csv",
-        plan=f"{DEF_CELL}/plan.npz",
-        metrics=f"{DEF_CELL}/metrics.json",
-    conda:
-        "../envs/lfd.yaml"
-    log:
-        f"{RESULTS}/logs/{{dstudy}}/{{scene}},{{variant}},seed={{seed}}.log",
-    benchmark:
-        f"{RESULTS}/benchmarks/{{dstudy}}/{{scene}},{{variant}},seed={{seed}}.tsv"
-    params:
-        ov=execute_overrides,
-    threads: 1
-    resources:
-        mem_mb=3000,
-        runtime=60,
-    shell:
-        "python -m lfd execute {params.ov} > {log} 2>&1"
+# executions: one job per (study, seed), every scene and method variant of the study, in one
+# process (python -m lfd batch execute; each cell composes its own config as a single
+# `python -m lfd execute` would). A failing cell fails its job after the other cells ran.
+for _study in DEF_STUDIES:
+    _task = str(STUDIES[_study].study.task)
+
+    rule:
+        name:
+            f"execute_{_study}"
+        input:
+            warped=[def_warped(_task).format(scene=sc, stage=st, seed="{seed}") for sc in study_scenes(_study) for st in study_stages(_study)],
+            init=ancient(rules.tracking_init.output),
+            conf=study_exec_conf(_study),
+            code=SIM_CODE + LEARN_CODE + TASK_CODE[_task],
+        output:
+            results=[f"{d}/results.csv" for d in study_exec_dirs(_study)],
+            plan=[f"{d}/plan.npz" for d in study_exec_dirs(_study)],
+            metrics=[f"{d}/metrics.json" for d in study_exec_dirs(_study)],
+        conda:
+            "../envs/lfd.yaml"
+        log:
+            f"{RESULTS}/logs/{_study}/seed={{seed}}.log",
+        benchmark:
+            f"{RESULTS}/benchmarks/{_study}/seed={{seed}}.tsv"
+        params:
+            common=lambda wc, s=_study, t=_task: overrides(f"study={s}", f"task={t}", f"seed={wc.seed}"),
+            cells=lambda wc, s=_study: cell_args(study_exec_cells(s)),
+        threads: 1
+        resources:
+            mem_mb=3000,
+            runtime=lambda wc, s=_study: 10 + 2 * len(study_exec_cells(s)),
+        shell:
+            "python -m lfd batch execute {params.common} {params.cells} > {log} 2>&1"
 
 
 rule aggregate_deformable:

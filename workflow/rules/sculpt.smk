@@ -76,69 +76,83 @@ wildcard_constraints:
     study="|".join(GEN_STUDIES) or "no-such-study",
 
 
+# One job per seed (and medium) fits every variant, one per (study, seed) executes them, each
+# in one process (python -m lfd batch ...): a fit or an execution is seconds of work, its
+# start-up 2-3 s. The per-variant command of a cell is the batch's overrides plus the --cell's.
+GEN_CODE = code_files("sim/sculpt.py", "sim/sculpt_params.py", "experiments/sculpt_generalize.py", "stages/sculpt.py", "stages/sculpt_generalize.py")
+FIT_CODE = code_files("policies/*.py", "experiments/sculpt*.py", "stages/sculpt_generalize.py")
+
+
 rule fit_policy:
     input:
         aligned=rules.align_sculpt.output.aligned,
-        conf=fit_policy_conf,
-        code=code_files("policies/*.py", "experiments/sculpt*.py", "stages/sculpt_generalize.py"),
+        conf=union_of(conf_files(variant_cfg(v), "method") for v in GEN_VARIANTS),
+        code=FIT_CODE,
     output:
-        policy=f"{POLICY_DIR}/policy.pkl",
-        chosen=f"{POLICY_DIR}/chosen.json",
-        cv=f"{POLICY_DIR}/cv.csv",
+        policy=[f"{POLICY_DIR.format(variant=v, seed='{seed}')}/policy.pkl" for v in GEN_VARIANTS],
+        chosen=[f"{POLICY_DIR.format(variant=v, seed='{seed}')}/chosen.json" for v in GEN_VARIANTS],
+        cv=[f"{POLICY_DIR.format(variant=v, seed='{seed}')}/cv.csv" for v in GEN_VARIANTS],
     conda:
         "../envs/lfd.yaml"
     log:
-        f"{RESULTS}/logs/fit_policy/{{variant}},seed={{seed}}.log",
+        f"{RESULTS}/logs/fit_policy/seed={{seed}}.log",
     benchmark:
-        f"{RESULTS}/benchmarks/fit_policy/{{variant}},seed={{seed}}.tsv"
+        f"{RESULTS}/benchmarks/fit_policy/seed={{seed}}.tsv"
     params:
-        ov=fit_policy_overrides,
+        common=lambda wc: overrides("task=sculpt", f"seed={wc.seed}"),
+        cells=cell_args(variant_cells(GEN_VARIANTS)),
     threads: 1
     resources:
         mem_mb=3000,
         runtime=60,
     shell:
-        "python -m lfd fit-policy {params.ov} > {log} 2>&1"
+        "python -m lfd batch fit-policy {params.common} {params.cells} > {log} 2>&1"
 
 
-GEN_CODE = code_files("sim/sculpt.py", "sim/sculpt_params.py", "experiments/sculpt_generalize.py", "stages/sculpt.py", "stages/sculpt_generalize.py")
+# studies over media (study.media) have their own rules below
+MEDIA_STUDIES = [n for n in GEN_STUDIES if STUDIES[n].study.media]
+PLAIN_GEN_STUDIES = [n for n in GEN_STUDIES if n not in MEDIA_STUDIES]
 
 
-rule generalize_cell:
-    input:
-        policy=rules.fit_policy.output.policy,
-        demos=rules.synth_sculpt.output.demos,
-        aligned=rules.align_sculpt.output.aligned,
-        init=ancient(rules.tracking_init.output),  # experiment ids only: a new study must not rerun cells
-        conf=generalize_conf,
-        code=GEN_CODE,
-    output:
-        errors=f"{GEN_CELL}/errors.csv",
-        executions=f"{GEN_CELL}/executions.npz",
-        train_mse=f"{GEN_CELL}/train_mse.csv",
-        metrics=f"{GEN_CELL}/metrics.json",
-    conda:
-        "../envs/lfd.yaml"
-    log:
-        f"{RESULTS}/logs/{{study}}/{{variant}},seed={{seed}}.log",
-    benchmark:
-        f"{RESULTS}/benchmarks/{{study}}/{{variant}},seed={{seed}}.tsv"
-    params:
-        ov=generalize_overrides,
-    threads: 1
-    resources:
-        mem_mb=2000,
-        runtime=30,
-    shell:
-        "python -m lfd generalize {params.ov} > {log} 2>&1"
+for _study in PLAIN_GEN_STUDIES:
+    _vs = list(STUDIES[_study].study.variants)
+
+    rule:
+        name:
+            f"generalize_{_study}"
+        input:
+            policy=[f"{POLICY_DIR.format(variant=v, seed='{seed}')}/policy.pkl" for v in _vs],
+            demos=rules.synth_sculpt.output.demos,
+            aligned=rules.align_sculpt.output.aligned,
+            init=ancient(rules.tracking_init.output),  # experiment ids only: a new study must not rerun cells
+            conf=union_of(conf_files(variant_cfg(v, _study), "study", "method", "sim", "sim/medium") for v in _vs),
+            code=GEN_CODE,
+        output:
+            errors=[f"{GEN_CELL.format(study=_study, variant=v, seed='{seed}')}/errors.csv" for v in _vs],
+            executions=[f"{GEN_CELL.format(study=_study, variant=v, seed='{seed}')}/executions.npz" for v in _vs],
+            train_mse=[f"{GEN_CELL.format(study=_study, variant=v, seed='{seed}')}/train_mse.csv" for v in _vs],
+            metrics=[f"{GEN_CELL.format(study=_study, variant=v, seed='{seed}')}/metrics.json" for v in _vs],
+        conda:
+            "../envs/lfd.yaml"
+        log:
+            f"{RESULTS}/logs/{_study}/seed={{seed}}.log",
+        benchmark:
+            f"{RESULTS}/benchmarks/{_study}/seed={{seed}}.tsv"
+        params:
+            common=lambda wc, s=_study: overrides("task=sculpt", f"study={s}", f"seed={wc.seed}"),
+            cells=cell_args(variant_cells(_vs)),
+        threads: 1
+        resources:
+            mem_mb=2000,
+            runtime=30,
+        shell:
+            "python -m lfd batch generalize {params.common} {params.cells} > {log} 2>&1"
 
 
 # --- studies over media (study.media, e.g. sculpt_media): synth -> align -> fit-policy ->
 # generalize in each medium of conf/sim/medium/. The default medium's files are the rules'
 # above (shared with the other studies); another medium's lie under medium=<name>
 # (lfd.paths.medium_dir). The cells of a study over media are named medium=<name>,<variant>.
-MEDIA_STUDIES = [n for n in GEN_STUDIES if STUDIES[n].study.media]
-PLAIN_GEN_STUDIES = [n for n in GEN_STUDIES if n not in MEDIA_STUDIES]
 MEDIA = sorted({str(m) for n in MEDIA_STUDIES for m in STUDIES[n].study.media})
 MEDIUM_CFG = {m: hydra_compose(["task=sculpt", f"sim/medium={m}"]) for m in MEDIA}
 _MW = {"sim.medium.name": "{medium}"}
@@ -188,42 +202,65 @@ use rule align_sculpt as align_sculpt_medium with:
         ov=lambda wc: medium_overrides(wc, f"seed={wc.seed}"),
 
 
-use rule fit_policy as fit_policy_medium with:
+rule fit_policy_medium:
     input:
         aligned=rules.align_sculpt_medium.output.aligned,
-        conf=fit_policy_conf,
-        code=code_files("policies/*.py", "experiments/sculpt*.py", "stages/sculpt_generalize.py"),
+        conf=union_of(conf_files(variant_cfg(v), "method") for v in GEN_VARIANTS),
+        code=FIT_CODE,
     output:
-        policy=f"{M_POLICY_DIR}/policy.pkl",
-        chosen=f"{M_POLICY_DIR}/chosen.json",
-        cv=f"{M_POLICY_DIR}/cv.csv",
+        policy=[f"{M_POLICY_DIR.format(variant=v, seed='{seed}', medium='{medium}')}/policy.pkl" for v in GEN_VARIANTS],
+        chosen=[f"{M_POLICY_DIR.format(variant=v, seed='{seed}', medium='{medium}')}/chosen.json" for v in GEN_VARIANTS],
+        cv=[f"{M_POLICY_DIR.format(variant=v, seed='{seed}', medium='{medium}')}/cv.csv" for v in GEN_VARIANTS],
+    conda:
+        "../envs/lfd.yaml"
     log:
-        f"{RESULTS}/logs/fit_policy/medium={{medium}}/{{variant}},seed={{seed}}.log",
+        f"{RESULTS}/logs/fit_policy/medium={{medium}}/seed={{seed}}.log",
     benchmark:
-        f"{RESULTS}/benchmarks/fit_policy/medium={{medium}}/{{variant}},seed={{seed}}.tsv"
+        f"{RESULTS}/benchmarks/fit_policy/medium={{medium}}/seed={{seed}}.tsv"
     params:
-        ov=lambda wc: medium_overrides(wc, *variant_overrides(wc.variant), f"seed={wc.seed}"),
+        common=lambda wc: medium_overrides(wc, f"seed={wc.seed}"),
+        cells=cell_args(variant_cells(GEN_VARIANTS)),
+    threads: 1
+    resources:
+        mem_mb=3000,
+        runtime=60,
+    shell:
+        "python -m lfd batch fit-policy {params.common} {params.cells} > {log} 2>&1"
 
 
-use rule generalize_cell as generalize_cell_medium with:
-    input:
-        policy=lambda wc: f"{POLICY_OF[wc.medium].format(variant=wc.variant, seed=wc.seed)}/policy.pkl",
-        demos=lambda wc: [f"{DEMOS_OF[wc.medium].format(seed=wc.seed)}/demo_{k + 1}.npz" for k in range(N_SCULPT_DEMOS)],
-        aligned=lambda wc: ALIGNED_OF[wc.medium].format(seed=wc.seed),
-        init=ancient(rules.tracking_init.output),  # experiment ids only: a new study must not rerun cells
-        conf=medium_cell_conf,
-        code=GEN_CODE,
-    output:
-        errors=f"{M_GEN_CELL}/errors.csv",
-        executions=f"{M_GEN_CELL}/executions.npz",
-        train_mse=f"{M_GEN_CELL}/train_mse.csv",
-        metrics=f"{M_GEN_CELL}/metrics.json",
-    log:
-        f"{RESULTS}/logs/{{study}}/medium={{medium}},{{variant}},seed={{seed}}.log",
-    benchmark:
-        f"{RESULTS}/benchmarks/{{study}}/medium={{medium}},{{variant}},seed={{seed}}.tsv"
-    params:
-        ov=lambda wc: medium_overrides(wc, f"study={wc.study}", *variant_overrides(wc.variant), f"seed={wc.seed}"),
+for _study in MEDIA_STUDIES:
+    _vs = list(STUDIES[_study].study.variants)
+
+    rule:
+        name:
+            f"generalize_{_study}"
+        input:
+            policy=lambda wc, vs=_vs: [f"{POLICY_OF[wc.medium].format(variant=v, seed=wc.seed)}/policy.pkl" for v in vs],
+            demos=lambda wc: [f"{DEMOS_OF[wc.medium].format(seed=wc.seed)}/demo_{k + 1}.npz" for k in range(N_SCULPT_DEMOS)],
+            aligned=lambda wc: ALIGNED_OF[wc.medium].format(seed=wc.seed),
+            init=ancient(rules.tracking_init.output),  # experiment ids only: a new study must not rerun cells
+            conf=lambda wc, s=_study, vs=_vs: union_of(medium_cell_conf(SimpleNamespace(study=s, medium=wc.medium, variant=v)) for v in vs),
+            code=GEN_CODE,
+        output:
+            errors=[f"{M_GEN_CELL.format(study=_study, variant=v, seed='{seed}', medium='{medium}')}/errors.csv" for v in _vs],
+            executions=[f"{M_GEN_CELL.format(study=_study, variant=v, seed='{seed}', medium='{medium}')}/executions.npz" for v in _vs],
+            train_mse=[f"{M_GEN_CELL.format(study=_study, variant=v, seed='{seed}', medium='{medium}')}/train_mse.csv" for v in _vs],
+            metrics=[f"{M_GEN_CELL.format(study=_study, variant=v, seed='{seed}', medium='{medium}')}/metrics.json" for v in _vs],
+        conda:
+            "../envs/lfd.yaml"
+        log:
+            f"{RESULTS}/logs/{_study}/medium={{medium}},seed={{seed}}.log",
+        benchmark:
+            f"{RESULTS}/benchmarks/{_study}/medium={{medium}},seed={{seed}}.tsv"
+        params:
+            common=lambda wc, s=_study: medium_overrides(wc, f"study={s}", f"seed={wc.seed}"),
+            cells=cell_args(variant_cells(_vs)),
+        threads: 1
+        resources:
+            mem_mb=2000,
+            runtime=30,
+        shell:
+            "python -m lfd batch generalize {params.common} {params.cells} > {log} 2>&1"
 
 
 # the aggregate of a generalisation study: its inputs are named by the same path functions the

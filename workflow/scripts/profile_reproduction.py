@@ -29,6 +29,14 @@ runs of
   e.g. ``lfd.stages.deformable, lfd.sim.deformable, lfd.experiments.deformable, mlflow`` for
   ``execute``.
 
+A batch job (``python -m lfd batch <stage> --cell ...``: the workflow runs the cells of one study
+and seed, the warps of one task and seed, the fits of one seed in one process) pays the start-up
+once and one config composition per further cell (measured here too: one more ``compose`` in a
+running process). Its number of cells and its CPU time come from the summary line the batch logs
+(``results/logs/<same path>.log``: the process's own ``getrusage``), which replaces Snakemake's
+sampled ``cpu_time`` (that sampling misses the end of a job: 12.0 s recorded for a rope cell that
+used 17.2 s).
+
 Wall and CPU time of each child come from ``time.perf_counter`` and
 ``resource.getrusage(RUSAGE_CHILDREN)`` (user + system). Overhead share = n_jobs x per-job
 overhead CPU / CPU time of the jobs (and the same in wall time). Not counted as overhead: MLflow
@@ -44,7 +52,7 @@ The true chain goes through one seed and scene; taking each stage's longest job 
 slightly. Jobs' wall times include any wait for a core on a loaded machine.
 
     python workflow/scripts/profile_reproduction.py [--results results] [--out FILE] [--cores 2]
-        [--repeats 3] [--no-measure --overhead-s 2.5]
+        [--repeats 3] [--no-measure --overhead-s 2.5 [--compose-s 0.5]]
 """
 
 from __future__ import annotations
@@ -106,6 +114,7 @@ class Job:
     cpu_s: float  # nan when Snakemake wrote NA
     max_rss_mb: float
     mtime: float
+    n_cells: int = 1  # cells a batch job ran in its one process (python -m lfd batch), from its log
 
     @property
     def key(self) -> tuple[str, str]:
@@ -185,8 +194,27 @@ def read_tsv(path: Path) -> dict[str, float]:
     return out
 
 
+_BATCH = re.compile(r"batch \S+: (\d+) cells, \d+ done, ([\d.]+) s wall, ([\d.]+) s CPU")
+
+
+def batch_summary(log: Path) -> tuple[int, float] | None:
+    """``(cells, CPU s)`` of a batch job from the last summary line ``python -m lfd batch`` logs, or None.
+
+    The process's own CPU time (``getrusage(RUSAGE_SELF)``, start-up included) replaces Snakemake's
+    ``cpu_time``, which samples the process tree and misses what runs after the last sample
+    (measured: 12.0 s recorded for a rope cell that used 17.2 s of CPU)."""
+    if not log.is_file():
+        return None
+    found = _BATCH.findall(log.read_text(errors="replace"))
+    if not found:
+        return None
+    n, _wall, cpu = found[-1]
+    return int(n), float(cpu)
+
+
 def collect(results: Path, tasks: dict[str, str] | None = None) -> list[Job]:
-    """Every job of ``results/benchmarks/**/*.tsv``."""
+    """Every job of ``results/benchmarks/**/*.tsv`` (a batch job's cells and CPU from its log,
+    ``results/logs/<same path>.log``)."""
     bdir = Path(results) / "benchmarks"
     files = sorted(bdir.rglob("*.tsv")) if bdir.is_dir() else []
     if not files:
@@ -200,7 +228,11 @@ def collect(results: Path, tasks: dict[str, str] | None = None) -> list[Job]:
         rel = PurePosixPath(f.relative_to(bdir).as_posix())
         study, stage, family, task = classify(rel, tasks)
         t = read_tsv(f)
-        jobs.append(Job(str(rel), study, stage, family, task, t["s"], t["cpu_time"], t["max_rss"], f.stat().st_mtime))
+        n_cells, cpu = 1, t["cpu_time"]
+        b = batch_summary((Path(results) / "logs" / rel).with_suffix(".log"))
+        if b is not None:
+            n_cells, cpu = b
+        jobs.append(Job(str(rel), study, stage, family, task, t["s"], cpu, t["max_rss"], f.stat().st_mtime, n_cells))
     return jobs
 
 
@@ -217,6 +249,8 @@ class Overhead:
     import_wall_s: float = math.nan
     import_cpu_s: float = math.nan
     command: str = ""
+    compose_wall_s: float = 0.0  # each further cell of a batch job composes its own config
+    compose_cpu_s: float = 0.0
 
 
 def _timed(cmd: list[str], cwd: Path) -> tuple[float, float]:
@@ -251,6 +285,9 @@ def measure_overhead(jobs: list[Job], repeats: int = 3, python: str = sys.execut
     """Measure the per-job overhead of every (stage, family) that occurs in ``jobs``."""
     keys = sorted({j.key for j in jobs if j.key in IMPORTS}, key=lambda k: (STAGE_ORDER.index(k[0]), k[1]))
     base = _median_run([python, "-c", "import " + ", ".join(BASE_IMPORTS)], repeats, cwd)
+    comp = measure_compose(python, cwd) if any(j.n_cells > 1 for j in jobs) else (0.0, 0.0)
+    if comp != (0.0, 0.0):
+        log(f"  measured one more config composition in a batch: {comp[0]:.2f} s wall / {comp[1]:.2f} s CPU")
     out: dict[tuple[str, str], Overhead] = {}
     imports_cache: dict[tuple[str, ...], tuple[float, float]] = {}
     for key in keys:
@@ -262,10 +299,34 @@ def measure_overhead(jobs: list[Job], repeats: int = 3, python: str = sys.execut
             imports_cache[mods] = _median_run([python, "-c", "import " + ", ".join(mods)], repeats, cwd)
         imp = imports_cache[mods]
         iw, ic = max(0.0, imp[0] - base[0]), max(0.0, imp[1] - base[1])
-        out[key] = Overhead(cfg[0] + iw, cfg[1] + ic, cfg[0], cfg[1], iw, ic, " ".join(cmd[1:]))
+        out[key] = Overhead(cfg[0] + iw, cfg[1] + ic, cfg[0], cfg[1], iw, ic, " ".join(cmd[1:]), comp[0], comp[1])
         log(f"  measured {' '.join(cmd[2:])}: {cfg[0]:.2f} s wall / {cfg[1]:.2f} s CPU; "
             f"+ imports of {', '.join(IMPORTS[key])}: {iw:.2f} s / {ic:.2f} s")
     return out
+
+
+_COMPOSE = """
+import time, resource
+from hydra import compose, initialize_config_dir
+from lfd.config import CONF_DIR, register_configs
+register_configs()
+with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+    compose(config_name="config", overrides=["study=rope_tighten", "task=rope"])
+    t, c = time.perf_counter(), time.process_time()
+    for s in range(5):
+        compose(config_name="config", overrides=["study=rope_tighten", "task=rope", f"seed={s}", "method=kinematic"])
+    print((time.perf_counter() - t) / 5, (time.process_time() - c) / 5)
+"""
+
+
+def measure_compose(python: str = sys.executable, cwd: Path = REPO) -> tuple[float, float]:
+    """Wall and CPU s of one more config composition in a running process (what each further
+    cell of a ``python -m lfd batch`` job pays), the mean of 5 after a first one."""
+    p = subprocess.run([python, "-c", _COMPOSE], cwd=cwd, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise ProfileError(f"compose measurement failed:\n{p.stderr[-2000:]}")
+    w, c = p.stdout.split()[-2:]
+    return float(w), float(c)
 
 
 # ----------------------------------------------------------------------------- summarising
@@ -290,9 +351,13 @@ class Row:
 
 
 def _overhead_of(job: Job, overhead: dict[tuple[str, str], Overhead] | Overhead) -> Overhead:
-    if isinstance(overhead, Overhead):
-        return overhead
-    return overhead.get(job.key, Overhead(math.nan, math.nan))
+    """A job's fixed overhead: start-up, imports and one config; a batch job's further cells
+    (``n_cells`` > 1) each add one config composition."""
+    o = overhead if isinstance(overhead, Overhead) else overhead.get(job.key, Overhead(math.nan, math.nan))
+    extra = max(0, job.n_cells - 1)
+    if not extra:
+        return o
+    return Overhead(o.wall_s + extra * o.compose_wall_s, o.cpu_s + extra * o.compose_cpu_s, command=o.command)
 
 
 def summarize(jobs: list[Job], overhead, by: tuple[str, ...]) -> list[Row]:
@@ -450,6 +515,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeats", type=int, default=3, help="runs per overhead measurement; the median counts (default: 3)")
     ap.add_argument("--no-measure", action="store_true", help="do not measure the overhead; assume --overhead-s")
     ap.add_argument("--overhead-s", type=float, default=None, help="assumed per-job overhead, s (wall and CPU), with --no-measure")
+    ap.add_argument("--compose-s", type=float, default=0.5,
+                    help="assumed cost of each further cell of a batch job (one config composition), s, with --no-measure")
     args = ap.parse_args(argv)
     if args.cores < 1 or args.repeats < 1:
         ap.error("--cores and --repeats must be >= 1")
@@ -459,7 +526,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         jobs = collect(results)
         if args.no_measure:
-            overhead = Overhead(args.overhead_s, args.overhead_s)
+            overhead = Overhead(args.overhead_s, args.overhead_s, compose_wall_s=args.compose_s, compose_cpu_s=args.compose_s)
         else:
             print(f"measuring the per-job overhead ({args.repeats} runs each, {sys.executable}) ...", file=sys.stderr)
             overhead = measure_overhead(jobs, args.repeats, log=lambda m: print(m, file=sys.stderr))
