@@ -17,6 +17,13 @@ from typing import Callable
 
 log = logging.getLogger("lfd")
 
+# One BLAS / OpenMP thread per process unless the caller chose otherwise, set before numpy loads:
+# Snakemake gives every job its `threads` (1), and a stage run by hand must compute the numbers the
+# workflow computes. (Measured: the same rope cell run with 2 OpenBLAS threads ended with a loop of
+# 0.02968 m instead of 0.03011 m; the contact dynamics amplify the last-bit rounding differences.)
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
 STAGES: dict[str, str] = {
     "init-tracking": "create the MLflow store, one experiment and parent run per study",
     "synth": "synthesise demonstrations of task=<name> for seed=<n>",

@@ -182,3 +182,18 @@ def test_batch_usage_errors_say_what_to_change(argv, message, capsys):
     out = capsys.readouterr()
     assert message in out.out + out.err
     assert rc == (0 if argv == ["batch"] else 2)
+
+
+def test_stages_use_one_blas_thread_unless_told_otherwise():
+    """A stage run by hand computes what the workflow's job (Snakemake: `threads` = 1) computes."""
+    import os
+
+    code = ("import lfd.cli, numpy, threadpoolctl; "
+            "print(os.environ['OPENBLAS_NUM_THREADS'], max(i['num_threads'] for i in threadpoolctl.threadpool_info()))")
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", "import os; " + code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1", "1"]
+    out = subprocess.run([sys.executable, "-c", "import os; " + code], env={**env, "OPENBLAS_NUM_THREADS": "2"},
+                         capture_output=True, text=True)
+    assert out.stdout.split()[0] == "2"
