@@ -166,3 +166,20 @@ def test_a_batch_job_counts_its_cells_and_its_own_cpu(tmp_path):
     assert prof._overhead_of(jobs["rope_tighten/aggregate.tsv"], o).cpu_s == 2.5
     row = _rows(list(jobs.values()), ("study",), o)[("rope_tighten",)]
     assert row.cpu_s == pytest.approx(94.0) and row.overhead_cpu_s == pytest.approx(6.5 + 2.5)
+
+
+def test_the_summary_names_the_runs_elapsed_time(tmp_path):
+    """The README's run-time table: Snakemake's Elapsed time of the newest finished run, jobs, CPU, overhead."""
+    _tsv(tmp_path / "results/benchmarks/rope_tighten/seed=0.tsv", 100.0, 60.0)
+    logs = tmp_path / ".snakemake/log"
+    logs.mkdir(parents=True)
+    (logs / "2026-12-15T064736.snakemake.log").write_text("Building DAG of jobs...\n199 of 199 steps (100%) done\n"
+                                                          "Complete log: ...\nElapsed time: 0:52:07.3\n")
+    (logs / "2026-12-15T090000.snakemake.log").write_text("Building DAG of jobs...\n")  # a run that did not finish
+    log = prof.latest_run_log(tmp_path / "results")
+    assert log.name == "2026-12-15T064736.snakemake.log"
+    assert prof.snakemake_elapsed(log) == pytest.approx(52 * 60 + 7.3)
+    jobs = prof.collect(tmp_path / "results", TASKS)
+    text = prof.summary(jobs, prof.Overhead(2.0, 2.0), prof.critical_path(jobs, 2), prof.snakemake_elapsed(log), log)
+    assert "| Snakemake's `Elapsed time` | 0:52:07" in text
+    assert "| jobs | 1 |" in text and "3.3 % of the CPU time" in text

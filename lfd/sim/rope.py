@@ -17,9 +17,13 @@ capsules, one per ``segment_m`` = 2 cm, joined at their tips:
   shrinks with the square of the step, so the world takes ``substeps`` = 4
   solver sub-steps of 0.25 ms per 1 ms step, each with
   ``solver_iterations`` = 20: the same pull of 150 N then stretches the
-  rope by 1-2 % (``tests/test_rope_physics.py`` pulls with 150 N and
-  requires < 5 % and no open joint). A real nylon rope (EA ~ 10 kN) would
-  stretch 1.5 % at 150 N, so the residual stretch is of the physical order.
+  rope by about 4 % (4.6 / 4.3 / 4.0 % at 1.3 / 1.6 / 2.0 m, measured by
+  ``benchmarks/world_cost.py``; ``tests/test_rope_physics.py`` pulls with
+  150 N and requires < 5 % and no open joint). A real nylon rope (EA ~
+  10 kN) would stretch 1.5 % at 150 N, a pull 3.5x the grip limit; the
+  residual stretch is of the physical order. Every cheaper solver setting
+  breaks that bound (substeps 3: 7.6 %, 15 iterations: 5.6 %, substeps 2:
+  the chain tears; ``docs/world_cost.md``).
   The cost: the rope world is about 2x slower than with one step of 50
   iterations (``benchmarks/sim_worlds.py``).
 * **Bending and torsion.** The joints are free (no elastic bending or

@@ -507,10 +507,47 @@ def render(jobs: list[Job], overhead, cp: dict, results: Path, measured: bool) -
     return "\n".join(out) + "\n"
 
 
+_ELAPSED = re.compile(r"^Elapsed time: (?:(\d+) days?, )?(\d+):(\d\d):(\d\d(?:\.\d+)?)", re.M)
+
+
+def snakemake_elapsed(log: Path) -> float | None:
+    """Snakemake's ``Elapsed time`` of one run log (s), or None if the run did not finish."""
+    m = _ELAPSED.findall(Path(log).read_text(errors="replace"))
+    if not m:
+        return None
+    d, h, mi, sec = m[-1]
+    return int(d or 0) * 86400 + int(h) * 3600 + int(mi) * 60 + float(sec)
+
+
+def latest_run_log(results: Path) -> Path | None:
+    """The newest finished Snakemake log of the workflow that wrote ``results`` (``../.snakemake/log``)."""
+    logs = sorted((Path(results).resolve().parent / ".snakemake" / "log").glob("*.snakemake.log"),
+                  key=lambda p: p.stat().st_mtime, reverse=True)
+    return next((p for p in logs if snakemake_elapsed(p) is not None), None)
+
+
+def summary(jobs: list[Job], overhead, cp: dict, elapsed_s: float | None, log: Path | None) -> str:
+    """A short markdown summary for the README: the run's Elapsed time, CPU, overhead, per study."""
+    tot = _row(("total",), jobs, overhead)
+    out = ["| the run | |", "| --- | --- |"]
+    if elapsed_s is not None:
+        out.append(f"| Snakemake's `Elapsed time` | {_hms(elapsed_s)} ({log.name if log else 'log'}) |")
+    out += [f"| jobs | {tot.n} |",
+            f"| CPU time, summed over jobs | {_hms(tot.cpu_s)} |",
+            f"| fixed per-job overhead | {_pct(tot.share_cpu)} of the CPU time |",
+            f"| lower bound on {cp['cores']} cores (CPU / cores, longest chain) | {_hms(cp['bound_s'])} |", ""]
+    rows = [[*r.label, str(r.n), f"{r.cpu_s / 60:.1f}", _pct(r.share_cpu)] for r in summarize(jobs, overhead, ("study",))]
+    out.append(table(["study (shared: a task's demos, warps, policies)", "jobs", "CPU min", "overhead"], rows))
+    return "\n".join(out) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--results", default="results", help="results directory holding benchmarks/ (default: results)")
     ap.add_argument("--out", help="also write the profile (markdown) to this file")
+    ap.add_argument("--summary-out", help="also write a short summary (markdown; the README's run-time table) to this file")
+    ap.add_argument("--snakemake-log", help="Snakemake log of the run, for its Elapsed time (default: the newest "
+                    "finished one in ../.snakemake/log next to --results)")
     ap.add_argument("--cores", type=int, default=2, help="cores for the critical-path bound (default: 2)")
     ap.add_argument("--repeats", type=int, default=3, help="runs per overhead measurement; the median counts (default: 3)")
     ap.add_argument("--no-measure", action="store_true", help="do not measure the overhead; assume --overhead-s")
@@ -533,13 +570,19 @@ def main(argv: list[str] | None = None) -> int:
     except ProfileError as exc:
         print(f"profile_reproduction: error: {exc}", file=sys.stderr)
         return 1
-    text = render(jobs, overhead, critical_path(jobs, args.cores), results, measured=not args.no_measure)
+    cp = critical_path(jobs, args.cores)
+    text = render(jobs, overhead, cp, results, measured=not args.no_measure)
+    log = Path(args.snakemake_log) if args.snakemake_log else latest_run_log(results)
+    elapsed = snakemake_elapsed(log) if log is not None and log.is_file() else None
+    if elapsed is not None:
+        text += f"- Snakemake's Elapsed time of the run ({log}): {elapsed:.0f} s ({_hms(elapsed)})\n"
     print(text, end="")
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(args.out).with_name(Path(args.out).name + ".tmp")
-        tmp.write_text(text)
-        os.replace(tmp, args.out)
+    for dest, body in ((args.out, text), (args.summary_out, summary(jobs, overhead, cp, elapsed, log) if args.summary_out else None)):
+        if dest:
+            Path(dest).parent.mkdir(parents=True, exist_ok=True)
+            tmp = Path(dest).with_name(Path(dest).name + ".tmp")
+            tmp.write_text(body)
+            os.replace(tmp, dest)
     return 0
 
 
