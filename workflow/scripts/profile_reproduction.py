@@ -526,6 +526,12 @@ def latest_run_log(results: Path) -> Path | None:
     return next((p for p in logs if snakemake_elapsed(p) is not None), None)
 
 
+def _as_workflow(j: Job) -> Job:
+    from dataclasses import replace
+
+    return replace(j, task="workflow")
+
+
 def summary(jobs: list[Job], overhead, cp: dict, elapsed_s: float | None, log: Path | None) -> str:
     """A short markdown summary for the README: the run's Elapsed time, CPU, overhead, per study."""
     tot = _row(("total",), jobs, overhead)
@@ -536,8 +542,9 @@ def summary(jobs: list[Job], overhead, cp: dict, elapsed_s: float | None, log: P
             f"| CPU time, summed over jobs | {_hms(tot.cpu_s)} |",
             f"| fixed per-job overhead | {_pct(tot.share_cpu)} of the CPU time |",
             f"| lower bound on {cp['cores']} cores (CPU / cores, longest chain) | {_hms(cp['bound_s'])} |", ""]
-    rows = [[*r.label, str(r.n), f"{r.cpu_s / 60:.1f}", _pct(r.share_cpu)] for r in summarize(jobs, overhead, ("study",))]
-    out.append(table(["study (shared: a task's demos, warps, policies)", "jobs", "CPU min", "overhead"], rows))
+    rows = [[str(r.label[0] or "workflow"), str(r.n), f"{r.cpu_s / 60:.1f}", _pct(r.share_cpu)]
+            for r in summarize([j if j.task else _as_workflow(j) for j in jobs], overhead, ("task",))]
+    out.append(table(["task (its demos, warps, policies and every study of it)", "jobs", "CPU min", "overhead"], rows))
     return "\n".join(out) + "\n"
 
 
