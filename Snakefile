@@ -31,3 +31,14 @@ rule all:
     input:
         study_targets(),
         rules.report_md.output,
+
+
+# The scheduler's own CPU (its process, not the jobs'), a line of the run log that
+# workflow/scripts/profile_reproduction.py reports next to the Elapsed time.
+onsuccess:
+    import resource
+
+    from snakemake.logging import logger
+
+    _ru = resource.getrusage(resource.RUSAGE_SELF)
+    logger.info(f"lfd: Snakemake's own process used {_ru.ru_utime + _ru.ru_stime:.1f} s of CPU")

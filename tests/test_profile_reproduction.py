@@ -174,12 +174,16 @@ def test_the_summary_names_the_runs_elapsed_time(tmp_path):
     logs = tmp_path / ".snakemake/log"
     logs.mkdir(parents=True)
     (logs / "2026-12-15T064736.snakemake.log").write_text("Building DAG of jobs...\n199 of 199 steps (100%) done\n"
+                                                          "lfd: Snakemake's own process used 95.4 s of CPU\n"
                                                           "Complete log: ...\nElapsed time: 0:52:07.3\n")
     (logs / "2026-12-15T090000.snakemake.log").write_text("Building DAG of jobs...\n")  # a run that did not finish
     log = prof.latest_run_log(tmp_path / "results")
     assert log.name == "2026-12-15T064736.snakemake.log"
     assert prof.snakemake_elapsed(log) == pytest.approx(52 * 60 + 7.3)
     jobs = prof.collect(tmp_path / "results", TASKS)
-    text = prof.summary(jobs, prof.Overhead(2.0, 2.0), prof.critical_path(jobs, 2), prof.snakemake_elapsed(log), log)
+    assert prof.snakemake_own_cpu(log) == pytest.approx(95.4)
+    text = prof.summary(jobs, prof.Overhead(2.0, 2.0), prof.critical_path(jobs, 2), prof.snakemake_elapsed(log), log,
+                        prof.snakemake_own_cpu(log))
     assert "| Snakemake's `Elapsed time` | 0:52:07" in text
+    assert "| CPU time of Snakemake's own process (the scheduler) | 0:01:35 |" in text
     assert "| jobs | 1 |" in text and "3.3 % of the CPU time" in text

@@ -519,6 +519,15 @@ def snakemake_elapsed(log: Path) -> float | None:
     return int(d or 0) * 86400 + int(h) * 3600 + int(mi) * 60 + float(sec)
 
 
+_OWN_CPU = re.compile(r"lfd: Snakemake's own process used ([0-9.]+) s of CPU")
+
+
+def snakemake_own_cpu(log: Path) -> float | None:
+    """CPU s of Snakemake's own process (the scheduler, not its jobs), logged by the Snakefile's onsuccess."""
+    m = _OWN_CPU.findall(Path(log).read_text(errors="replace"))
+    return float(m[-1]) if m else None
+
+
 def latest_run_log(results: Path) -> Path | None:
     """The newest finished Snakemake log of the workflow that wrote ``results`` (``../.snakemake/log``)."""
     logs = sorted((Path(results).resolve().parent / ".snakemake" / "log").glob("*.snakemake.log"),
@@ -532,7 +541,8 @@ def _as_workflow(j: Job) -> Job:
     return replace(j, task="workflow")
 
 
-def summary(jobs: list[Job], overhead, cp: dict, elapsed_s: float | None, log: Path | None) -> str:
+def summary(jobs: list[Job], overhead, cp: dict, elapsed_s: float | None, log: Path | None,
+            scheduler_cpu_s: float | None = None) -> str:
     """A short markdown summary for the README: the run's Elapsed time, CPU, overhead, per study."""
     tot = _row(("total",), jobs, overhead)
     out = ["| the run | |", "| --- | --- |"]
@@ -541,7 +551,10 @@ def summary(jobs: list[Job], overhead, cp: dict, elapsed_s: float | None, log: P
     out += [f"| jobs | {tot.n} |",
             f"| CPU time, summed over jobs | {_hms(tot.cpu_s)} |",
             f"| fixed per-job overhead | {_pct(tot.share_cpu)} of the CPU time |",
-            f"| lower bound on {cp['cores']} cores (CPU / cores, longest chain) | {_hms(cp['bound_s'])} |", ""]
+            f"| lower bound on {cp['cores']} cores (CPU / cores, longest chain) | {_hms(cp['bound_s'])} |"]
+    if scheduler_cpu_s is not None:
+        out.append(f"| CPU time of Snakemake's own process (the scheduler) | {_hms(scheduler_cpu_s)} |")
+    out.append("")
     rows = [[str(r.label[0] or "workflow"), str(r.n), f"{r.cpu_s / 60:.1f}", _pct(r.share_cpu)]
             for r in summarize([j if j.task else _as_workflow(j) for j in jobs], overhead, ("task",))]
     out.append(table(["task (its demos, warps, policies and every study of it)", "jobs", "CPU min", "overhead"], rows))
@@ -581,10 +594,13 @@ def main(argv: list[str] | None = None) -> int:
     text = render(jobs, overhead, cp, results, measured=not args.no_measure)
     log = Path(args.snakemake_log) if args.snakemake_log else latest_run_log(results)
     elapsed = snakemake_elapsed(log) if log is not None and log.is_file() else None
+    own = snakemake_own_cpu(log) if log is not None and log.is_file() else None
     if elapsed is not None:
         text += f"- Snakemake's Elapsed time of the run ({log}): {elapsed:.0f} s ({_hms(elapsed)})\n"
+    if own is not None:
+        text += f"- CPU time of Snakemake's own process (the scheduler, beside the jobs): {own:.0f} s ({_hms(own)})\n"
     print(text, end="")
-    for dest, body in ((args.out, text), (args.summary_out, summary(jobs, overhead, cp, elapsed, log) if args.summary_out else None)):
+    for dest, body in ((args.out, text), (args.summary_out, summary(jobs, overhead, cp, elapsed, log, own) if args.summary_out else None)):
         if dest:
             Path(dest).parent.mkdir(parents=True, exist_ok=True)
             tmp = Path(dest).with_name(Path(dest).name + ".tmp")
