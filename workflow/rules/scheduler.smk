@@ -6,7 +6,8 @@
 # *and* for each finished job. So every finished job starts one more timer chain that re-arms itself
 # every second for as long as jobs wait for a core: after k finished jobs the scheduler re-selects
 # k times per second, each pass stat-ing the inputs of every ready job. In a full reproduction (199
-# jobs, 100 min) its main process used 38 min of CPU, taken from the jobs on 2 cores; a toy workflow
+# jobs, 100 min) its main process used 38 min of CPU, taken from the jobs on 2 cores (with this fix:
+# 1:51 of CPU, and the run took 1:16 instead of 1:40); a toy workflow
 # of 150 `sleep 1.5` jobs on 2 cores shows 152 threads and 9.7 s of scheduler CPU (3.1 s with this fix,
 # 6 threads). One pending timer is enough: every pass re-evaluates everything, and a pass that still
 # needs a later look arms the next timer. The timer is a daemon thread, so it cannot keep the process
