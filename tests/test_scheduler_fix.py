@@ -52,7 +52,7 @@ def test_it_patches_the_installed_snakemake():
         JobScheduler._schedule_reevalutation = original
 
 
-@pytest.mark.parametrize("with_fix, max_threads", [(True, 12), (False, None)])
+@pytest.mark.parametrize("with_fix, max_threads", [(True, 12), pytest.param(False, None, marks=pytest.mark.slow)])
 def test_a_real_snakemake_run_keeps_few_threads(tmp_path, with_fix, max_threads):
     """40 short jobs on 2 cores: with the fix the scheduler stays at a handful of threads.
 
