@@ -27,6 +27,14 @@ class _FakeScheduler:
         self._open_jobs = threading.Semaphore(0)
 
 
+def test_loading_outside_a_snakefile_patches_nothing():
+    from snakemake.scheduling.job_scheduler import JobScheduler
+
+    before = JobScheduler._schedule_reevalutation
+    _load()
+    assert JobScheduler._schedule_reevalutation is before
+
+
 def test_many_requests_arm_one_timer_that_wakes_the_loop_once():
     fix = _load()
     s = _FakeScheduler()

@@ -54,4 +54,5 @@ def install_scheduler_fix():
     return True
 
 
-install_scheduler_fix()
+if "workflow" in globals():  # included by a Snakefile; a plain import (the tests) patches nothing
+    install_scheduler_fix()
