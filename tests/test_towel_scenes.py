@@ -105,9 +105,11 @@ def test_teacher_grasps_the_same_corners_in_every_demo():
     assert dev.max() < GRASP_AGREE_M, dev
 
 
-def _teacher_reach_error(stage: str, k: int) -> float:
+def _teacher_reach_error(stage: str, k: int) -> tuple[float, float]:
     """Largest distance (m) between the towel teacher's plan for demo ``k`` of master seed 0 and the
-    fingertips the joint-space IK reaches on the parked Pandas (fingers down, the studies' execution)."""
+    fingertips the joint-space IK reaches on the parked Pandas (fingers down, the studies' execution):
+    per-step IK (``smooth_s=0``: is every target inside the workspace?) and the executed, smoothed
+    trajectory (its lag behind the fast reach)."""
     import math
 
     import pybullet as p
@@ -122,8 +124,9 @@ def _teacher_reach_error(stage: str, k: int) -> float:
         q0, _ = arms.joint_state()
         down = np.asarray(p.getQuaternionFromEuler([math.pi, 0, 0]))
         quat = np.broadcast_to(down, plan.pos_m.shape[:2] + (4,))
-        _, info = joint_trajectory(arms, plan.pos_m, quat, plan.t_s, q0, return_info=True, tol_m=10.0)
-    return info["max_fk_error_m"]
+        errs = [joint_trajectory(arms, plan.pos_m, quat, plan.t_s, q0, return_info=True, tol_m=10.0,
+                                 **kw)[1]["max_fk_error_m"] for kw in ({"smooth_s": 0.0}, {})]
+    return errs[0], errs[1]
 
 
 _REACH_CASES = [pytest.param(stage, k, marks=() if k == 0 else pytest.mark.slow)
@@ -133,9 +136,13 @@ _REACH_CASES = [pytest.param(stage, k, marks=() if k == 0 else pytest.mark.slow)
 @pytest.mark.parametrize("stage,k", _REACH_CASES)
 def test_teacher_plans_lie_inside_the_parked_arms_workspace(stage, k):
     """Issue 16: the arms park where the demonstrated task lies inside their fingers-down workspace
-    (the former placement missed seed 0's fold demo 1 by 13.7 cm), so a demo is reachable to within
-    the IK smoothing's ~7 mm floor on the fast reach, well inside the 2 cm at which a plan is refused."""
-    assert _teacher_reach_error(stage, k) < 0.01
+    (the former placement missed seed 0's fold demo 1 by 13.7 cm). Every target is reached by per-step
+    IK to 1 mm (measured: 10 um), and the executed, smoothed trajectory stays inside the 2 cm
+    (``joint_trajectory``'s ``tol_m``) beyond which its lag is logged: its ~15 ms band lags the fast
+    reach by up to ~1 cm (measured 10.1 mm on straighten demo 2)."""
+    ik_err, smoothed_err = _teacher_reach_error(stage, k)
+    assert ik_err < 1e-3
+    assert smoothed_err < 0.02
 
 
 def test_the_robot_parks_for_a_plan_beyond_its_reach():
