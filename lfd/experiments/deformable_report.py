@@ -362,28 +362,47 @@ def _initial_lines(df: pd.DataFrame, metrics, variants: list[str], label: Callab
     return lines
 
 
-def _teacher_lines(study, files: "StudyFiles", metrics) -> list[str]:
-    """The headline metrics the scripted teachers reached in their own demos (demo size, all seeds).
+#: force readings shown beside a study's headline metrics in the demos' table: (key, title, unit)
+_DEMO_FORCES = (("tension_N", "rope tension", "N"), ("mean_normal_force_N", "eraser's normal force", "N"))
 
-    Read from each demo's ``metrics_after`` (the world's metrics at the end of the demo), so a
-    table can be read against what the demonstrations themselves achieved.
+
+def _teacher_lines(study, files: "StudyFiles", metrics) -> list[str]:
+    """The headline metrics of the demonstrations (demo size, all seeds), for both passes of each.
+
+    A demo is recorded as paper 001's Sec. VII records a kinesthetic one: the teacher's pass, then
+    a stiff joint replay in the rebuilt scene whose poses and forces are the demo. The table gives
+    the world's metrics at the end of each: ``teacher_metrics_after`` (what the teacher reached) and
+    ``metrics_after_replay`` (what the recorded demo did; ``metrics_after`` for a demo without a
+    replay), so a table can be read against what the demonstrations themselves achieved, and the
+    force the replay reproduced (rope tension, the eraser's normal force) against the teacher's.
     """
     rows = []
-    for stage, key, title, scale, unit, _lower in metrics:
-        vals = []
+    extra = [(st, key, title, 1.0, unit, True) for key, title, unit in _DEMO_FORCES for st in dict.fromkeys(m[0] for m in metrics)]
+    for stage, key, title, scale, unit, _lower in list(metrics) + extra:
+        vals = {"teacher": [], "replay": []}
         for s in study.seeds:
             for f in sorted((files.demos(s) / stage).glob("demo_*.npz")):
                 _, meta = load_arrays(f)
-                v = ((meta or {}).get("metrics_after") or {}).get(key)
-                if v is not None and np.isfinite(float(v)):
-                    vals.append(float(v))
-        if vals:
-            sd = np.std(vals, ddof=1) if len(vals) > 1 else 0.0
-            rows.append({"metric": f"{title} [{unit}]", "teachers' demos": f"{np.mean(vals) * scale:.3g} ± {sd * scale:.2g}",
-                         "range": f"{min(vals) * scale:.3g} – {max(vals) * scale:.3g}", "n demos": len(vals)})
+                meta = meta or {}
+                replay = meta.get("metrics_after_replay") or meta.get("metrics_after") or {}
+                for which, src in (("teacher", meta.get("teacher_metrics_after") or {}), ("replay", replay)):
+                    v = src.get(key)
+                    if v is not None and np.isfinite(float(v)):
+                        vals[which].append(float(v))
+        if not vals["replay"]:
+            continue
+        row = {"metric": f"{title} [{unit}]"}
+        for which, col in (("teacher", "teacher's pass"), ("replay", "stiff replay (the demo)")):
+            v = vals[which]
+            row[col] = f"{np.mean(v) * scale:.3g} ± {(np.std(v, ddof=1) if len(v) > 1 else 0.0) * scale:.2g}" if v else "-"
+        v = vals["replay"]
+        row["range (demo)"] = f"{min(v) * scale:.3g} – {max(v) * scale:.3g}"
+        row["n demos"] = len(v)
+        rows.append(row)
     if not rows:
         return []
-    return ["", "## The teachers' own demos (demo size, mean ± sd)", "", pd.DataFrame(rows).to_markdown(index=False)]
+    return ["", "## The teachers' own demos (demo size, mean ± sd): the teacher's pass and its stiff replay", "",
+            pd.DataFrame(rows).to_markdown(index=False)]
 
 
 def _pm(vals) -> str:
