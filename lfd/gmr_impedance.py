@@ -66,8 +66,9 @@ it); a held-out squared error alone would ignore the spread and, on demonstratio
 changes along a straight path, pick one component and a constant stiffness. The held-out mean
 squared distance of its positions from the GMR mean path, m^2, scores the path: with four
 training demonstrations the likelihood favours a few wide components (on the rope it takes
-``K = 2``, whose mean path cuts 12 cm inside the reach-grasp-pull corners and misses a rope
-end), which a path error does not. For each score the fewest components within one standard
+a few components, whose mean path cuts inside the reach-grasp-pull corners; see
+``tests/test_gmr_impedance.py::test_leave_one_demo_out_follows_a_cornered_path_the_likelihood_alone_would_cut``),
+which a path error does not. For each score the fewest components within one standard
 error of its best are taken (the one-standard-error rule, Hastie, Tibshirani & Friedman, The
 Elements of Statistical Learning, 2nd ed., Sec. 7.10), and ``K`` is the larger of the two: the
 fewest components that predict both a new demonstration's path and its spread. ``"bic"`` takes the smallest BIC of the

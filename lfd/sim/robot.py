@@ -198,6 +198,7 @@ class _Grasp:
     kind: str = "p2p"  # "p2p": force-limited constraint; "anchor": soft-body anchors (force checked)
     pivot: tuple = (0.0, 0.0, 0.0)  # where the fingers hold the point, in the hand's frame (m)
     seated: bool = True  # the fingers have centred it (pivot at the fingertip centre)
+    limit_N: float | None = None  # the constraint's force limit (N); None: the robot's grip limit
 
 
 def _hand_point(quat, pivot) -> np.ndarray:
@@ -217,7 +218,8 @@ def _attach(robot, arm: int, body: int, link: int, local_pos, max_force_N) -> _G
                            off.tolist(), physicsClientId=robot.cid)
     limit = robot.grip_limit if max_force_N is None else float(max_force_N)
     p.changeConstraint(c, maxForce=limit, physicsClientId=robot.cid)
-    return _Grasp(c, body, link, tuple(local_pos), pivot=tuple(off), seated=bool(np.linalg.norm(off) == 0.0))
+    return _Grasp(c, body, link, tuple(local_pos), pivot=tuple(off), seated=bool(np.linalg.norm(off) == 0.0),
+                  limit_N=limit)
 
 
 def _seat_grasps(robot) -> None:
@@ -230,7 +232,8 @@ def _seat_grasps(robot) -> None:
         off = np.asarray(g.pivot, float)
         n = float(np.linalg.norm(off))
         off = np.zeros(3) if n <= step else off * (1.0 - step / n)
-        p.changeConstraint(g.cid, jointChildPivot=off.tolist(), maxForce=robot.grip_limit, physicsClientId=robot.cid)
+        limit = robot.grip_limit if g.limit_N is None else g.limit_N
+        p.changeConstraint(g.cid, jointChildPivot=off.tolist(), maxForce=limit, physicsClientId=robot.cid)
         g.pivot = tuple(off)
         g.seated = not off.any()
 
