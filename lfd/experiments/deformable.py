@@ -98,7 +98,9 @@ PRIMARY_METRICS: dict[str, list[tuple[str, str, str, float, str, bool]]] = {
              ("wrap", "slack_m", "slack", 100.0, "cm", True),
              ("wrap", "contact_fraction", "contact with the pipe", 1.0, "-", False),
              ("wrap", "tension_N", "rope tension", 1.0, "N", None)],
-    "towel": [("straighten", "coverage", "coverage after stage 1", 1.0, "-", False),
+    "towel": [("straighten", "straightened", "straightened at the end of the stretch (held-corner span / W)",
+               1.0, "-", None),
+              ("straighten", "coverage", "coverage after stage 1", 1.0, "-", False),
               ("fold", "fold_error_m", "fold error after stage 2", 100.0, "cm", True)],
     "whiteboard": [("erase", "erased_fraction", "erased fraction", 1.0, "-", False)],
 }
