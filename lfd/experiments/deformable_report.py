@@ -377,7 +377,9 @@ def _teacher_lines(study, files: "StudyFiles", metrics) -> list[str]:
     force the replay reproduced (rope tension, the eraser's normal force) against the teacher's.
     """
     rows = []
-    extra = [(st, key, title, 1.0, unit, True) for key, title, unit in _DEMO_FORCES for st in dict.fromkeys(m[0] for m in metrics)]
+    have = {(m[0], m[1]) for m in metrics}  # a force already among the headline metrics is listed once
+    extra = [(st, key, title, 1.0, unit, True) for key, title, unit in _DEMO_FORCES
+             for st in dict.fromkeys(m[0] for m in metrics) if (st, key) not in have]
     for stage, key, title, scale, unit, _lower in list(metrics) + extra:
         vals = {"teacher": [], "replay": []}
         for s in study.seeds:
