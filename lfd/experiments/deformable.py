@@ -102,7 +102,8 @@ PRIMARY_METRICS: dict[str, list[tuple[str, str, str, float, str, bool]]] = {
                1.0, "-", None),
               ("straighten", "coverage", "coverage after stage 1", 1.0, "-", False),
               ("fold", "fold_error_m", "fold error after stage 2", 100.0, "cm", True)],
-    "whiteboard": [("erase", "erased_fraction", "erased fraction", 1.0, "-", False)],
+    "whiteboard": [("erase", "erased_fraction", "erased fraction", 1.0, "-", False),
+                   ("erase", "mean_normal_force_N", "eraser's normal force (mean while wiping)", 1.0, "N", None)],
 }
 
 
