@@ -72,16 +72,17 @@ THRESHOLD_N = 1.0
 PULL_STAGE = {"rope": 1, "pipe": 1, "towel": 1}
 
 
-def _sign_text(khat) -> str:
-    """The sign of the data gains K̂ (N/m) of one row's seeds and arms, in words."""
+def _sign_text(khat, prior: bool = True) -> str:
+    """The sign of the data gains K̂ (N/m) of one row's seeds and arms, in words (``prior``: the
+    method's gain is w K̂ + (1 - w) K0p, as ours'; GMR's is not)."""
     k = np.asarray(khat, float)
     if (k > 0).all():
         return "> 0 on every seed and arm: the demos further out pull less; the data add stiffness"
     if (k < 0).all():
         return ("< 0 on every seed and arm: further out, more force; the data lower the gain "
                 "(to 0 as in Fig. 5 where w K̂ outweighs the prior)")
-    return (f"mixed ({int((k > 0).sum())} of {k.size} seed-arms > 0): the data neither add nor remove stiffness "
-            "on the whole; the prior's share (1 - w) K0p remains")
+    mixed = f"mixed ({int((k > 0).sum())} of {k.size} seed-arms > 0): the data neither add nor remove stiffness on the whole"
+    return mixed + ("; the prior's share (1 - w) K0p remains" if prior else "")
 
 
 #: Paper 001, Fig. 5 caption.
@@ -814,7 +815,7 @@ def gains_table(study, files, stage: str | None = None) -> str | None:
                          "Kp / K0p": f"{np.nanmean(frac):.2f}",
                          "data weight w": f"{np.nanmean(wts):.2f}" if np.isfinite(wts).any() else "-",
                          "data gain K̂ [N/m]": f"{kh:+.0f} ({min(khat):+.0f} to {max(khat):+.0f})",
-                         "sign of K̂": _sign_text(khat)})
+                         "sign of K̂": _sign_text(khat, prior=name != "gmr")})
     if not rows:
         return None
     import pandas as pd
