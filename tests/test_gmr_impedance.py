@@ -316,9 +316,13 @@ def test_gmr_settings_compose_from_conf():
         LearnerSettings(gmr_max_components=0)
 
 
-def test_gmr_composes_in_a_study_with_cfg_job():
-    out = subprocess.run([sys.executable, "-m", "lfd", "execute", "study=rope_tighten", "task=rope", "method=gmr",
-                          "scene='length_m=1.6'", "seed=0", "--cfg", "job", "--resolve"],
+@pytest.mark.parametrize("study,task,scene", [
+    ("rope_tighten", "rope", "length_m=1.6"), ("rope_pipe", "pipe", "length_m=1.6"),
+    ("towel_flatten", "towel", "width_m=0.68,height_m=0.42"), ("whiteboard_erase", "whiteboard", "default"),
+    ("rope_gain_prior", "rope", "length_m=1.6"), ("whiteboard_gain_prior", "whiteboard", "default")])
+def test_gmr_composes_in_a_study_with_cfg_job(study, task, scene):
+    out = subprocess.run([sys.executable, "-m", "lfd", "execute", f"study={study}", f"task={task}", "method=gmr",
+                          f"scene='{scene}'", "seed=0", "--cfg", "job", "--resolve"],
                          cwd=REPO, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     from omegaconf import OmegaConf
