@@ -165,3 +165,13 @@ def test_gains_table_reads_the_cells_plan_and_the_warped_demos(tmp_path):
     assert k < kp < 1500.0 and frac == pytest.approx(kp / 1500.0, abs=0.01)
     assert 0.0 < w < 1.0
     assert "> 0" in cells[7]
+
+
+def test_the_sign_of_the_data_gain_is_read_over_every_seed_and_arm():
+    from lfd.experiments.gain_chain import _sign_text
+
+    assert _sign_text([3.0, 12.0]).startswith("> 0 on every")
+    assert _sign_text([-3.0, -12.0]).startswith("< 0 on every")
+    mixed = _sign_text([-11.0, 23.0, 1.0, -2.0])  # a positive mean over a mixed range is not "> 0"
+    assert mixed.startswith("mixed (2 of 4") and "prior's share" in mixed
+    assert "prior" not in _sign_text([-1.0, 2.0], prior=False)

@@ -89,7 +89,8 @@ METHOD_LABELS = {"ours": "ours (learned gains + force)", "force_default_gains": 
                  "gmr": "GMR: stiffness from demo variability (Calinon et al. 2010)",
                  "teacher": "teacher on the test scene (privileged; the ceiling)"}
 
-#: Headline metric(s) per task and stage: (stage, metric key, table label, unit scale, unit,
+#: Headline metric(s) per task and stage, the first the one the study's figure plots: (stage, metric key,
+#: table label, unit scale, unit,
 #: True = lower is better / False = higher is better / None = context, no direction).
 PRIMARY_METRICS: dict[str, list[tuple[str, str, str, float, str, bool]]] = {
     "rope": [("tighten", "loop_diameter_m", "final loop diameter", 100.0, "cm", True),
@@ -98,9 +99,9 @@ PRIMARY_METRICS: dict[str, list[tuple[str, str, str, float, str, bool]]] = {
              ("wrap", "slack_m", "slack", 100.0, "cm", True),
              ("wrap", "contact_fraction", "contact with the pipe", 1.0, "-", False),
              ("wrap", "tension_N", "rope tension", 1.0, "N", None)],
-    "towel": [("straighten", "straightened", "straightened at the end of the stretch (held-corner span / W)",
+    "towel": [("straighten", "coverage", "coverage after stage 1", 1.0, "-", False),
+              ("straighten", "straightened", "straightened at the end of the stretch (held-corner span / W)",
                1.0, "-", None),
-              ("straighten", "coverage", "coverage after stage 1", 1.0, "-", False),
               ("fold", "fold_error_m", "fold error after stage 2", 100.0, "cm", True)],
     "whiteboard": [("erase", "erased_fraction", "erased fraction", 1.0, "-", False),
                    ("erase", "mean_normal_force_N", "eraser's normal force (mean while wiping)", 1.0, "N", None)],
