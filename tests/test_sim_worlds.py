@@ -16,7 +16,7 @@ pytest.importorskip("pybullet")
 from lfd.data import load_demo  # noqa: E402
 from lfd.sim import deformable  # noqa: E402
 from lfd.sim.pybullet_util import SimulationDiverged, segment_polyline_distance  # noqa: E402
-from lfd.sim.rope import RopeWorld, loop_diameter, rope_metrics, rope_teacher_plan  # noqa: E402
+from lfd.sim.rope import RopeWorld, knot_crossings, loop_diameter, overhand_knot_curve, rope_metrics, rope_teacher_plan  # noqa: E402
 from lfd.sim.world import ControllerPlan, execute_plan  # noqa: E402
 
 
@@ -64,6 +64,47 @@ def test_rope_metrics_tight_loop_is_zero():
                     np.c_[np.linspace(0.01, 0.3, 10), np.linspace(0, -0.01, 10)]])
     dia, n = loop_diameter(np.c_[xy, np.zeros(len(xy))], 0.005)
     assert n >= 1 and dia == 0.0
+
+
+def _curl(start, D=0.05):
+    """A tail leaving ``start`` along +x with one full curl of diameter D (a twist, one crossing)."""
+    th = np.linspace(-np.pi / 2, 1.5 * np.pi, 40)
+    circ = np.c_[0.2 + D / 2 * np.cos(th), D / 2 + D / 2 * np.sin(th)]
+    lead_in = np.c_[np.linspace(0.0, 0.18, 10), np.linspace(-0.01, 0.0, 10)]
+    lead_out = np.c_[np.linspace(0.22, 0.4, 10), np.linspace(0.0, -0.01, 10)]
+    return np.asarray(start)[None, :2] + np.vstack([lead_in, circ, lead_out]) + [0.0, 0.01]
+
+
+def test_rope_loop_ignores_a_curl_in_a_dragged_tail():
+    # A tail dragged by one hand can curl over itself far from the knot (a twist with
+    # one crossing that no other crossing interleaves): the knot's loop is unchanged.
+    knot = overhand_knot_curve(1.3, 0.03, 0.01, None, 0.02)
+    base, n0 = loop_diameter(knot, 0.005)
+    assert n0 == 3 and 0.05 < base < 0.15
+    tail = _curl(knot[0])[::-1]  # runs in from far out, ends at the first node
+    xy = np.vstack([tail[:-1], knot[:, :2]])
+    nodes = np.c_[xy, np.zeros(len(xy))]
+    dia, n = loop_diameter(nodes, 0.005)
+    assert n == 4
+    assert dia == pytest.approx(base, abs=1e-9)
+    assert len(knot_crossings(nodes)) == 3
+
+
+def test_rope_loop_ignores_a_tail_laid_across_the_other():
+    # The last tail bent back across the first tail, far out: its crossing's interval holds
+    # the whole knot (nested, not interleaved), so the loop is the knot's.
+    knot = overhand_knot_curve(1.3, 0.03, 0.01, None, 0.02)
+    base, _ = loop_diameter(knot, 0.005)
+    x0, y0 = knot[-1, :2]
+    back = np.c_[np.linspace(x0, x0 - 0.1, 6), np.full(6, y0)]
+    up = np.c_[np.full(6, x0 - 0.1), np.linspace(y0, y0 - 0.3, 6)]
+    across = np.c_[np.linspace(x0 - 0.1, knot[0, 0] - 0.1, 30), np.full(30, y0 - 0.3)]
+    down = np.c_[np.full(8, knot[0, 0] - 0.1), np.linspace(y0 - 0.3, y0 + 0.1, 8)]
+    xy = np.vstack([knot[:, :2], back[1:], up[1:], across[1:], down[1:]])
+    nodes = np.c_[xy, np.zeros(len(xy))]
+    dia, n = loop_diameter(nodes, 0.005)
+    assert n == 4
+    assert dia == pytest.approx(base, abs=1e-9)
 
 
 def test_rope_world_builds_and_is_stable():

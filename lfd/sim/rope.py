@@ -96,8 +96,13 @@ m on the table) sees the whole rope at every length of the studies, 1.2-2.5 m
 Metrics (:func:`rope_metrics`, independent of the controller)
 -------------------------------------------------------------
 * ``loop_diameter_m``: top-down crossings of the rope centre-line are found;
-  the loop is the stretch of rope between the first and last crossing; a
-  least-squares circle fit of its nodes gives a centre-line diameter ``D``.
+  the loop is the stretch of rope between the first and last crossing of the
+  knot; a least-squares circle fit of its nodes gives a centre-line diameter
+  ``D``. The knot's crossings (:func:`knot_crossings`) are the trefoil of an
+  overhand knot, three crossings whose rope intervals pairwise interleave, on
+  the shortest stretch; a tail that curls over itself or is laid across the
+  other tail adds a crossing that is not the knot's (a dragged rope does, far
+  from its knot). Without such a triple every crossing counts.
   The reported loop diameter is ``max(0, D - 2 d)`` with ``d`` the rope
   diameter: a loop closed on the strand that passes through it has a
   centre-line diameter of ``2 d``, so a fully tight knot reports 0 (Table I).
@@ -131,6 +136,7 @@ __all__ = [
     "chord_resample",
     "crossings_xy",
     "circle_fit",
+    "knot_crossings",
     "loop_diameter",
     "rope_metrics",
     "rope_teacher_plan",
@@ -313,16 +319,67 @@ def circle_fit(xy: np.ndarray) -> tuple[np.ndarray, float]:
     return c, r
 
 
+def _interleaved(a: tuple[int, int], b: tuple[int, int]) -> bool:
+    """Whether the rope intervals of two crossings interleave (``a0 < b0 < a1 < b1`` or the mirror)."""
+    (i, j), (k, m) = sorted([a, b])
+    return i < k < j < m
+
+
+def knot_crossings(nodes: np.ndarray) -> list[tuple[int, int]]:
+    """The crossings that make the knot, ``[(i, j), ...]`` (segment indices, as :func:`crossings_xy`).
+
+    An overhand knot seen from above is a trefoil: three crossings whose rope
+    intervals ``[i, j]`` pairwise interleave (its Gauss code is ``1 2 3 1 2
+    3``). A rope can show more crossings than its knot: a tail curled over
+    itself (an interval that no other interleaves, a Reidemeister-I twist) or
+    a tail laid across the other. When the crossings contain a pairwise
+    interleaved triple, the knot is the one spanning the shortest stretch of
+    rope; otherwise (fewer than three crossings, or a projection without a
+    trefoil) every crossing counts, as a single loop closed on its strand.
+    """
+    cr = crossings_xy(nodes)
+    if len(cr) <= 3:
+        return cr
+    best, span = None, math.inf
+    for a in range(len(cr)):
+        for b in range(a + 1, len(cr)):
+            if not _interleaved(cr[a], cr[b]):
+                continue
+            for c in range(b + 1, len(cr)):
+                if _interleaved(cr[a], cr[c]) and _interleaved(cr[b], cr[c]):
+                    tri = [cr[a], cr[b], cr[c]]
+                    s = max(j for _, j in tri) - min(i for i, _ in tri)
+                    if s < span:
+                        best, span = tri, s
+    return best if best is not None else cr
+
+
 def loop_diameter(nodes: np.ndarray, rope_radius_m: float) -> tuple[float, int]:
     """Knot loop diameter (m) and number of crossings; see module docstring.
 
-    Returns ``(inf, 0)`` when the rope has no crossing (no knot).
+    Parameters
+    ----------
+    nodes : ndarray, shape (N+1, 3)
+        Rope centre-line nodes (m).
+    rope_radius_m : float
+        Rope radius (m).
+
+    Returns
+    -------
+    diameter_m : float
+        ``max(0, D - 2 d)``, ``D`` the centre-line diameter of a circle fit
+        of the rope between the first and last of the knot's crossings
+        (:func:`knot_crossings`), ``d`` the rope diameter; ``inf`` when the
+        rope has no crossing (no knot).
+    n_crossings : int
+        Every top-down crossing of the centre-line, the knot's and others.
     """
     cr = crossings_xy(nodes)
     if not cr:
         return math.inf, 0
-    i0 = min(i for i, _ in cr)
-    i1 = max(j for _, j in cr) + 1
+    kc = knot_crossings(nodes)
+    i0 = min(i for i, _ in kc)
+    i1 = max(j for _, j in kc) + 1
     loop = np.asarray(nodes, float)[i0:i1 + 1, :2]
     d = 2 * rope_radius_m
     if loop.shape[0] < 4:
