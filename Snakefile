@@ -25,6 +25,11 @@ import lfd_scheduler_fix
 
 lfd_scheduler_fix.install_scheduler_fix()
 
+# SIGINT, SIGTERM and SIGHUP stop the running jobs too, not only Snakemake (workflow/lib/lfd_stop.py)
+import lfd_stop
+
+lfd_stop.install(workflow)
+
 include: "workflow/rules/common.smk"
 include: "workflow/rules/tracking.smk"
 include: "workflow/rules/synth.smk"

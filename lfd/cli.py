@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import os
+import signal
 import sys
 from typing import Callable
 
@@ -156,20 +157,39 @@ def _discard_run_dir(cfg) -> None:
         p = p.parent
 
 
-def _run(stage: str, cfg, exit_on_error: bool = True) -> bool:
+def _run(stage: str, cfg, exit_on_error: bool = True, kept_cells: list | None = None) -> bool:
     """Validate ``cfg`` and run ``stage`` on it; a user-facing error is logged and printed, then
     exits with status 1 (``exit_on_error``) or returns False. A config that fails validation
-    leaves no output directory behind."""
+    leaves no output directory behind.
+
+    The stage holds the lock of its output (:func:`output_of`, :func:`lfd.jobcontrol.output_lock`)
+    while it runs: a second process on the same output refuses with one line naming the first.
+    Given ``kept_cells`` (a batch's list), the cell's files are kept when it has finished, and
+    restored instead of computed when the same config, code and inputs made them (:mod:`lfd.kept`);
+    its output is appended to the list."""
+    from . import kept
     from .config import validate
     from .data import DemoValidationError
+    from .jobcontrol import OutputBusy, output_lock
     from .sim.errors import SimulationDiverged
 
     started = False
     try:
         c = validate(cfg)
-        started = True
-        _stage_fn(stage)(cfg, c)
-    except (StageError, ValueError, DemoValidationError, SimulationDiverged, FileNotFoundError, KeyError, FloatingPointError) as exc:
+        target = output_of(stage, cfg, c)
+        with output_lock(target, stage):
+            started = True
+            if kept_cells is not None and kept.restore(target, stage, cfg):
+                log.info("%s: %s restored as the batch that finished it left it (same config, code and inputs)",
+                         stage, target)
+            else:
+                _stage_fn(stage)(cfg, c)
+                if kept_cells is not None:
+                    kept.keep(target, stage, cfg)
+            if kept_cells is not None:
+                kept_cells.append(target)
+    except (StageError, ValueError, DemoValidationError, SimulationDiverged, FileNotFoundError, KeyError, FloatingPointError,
+            OutputBusy) as exc:
         if os.environ.get("LFD_DEBUG"):
             raise
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
@@ -183,6 +203,37 @@ def _run(stage: str, cfg, exit_on_error: bool = True) -> bool:
     return True
 
 
+def output_of(stage: str, cfg, c) -> "Path":
+    """What ``stage`` writes for the config ``cfg`` (validated as ``c``): the directory or file
+    whose lock (:func:`lfd.jobcontrol.output_lock`) the stage holds while it runs."""
+    from pathlib import Path
+
+    p = cfg.paths
+    if stage == "init-tracking":
+        return Path(p.tracking_init)
+    if stage == "synth":
+        if c.task.name == "sculpt":
+            return Path(p.demos_dir)
+        from .sim.params import STAGES
+
+        return Path(p.demos_dir) / (c.task.stage or STAGES[c.task.name][0])  # lfd.stages.deformable.stage_demo_dir
+    if stage == "align":
+        return Path(p.aligned).parent
+    if stage == "fit-policy":
+        return Path(p.policy_dir)
+    if stage in ("table1", "generalize"):
+        return Path(p.cell_dir)
+    if stage == "warp":  # one stage's warped demos, or every stage's
+        return Path(p.warped_dir) / f"{c.task.stage}.npz" if c.task.stage else Path(p.warped_dir)
+    if stage == "execute":
+        return Path(p.scene_cell_dir)
+    if stage == "aggregate":
+        return Path(p.study_dir)
+    if stage == "report":
+        return Path(str(cfg.results_dir)) / "REPORT.md"
+    raise KeyError(stage)
+
+
 BATCH_USAGE = """usage: python -m lfd batch <stage> --cell '<overrides>' [--cell '<overrides>' ...] [overrides ...]
 
 Runs <stage> once per --cell, in this one process: each cell's config is composed from
@@ -190,8 +241,10 @@ conf/ with the common overrides followed by the cell's own (space-separated, eac
 Hydra receives it after the shell, quotes kept: --cell "method=ours scene='length_m=1.3'"), as `python -m lfd <stage> <overrides> <cell overrides>` composes it, and the
 interpreter start, the imports and the MLflow set-up are paid once. The workflow batches the
 cells of one study and seed this way. A failing cell is reported and the others still run;
-the exit status is 1 if any cell failed. Hydra flags (-m, --cfg) are not supported here:
-use the stage itself for those.
+the exit status is 1 if any cell failed. Snakemake deletes the outputs of a failed job, so each
+finished cell is kept (.<name>.done/ beside its output) until the batch succeeds, and a rerun
+restores the kept cells that the same config, code and inputs made instead of computing them.
+Hydra flags (-m, --cfg) are not supported here: use the stage itself for those.
 """
 
 
@@ -244,16 +297,17 @@ def _batch(argv: list[str]) -> int:
 
     register_configs()
     conf_dir = os.environ.get("LFD_CONF_DIR", str(CONF_DIR))
-    failed = []
+    failed, kept_cells = [], []
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=conf_dir, version_base="1.3", job_name=stage):
+        # a stop signal ends the batch in the cell it interrupts; the finished cells are kept (lfd.kept)
         for k, cell in enumerate(cells, 1):
             ov = [*common, *cell]
             log.info("batch %s: cell %d/%d: %s", stage, k, len(cells), " ".join(ov))
             t0 = time.perf_counter()
             try:
                 cfg = compose(config_name="config", overrides=ov)
-                ok = _run(stage, cfg, exit_on_error=False)
+                ok = _run(stage, cfg, exit_on_error=False, kept_cells=kept_cells)
             except Exception as exc:  # a bad override or a bug: report it, run the other cells
                 if os.environ.get("LFD_DEBUG"):
                     raise
@@ -276,8 +330,12 @@ def _batch(argv: list[str]) -> int:
              time.perf_counter() - t_start, ru.ru_utime + ru.ru_stime)
     if failed:
         print(f"lfd batch {stage}: {len(failed)} of {len(cells)} cells failed: {failed} (see the log above); "
-              "the others completed", file=sys.stderr)
+              "the others completed and are kept: a rerun computes only the failed ones", file=sys.stderr)
         return 1
+    from . import kept
+
+    for target in kept_cells:  # Snakemake keeps the outputs of a job that succeeded
+        kept.discard(target)
     return 0
 
 
@@ -311,9 +369,27 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or argv[0] in ("-h", "--help", "help"):
         print(USAGE.format(stages="\n".join(f"  {k:<14} {v}" for k, v in STAGES.items())))
         return 0
+    from .jobcontrol import install_stop_handlers, restore_handlers
+
     stage = argv[0]
-    if stage == "batch":
-        return _batch(argv[1:])
+    try:  # SIGINT/SIGTERM/SIGHUP unwind the stage (lfd.jobcontrol); the caller's handlers come back after
+        previous = install_stop_handlers()
+    except ValueError:  # not the main thread: signals are not ours to handle
+        previous = None
+    try:
+        return _batch(argv[1:]) if stage == "batch" else _main_stage(stage, argv)
+    except KeyboardInterrupt as exc:
+        signum = getattr(exc, "signum", signal.SIGINT)
+        kept = "; the finished cells are kept" if stage == "batch" else ""
+        print(f"lfd {stage}: stopped by {signal.Signals(signum).name}: no half-written file is left, an open "
+              f"MLflow run ended KILLED{kept}", file=sys.stderr)
+        return 128 + signum
+    finally:
+        if previous is not None:
+            restore_handlers(previous)
+
+
+def _main_stage(stage: str, argv: list[str]) -> int:
     if stage not in STAGES:
         print(f"lfd: error: unknown stage {stage!r}; choose one of: {', '.join(STAGES)}", file=sys.stderr)
         return 2

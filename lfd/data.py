@@ -61,6 +61,7 @@ __all__ = [
     "load_demos",
     "atomic_path",
     "atomic_write_text",
+    "file_mode",
     "save_arrays",
     "load_arrays",
     "SCHEMAS",
@@ -288,19 +289,40 @@ class Demo:
         return self
 
 
+def file_mode() -> int:
+    """Mode of a new regular file as ``open()`` would create it: ``0o666 & ~umask``
+    (0o644 under the usual umask 022, 0o640 under 027).
+
+    The umask is read from ``/proc/self/status`` on Linux; elsewhere by setting and restoring it
+    (:func:`os.umask`), which another thread could see.
+    """
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            mask = next(int(ln.split()[1], 8) for ln in fh if ln.startswith("Umask:"))
+    except (OSError, ValueError, IndexError, StopIteration):
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return 0o666 & ~mask
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it onto ``path`` on success.
 
     If the body raises (or the process is killed), ``path`` is untouched and
     the temporary file is removed (or left with a ``.tmp`` name that no rule
-    treats as an output).
+    treats as an output). The file gets the mode a plain ``open()`` would give it
+    (:func:`file_mode`, from the user's umask), not ``mkstemp``'s private 0600, so
+    results on a shared file system are readable as the user's umask allows.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     suffix = path.suffix if suffix is None else suffix
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp{suffix}", dir=path.parent)
-    os.close(fd)
+    try:
+        os.fchmod(fd, file_mode())
+    finally:
+        os.close(fd)
     tmp_path = Path(tmp)
     try:
         yield tmp_path

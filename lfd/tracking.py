@@ -47,6 +47,8 @@ import time
 from pathlib import Path
 from typing import Any, Iterator
 
+from .jobcontrol import deferred_stop
+
 log = logging.getLogger(__name__)
 
 __all__ = ["init_store", "cell_run", "study_parent_run", "publish_study_page", "study_page_url", "study_table_url",
@@ -177,9 +179,10 @@ def init_store(tracking_uri: str, artifact_dir: str, experiments: dict[str, str]
         else:
             if client.get_experiment(exp_id).lifecycle_stage == "deleted":
                 client.restore_experiment(exp_id)
-            run = client.create_run(exp_id, run_name=name, tags={"lfd.role": "parent", "lfd.study": study})
-            parent = run.info.run_id
-            client.set_terminated(parent, "FINISHED")
+            with deferred_stop():  # a stop signal waits: the study run is never left RUNNING
+                run = client.create_run(exp_id, run_name=name, tags={"lfd.role": "parent", "lfd.study": study})
+                parent = run.info.run_id
+                client.set_terminated(parent, "FINISHED")
         exp = client.get_experiment(exp_id)
         if not exp.tags.get(_NOTE):
             client.set_experiment_tag(exp_id, _NOTE, f"{study}: every cell of the study is a run below; its table "
@@ -254,7 +257,8 @@ def cell_run(
     """Open the MLflow run of one cell (replacing any earlier run of it for good).
 
     Yields the ``mlflow`` module (or ``None`` when tracking is disabled) with
-    the run active; the run ends FINISHED on success and FAILED on error. On
+    the run active; the run ends FINISHED on success, FAILED on error and KILLED when the
+    process is stopped (SIGINT, SIGTERM, SIGHUP: :mod:`lfd.jobcontrol`). On
     success, before it ends, every ``*.png`` in the cell's directory (the ``paths.*``
     param named like the cell) that the body did not log is logged under ``figures/``,
     and the run's description names the cell, its metrics' units (:func:`units_note`)
@@ -284,7 +288,7 @@ def cell_run(
         tags["lfd.study_run_id"] = parent_run_id
     mlflow.set_experiment(experiment_id=exp_id)
     # a top-level run, not nested under the study run: the runs table would hide it behind its parent
-    with mlflow.start_run(run_name=cell, tags=tags) as run:
+    with _open_run(cell, run_name=cell, tags=tags) as run:
         items = [(k, v) for k, v in params.items()]
         for i in range(0, len(items), 100):
             mlflow.log_params({k: _param_str(v) for k, v in items[i : i + 100]})
@@ -295,6 +299,30 @@ def cell_run(
         metrics = client.get_run(run.info.run_id).data.metrics
         mlflow.set_tag(_NOTE, _cell_note(study, cell, ctags, metrics, figures))
     log.info("MLflow run %s (%s) logged to %s", run.info.run_id, cell, uri)
+
+
+@contextlib.contextmanager
+def _open_run(what: str, **start_run) -> Iterator[Any]:
+    """``mlflow.start_run(**start_run)`` whose run ends FINISHED, FAILED on an error, or KILLED
+    when the process is stopped (``KeyboardInterrupt``, which :class:`lfd.jobcontrol.Stopped`
+    is). A stop signal waits while the run opens or ends (:func:`lfd.jobcontrol.deferred_stop`),
+    so none is left RUNNING."""
+    import mlflow
+
+    run, status = None, "FAILED"
+    try:
+        with deferred_stop():
+            run = mlflow.start_run(**start_run)
+        yield run
+        status = "FINISHED"
+    except KeyboardInterrupt:
+        status = "KILLED"
+        log.warning("MLflow run of %s ends KILLED: the process was stopped", what)
+        raise
+    finally:
+        if run is not None:
+            with deferred_stop():
+                mlflow.end_run(status)
 
 
 def _cell_dir(params: dict[str, Any], cell: str) -> Path | None:
@@ -401,7 +429,7 @@ def study_parent_run(tracking: Any, init_file: str | os.PathLike, study: str) ->
     info = read_init(init_file, study)
     uri = resolve_uri(tracking.tracking_uri)
     exp_id = _experiment_id(_client(uri), info["experiment"], tracking.artifact_dir)  # active, as its cells made it
-    with mlflow.start_run(run_id=info["parent_run_id"]):
+    with _open_run(f"study run of {study}", run_id=info["parent_run_id"]):
         yield mlflow
     try:
         publish_study_page(uri, info["experiment_id"] or exp_id, study, info["parent_run_id"])

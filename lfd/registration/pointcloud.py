@@ -19,8 +19,6 @@ open3d is imported lazily (only :func:`voxel_downsample`, :func:`read_ply` and
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -370,16 +368,9 @@ def write_ply(path, points) -> Path:
     dest.parent.mkdir(parents=True, exist_ok=True)
     o3d = _o3d()
     pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.stem}.", suffix=".ply", dir=dest.parent)
-    os.close(fd)
-    try:
-        if not o3d.io.write_point_cloud(tmp, pc, write_ascii=False):
+    from ..data import atomic_path  # temp file + rename, mode from the user's umask
+
+    with atomic_path(dest, suffix=".ply") as tmp:
+        if not o3d.io.write_point_cloud(str(tmp), pc, write_ascii=False):
             raise OSError(f"open3d failed to write {dest}")
-        os.replace(tmp, dest)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
     return dest
