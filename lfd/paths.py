@@ -13,9 +13,9 @@ Imports only omegaconf (no Hydra, no simulator): cheap for every job that compos
 
 from __future__ import annotations
 
-import re
-
+import copy
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -151,6 +151,40 @@ def _put(c: dict, dotted: str, value: Any) -> None:
     node[leaf] = value
 
 
+def _replaced(c: dict, dotted: str, value: Any) -> dict:
+    """A copy of ``c`` with ``dotted`` set to ``value``; ``c`` is unchanged (the dicts on the
+    way to the key are copied, the rest is shared)."""
+    *parents, leaf = dotted.split(".")
+    root = node = dict(c)
+    for p in parents:
+        child = node.get(p)
+        node[p] = child = dict(child) if isinstance(child, dict) else {}
+        node = child
+    node[leaf] = value
+    return root
+
+
+# Containers of read-only configs, by id (with the config, so the id is not reused): a read-only
+# config cannot change, and a Snakemake DAG names hundreds of cells of each of its configs.
+_CONTAINERS: dict[int, tuple[DictConfig, dict]] = {}
+
+
+# The pruned configs of templates of read-only configs, by (config id, key, value names).
+_PRUNED: dict[tuple, tuple[DictConfig, DictConfig]] = {}
+
+
+def _container(cfg: DictConfig) -> dict:
+    """``cfg`` as an unresolved container without ``hydra`` (not to be modified)."""
+    hit = _CONTAINERS.get(id(cfg))
+    if hit is not None and hit[0] is cfg:
+        return hit[1]
+    c = OmegaConf.to_container(cfg, resolve=False)
+    c.pop("hydra", None)
+    if OmegaConf.is_readonly(cfg):
+        _CONTAINERS[id(cfg)] = (cfg, c)
+    return c
+
+
 def _pruned(c: dict, key: str) -> dict:
     """The part of a config container that ``paths.<key>`` interpolates (recursively): the
     template string and every value it refers to (``${a.b}``, ``${oc.select:a.b,default}``,
@@ -166,7 +200,7 @@ def _pruned(c: dict, key: str) -> dict:
         found, v = _select(c, k)
         if not found:  # a resolver's name, or an oc.select whose default applies
             continue
-        _put(out, k, v)
+        _put(out, k, copy.deepcopy(v))  # ``c`` may be a shared container: never write into it
         for where, s in _strings(v, k):
             for ref in _REF.findall(s):
                 dots = len(ref) - len(ref.lstrip("."))
@@ -201,11 +235,25 @@ def template(cfg: DictConfig, key: str, **values: Any) -> str:
     cells (a Snakemake DAG) costs milliseconds each, not a copy of the whole config.
     """
     register_resolvers()
-    c = OmegaConf.to_container(cfg, resolve=False)
-    c.pop("hydra", None)
+    plain = all(isinstance(v, (str, int, float)) and not (isinstance(v, str) and "${" in v) for v in values.values())
+    if plain and OmegaConf.is_readonly(cfg):
+        # the same template of one read-only config, again with other plain values: the part of
+        # the config it interpolates is the same, so it is built once and only the values are set
+        k = (id(cfg), key, tuple(values))
+        hit = _PRUNED.get(k)
+        if hit is None or hit[0] is not cfg:
+            hit = _PRUNED[k] = (cfg, OmegaConf.create(_pruned(_with_values(_container(cfg), values), key)))
+        pruned = hit[1]
+        for name, v in values.items():
+            OmegaConf.update(pruned, name, v, merge=False)
+        return str(pruned.paths[key])
+    return str(OmegaConf.create(_pruned(_with_values(_container(cfg), values), key)).paths[key])
+
+
+def _with_values(c: dict, values: dict[str, Any]) -> dict:
     for k, v in values.items():
-        _put(c, k, v)
-    return str(OmegaConf.create(_pruned(c, key)).paths[key])
+        c = _replaced(c, k, v)
+    return c
 
 
 def path_for(cfg: DictConfig, key: str, **values: Any) -> Path:

@@ -28,8 +28,8 @@ def _copy_repo(dst: Path) -> Path:
     return dst
 
 
-def _snakemake(cwd: Path, *args, timeout=1800):
-    env = dict(os.environ)
+def _snakemake(cwd: Path, *args, timeout=1800, env=None):
+    env = {**os.environ, **(env or {})}
     env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
     cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", *args]
     return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
@@ -47,7 +47,7 @@ def test_dry_run_lists_the_chain(tmp_path):
     for rule in ("tracking_init", "synth_sculpt", "align_sculpt", "table1_cell", "table1_aggregate"):
         assert rule in out
     # the second DAG is built from the composed configs cached in .snakemake/lfd-compose: same jobs
-    assert list((wd / ".snakemake/lfd-compose").glob("*/*.yaml"))
+    assert list((wd / ".snakemake/lfd-compose").glob("*/*.pkl"))
     again = _snakemake(wd, "-n", "-p")
     assert again.returncode == 0, again.stderr[-3000:]
     assert _job_lines(again.stdout + again.stderr) == _job_lines(out)

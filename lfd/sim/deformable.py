@@ -35,6 +35,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
@@ -50,7 +51,7 @@ from lfd.sim.world import ControllerPlan, World, execute_plan
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DEFAULTS", "STAGES", "RANGES", "TASKS", "synthesize", "plot_demos", "run_episode", "make_world",
+__all__ = ["DEFAULTS", "STAGES", "RANGES", "TASKS", "load_task_demo", "synthesize", "plot_demos", "run_episode", "make_world",
            "teacher_plan", "scene_cloud", "split_params", "demo_seed", "ControllerPlan", "render_rgb"]
 
 
@@ -67,42 +68,53 @@ class TaskSpec:
     ranges: dict = None  # physical ranges of world and teacher parameters: key -> (low, high)
 
 
-def _tasks() -> dict[str, TaskSpec]:
-    from lfd.sim import rope
+def _task_spec(task: str) -> TaskSpec:
+    """World and teacher of one task; imports that task's world module only, so a job of one
+    task neither loads nor depends on another task's world (its Snakemake rule's code inputs)."""
+    if task == "rope":
+        from lfd.sim import rope
 
-    tasks = {
-        "rope": TaskSpec(rope.RopeWorld, rope.ROPE_DEFAULTS, rope.rope_teacher_plan, rope.ROPE_TEACHER_DEFAULTS,
-                         STAGES["rope"], "rope", RANGES["rope"]),
-    }
-    try:
+        return TaskSpec(rope.RopeWorld, rope.ROPE_DEFAULTS, rope.rope_teacher_plan, rope.ROPE_TEACHER_DEFAULTS,
+                        STAGES["rope"], "rope", RANGES["rope"])
+    if task == "whiteboard":
         from lfd.sim import whiteboard
 
-        tasks["whiteboard"] = TaskSpec(whiteboard.WhiteboardWorld, whiteboard.BOARD_DEFAULTS,
-                                       whiteboard.whiteboard_teacher_plan, whiteboard.BOARD_TEACHER_DEFAULTS,
-                                       STAGES["whiteboard"], "whiteboard",
-                                       RANGES["whiteboard"])
-    except ImportError as exc:  # pragma: no cover - module missing
-        log.debug("whiteboard task unavailable: %s", exc)
-    try:
+        return TaskSpec(whiteboard.WhiteboardWorld, whiteboard.BOARD_DEFAULTS, whiteboard.whiteboard_teacher_plan,
+                        whiteboard.BOARD_TEACHER_DEFAULTS, STAGES["whiteboard"], "whiteboard", RANGES["whiteboard"])
+    if task == "towel":
         from lfd.sim import towel
 
-        tasks["towel"] = TaskSpec(towel.TowelWorld, towel.TOWEL_DEFAULTS, towel.towel_teacher_plan,
-                                  towel.TOWEL_TEACHER_DEFAULTS, STAGES["towel"], "towel",
-                                  RANGES["towel"])
-    except ImportError as exc:  # pragma: no cover
-        log.debug("towel task unavailable: %s", exc)
-    try:
+        return TaskSpec(towel.TowelWorld, towel.TOWEL_DEFAULTS, towel.towel_teacher_plan, towel.TOWEL_TEACHER_DEFAULTS,
+                        STAGES["towel"], "towel", RANGES["towel"])
+    if task == "pipe":
         from lfd.sim import pipe
 
-        tasks["pipe"] = TaskSpec(pipe.PipeWorld, pipe.PIPE_DEFAULTS, pipe.pipe_teacher_plan,
-                                 pipe.PIPE_TEACHER_DEFAULTS, STAGES["pipe"], "pipe",
-                                 RANGES["pipe"])
-    except ImportError as exc:  # pragma: no cover
-        log.debug("pipe task unavailable: %s", exc)
-    return tasks
+        return TaskSpec(pipe.PipeWorld, pipe.PIPE_DEFAULTS, pipe.pipe_teacher_plan, pipe.PIPE_TEACHER_DEFAULTS,
+                        STAGES["pipe"], "pipe", RANGES["pipe"])
+    raise KeyError(task)
 
 
-TASKS: dict[str, TaskSpec] = _tasks()
+class _Tasks(Mapping):
+    """``task -> TaskSpec`` of the tasks of :data:`STAGES`, each built (its world imported) on first use."""
+
+    def __init__(self) -> None:
+        self._specs: dict[str, TaskSpec] = {}
+
+    def __getitem__(self, task: str) -> TaskSpec:
+        if task not in STAGES:
+            raise KeyError(task)
+        if task not in self._specs:
+            self._specs[task] = _task_spec(task)
+        return self._specs[task]
+
+    def __iter__(self):
+        return iter(STAGES)
+
+    def __len__(self) -> int:
+        return len(STAGES)
+
+
+TASKS: Mapping[str, TaskSpec] = _Tasks()
 
 
 def _spec(task: str) -> TaskSpec:
@@ -110,6 +122,14 @@ def _spec(task: str) -> TaskSpec:
         return TASKS[task]
     except KeyError:
         raise ValueError(f"unknown task {task!r}; known tasks: {sorted(TASKS)}") from None
+
+
+def load_task_demo(path: str | Path, task: str) -> Demo:
+    """The demonstration of a deformable ``task`` in ``path`` (:func:`lfd.data.load_demo` with
+    ``kind=task``), after importing the task's world module, which registers its demo schema:
+    :data:`TASKS` imports a world only when its task is first used."""
+    _spec(task)
+    return load_demo(path, kind=task)
 
 
 def split_params(task: str, params: dict | None) -> tuple[dict, dict, dict]:

@@ -29,7 +29,7 @@ from omegaconf import DictConfig, OmegaConf
 from .. import tracking
 from ..config import LfdConfig, config_hash, flatten
 from ..paths import parse_scene, scene_label
-from ..data import atomic_write_text, load_arrays, load_demo, save_arrays
+from ..data import atomic_write_text, load_arrays, save_arrays
 from ..sim.errors import SimulationDiverged
 
 log = logging.getLogger(__name__)
@@ -90,7 +90,7 @@ def synth_deformable(cfg: DictConfig, c: LfdConfig) -> list[Path]:
 def warp_stage(cfg: DictConfig, c: LfdConfig) -> list[Path]:
     """Warp the demos of ``task.stage`` (default: every stage) into the test scene (``scene``, ``seed``)."""
     from ..experiments.deformable import scene_seed, warp_to_scene
-    from ..sim.deformable import scene_cloud
+    from ..sim.deformable import load_task_demo, scene_cloud
 
     task = c.task.name
     if task not in ("rope", "pipe", "towel", "whiteboard"):
@@ -107,7 +107,7 @@ def warp_stage(cfg: DictConfig, c: LfdConfig) -> list[Path]:
         if missing:
             raise FileNotFoundError(f"demo file(s) {missing} missing: run `python -m lfd synth task={task} "
                                     f"task.stage={stage} seed={c.seed}` first")
-        demos = [load_demo(f, kind=task) for f in files]
+        demos = [load_task_demo(f, task) for f in files]
         cloud = scene_cloud(task, params, ss, stage=stage)
         log.info("%s/%s scene %s seed %d: registering %d demos to a %d-point test cloud", task, stage,
                  scene_label(scene), c.seed, len(demos), len(cloud))

@@ -7,7 +7,7 @@ rule align_sculpt:
     input:
         demos=rules.synth_sculpt.output.demos,
         conf=conf_files(SCULPT, "align"),
-        code=code_files("align/*.py", "stages/sculpt.py"),
+        code=stage_code("align", "sculpt"),
     output:
         aligned=SCULPT_ALIGNED,
         fig=str(Path(SCULPT_ALIGNED).with_name("aligned.png")),

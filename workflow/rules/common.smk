@@ -5,13 +5,8 @@ import shlex
 from pathlib import Path
 from types import SimpleNamespace
 
-from hydra import compose, initialize_config_dir
-from hydra.core.global_hydra import GlobalHydra
-from omegaconf import OmegaConf
-
-from lfd.config import register_configs
-from lfd.paths import (aggregate_aligned_paths, cell_dir, method_variant, parse_scene, register_resolvers, scene_label,
-                       scene_override, study_cell_dirs, template)
+from lfd.paths import (aggregate_aligned_paths, cell_dir, method_variant, parse_scene, scene_label, scene_override,
+                       study_cell_dirs, template)
 
 REPO = Path(workflow.current_basedir).resolve().parents[1]
 CONF = REPO / "conf"
@@ -20,72 +15,61 @@ CONF = REPO / "conf"
 OVERRIDES = [str(o) for o in config.get("overrides", [])]
 
 
-def _source_hash():
-    """Digest of everything a composed config depends on: the YAML tree and the package's schemas."""
-    import hashlib
+# Composing one config takes 0.2 s of CPU and a DAG needs about twenty (one per study and task):
+# workflow/lib/lfd_compose.py composes those missing from its cache (.snakemake/lfd-compose/,
+# keyed by the overrides and a digest of conf/ and lfd/: any edit there starts a fresh cache) in
+# parallel worker processes. Set LFD_COMPOSE_CACHE=0 to compose everything afresh.
+from lfd_compose import Composer
 
-    import hydra
-
-    h = hashlib.sha256(hydra.__version__.encode())
-    for f in sorted([*CONF.rglob("*.yaml"), *(REPO / "lfd").rglob("*.py")]):
-        for part in (str(f.relative_to(REPO)).encode(), f.read_bytes()):
-            h.update(len(part).to_bytes(8, "little"))
-            h.update(part)
-    return h.hexdigest()
-
-
-# Composing one config takes 1-2 s and a DAG needs dozens, so composed configs are cached (as
-# unresolved YAML) under .snakemake/, keyed by the overrides and a digest of conf/ and lfd/ (any edit there
-# starts a fresh cache). Set LFD_COMPOSE_CACHE=0 to compose everything afresh.
-_COMPOSE_CACHE = REPO / ".snakemake" / "lfd-compose" / _source_hash()[:16]
-
-
-_COMPOSED = {}
+COMPOSER = Composer(REPO, use_cache=os.environ.get("LFD_COMPOSE_CACHE", "1") != "0")
 
 
 def hydra_compose(extra=()):
-    """The composed config of OVERRIDES + extra (composed once per DAG: callers must not mutate it)."""
-    key = tuple(OVERRIDES) + tuple(extra)
-    if key not in _COMPOSED:
-        _COMPOSED[key] = _hydra_compose(list(key))
-    return _COMPOSED[key]
+    """The composed config of OVERRIDES + extra (read-only; composed once per DAG)."""
+    return COMPOSER.get([*OVERRIDES, *extra])
 
 
-def _hydra_compose(ov):
-    import hashlib
-
-    use_cache = os.environ.get("LFD_COMPOSE_CACHE", "1") != "0"
-    f = _COMPOSE_CACHE / (hashlib.sha256("\0".join(ov).encode()).hexdigest()[:24] + ".yaml")
-    if use_cache and f.exists():
-        try:
-            register_resolvers()  # the path templates' resolvers (scene_label, medium_dir, ...)
-            cfg = OmegaConf.load(f)
-            OmegaConf.set_struct(cfg, True)  # like the composed config: unknown keys are errors
-            return cfg
-        except Exception:  # a damaged cache entry: compose afresh
-            pass
-    register_configs()
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=str(CONF), version_base="1.3", job_name="snakemake"):
-        cfg = compose(config_name="config", overrides=ov, return_hydra_config=True)
-    if use_cache:
-        f.parent.mkdir(parents=True, exist_ok=True)
-        tmp = f.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(OmegaConf.to_yaml(cfg, resolve=False))
-        os.replace(tmp, f)
-    return cfg
+def prefetch_configs(extras):
+    """Compose the configs of OVERRIDES + each of ``extras`` in parallel (then hydra_compose reads them)."""
+    COMPOSER.prefetch([[*OVERRIDES, *e] for e in extras])
 
 
 BASE = hydra_compose()
 RESULTS = str(BASE.results_dir)
 # the budget may reproduce a subset (budget=ci: the fast studies)
 STUDY_NAMES = list(BASE.budget.studies if BASE.budget.get("studies") is not None else BASE.studies)
+prefetch_configs([[f"study={name}"] for name in STUDY_NAMES] + [["task=sculpt"]])
 STUDIES = {name: hydra_compose([f"study={name}"]) for name in STUDY_NAMES}
 
 
+# Most jobs' YAML inputs differ from a composed config's by a method, study or medium override
+# only: their group choices are derived from the base config's (workflow/lib/lfd_choices.py),
+# not composed (0.2 s each). LFD_COMPOSE_ALL=1 composes every one of them instead.
+_CHOICES = {}
+
+
+def group_choices(extra):
+    """Hydra's group choices (``hydra.runtime.choices``) of the composition of OVERRIDES + extra."""
+    from lfd_choices import derived_choices
+
+    key = tuple(OVERRIDES) + tuple(extra)
+    if COMPOSER.composed(key):
+        return hydra_compose(extra).hydra.runtime.choices
+    if key not in _CHOICES:
+        ch = None
+        if os.environ.get("LFD_COMPOSE_ALL", "0") != "1":
+            ch = derived_choices(CONF, BASE.hydra.runtime.choices, OVERRIDES, list(extra))
+        _CHOICES[key] = ch if ch is not None else hydra_compose(extra).hydra.runtime.choices
+    return _CHOICES[key]
+
+
 def conf_files(cfg, *groups):
-    """YAML inputs of a job (config.yaml plus the chosen group files)."""
-    choices = cfg.hydra.runtime.choices
+    """YAML inputs of a job (config.yaml plus the chosen group files) of a composed config."""
+    return choice_files(cfg.hydra.runtime.choices, *groups)
+
+
+def choice_files(choices, *groups):
+    """YAML inputs of a job (config.yaml plus the chosen group files) from its group choices."""
     files = [CONF / "config.yaml"]
     for g in groups:
         files.append(CONF / g / f"{choices[g]}.yaml")
@@ -97,17 +81,32 @@ def conf_files(cfg, *groups):
     return [str(f.relative_to(REPO)) for f in files]
 
 
+_TEMPLATES = {}
+
+
 def path_template(cfg, key, **wildcards):
     """Resolve cfg.paths.<key> with some values replaced by {wildcards} (lfd.paths.template: the stages' resolver)."""
-    return template(cfg, key, **wildcards)
+    k = (id(cfg), key, tuple(sorted((n, type(v).__name__, str(v)) for n, v in wildcards.items())))
+    hit = _TEMPLATES.get(k)
+    if hit is None or hit[0] is not cfg:  # (a composed config is read-only and lives as long as the DAG)
+        hit = _TEMPLATES[k] = (cfg, template(cfg, key, **wildcards))
+    return hit[1]
 
 
-def code_files(*patterns):
-    """Source files of the lfd package a job reads (code edits rerun it)."""
-    out = []
-    for pat in patterns:
-        out += sorted(str(p.relative_to(REPO)) for p in (REPO / "lfd").glob(pat))
-    return out
+# every task of conf/task/: a job of one task does not depend on another task's world module
+TASK_NAMES = tuple(sorted(p.stem for p in (CONF / "task").glob("*.yaml")))
+_STAGE_CODE = {}
+
+
+def stage_code(kind, task=None):
+    """Source files of the lfd package a job of ``kind`` imports (its stage function's import
+    closure, workflow/lib/lfd_code.py: JOBS names the kinds), so editing one reruns the job."""
+    from lfd_code import job_code
+
+    key = (kind, None if task is None else str(task))
+    if key not in _STAGE_CODE:
+        _STAGE_CODE[key] = job_code(kind, REPO, task=key[1], tasks=TASK_NAMES)
+    return _STAGE_CODE[key]
 
 
 def overrides(*items):
@@ -133,16 +132,9 @@ def variant_overrides(variant):
     return parse_variant(variant)
 
 
-_VARIANT_CFG = {}
-
-
-def variant_cfg(variant, study=None):
-    """Composed config of one method variant (and study), cached."""
-    key = (variant, study)
-    if key not in _VARIANT_CFG:
-        extra = ["task=sculpt", *variant_overrides(variant)] + ([f"study={study}"] if study else [])
-        _VARIANT_CFG[key] = hydra_compose(extra)
-    return _VARIANT_CFG[key]
+def variant_choices(variant, study=None):
+    """Group choices of one sculpting method variant (and study)."""
+    return group_choices(["task=sculpt", *variant_overrides(variant)] + ([f"study={study}"] if study else []))
 
 
 def generalization_studies():
@@ -152,11 +144,11 @@ def generalization_studies():
 # --- generalisation studies (used by sculpt.smk; GEN_CELL is defined there)
 
 def fit_policy_conf(wildcards):
-    return conf_files(variant_cfg(wildcards.variant), "method")
+    return choice_files(variant_choices(wildcards.variant), "method")
 
 
 def generalize_conf(wildcards):
-    return conf_files(variant_cfg(wildcards.variant, wildcards.study), "study", "method", "sim", "sim/medium")
+    return choice_files(variant_choices(wildcards.variant, wildcards.study), "study", "method", "sim", "sim/medium")
 
 
 def fit_policy_overrides(wildcards):
@@ -175,14 +167,14 @@ def aggregate_conf(wildcards):
     return conf_files(STUDIES[wildcards.study], "study")
 
 
-# --- studies over media (used by sculpt.smk; MEDIUM_CFG is defined there)
+# --- studies over media (used by sculpt.smk; MEDIUM_CHOICES is defined there)
 def medium_overrides(wc, *items):
     return overrides("task=sculpt", f"sim/medium={wc.medium}", *items)
 
 
 def medium_cell_conf(wc):
-    cfg = hydra_compose(["task=sculpt", f"study={wc.study}", f"sim/medium={wc.medium}", *variant_overrides(wc.variant)])
-    return conf_files(cfg, "study", "method", "sim", "sim/medium")
+    choices = group_choices(["task=sculpt", f"study={wc.study}", f"sim/medium={wc.medium}", *variant_overrides(wc.variant)])
+    return choice_files(choices, "study", "method", "sim", "sim/medium")
 
 
 # --- the aggregate of a generalisation study: its inputs are named by the same path
@@ -199,16 +191,8 @@ def aggregate_aligned(wc):
 # --- deformable-object studies (used by deformable.smk)
 DEF_STUDIES = [n for n, c in STUDIES.items() if c.study.task]
 DEF_TASKS = sorted({str(STUDIES[n].study.task) for n in DEF_STUDIES})
+prefetch_configs([[f"task={t}"] for t in DEF_TASKS])
 TASK_CFG = {t: hydra_compose([f"task={t}"]) for t in DEF_TASKS}
-SIM_CODE = code_files("sim/deformable.py", "sim/params.py", "sim/world.py", "sim/robot.py", "sim/pybullet_util.py", "sim/errors.py", "sim/joint_execution.py", "control/*.py", "data.py")
-TASK_CODE = {
-    "rope": code_files("sim/rope.py"),
-    "pipe": code_files("sim/rope.py", "sim/pipe.py"),
-    "towel": code_files("sim/towel.py"),
-    "whiteboard": code_files("sim/whiteboard.py"),
-}
-LEARN_CODE = code_files("registration/*.py", "align/*.py", "warped_demos.py", "impedance.py", "gmr_impedance.py", "experiments/deformable.py", "stages/deformable.py")
-REPORT_CODE = code_files("stages/deformable_report.py", "experiments/deformable_report.py", "claims.py", "plots/deformable.py")
 
 
 # voxel size of the clouds given to TPS-RPM: a study setting, shared by every study of a task
@@ -219,7 +203,7 @@ WARP_VOXEL = {
 
 
 def task_stages(task):
-    from lfd.sim.deformable import STAGES
+    from lfd.sim.params import STAGES  # plain data (lfd.sim.deformable re-exports it)
 
     return list(STAGES[task])
 
@@ -297,10 +281,16 @@ def study_exec_cells(study):
     return cells
 
 
+_EXEC_DIRS = {}
+
+
 def study_exec_dirs(study):
     """Cell directories of a study's executions, with a {seed} wildcard, in study_exec_cells order."""
-    cfg = STUDIES[study]
-    return [cell_dir(cfg, scene=sc, variant=v, seed="{seed}", as_template=True) for sc in study_scenes(study) for v in cfg.study.variants]
+    if study not in _EXEC_DIRS:
+        cfg = STUDIES[study]
+        _EXEC_DIRS[study] = [cell_dir(cfg, scene=sc, variant=v, seed="{seed}", as_template=True)
+                             for sc in study_scenes(study) for v in cfg.study.variants]
+    return list(_EXEC_DIRS[study])
 
 
 def study_exec_conf(study):
@@ -308,20 +298,17 @@ def study_exec_conf(study):
     cfg = STUDIES[study]
     files = []
     for v in cfg.study.variants:
-        for f in conf_files(hydra_compose([f"study={study}", f"task={cfg.study.task}", *variant_overrides(v)]), "study", "task", "method"):
+        for f in choice_files(group_choices([f"study={study}", f"task={cfg.study.task}", *variant_overrides(v)]), "study", "task", "method"):
             if f not in files:
                 files.append(f)
     return files
 
 
 def deformable_cells(wc):
+    """The results of every cell of a study: its executions' outputs (study_exec_dirs) per seed."""
     cfg = STUDIES[wc.dstudy]
-    return [
-        f"{cell_dir(cfg, scene=sc, variant=v, seed=s, as_template=True)}/results.csv"
-        for sc in cfg.study.scenes
-        for v in cfg.study.variants
-        for s in cfg.study.seeds
-    ]
+    dirs = study_exec_dirs(wc.dstudy)  # scene-major, then variant, as below
+    return [f"{d.format(seed=s)}/results.csv" for d in dirs for s in cfg.study.seeds]
 
 
 def deformable_warped(wc):

@@ -16,7 +16,7 @@ for _task in DEF_TASKS:
             f"synth_{_task}"
         input:
             conf=conf_files(TASK_CFG[_task], "task"),
-            code=SIM_CODE + TASK_CODE[_task] + code_files("stages/deformable.py"),
+            code=stage_code("synth-deformable", _task),
         output:
             demos=[f"{def_demos_dir(_task)}/{{stage}}/demo_{k}.npz" for k in range(TASK_CFG[_task].task.n_demos)],
             fig=f"{def_demos_dir(_task)}/{{stage}}/demos.png",
@@ -45,7 +45,7 @@ for _task in DEF_TASKS:
         input:
             demos=[f"{def_demos_dir(_task)}/{st}/demo_{k}.npz" for st in task_stages(_task) for k in range(TASK_CFG[_task].task.n_demos)],
             conf=conf_files(TASK_CFG[_task], "task"),
-            code=SIM_CODE + TASK_CODE[_task] + LEARN_CODE,
+            code=stage_code("warp", _task),
         output:
             warped=[def_warped(_task).format(scene=sc, stage=st, seed="{seed}") for sc, st in task_warps(_task)],
         conda:
@@ -78,7 +78,7 @@ for _study in DEF_STUDIES:
             warped=[def_warped(_task).format(scene=sc, stage=st, seed="{seed}") for sc in study_scenes(_study) for st in study_stages(_study)],
             init=ancient(rules.tracking_init.output),
             conf=study_exec_conf(_study),
-            code=SIM_CODE + LEARN_CODE + TASK_CODE[_task],
+            code=stage_code("execute", _task),
         output:
             results=[f"{d}/results.csv" for d in study_exec_dirs(_study)],
             plan=[f"{d}/plan.npz" for d in study_exec_dirs(_study)],
@@ -105,7 +105,7 @@ rule aggregate_deformable:
         cells=deformable_cells,
         warped=deformable_warped,
         conf=lambda wc: conf_files(STUDIES[wc.dstudy], "study") + [str(p.relative_to(REPO)) for p in [CONF / "claims" / f"{wc.dstudy}.yaml"] if p.exists()],
-        code=REPORT_CODE,
+        code=lambda wc: stage_code("aggregate-deformable", STUDIES[wc.dstudy].study.task),
     output:
         summary=report(f"{RESULTS}/{{dstudy}}/summary.csv", caption="../report/deformable_table.rst", category="Deformable objects (paper 001)", subcategory="{dstudy}"),
         figure=report(f"{RESULTS}/{{dstudy}}/figure.png", caption="../report/deformable_figure.rst", category="Deformable objects (paper 001)", subcategory="{dstudy}"),

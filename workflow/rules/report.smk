@@ -8,6 +8,7 @@ localrules:
 rule report_md:
     input:
         study_targets(),
+        code=stage_code("report"),
     output:
         f"{RESULTS}/REPORT.md",
     conda:

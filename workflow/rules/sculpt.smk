@@ -12,7 +12,7 @@ rule table1_cell:
         aligned=rules.align_sculpt.output.aligned,
         init=ancient(rules.tracking_init.output),  # experiment ids only: a new study must not rerun cells
         conf=conf_files(T1, "study", "method"),
-        code=code_files("policies/*.py", "experiments/sculpt.py", "stages/sculpt.py"),
+        code=stage_code("table1", "sculpt"),
     output:
         table=f"{T1_CELL}/table1.csv",
         md=f"{T1_CELL}/table1.md",
@@ -41,6 +41,7 @@ rule table1_aggregate:
     input:
         cells=[f"{d}/table1.csv" for d in T1_CELLS],
         conf=conf_files(T1, "study"),
+        code=stage_code("aggregate-table1", "sculpt"),
     output:
         table=report(f"{T1_DIR}/table1.csv", caption="../report/table1.rst", category="Sculpting (paper 000)", subcategory="sculpt_table1"),
         md=f"{T1_DIR}/table1.md",
@@ -79,14 +80,14 @@ wildcard_constraints:
 # One job per seed (and medium) fits every variant, one per (study, seed) executes them, each
 # in one process (python -m lfd batch ...): a fit or an execution is seconds of work, its
 # start-up 2-3 s. The per-variant command of a cell is the batch's overrides plus the --cell's.
-GEN_CODE = code_files("sim/sculpt.py", "sim/sculpt_params.py", "experiments/sculpt_generalize.py", "stages/sculpt.py", "stages/sculpt_generalize.py")
-FIT_CODE = code_files("policies/*.py", "experiments/sculpt*.py", "stages/sculpt_generalize.py")
+GEN_CODE = stage_code("generalize", "sculpt")
+FIT_CODE = stage_code("fit-policy", "sculpt")
 
 
 rule fit_policy:
     input:
         aligned=rules.align_sculpt.output.aligned,
-        conf=union_of(conf_files(variant_cfg(v), "method") for v in GEN_VARIANTS),
+        conf=union_of(choice_files(variant_choices(v), "method") for v in GEN_VARIANTS),
         code=FIT_CODE,
     output:
         policy=[f"{POLICY_DIR.format(variant=v, seed='{seed}')}/policy.pkl" for v in GEN_VARIANTS],
@@ -125,7 +126,7 @@ for _study in PLAIN_GEN_STUDIES:
             demos=rules.synth_sculpt.output.demos,
             aligned=rules.align_sculpt.output.aligned,
             init=ancient(rules.tracking_init.output),  # experiment ids only: a new study must not rerun cells
-            conf=union_of(conf_files(variant_cfg(v, _study), "study", "method", "sim", "sim/medium") for v in _vs),
+            conf=union_of(choice_files(variant_choices(v, _study), "study", "method", "sim", "sim/medium") for v in _vs),
             code=GEN_CODE,
         output:
             errors=[f"{GEN_CELL.format(study=_study, variant=v, seed='{seed}')}/errors.csv" for v in _vs],
@@ -154,7 +155,7 @@ for _study in PLAIN_GEN_STUDIES:
 # above (shared with the other studies); another medium's lie under medium=<name>
 # (lfd.paths.medium_dir). The cells of a study over media are named medium=<name>,<variant>.
 MEDIA = sorted({str(m) for n in MEDIA_STUDIES for m in STUDIES[n].study.media})
-MEDIUM_CFG = {m: hydra_compose(["task=sculpt", f"sim/medium={m}"]) for m in MEDIA}
+MEDIUM_CHOICES = {m: group_choices(["task=sculpt", f"sim/medium={m}"]) for m in MEDIA}
 _MW = {"sim.medium.name": "{medium}"}
 M_DEMOS = path_template(SCULPT, "demos_dir", seed="{seed}", **_MW)
 M_ALIGNED = path_template(SCULPT, "aligned", seed="{seed}", **_MW)
@@ -173,8 +174,8 @@ wildcard_constraints:
 
 use rule synth_sculpt as synth_sculpt_medium with:
     input:
-        conf=lambda wc: conf_files(MEDIUM_CFG[wc.medium], "task", "sim", "sim/medium"),
-        code=code_files("sim/sculpt*.py", "sim/errors.py", "stages/sculpt.py", "data.py"),
+        conf=lambda wc: choice_files(MEDIUM_CHOICES[wc.medium], "task", "sim", "sim/medium"),
+        code=stage_code("synth-sculpt", "sculpt"),
     output:
         demos=[f"{M_DEMOS}/demo_{k + 1}.npz" for k in range(N_SCULPT_DEMOS)],
         fig=f"{M_DEMOS}/demos.png",
@@ -190,7 +191,7 @@ use rule align_sculpt as align_sculpt_medium with:
     input:
         demos=rules.synth_sculpt_medium.output.demos,
         conf=conf_files(SCULPT, "align"),
-        code=code_files("align/*.py", "stages/sculpt.py"),
+        code=stage_code("align", "sculpt"),
     output:
         aligned=M_ALIGNED,
         fig=str(Path(M_ALIGNED).with_name("aligned.png")),
@@ -205,7 +206,7 @@ use rule align_sculpt as align_sculpt_medium with:
 rule fit_policy_medium:
     input:
         aligned=rules.align_sculpt_medium.output.aligned,
-        conf=union_of(conf_files(variant_cfg(v), "method") for v in GEN_VARIANTS),
+        conf=union_of(choice_files(variant_choices(v), "method") for v in GEN_VARIANTS),
         code=FIT_CODE,
     output:
         policy=[f"{M_POLICY_DIR.format(variant=v, seed='{seed}', medium='{medium}')}/policy.pkl" for v in GEN_VARIANTS],
@@ -271,7 +272,7 @@ rule generalize_aggregate:
         aligned=aggregate_aligned,
         conf=aggregate_conf,
         claims="conf/claims/sculpt.yaml",
-        code=code_files("claims.py", "stages/sculpt_aggregate.py", "plots/sculpt.py"),
+        code=stage_code("aggregate-generalize", "sculpt"),
     output:
         summary=report(
             f"{RESULTS}/{{study}}/summary.csv",

@@ -7,7 +7,7 @@ SCULPT_DEMOS = path_template(SCULPT, "demos_dir", seed="{seed}")
 rule synth_sculpt:
     input:
         conf=conf_files(SCULPT, "task", "sim", "sim/medium"),
-        code=code_files("sim/sculpt*.py", "sim/errors.py", "stages/sculpt.py", "data.py"),
+        code=stage_code("synth-sculpt", "sculpt"),
     output:
         demos=[f"{SCULPT_DEMOS}/demo_{k + 1}.npz" for k in range(len(SCULPT.task.depths_m))],
         fig=f"{SCULPT_DEMOS}/demos.png",

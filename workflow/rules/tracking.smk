@@ -4,7 +4,8 @@
 # The job depends on the study -> experiment names (a param), not on the study files: an edited
 # study file must not rerun it. When it reruns, Snakemake 9 skips the mtime check of the jobs
 # below it that read its output as ancient() (as in snakemake/snakemake#4166), so the cells of an
-# edited study would wait for a second `snakemake`.
+# edited study would wait for a second `snakemake`. For the same reason it has no code= input:
+# an edit of lfd/ that reruns the cells (their code inputs, common.smk: stage_code) must not rerun it.
 
 from lfd.stages.tracking_init import study_experiments
 

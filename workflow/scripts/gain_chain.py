@@ -75,7 +75,6 @@ def main(argv=None) -> int:
     from omegaconf import OmegaConf
 
     import lfd.sim.deformable as sd
-    from lfd.data import load_demo
     from lfd.experiments.deformable import scene_seed
     from lfd.experiments.gain_chain import (DTW_VARIANTS, chain_for_seed, chain_table, plot_warped_ends,
                                             warp_end_diagnostics)
@@ -100,7 +99,7 @@ def main(argv=None) -> int:
             print(f"gain_chain: demo file(s) {missing} missing: run `python -m lfd synth task={task} "
                   f"task.stage={stage} seed={seed} results_dir={args.results_dir}` first", file=sys.stderr)
             return 2
-        demos = [load_demo(f, kind=task) for f in files]
+        demos = [sd.load_task_demo(f, task) for f in files]
         t0 = time.perf_counter()
         with sd.make_world(task, params, scene_seed(seed), stage) as world:
             cloud = world.cloud()
