@@ -17,7 +17,9 @@ defaults:
   - _self_
 
 seed: 0                 # demo seed of this cell (a study lists its seeds in study.seeds)
-results_dir: results    # everything the workflow writes lands here
+# everything the workflow writes lands here: results/ for the full budget, results/ci/ for
+# budget=ci (conf/budget/*.yaml), so the budgets never share a file
+results_dir: ${budget.results_dir}
 
 # Studies the default Snakemake target reproduces (`snakemake` = all of them).
 studies: [sculpt_table1, sculpt_interp, sculpt_extrap, sculpt_both, sculpt_sweep, sculpt_media,

@@ -29,6 +29,7 @@ __all__ = [
     "LfdConfig",
     "register_configs",
     "validate",
+    "cell_identity",
     "config_hash",
     "flatten",
     "CONF_DIR",
@@ -290,6 +291,9 @@ class BudgetConfig:
     description: str = ""
     # studies this budget reproduces (None: every study in the top-level ``studies``)
     studies: Optional[list[str]] = None
+    # the results root of this budget (the default of ``results_dir``): each budget has its
+    # own, so a file made under one budget is never taken as up to date by another
+    results_dir: str = "results"
 
 
 @dataclass
@@ -303,6 +307,9 @@ class LfdConfig:
     budget: BudgetConfig = field(default_factory=BudgetConfig)
     seed: int = 0
     results_dir: str = "results"
+    # a deformable cell copied from the identical cell computed once for several studies (its
+    # directory; set by the workflow, docs/development.md): copied and checked, not computed
+    share_from: str = ""
     studies: list[str] = field(default_factory=lambda: ["sculpt_table1"])
     scene: str = "default"
     # aggregate a study over the cells that exist so far (its tables then say "incomplete")
@@ -442,6 +449,33 @@ def flatten(d: Any, prefix: str = "") -> dict[str, Any]:
     return out
 
 
+#: top-level fields that cannot change a result: where it lands, its tracking, the study list, Hydra's
+#: own, and the cell a copy is taken from (``share_from``)
+_NOT_IDENTITY = ("tracking", "paths", "results_dir", "studies", "hydra", "share_from")
+
+#: the study fields that change what a deformable cell computes: its task, the stages it runs and
+#: the voxel size of the registration's clouds (the registration's own settings,
+#: ``study.params.registration``, and the study's first seed, whose cells render their figures,
+#: count too); the others name the study and list or report its cells
+CELL_STUDY_FIELDS = ("task", "stages", "voxel_m")
+
+
+def cell_identity(cfg: Any) -> str:
+    """What made a deformable cell: :func:`config_hash` of its config with ``study`` cut to
+    :data:`CELL_STUDY_FIELDS` (and ``params.registration``, ``seeds[0]``).
+
+    Two studies' cells of equal identity compute the same numbers and files, so the workflow
+    computes them once (``workflow/rules/deformable.smk``) and each study copies the cell
+    (``share_from``), checking this identity.
+    """
+    c = OmegaConf.to_container(cfg, resolve=True) if isinstance(cfg, DictConfig) else dict(cfg)
+    study = c.get("study") or {}
+    cut = {k: study.get(k) for k in CELL_STUDY_FIELDS}
+    cut["registration"] = (study.get("params") or {}).get("registration")
+    cut["first_seed"] = (study.get("seeds") or [None])[0]
+    return config_hash({**c, "study": cut})
+
+
 def config_hash(cfg: Any, keys: tuple[str, ...] | None = None) -> str:
     """Stable short hash of (part of) a config; identifies a cell for dedup."""
     if isinstance(cfg, DictConfig):
@@ -450,5 +484,7 @@ def config_hash(cfg: Any, keys: tuple[str, ...] | None = None) -> str:
         c = cfg
     if keys is not None:
         c = {k: c.get(k) for k in keys}
-    c = {k: v for k, v in c.items() if k not in ("tracking", "paths", "results_dir", "studies", "hydra")} if isinstance(c, dict) else c
+    c = {k: v for k, v in c.items() if k not in _NOT_IDENTITY} if isinstance(c, dict) else c
+    if isinstance(c, dict) and isinstance(c.get("budget"), dict):  # where results land is not what made them
+        c = {**c, "budget": {k: v for k, v in c["budget"].items() if k != "results_dir"}}
     return hashlib.sha1(json.dumps(c, sort_keys=True, default=str).encode()).hexdigest()[:12]

@@ -32,12 +32,12 @@ def _stage(cwd, *args, check=True):
 @pytest.mark.workflow
 def test_killed_job_leaves_nothing_finished_and_rerun_completes(tmp_path):
     wd = _copy_repo(tmp_path)
-    target = "results/sculpt_table1/table1.csv"
+    target = "results/ci/sculpt_table1/table1.csv"
     cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", target]
     p = subprocess.Popen(cmd, cwd=wd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     # wait until a job is running (its log exists), then SIGKILL the whole group
     deadline = time.time() + 300
-    while time.time() < deadline and not list((wd / "results/logs").glob("synth/sculpt/*.log")):
+    while time.time() < deadline and not list((wd / "results/ci/logs").glob("synth/sculpt/*.log")):
         time.sleep(0.2)
     time.sleep(1.0)
     os.killpg(p.pid, signal.SIGKILL)
@@ -45,14 +45,14 @@ def test_killed_job_leaves_nothing_finished_and_rerun_completes(tmp_path):
     # whatever exists must be complete: every demo file that exists loads
     from lfd.data import load_demo
 
-    for f in (wd / "results/demos").rglob("*.npz"):
+    for f in (wd / "results/ci/demos").rglob("*.npz"):
         load_demo(f)
-    assert not list((wd / "results").rglob("table1.csv"))
+    assert not list((wd / "results/ci").rglob("table1.csv"))
     # snakemake completes the work (the lock of the killed run is stale)
     r = subprocess.run([*cmd, "--unlock"], cwd=wd, env=_env(), capture_output=True, text=True)
     r = subprocess.run(cmd, cwd=wd, env=_env(), capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    runs = _mlflow_runs(wd / "results/mlflow.db", filter_string="tags.`lfd.cell` = 'method=lr,seed=0'")
+    runs = _mlflow_runs(wd / "results/ci/mlflow.db", filter_string="tags.`lfd.cell` = 'method=lr,seed=0'")
     assert [r.info.status for r in runs] == ["FINISHED"]
 
 

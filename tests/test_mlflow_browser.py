@@ -26,7 +26,7 @@ pytestmark = [
 @pytest.fixture
 def mlflow_server(ci_run):
     try:
-        with loopback_server(f"sqlite:///{ci_run / 'results/mlflow.db'}", cwd=ci_run, timeout_s=120) as base:
+        with loopback_server(f"sqlite:///{ci_run / 'results/ci/mlflow.db'}", cwd=ci_run, timeout_s=120) as base:
             yield base
     except RuntimeError as exc:
         pytest.fail(str(exc))
@@ -62,7 +62,7 @@ def test_cells_are_top_level_runs_with_their_method_scene_seed_and_metrics(mlflo
 
 def test_make_mlflow_check_reads_the_numbers_off_the_pages(ci_run):
     """`make mlflow-check` on the ci store: cells on disk match the runs, and each study's page shows them."""
-    r = subprocess.run([sys.executable, str(REPO / "workflow/scripts/mlflow_check.py"), "--results", str(ci_run / "results"),
+    r = subprocess.run([sys.executable, str(REPO / "workflow/scripts/mlflow_check.py"), "--results", str(ci_run / "results/ci"),
                         "--page", "sculpt_interp", "--page", "whiteboard_erase"], capture_output=True, text=True, timeout=1200)
     assert r.returncode == 0, r.stdout + r.stderr
     lines = r.stdout.splitlines()
@@ -71,7 +71,7 @@ def test_make_mlflow_check_reads_the_numbers_off_the_pages(ci_run):
     assert "whiteboard.md" in next(ln for ln in lines if ln.startswith("whiteboard_erase"))
     page = next(ln for ln in lines if ln.strip().startswith("sculpt_interp") and "page shows" in ln)
     # the first cell by name, its method, scene, seed and metric values, read off the rendered page
-    run = json.loads((ci_run / "results/sculpt_interp/method=gwdl,order=1,seed=0/metrics.json").read_text())["metrics"]
+    run = json.loads((ci_run / "results/ci/sculpt_interp/method=gwdl,order=1,seed=0/metrics.json").read_text())["metrics"]
     assert "row of 'method=gwdl,order=1,seed=0', method=gwdl,order=1, scene=default, seed=0" in page
     assert f"E_n={run['E_n']:.6g}" in page
     assert "methods gwdl,order=1, gwdl,order=2, gwdl,order=3, lr, lwpr, lwr" in page
@@ -83,11 +83,11 @@ def test_make_mlflow_check_reads_the_numbers_off_the_pages(ci_run):
     store = [ln.strip() for ln in lines if ln.startswith("  ok") or ln.startswith("  FAIL")]
     assert len(store) == 3 and all(ln.startswith("ok") for ln in store), store
     for shot in ("home", "sculpt_interp", "sculpt_interp_table", "sculpt_interp_cell"):
-        assert (ci_run / f"results/mlflow_check/{shot}.png").stat().st_size > 10_000
+        assert (ci_run / f"results/ci/mlflow_check/{shot}.png").stat().st_size > 10_000
 
 
 def test_the_store_check_without_a_browser(ci_run):
-    r = subprocess.run([sys.executable, str(REPO / "workflow/scripts/mlflow_check.py"), "--results", str(ci_run / "results"),
+    r = subprocess.run([sys.executable, str(REPO / "workflow/scripts/mlflow_check.py"), "--results", str(ci_run / "results/ci"),
                         "--no-browser"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "page" not in r.stdout and "ok   reruns leave nothing behind" in r.stdout

@@ -289,17 +289,17 @@ def test_workflow_tracks_the_first_seeds_aligned_demos(tmp_path):
     from test_workflow import _copy_repo, _snakemake
 
     wd = _copy_repo(tmp_path)
-    r = _snakemake(wd, "-n", "--config", 'overrides=["budget=ci","study.seeds=[3,4]"]', "--", "results/sculpt_interp/summary.csv")
+    r = _snakemake(wd, "-n", "--config", 'overrides=["budget=ci","study.seeds=[3,4]"]', "--", "results/ci/sculpt_interp/summary.csv")
     out = r.stdout + r.stderr
     assert r.returncode == 0, out[-3000:]
     block = out[out.index("rule generalize_aggregate:"):]
     inputs = block[: block.index("\n    output:")]
-    assert "results/aligned/sculpt/seed=3/aligned.npz" in inputs
+    assert "results/ci/aligned/sculpt/seed=3/aligned.npz" in inputs
     assert "seed=0" not in inputs
 
 
 def test_sculpt_media_on_the_ci_budget(ci_run):
-    res = ci_run / "results" / "sculpt_media"
+    res = ci_run / "results/ci" / "sculpt_media"
     claims = pd.read_csv(res / "claims.csv")
     assert {"clay", "viscoelastic", "coupled_clay"} <= set(claims.columns)
     assert set(claims[["clay", "viscoelastic", "coupled_clay"]].to_numpy().ravel()) <= {"held", "not held"}

@@ -67,7 +67,7 @@ def _run(cmd, cwd, env, timeout=1200):
 
 
 def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
-    target = "results/sculpt_table1/table1.csv"
+    target = "results/ci/sculpt_table1/table1.csv"
     (tmp_path / "local").mkdir()
     local = _copy_repo(tmp_path / "local")
     env_local = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
@@ -81,7 +81,7 @@ def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
         assert "slurm" in (r.stdout + r.stderr).lower()
         # identical tables from SLURM and from the local run
         assert (remote / target).read_bytes() == (local / target).read_bytes()
-        cell = "results/sculpt_table1/method=lr,seed=0/table1.csv"
+        cell = "results/ci/sculpt_table1/method=lr,seed=0/table1.csv"
         assert (remote / cell).read_bytes() == (local / cell).read_bytes()
         # the MLflow runs went to the server, one finished run for the cell
         # looked up by the study's experiment name (ids depend on how many studies the store holds)
@@ -91,7 +91,7 @@ def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
         runs = get_json(uri + "/api/2.0/mlflow/runs/search", body, timeout=30).get("runs", [])
         assert [r["info"]["status"] for r in runs] == ["FINISHED"]
         metrics = {m["key"]: m["value"] for m in runs[0]["data"]["metrics"]}
-        local_metrics = json.loads((local / "results/sculpt_table1/method=lr,seed=0/metrics.json").read_text())["metrics"]
+        local_metrics = json.loads((local / "results/ci/sculpt_table1/method=lr,seed=0/metrics.json").read_text())["metrics"]
         assert metrics["mse_normal_Demo1"] == pytest.approx(local_metrics["mse_normal_Demo1"], rel=1e-12)
 
         # a 2-point Hydra sweep through the submitit launcher
@@ -102,6 +102,6 @@ def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
         _run([sys.executable, "-m", "lfd", "synth", "-m", "seed=5,6", "budget=ci", "tracking=off", f"hydra.sweep.dir={tmp_path / 'sweep_local'}"], local, env_local)
         for seed in (5, 6):
             for k in (1, 2, 3):
-                a = np.load(remote / f"results/demos/sculpt/seed={seed}/demo_{k}.npz")
-                b = np.load(local / f"results/demos/sculpt/seed={seed}/demo_{k}.npz")
+                a = np.load(remote / f"results/ci/demos/sculpt/seed={seed}/demo_{k}.npz")
+                b = np.load(local / f"results/ci/demos/sculpt/seed={seed}/demo_{k}.npz")
                 np.testing.assert_array_equal(a["f_N"], b["f_N"])

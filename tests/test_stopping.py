@@ -245,7 +245,7 @@ def _running_runs(db: Path) -> list:
 @pytest.mark.slow  # Snakemake reads the workflow first (tens of seconds)
 def test_sigint_to_snakemake_stops_its_running_stage(tmp_path):
     wd = _copy_repo(tmp_path)
-    cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", "results/mlflow/init.json"]
+    cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", "results/ci/mlflow/init.json"]
     sm = subprocess.Popen(cmd, cwd=wd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.time() + 1800  # Snakemake builds its DAG first: minutes on a loaded machine
@@ -263,9 +263,9 @@ def test_sigint_to_snakemake_stops_its_running_stage(tmp_path):
         sm.kill()
     assert not _stage_processes(wd), out[-3000:]
     assert stopped_after < 12, f"the stage ran on for {stopped_after:.1f} s after the SIGINT"  # lfd_stop.GRACE_S + 2
-    assert _running_runs(wd / "results/mlflow.db") == []
+    assert _running_runs(wd / "results/ci/mlflow.db") == []
     assert sm.returncode != 0 and "lfd: SIGINT: stopping" in out and "Traceback" not in out, out[-3000:]
-    assert not (wd / "results/mlflow/init.json").exists()
+    assert not (wd / "results/ci/mlflow/init.json").exists()
 
 
 @pytest.mark.workflow
@@ -300,9 +300,9 @@ def test_a_failed_batch_job_keeps_its_finished_cells_under_snakemake(tmp_path):
     from lfd.jobcontrol import output_lock
 
     wd = _copy_repo(tmp_path)
-    pol = wd / "results/policies/sculpt"
+    pol = wd / "results/ci/policies/sculpt"
     cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", "--cores", "1",
-           "results/policies/sculpt/method=lr,seed=0/policy.pkl"]
+           "results/ci/policies/sculpt/method=lr,seed=0/policy.pkl"]
     with output_lock(pol / "method=lwr,seed=0", "test"):  # GEN_VARIANTS has lr, lwr and more
         r = subprocess.run(cmd, cwd=wd, env=_env(), capture_output=True, text=True, timeout=1800)
         kept = {p.parent.parent.name: p.stat().st_ino for p in pol.glob(".*.done/files/policy.pkl")}
@@ -312,7 +312,7 @@ def test_a_failed_batch_job_keeps_its_finished_cells_under_snakemake(tmp_path):
     assert len(kept) >= 2 and ".method=lwr,seed=0.done" not in kept, kept
     r = subprocess.run(cmd, cwd=wd, env=_env(), capture_output=True, text=True, timeout=1800)
     assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
-    log = (wd / "results/logs/fit_policy/seed=0.log").read_text()
+    log = (wd / "results/ci/logs/fit_policy/seed=0.log").read_text()
     assert log.count("restored as the batch that finished it left it") == len(kept), log[-3000:]
     # the same inodes, which the keeps held on to (Snakemake touches its outputs: their mtime is new)
     assert {f".{p.parent.name}.done": p.stat().st_ino for p in pol.glob("*/policy.pkl") if f".{p.parent.name}.done" in kept} == kept

@@ -64,19 +64,19 @@ def test_sweep_variants_get_their_own_cells(tmp_path):
 
 
 def test_table1_is_produced_and_finite(ci_run):
-    t = pd.read_csv(ci_run / "results/sculpt_table1/table1.csv")
+    t = pd.read_csv(ci_run / "results/ci/sculpt_table1/table1.csv")
     assert set(t.direction) == {"normal", "parallel"} and len(t) == 6
     assert np.all(np.isfinite(t["mean"])) and np.all(t["mean"] > 0)
-    cell = pd.read_csv(ci_run / "results/sculpt_table1/method=lr,seed=0/table1.csv", index_col=0)
+    cell = pd.read_csv(ci_run / "results/ci/sculpt_table1/method=lr,seed=0/table1.csv", index_col=0)
     assert cell.shape == (2, 3) and np.all(np.isfinite(cell.to_numpy()))
     for f in ("fig3.png", "table1.md", "metrics.json"):
-        assert (ci_run / "results/sculpt_table1/method=lr,seed=0" / f).stat().st_size > 0
-    assert (ci_run / "results/demos/sculpt/seed=0/demos.png").exists()
-    assert (ci_run / "results/aligned/sculpt/seed=0/aligned.png").exists()
+        assert (ci_run / "results/ci/sculpt_table1/method=lr,seed=0" / f).stat().st_size > 0
+    assert (ci_run / "results/ci/demos/sculpt/seed=0/demos.png").exists()
+    assert (ci_run / "results/ci/aligned/sculpt/seed=0/aligned.png").exists()
 
 
 def test_generalisation_studies_are_produced(ci_run):
-    res = ci_run / "results"
+    res = ci_run / "results/ci"
     for study, table in (("sculpt_interp", "table2"), ("sculpt_extrap", "table3"), ("sculpt_both", "table_both")):
         t = pd.read_csv(res / study / f"{table}.csv")
         assert len(t) == 6  # LR, LWR, LWPR, GWDL-1..3
@@ -117,7 +117,7 @@ def _cell_runs(db: Path, experiment: str) -> int:
 
 def test_deformable_study_is_produced(ci_run):
     """The ci budget runs the whiteboard study end to end: synth -> warp -> execute x 5 -> aggregate."""
-    res = ci_run / "results"
+    res = ci_run / "results/ci"
     w = pd.read_csv(res / "whiteboard_erase/summary.csv").set_index("variant")
     assert set(w.index) == {"method=ours", "method=force_default_gains", "method=kinematic", "method=teacher",
                             "method=gmr"}
@@ -142,7 +142,7 @@ def test_rope_table1_on_the_ci_budget(tmp_path):
     wd = _copy_repo(tmp_path)
     r = _snakemake(wd, "--config", 'overrides=["budget=ci","budget.studies=[rope_tighten]"]', timeout=3600)
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
-    res = wd / "results"
+    res = wd / "results/ci"
     t = pd.read_csv(res / "rope_tighten/summary.csv")
     assert list(t.scene) == ["length_m=1.6"] * 5
     assert set(t.variant) == {"method=ours", "method=force_default_gains", "method=kinematic", "method=teacher",
@@ -165,7 +165,7 @@ def test_rope_table1_on_the_ci_budget(tmp_path):
 def test_mlflow_holds_one_finished_run_per_cell(ci_run):
     from mlflow import MlflowClient
 
-    db = ci_run / "results/mlflow.db"
+    db = ci_run / "results/ci/mlflow.db"
     runs = _mlflow_runs(db, "sculpt_table1", "tags.`lfd.cell` = 'method=lr,seed=0'")
     assert [r.info.status for r in runs] == ["FINISHED"]
     metrics = runs[0].data.metrics
@@ -173,13 +173,13 @@ def test_mlflow_holds_one_finished_run_per_cell(ci_run):
     exps = {e.name for e in MlflowClient(f"sqlite:///{db}").search_experiments()}
     assert {"sculpt_table1", "sculpt_interp", "sculpt_extrap", "sculpt_both", "sculpt_sweep"} <= exps
     assert _cell_runs(db, "sculpt_interp") == 6
-    cell_metrics = json.loads((ci_run / "results/sculpt_table1/method=lr,seed=0/metrics.json").read_text())["metrics"]
+    cell_metrics = json.loads((ci_run / "results/ci/sculpt_table1/method=lr,seed=0/metrics.json").read_text())["metrics"]
     assert metrics["mse_normal_Demo1"] == pytest.approx(cell_metrics["mse_normal_Demo1"])
 
 
 def _snapshot(wd):
-    files = {p: p.stat().st_mtime_ns for p in (wd / "results").rglob("*") if p.is_file()}
-    n_runs = len(_mlflow_runs(wd / "results/mlflow.db", deleted=True))
+    files = {p: p.stat().st_mtime_ns for p in (wd / "results/ci").rglob("*") if p.is_file()}
+    n_runs = len(_mlflow_runs(wd / "results/ci/mlflow.db", deleted=True))
     return files, n_runs
 
 

@@ -8,6 +8,8 @@ defaults:
 budget:
   name: ci
   description: tiny sizes for CI (seconds)
+  # its own results root: full-budget demos in results/ are never taken for ci ones
+  results_dir: results/ci
   # every sculpting study and the fastest deformable one (the whiteboard); the
   # rope's Table I on this budget is a slow test (tests/test_workflow.py):
   # budget.studies=[rope_tighten]

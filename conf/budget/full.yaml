@@ -5,3 +5,4 @@ defaults:
 
 name: full
 description: full reproduction
+results_dir: results

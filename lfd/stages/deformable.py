@@ -27,7 +27,8 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from .. import tracking
-from ..config import LfdConfig, config_hash, flatten
+from ..config import LfdConfig, cell_identity, config_hash, flatten
+from ..provenance import check_made_by
 from ..paths import parse_scene, scene_label
 from ..data import atomic_write_text, load_arrays, save_arrays
 from ..sim.errors import SimulationDiverged
@@ -108,6 +109,11 @@ def warp_stage(cfg: DictConfig, c: LfdConfig) -> list[Path]:
             raise FileNotFoundError(f"demo file(s) {missing} missing: run `python -m lfd synth task={task} "
                                     f"task.stage={stage} seed={c.seed}` first")
         demos = [load_task_demo(f, task) for f in files]
+        made_with = {"task": task, "stage": stage, "seed": c.seed,
+                     "params": OmegaConf.to_container(cfg.task.params, resolve=True)}
+        remake = f"python -m lfd synth task={task} task.stage={stage} seed={c.seed} budget={c.budget.name}"
+        for f, d in zip(files, demos):
+            check_made_by(f, {k: d.meta.get(k) for k in made_with}, made_with, remake)
         cloud = scene_cloud(task, params, ss, stage=stage)
         log.info("%s/%s scene %s seed %d: registering %d demos to a %d-point test cloud", task, stage,
                  scene_label(scene), c.seed, len(demos), len(cloud))
@@ -141,6 +147,8 @@ def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
     label = cell.name  # the cell's directory name (lfd.paths.cell_dir): scene, method variant, seed
     info = tracking.read_init(cfg.paths.tracking_init, c.study.name) if c.tracking.enabled else {}
     h = config_hash(cfg)
+    if c.share_from:
+        return _copy_cell(cfg, c, Path(c.share_from), cell, label, h, info)
     with tracking.cell_run(c.tracking, c.study.experiment, c.study.name, label, flatten(cfg), h,
                            parent_run_id=info.get("parent_run_id")) as ml:
         rows, arrays = [], {}
@@ -192,7 +200,43 @@ def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
             ml.log_metrics({re.sub(r"[^0-9A-Za-z_\-. /]", "_", k): v for k, v in metrics.items()})
             ml.log_artifact(str(cell / "results.csv"), artifact_path="files")
         atomic_write_text(cell / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h,
+                                                             "cell_identity": cell_identity(cfg),
                                                              "status": [r["status"] for r in rows]},
                                                             indent=2, sort_keys=True))
     log.info("%s:\n%s", label, df.drop(columns=["message"]).to_string())
+    return cell / "metrics.json"
+
+
+def _copy_cell(cfg: DictConfig, c: LfdConfig, src: Path, cell: Path, label: str, h: str, info: dict) -> Path:
+    """The cell as computed once in ``src`` for several studies: its files copied into ``cell``
+    after checking that the same config made them (:func:`lfd.config.cell_identity`), and an MLflow
+    run in this study's experiment with the same metrics, tagged ``lfd.computed_in``."""
+    import shutil
+
+    from ..data import atomic_path
+
+    meta_path = src / "metrics.json"
+    if not meta_path.exists():
+        raise FileNotFoundError(f"share_from={src}: {meta_path} is missing; the shared cell must be computed first "
+                                f"(Snakemake's execute_shared_{c.task.name} job does)")
+    meta = json.loads(meta_path.read_text())
+    want = cell_identity(cfg)
+    if meta.get("cell_identity") != want:
+        raise ValueError(f"share_from={src} holds a cell of another configuration (identity "
+                         f"{meta.get('cell_identity')}, this cell's {want}); it was not copied. Remake it, or run "
+                         f"this cell on its own (without share_from)")
+    files = sorted(f for f in src.iterdir() if f.is_file() and not f.name.startswith(".") and f.name != "metrics.json")
+    for f in files:
+        with atomic_path(cell / f.name) as tmp:
+            shutil.copyfile(f, tmp)
+    metrics = meta["metrics"]
+    with tracking.cell_run(c.tracking, c.study.experiment, c.study.name, label, flatten(cfg), h,
+                           parent_run_id=info.get("parent_run_id")) as ml:
+        if ml is not None:
+            ml.set_tag("lfd.computed_in", str(src))
+            ml.log_metrics({re.sub(r"[^0-9A-Za-z_\-. /]", "_", k): v for k, v in metrics.items()})
+            ml.log_artifact(str(cell / "results.csv"), artifact_path="files")
+        atomic_write_text(cell / "metrics.json", json.dumps({**meta, "config_hash": h, "computed_in": str(src)},
+                                                            indent=2, sort_keys=True))
+    log.info("%s: copied from %s (the same cell, computed once for every study that has it)", label, src)
     return cell / "metrics.json"

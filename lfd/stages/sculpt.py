@@ -17,6 +17,7 @@ from omegaconf import DictConfig
 from .. import paths, tracking
 from ..config import CONF_DIR, LfdConfig, config_hash, flatten
 from ..data import atomic_write_text, load_arrays, load_demo, save_arrays, save_demo
+from ..provenance import check_made_by
 
 log = logging.getLogger(__name__)
 
@@ -59,13 +60,30 @@ def synth_sculpt(cfg: DictConfig, c: LfdConfig) -> list[Path]:
     return out
 
 
+def _remake(c: LfdConfig, stage: str) -> str:
+    """The command that makes a sculpting ``stage``'s product for this run's config."""
+    medium = c.sim.medium.name
+    return (f"python -m lfd {stage} task={c.task.name} seed={c.seed} budget={c.budget.name}"
+            + (f" sim/medium={medium}" if medium != "clay" else ""))
+
+
+def check_aligned(cfg: DictConfig, c: LfdConfig, meta: dict) -> None:
+    """Refuse aligned demos (``meta`` of ``paths.aligned``) made by another task, sim, seed or DTW config."""
+    want = config_hash(cfg, ("task", "sim", "seed", "align"))
+    check_made_by(cfg.paths.aligned, {"config_hash": meta.get("config_hash")}, {"config_hash": want}, _remake(c, "align"))
+
+
 def align(cfg: DictConfig, c: LfdConfig) -> Path:
     """DTW-align the demos of one seed to the reference demo and resample them."""
     from ..align import align_demos
     from ..plots.sculpt import plot_aligned, save_figure
 
     n = c.task.n_demos
-    demos = [load_demo(p, kind=c.task.name) for p in demo_paths(cfg.paths.demos_dir, n)]
+    files = demo_paths(cfg.paths.demos_dir, n)
+    demos = [load_demo(p, kind=c.task.name) for p in files]
+    want = config_hash(cfg, ("task", "sim", "seed"))
+    for p, d in zip(files, demos):
+        check_made_by(p, {"config_hash": d.meta.get("config_hash")}, {"config_hash": want}, _remake(c, "synth"))
     ref = c.align.reference % n if -n <= c.align.reference < n else None
     if ref is None:
         raise ValueError(f"config key align.reference = {c.align.reference} is out of range for {n} demos")
@@ -104,6 +122,7 @@ def table1(cfg: DictConfig, c: LfdConfig) -> Path:
     from ..plots.sculpt import plot_force_estimation, save_figure
 
     arrays, meta = load_arrays(cfg.paths.aligned, required=("t_s", "x_m", "xd_m_s", "xdd_m_s2", "f_N"))
+    check_aligned(cfg, c, meta)
     params = dict(c.method.params)
     res = compute_table1(arrays, lambda: make_policy(c.method.name, params))
     cell_dir = Path(cfg.paths.cell_dir)

@@ -25,6 +25,7 @@ from ..claims import evaluate_claim  # noqa: F401  (moved to lfd.claims; kept im
 from ..config import LfdConfig, config_hash, flatten
 from ..data import atomic_path, atomic_write_text, load_arrays, load_demo, save_arrays
 from ..sim.errors import SimulationDiverged
+from .sculpt import check_aligned
 
 log = logging.getLogger(__name__)
 
@@ -57,6 +58,7 @@ def fit_policy_stage(cfg: DictConfig, c: LfdConfig) -> Path:
     from ..experiments.sculpt_generalize import fit_policy
 
     arrays, meta = load_arrays(cfg.paths.aligned, required=("t_s", *CHANNELS))
+    check_aligned(cfg, c, meta)
     channels = {k: arrays[k] for k in CHANNELS}
     params = OmegaConf.to_container(cfg.method.params, resolve=True)
     grid = OmegaConf.to_container(cfg.method.cv_grid, resolve=True)
@@ -99,7 +101,8 @@ def generalize(cfg: DictConfig, c: LfdConfig) -> Path:
     from ..stages.sculpt import demo_paths
 
     pol = _load_policy(Path(cfg.paths.policy_dir) / "policy.pkl")
-    aligned, _ = load_arrays(cfg.paths.aligned, required=("t_s", *CHANNELS))
+    aligned, ameta = load_arrays(cfg.paths.aligned, required=("t_s", *CHANNELS))
+    check_aligned(cfg, c, ameta)
     mse = train_mse(pol, {k: aligned[k] for k in CHANNELS})  # Table I of this method
     chosen = json.loads((Path(cfg.paths.policy_dir) / "chosen.json").read_text())
     ref = int(chosen.get("reference") if chosen.get("reference") is not None else c.task.n_demos - 1)

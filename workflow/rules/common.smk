@@ -281,6 +281,97 @@ def study_exec_cells(study):
     return cells
 
 
+# --- identical cells computed once. A cell of two studies with the same identity (lfd.config.
+# cell_identity: the config less the study's name, lists and paper numbers) computes the same
+# numbers and files: it is computed once, by the execute_shared_<task> job, into
+# results/cells/<task>/<scene>,<variant>,seed=<s>,id=<digest>, and every study that has it copies
+# it (share_from=..., which checks the identity) and logs its own MLflow run. A cell is shared
+# when the studies that have it list the same seeds (so one job per seed holds it).
+_STUDY_ID = {}
+
+
+def _study_cell_id(study):
+    if study not in _STUDY_ID:
+        from lfd.config import cell_identity
+
+        _STUDY_ID[study] = cell_identity(STUDIES[study])
+    return _STUDY_ID[study]
+
+
+def _exec_entries(study):
+    """(scene label, variant, cell overrides) of a study's executions, in study_exec_cells order."""
+    return [(sc, v, cell) for (sc, v), cell in zip([(sc, v) for sc in study_scenes(study)
+                                                    for v in STUDIES[study].study.variants], study_exec_cells(study))]
+
+
+def _shared_cells():
+    """{task: {key: dict(dir=template, cell=overrides, studies=[...], seeds=[...])}} of the cells
+    two or more studies of this run have (same identity and the same seeds)."""
+    import hashlib
+
+    by_key = {}
+    for s in DEF_STUDIES:
+        for sc, v, cell in _exec_entries(s):
+            key = (str(STUDIES[s].study.task), _study_cell_id(s), tuple(variant_overrides(v)), sc)
+            by_key.setdefault(key, []).append((s, v, cell))
+    out = {}
+    for key, holders in by_key.items():
+        studies = [s for s, _, _ in holders]
+        seeds = {tuple(STUDIES[s].study.seeds) for s in studies}
+        if len(studies) < 2 or len(seeds) != 1:
+            continue
+        task, _, _, sc = key
+        first, v, cell = holders[0]
+        digest = hashlib.sha1(repr(key).encode()).hexdigest()[:8]
+        out.setdefault(task, {})[key] = dict(
+            dir=f"{RESULTS}/cells/{task}/{sc},{v},seed={{seed}},id={digest}", cell=[f"study={first}", *cell],
+            studies=studies, variants={s: v2 for s, v2, _ in holders}, seeds=list(next(iter(seeds))), scene=sc)
+    return out
+
+
+
+
+_SHARED = {}
+
+
+def shared_cells():
+    """:func:`_shared_cells`, computed once per DAG."""
+    if "all" not in _SHARED:
+        _SHARED["all"] = _shared_cells()
+    return _SHARED["all"]
+
+
+def shared_of(study):
+    """{(scene label, variant): shared cell dir template} of a study's cells computed once."""
+    return {(key[3], sh["variants"][study]): sh["dir"] for cells in shared_cells().values() for key, sh in cells.items()
+            if study in sh["variants"]}
+
+
+def shared_groups(task):
+    """The seeds lists of the task's shared cells, one execute_shared job per list: [(seeds, [cells])]."""
+    groups = {}
+    for sh in shared_cells().get(task, {}).values():
+        groups.setdefault(tuple(sh["seeds"]), []).append(sh)
+    return list(groups.items())
+
+
+def study_exec_plan(study, seed):
+    """Per-cell overrides of a study's execution job at one seed: its own cells, and the shared
+    ones with share_from= the directory they are copied from."""
+    shared = shared_of(study)
+    out = []
+    for sc, v, cell in _exec_entries(study):
+        d = shared.get((sc, v))
+        out.append([*cell, f"share_from='{d.format(seed=seed)}'"] if d else cell)
+    return out
+
+
+def study_shared_inputs(study, seed):
+    """The shared cells' files a study's execution job copies (its inputs)."""
+    return [f"{d.format(seed=seed)}/{f}" for d in shared_of(study).values() for f in ("results.csv", "plan.npz", "metrics.json")]
+
+
+_EXEC_DIRS = {}
 _EXEC_DIRS = {}
 
 

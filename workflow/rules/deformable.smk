@@ -65,6 +65,43 @@ for _task in DEF_TASKS:
             "python -m lfd batch warp {params.common} {params.cells} > {log} 2>&1"
 
 
+# cells two or more studies have (the same identity, common.smk): computed once per (task,
+# seed), without MLflow tracking; each study's execution job copies them and logs its own run
+for _task in DEF_TASKS:
+    for _k, (_seeds, _cells) in enumerate(shared_groups(_task)):
+
+        rule:
+            name:
+                f"execute_shared_{_task}" + (f"_{_k}" if _k else "")
+            input:
+                warped=sorted({def_warped(_task).format(scene=c["scene"], stage=st, seed="{seed}")
+                               for c in _cells for st in study_stages(c["studies"][0])}),
+                conf=sorted({f for c in _cells for f in study_exec_conf(c["studies"][0])}),
+                code=stage_code("execute", _task),
+            output:
+                results=[f"{c['dir']}/results.csv" for c in _cells],
+                plan=[f"{c['dir']}/plan.npz" for c in _cells],
+                metrics=[f"{c['dir']}/metrics.json" for c in _cells],
+            wildcard_constraints:
+                seed="|".join(str(x) for x in _seeds),
+            conda:
+                "../envs/lfd.yaml"
+            log:
+                f"{RESULTS}/logs/cells/{_task}" + (f"_{_k}" if _k else "") + "/seed={seed}.log",
+            benchmark:
+                f"{RESULTS}/benchmarks/cells/{_task}" + (f"_{_k}" if _k else "") + "/seed={seed}.tsv"
+            params:
+                common=lambda wc, t=_task: overrides(f"task={t}", f"seed={wc.seed}", "tracking=off"),
+                cells=lambda wc, cs=_cells: cell_args([[*c["cell"], f"paths.scene_cell_dir='{c['dir'].format(seed=wc.seed)}'"]
+                                                       for c in cs]),
+            threads: 1
+            resources:
+                mem_mb=3000,
+                runtime=lambda wc, cs=_cells: 10 + 2 * len(cs),
+            shell:
+                "python -m lfd batch execute {params.common} {params.cells} > {log} 2>&1"
+
+
 # executions: one job per (study, seed), every scene and method variant of the study, in one
 # process (python -m lfd batch execute; each cell composes its own config as a single
 # `python -m lfd execute` would). A failing cell fails its job after the other cells ran.
@@ -76,6 +113,7 @@ for _study in DEF_STUDIES:
             f"execute_{_study}"
         input:
             warped=[def_warped(_task).format(scene=sc, stage=st, seed="{seed}") for sc in study_scenes(_study) for st in study_stages(_study)],
+            shared=lambda wc, s=_study: study_shared_inputs(s, wc.seed),
             init=ancient(rules.tracking_init.output),
             conf=study_exec_conf(_study),
             code=stage_code("execute", _task),
@@ -91,7 +129,7 @@ for _study in DEF_STUDIES:
             f"{RESULTS}/benchmarks/{_study}/seed={{seed}}.tsv"
         params:
             common=lambda wc, s=_study, t=_task: overrides(f"study={s}", f"task={t}", f"seed={wc.seed}"),
-            cells=lambda wc, s=_study: cell_args(study_exec_cells(s)),
+            cells=lambda wc, s=_study: cell_args(study_exec_plan(s, wc.seed)),
         threads: 1
         resources:
             mem_mb=3000,
