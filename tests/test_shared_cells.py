@@ -57,7 +57,7 @@ def test_identical_cells_across_studies_are_computed_by_one_job():
     shells = [ln for ln in out.splitlines() if ln.startswith("Shell command: python -m lfd batch execute")]
     computed, copied = [], []
     for sh in shells:
-        study = re.search(r"study=(\w+) ", sh)
+        study = re.search(r"study=(\w+) ", sh.split("--cell")[0])  # the shared job has no study of its own
         for cell in re.findall(r'--cell "([^"]*)"', sh):
             scene = re.search(r"scene='([^']*)'", cell).group(1)
             variant = re.search(r"method.variant='([^']*)'", cell)
