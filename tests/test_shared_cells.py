@@ -117,3 +117,11 @@ def test_a_shared_cell_is_copied_checked_and_tracked_in_each_study(tmp_path):
     assert r.returncode == 1
     assert "holds a cell of another configuration" in r.stderr and "it was not copied" in r.stderr
     assert not (res / "whiteboard_erase/default,method=kinematic,seed=0/results.csv").exists()
+
+
+@pytest.mark.workflow
+def test_sharing_can_be_turned_off_to_compare():
+    out = _dry_run('overrides=["budget=full","study.seeds=[0]"]', "share_cells=0", "--",
+                   "results/rope_tighten/summary.csv", "results/rope_gain_prior/summary.csv")
+    assert "execute_shared_rope" not in out and "share_from=" not in out
+    assert "execute_rope_gain_prior" in out
