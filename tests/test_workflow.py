@@ -46,6 +46,8 @@ def test_dry_run_lists_the_chain(tmp_path):
     out = r.stdout + r.stderr
     for rule in ("tracking_init", "synth_sculpt", "align_sculpt", "table1_cell", "table1_aggregate"):
         assert rule in out
+    # the compose workers, ended by their pool's SIGTERM, die quietly (not by lfd_stop's handler)
+    assert "while Snakemake read the workflow" not in out
     # the second DAG is built from the composed configs cached in .snakemake/lfd-compose: same jobs
     assert list((wd / ".snakemake/lfd-compose").glob("*/*.pkl"))
     again = _snakemake(wd, "-n", "-p")

@@ -42,6 +42,15 @@ def source_digest(repo: Path) -> str:
     return h.hexdigest()
 
 
+def _default_signals() -> None:
+    """A compose worker ends as Python's default on a signal (not by Snakemake's, or lfd_stop's,
+    handlers it was forked with: the pool's terminate() sends each worker SIGTERM)."""
+    import signal
+
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL if sig != signal.SIGINT else signal.default_int_handler)
+
+
 def compose_config(conf_dir: str, overrides: list[str]) -> bytes:
     """:func:`compose_container` as the pickled read-only config the DAG reads."""
     return pickle.dumps(_config(compose_container(conf_dir, overrides)), protocol=pickle.HIGHEST_PROTOCOL)
@@ -160,7 +169,7 @@ class Composer:
         import multiprocessing
 
         try:
-            with multiprocessing.get_context("fork").Pool(n) as pool:
+            with multiprocessing.get_context("fork").Pool(n, initializer=_default_signals) as pool:
                 results = pool.map(_compose_one, [(str(self.conf), list(ov)) for ov in todo], chunksize=1)
         except Exception:  # no worker processes here: compose one by one in get()
             return

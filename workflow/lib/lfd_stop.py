@@ -98,7 +98,13 @@ def install(workflow) -> None:
         sys.stdout.flush()
         os._exit(128 + signum)
 
+    main_pid = os.getpid()
+
     def on_signal(signum, frame):
+        if os.getpid() != main_pid:  # a process forked from Snakemake's (a compose worker): die as by default
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
         scheduler = workflow.scheduler
         if scheduler is None:
             before_scheduling(signum)

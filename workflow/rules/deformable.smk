@@ -69,10 +69,11 @@ for _task in DEF_TASKS:
 # seed), without MLflow tracking; each study's execution job copies them and logs its own run
 for _task in DEF_TASKS:
     for _k, (_seeds, _cells) in enumerate(shared_groups(_task)):
+        _name = f"{_task}_{_k}" if _k else _task
 
         rule:
             name:
-                f"execute_shared_{_task}" + (f"_{_k}" if _k else "")
+                f"execute_shared_{_name}"
             input:
                 warped=sorted({def_warped(_task).format(scene=c["scene"], stage=st, seed="{seed}")
                                for c in _cells for st in study_stages(c["studies"][0])}),
@@ -87,9 +88,9 @@ for _task in DEF_TASKS:
             conda:
                 "../envs/lfd.yaml"
             log:
-                f"{RESULTS}/logs/cells/{_task}" + (f"_{_k}" if _k else "") + "/seed={seed}.log",
+                f"{RESULTS}/logs/cells/{_name}/seed={{seed}}.log",
             benchmark:
-                f"{RESULTS}/benchmarks/cells/{_task}" + (f"_{_k}" if _k else "") + "/seed={seed}.tsv"
+                f"{RESULTS}/benchmarks/cells/{_name}/seed={{seed}}.tsv"
             params:
                 common=lambda wc, t=_task: overrides(f"task={t}", f"seed={wc.seed}", "tracking=off"),
                 cells=lambda wc, cs=_cells: cell_args([[*c["cell"], f"paths.scene_cell_dir='{c['dir'].format(seed=wc.seed)}'"]
