@@ -309,7 +309,7 @@ def _shared_cells():
     two or more studies of this run have (same identity and the same seeds)."""
     import hashlib
 
-    if str(config.get("share_cells", "1")).lower() in ("0", "false", "no"):
+    if str(config.get("share_cells", True)).lower() in ("0", "false", "no"):
         return {}  # snakemake --config share_cells=0: every study computes every cell (to compare)
     by_key = {}
     for s in DEF_STUDIES:

@@ -5,8 +5,8 @@
 #   snakemake --config 'overrides=["budget=ci","study.seeds=[3,4]"]'
 $schema: "https://json-schema.org/draft/2020-12/schema"
 description: >-
-  Snakemake config of the lfd workflow. Its one key is `overrides`, a list of Hydra overrides
-  (strings such as "budget=ci") added to every composed config and every stage's command;
+  Snakemake config of the lfd workflow: `overrides`, a list of Hydra overrides (strings such as
+  "budget=ci") added to every composed config and every stage's command, and `share_cells`;
   parameters themselves are set in conf/ or through those overrides.
 type: object
 properties:
@@ -18,4 +18,10 @@ properties:
       pattern: "^(~\\S+|[^=\\s][^=]*=.*)$"
       description: One Hydra override `key=value` (or `group=option`, `+key=value`, `~key`).
     default: []
+  share_cells:
+    description: >-
+      Compute a cell that several studies share once (the default); 0 or false computes it in
+      every study, to compare runs with and without sharing (workflow/scripts/compare_runs.py).
+    type: [boolean, integer, string]
+    default: true
 additionalProperties: false
