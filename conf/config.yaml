@@ -45,6 +45,8 @@ paths:
   # deformable tasks: demos warped into one test scene (per stage), and one cell
   warped_dir: ${results_dir}/warped/${task.name}/${scene_label:${scene}},seed=${seed}
   scene_cell_dir: ${results_dir}/${study.name}/${scene_label:${scene}},${method.variant},seed=${seed}
+  # a cell two or more studies share (computed once; each study copies it): its identity digest
+  shared_cell_dir: ${results_dir}/cells/${task.name}/${scene_label:${scene}},${method.variant},seed=${seed},id=${oc.select:cell_id,none}
 
 hydra:
   job:

@@ -196,15 +196,19 @@ def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
                 if isinstance(v, float) and np.isfinite(v):
                     metrics[f"{r['stage']}.{k}"] = v
             metrics[f"{r['stage']}.diverged"] = float(r["status"] != "ok")
-        if ml is not None:
-            ml.log_metrics({re.sub(r"[^0-9A-Za-z_\-. /]", "_", k): v for k, v in metrics.items()})
-            ml.log_artifact(str(cell / "results.csv"), artifact_path="files")
-        atomic_write_text(cell / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h,
-                                                             "cell_identity": cell_identity(cfg),
-                                                             "status": [r["status"] for r in rows]},
-                                                            indent=2, sort_keys=True))
+        _record_cell(ml, cell, {"metrics": metrics, "config_hash": h, "cell_identity": cell_identity(cfg),
+                                "status": [r["status"] for r in rows]})
     log.info("%s:\n%s", label, df.drop(columns=["message"]).to_string())
     return cell / "metrics.json"
+
+
+def _record_cell(ml, cell: Path, record: dict) -> None:
+    """Log a cell's metrics and results.csv to its MLflow run (``ml``, or None untracked) and write
+    ``record`` (its ``metrics``, ``config_hash``, ``cell_identity``, ...) as ``cell/metrics.json``."""
+    if ml is not None:
+        ml.log_metrics({re.sub(r"[^0-9A-Za-z_\-. /]", "_", k): v for k, v in record["metrics"].items()})
+        ml.log_artifact(str(cell / "results.csv"), artifact_path="files")
+    atomic_write_text(cell / "metrics.json", json.dumps(record, indent=2, sort_keys=True))
 
 
 def _copy_cell(cfg: DictConfig, c: LfdConfig, src: Path, cell: Path, label: str, h: str, info: dict) -> Path:
@@ -229,14 +233,10 @@ def _copy_cell(cfg: DictConfig, c: LfdConfig, src: Path, cell: Path, label: str,
     for f in files:
         with atomic_path(cell / f.name) as tmp:
             shutil.copyfile(f, tmp)
-    metrics = meta["metrics"]
     with tracking.cell_run(c.tracking, c.study.experiment, c.study.name, label, flatten(cfg), h,
                            parent_run_id=info.get("parent_run_id")) as ml:
         if ml is not None:
             ml.set_tag("lfd.computed_in", str(src))
-            ml.log_metrics({re.sub(r"[^0-9A-Za-z_\-. /]", "_", k): v for k, v in metrics.items()})
-            ml.log_artifact(str(cell / "results.csv"), artifact_path="files")
-        atomic_write_text(cell / "metrics.json", json.dumps({**meta, "config_hash": h, "computed_in": str(src)},
-                                                            indent=2, sort_keys=True))
+        _record_cell(ml, cell, {**meta, "config_hash": h, "computed_in": str(src)})
     log.info("%s: copied from %s (the same cell, computed once for every study that has it)", label, src)
     return cell / "metrics.json"

@@ -269,16 +269,22 @@ def task_warps(task):
     return out
 
 
-def study_exec_cells(study):
-    """Per-cell overrides of a deformable study's executions (seed, study and task are common)."""
-    cells = []
+def study_exec_entries(study):
+    """(scene label, variant, per-cell overrides) of a deformable study's executions, in the
+    order of its cells (seed, study and task are common to them)."""
+    entries = []
     for sc in study_scenes(study):
         for v in STUDIES[study].study.variants:
             ov = variant_overrides(v)
             # method.variant names the cell (a sweep variant such as method=ours,sigma=0.3 is not the group file's)
             name = [f"method.variant='{v}'"] if len(ov) > 1 else []
-            cells.append([*ov, *name, scene_override(sc)])
-    return cells
+            entries.append((sc, v, [*ov, *name, scene_override(sc)]))
+    return entries
+
+
+def study_exec_cells(study):
+    """Per-cell overrides of a deformable study's executions, in :func:`study_exec_entries` order."""
+    return [cell for _sc, _v, cell in study_exec_entries(study)]
 
 
 # --- identical cells computed once. A cell of two studies with the same identity (lfd.config.
@@ -298,12 +304,6 @@ def _study_cell_id(study):
     return _STUDY_ID[study]
 
 
-def _exec_entries(study):
-    """(scene label, variant, cell overrides) of a study's executions, in study_exec_cells order."""
-    return [(sc, v, cell) for (sc, v), cell in zip([(sc, v) for sc in study_scenes(study)
-                                                    for v in STUDIES[study].study.variants], study_exec_cells(study))]
-
-
 def _shared_cells():
     """{task: {key: dict(dir=template, cell=overrides, studies=[...], seeds=[...])}} of the cells
     two or more studies of this run have (same identity and the same seeds)."""
@@ -313,7 +313,7 @@ def _shared_cells():
         return {}  # snakemake --config share_cells=0: every study computes every cell (to compare)
     by_key = {}
     for s in DEF_STUDIES:
-        for sc, v, cell in _exec_entries(s):
+        for sc, v, cell in study_exec_entries(s):
             key = (str(STUDIES[s].study.task), _study_cell_id(s), tuple(variant_overrides(v)), sc)
             by_key.setdefault(key, []).append((s, v, cell))
     out = {}
@@ -326,7 +326,8 @@ def _shared_cells():
         first, v, cell = holders[0]
         digest = hashlib.sha1(repr(key).encode()).hexdigest()[:8]
         out.setdefault(task, {})[key] = dict(
-            dir=f"{RESULTS}/cells/{task}/{sc},{v},seed={{seed}},id={digest}", cell=[f"study={first}", *cell],
+            dir=path_template(TASK_CFG[task], "shared_cell_dir", seed="{seed}", scene=sc,
+                              **{"method.variant": v, "cell_id": digest}), cell=[f"study={first}", *cell],
             studies=studies, variants={s: v2 for s, v2, _ in holders}, seeds=list(next(iter(seeds))), scene=sc)
     return out
 
@@ -362,7 +363,7 @@ def study_exec_plan(study, seed):
     ones with share_from= the directory they are copied from."""
     shared = shared_of(study)
     out = []
-    for sc, v, cell in _exec_entries(study):
+    for sc, v, cell in study_exec_entries(study):
         d = shared.get((sc, v))
         out.append([*cell, f"share_from='{d.format(seed=seed)}'"] if d else cell)
     return out
@@ -378,7 +379,7 @@ _EXEC_DIRS = {}
 
 
 def study_exec_dirs(study):
-    """Cell directories of a study's executions, with a {seed} wildcard, in study_exec_cells order."""
+    """Cell directories of a study's executions, with a {seed} wildcard, in study_exec_entries order."""
     if study not in _EXEC_DIRS:
         cfg = STUDIES[study]
         _EXEC_DIRS[study] = [cell_dir(cfg, scene=sc, variant=v, seed="{seed}", as_template=True)
