@@ -337,7 +337,11 @@ def knot_crossings(nodes: np.ndarray) -> list[tuple[int, int]]:
     rope; otherwise (fewer than three crossings, or a projection without a
     trefoil) every crossing counts, as a single loop closed on its strand.
     """
-    cr = crossings_xy(nodes)
+    return _knot_of(crossings_xy(nodes))
+
+
+def _knot_of(cr: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """:func:`knot_crossings` from the rope's crossings ``cr`` (:func:`crossings_xy`)."""
     if len(cr) <= 3:
         return cr
     best, span = None, math.inf
@@ -377,7 +381,7 @@ def loop_diameter(nodes: np.ndarray, rope_radius_m: float) -> tuple[float, int]:
     cr = crossings_xy(nodes)
     if not cr:
         return math.inf, 0
-    kc = knot_crossings(nodes)
+    kc = _knot_of(cr)  # the crossings found once
     i0 = min(i for i, _ in kc)
     i1 = max(j for _, j in kc) + 1
     loop = np.asarray(nodes, float)[i0:i1 + 1, :2]
