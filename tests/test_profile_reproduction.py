@@ -65,6 +65,8 @@ def test_classification():
     assert c("synth/sculpt/medium=viscoelastic/seed=0.tsv") == ("shared:sculpt", "synth")
     assert c("fit_policy/medium=clay/method=gwdl,order=3,seed=0.tsv") == ("shared:sculpt", "fit")
     assert c("rope_tighten/length_m=1.3,method=ours,seed=0.tsv") == ("rope_tighten", "execute")
+    assert c("cells/rope/seed=2.tsv") == ("shared:rope", "execute")  # execute_shared_rope
+    assert c("cells/rope_1/seed=7.tsv") == ("shared:rope", "execute")  # a second group of seeds
     assert c("sculpt_table1/method=lr,seed=0.tsv") == ("sculpt_table1", "table1")
     assert c("sculpt_media/medium=clay,method=lr,seed=0.tsv") == ("sculpt_media", "generalize")
     assert c("towel_flatten/aggregate.tsv") == ("towel_flatten", "aggregate")

@@ -10,6 +10,7 @@ cpu_time``). This script classifies each file into a study and a stage (layout o
     benchmarks/warp/<task>/<scene>,seed=<s>/<stage>.tsv    warp     (shared by a task's studies)
     benchmarks/align/sculpt/[medium=<m>/]seed=<s>.tsv      align
     benchmarks/fit_policy/[medium=<m>/]<variant>,seed=<s>.tsv  fit
+    benchmarks/cells/<task>/seed=<s>.tsv                  execute  (cells several studies share)
     benchmarks/<study>/<cell>.tsv                          execute (deformable), table1, generalize
     benchmarks/<study>/aggregate.tsv                       aggregate
     benchmarks/tracking_init.tsv, benchmarks/report.tsv    init-tracking, report
@@ -156,6 +157,9 @@ def classify(rel: PurePosixPath, tasks: dict[str, str]) -> tuple[str, str, str, 
         task = parts[1]
         family = "sculpt" if task == "sculpt" else "deformable"
         return f"shared:{task}", head, family, task
+    if head == "cells" and len(parts) >= 3:  # execute_shared_<task>: the cells several studies share
+        task = re.sub(r"_\d+$", "", parts[1])  # execute_shared_<task>_<k>: the k-th group of seeds
+        return f"shared:{task}", "execute", "deformable", task
     if head == "fit_policy":
         return "shared:sculpt", "fit", "sculpt", "sculpt"
     study = head
