@@ -94,21 +94,31 @@ def main(argv=None) -> None:
         n_jobs = _total(r.stdout + r.stderr)
         rows[-1] = (*rows[-1][:3], f"{n_jobs} jobs")
         best("dry run, warm", snakemake("-n", "--quiet", "rules"), lambda k: cold[0])
-        r = best("ci dry run (cold for budget=ci)", snakemake("-n", "--quiet", "rules", "--workflow-profile",
-                                                            "workflow/profiles/ci"), lambda k: cold[k])
+        r = best(
+            "ci dry run (cold for budget=ci)",
+            snakemake("-n", "--quiet", "rules", "--workflow-profile", "workflow/profiles/ci"),
+            lambda k: cold[k],
+        )
         rows[-1] = (*rows[-1][:3], f"{_total(r.stdout + r.stderr)} jobs")
         if args.ci:
             ci = fresh_copy(tmp / "ci")
-            best("ci run (make ci-workflow)", snakemake("--workflow-profile", "workflow/profiles/ci"), lambda k: ci,
-                 note="end to end")
-            r = best("ci no-op (second dry run)", snakemake("-n", "--workflow-profile", "workflow/profiles/ci"),
-                     lambda k: ci)
+            best(
+                "ci run (make ci-workflow)",
+                snakemake("--workflow-profile", "workflow/profiles/ci"),
+                lambda k: ci,
+                note="end to end",
+            )
+            r = best(
+                "ci no-op (second dry run)", snakemake("-n", "--workflow-profile", "workflow/profiles/ci"), lambda k: ci
+            )
             if "Nothing to be done" not in r.stdout + r.stderr:
                 sys.exit("the ci run left jobs to do:\n" + (r.stdout + r.stderr)[-3000:])
 
     ref = rows[0][1]
-    print(f"lfd workflow benchmark (python {sys.version.split()[0]}, {os.cpu_count()} CPUs, load average "
-          f"{os.getloadavg()[0]:.1f} at the end)")
+    print(
+        f"lfd workflow benchmark (python {sys.version.split()[0]}, {os.cpu_count()} CPUs, load average "
+        f"{os.getloadavg()[0]:.1f} at the end)"
+    )
     print(f"{'':40s} {'CPU s':>8s} {'x ref':>7s} {'wall s':>8s}  note")
     for name, cpu, wall, note in rows:
         print(f"{name:40s} {cpu:8.2f} {cpu / ref:7.1f} {wall:8.1f}  {note}")

@@ -81,12 +81,16 @@ def main(argv=None) -> int:
     cost_their_path = float(((a[path_wp[:, 0]] - b[path_wp[:, 1]]) ** 2).sum())
     rel = abs(cost - d_fast**2) / max(d_fast**2, 1e-300)
     print(f"lfd.align.dtw_path                  : {t_ours:8.3f} s   cost = {cost:.10g}  (path length {len(path)})")
-    print(f"dtaidistance warping_paths+best_path: {t_wp:8.3f} s   dist^2 = {d_wp**2:.10g}  (path length {len(path_wp)})")
+    print(
+        f"dtaidistance warping_paths+best_path: {t_wp:8.3f} s   dist^2 = {d_wp**2:.10g}  (path length {len(path_wp)})"
+    )
     print(f"dtaidistance distance_fast (no path): {t_fast:6.3f} s   dist^2 = {d_fast**2:.10g}")
     print(f"speed-up vs warping_paths+best_path : {t_wp / t_ours:6.2f}x   (goal >= {GOAL:g}x)")
     print(f"time relative to distance_fast      : {t_ours / t_fast:6.2f}x")
-    print(f"cost vs distance_fast^2: relative difference {rel:.2e}; "
-          f"dtaidistance path's summed cost {cost_their_path:.10g}")
+    print(
+        f"cost vs distance_fast^2: relative difference {rel:.2e}; "
+        f"dtaidistance path's summed cost {cost_their_path:.10g}"
+    )
     ok_cost = rel < 1e-9
     ok_speed = t_wp / t_ours >= GOAL
     print(f"cost agrees with dtaidistance: {'yes' if ok_cost else 'NO'}")

@@ -23,9 +23,7 @@ GOAL_US = 50.0
 
 def cross2d(X):
     x1, x2 = X[:, 0], X[:, 1]
-    return np.maximum.reduce(
-        [np.exp(-10 * x1**2), np.exp(-50 * x2**2), 1.25 * np.exp(-5 * (x1**2 + x2**2))]
-    )
+    return np.maximum.reduce([np.exp(-10 * x1**2), np.exp(-50 * x2**2), 1.25 * np.exp(-5 * (x1**2 + x2**2))])
 
 
 def run_once(seed=1):
@@ -46,8 +44,7 @@ def run_once(seed=1):
     c_pred = time.process_time() - c0
     Yt = cross2d(Xt)
     nmse = float(np.mean((Yt - yp) ** 2) / Yt.var())
-    return (t_upd / 10000 * 1e6, c_upd / 10000 * 1e6, c_pred / len(Xt) * 1e6, nmse,
-            int(m.n_receptive_fields_[0]))
+    return (t_upd / 10000 * 1e6, c_upd / 10000 * 1e6, c_pred / len(Xt) * 1e6, nmse, int(m.n_receptive_fields_[0]))
 
 
 def main(argv=None):
@@ -61,13 +58,19 @@ def main(argv=None):
     wall = np.array([r[0] for r in res])
     cpu = np.array([r[1] for r in res])
     pred = np.array([r[2] for r in res])
-    print(f"LWPR cross2d (10 000 updates in 20 partial_fit calls of 500 rows, final {res[0][4]} RFs, "
-          f"test nMSE {res[0][3]:.4f}); first run incl. JIT/cache load {warm:.2f} s")
-    print(f"  ours : {np.median(wall):.2f} us/update wall (median of {a.repeats}, min {wall.min():.2f}); "
-          f"{np.median(cpu):.2f} us/update CPU (min {cpu.min():.2f}); "
-          f"{np.median(pred):.2f} us/query predict CPU")
-    print(f"  goal : <= {GOAL_US:.0f} us/update -> {'met' if np.median(wall) <= GOAL_US else 'NOT met'} "
-          "(wall clock; on a shared machine the CPU time is the steadier number)")
+    print(
+        f"LWPR cross2d (10 000 updates in 20 partial_fit calls of 500 rows, final {res[0][4]} RFs, "
+        f"test nMSE {res[0][3]:.4f}); first run incl. JIT/cache load {warm:.2f} s"
+    )
+    print(
+        f"  ours : {np.median(wall):.2f} us/update wall (median of {a.repeats}, min {wall.min():.2f}); "
+        f"{np.median(cpu):.2f} us/update CPU (min {cpu.min():.2f}); "
+        f"{np.median(pred):.2f} us/query predict CPU"
+    )
+    print(
+        f"  goal : <= {GOAL_US:.0f} us/update -> {'met' if np.median(wall) <= GOAL_US else 'NOT met'} "
+        "(wall clock; on a shared machine the CPU time is the steadier number)"
+    )
     print("  C library (notes): 2.6-4.8 us/update, 0.63-0.65 us/query")
 
 

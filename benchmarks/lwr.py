@@ -36,8 +36,10 @@ def main(argv=None):
         times.append(time.perf_counter() - t0)
     rmse = float(np.sqrt(np.mean((p - np.sin(Q).sum(axis=1)) ** 2)))
     print(f"LWR {a.n_train} train x {a.n_query} queries, {a.dims}-D, bandwidth {a.bandwidth}:")
-    print(f"  fit {t_fit:.3f} s, predict min {min(times):.3f} s / median {np.median(times):.3f} s "
-          f"over {a.repeats} runs (goal: seconds); test RMSE {rmse:.4f}")
+    print(
+        f"  fit {t_fit:.3f} s, predict min {min(times):.3f} s / median {np.median(times):.3f} s "
+        f"over {a.repeats} runs (goal: seconds); test RMSE {rmse:.4f}"
+    )
 
 
 if __name__ == "__main__":

@@ -87,14 +87,19 @@ def _steps_case(task: str, params: dict, n_steps: int, seed: int = 0) -> dict:
     t_build = time.perf_counter() - t0
     try:
         world.cloud()
-        plan = deformable.teacher_plan(task, world, seed, {k: v for k, v in params.items()
-                                                           if k in deformable.TASKS[task].teacher_defaults})
+        plan = deformable.teacher_plan(
+            task, world, seed, {k: v for k, v in params.items() if k in deformable.TASKS[task].teacher_defaults}
+        )
         n = min(n_steps, int(round(plan.duration_s / world.dt)) + 1)
         _, info = execute_plan(world, plan.sample(np.arange(n) * world.dt))
     finally:
         world.close()
-    return {"build_s": round(t_build, 2), "steps": info["steps"], "steps_per_s": info["steps_per_s"],
-            "episode_of_s": round(plan.duration_s, 2)}
+    return {
+        "build_s": round(t_build, 2),
+        "steps": info["steps"],
+        "steps_per_s": info["steps_per_s"],
+        "episode_of_s": round(plan.duration_s, 2),
+    }
 
 
 def world_case(name: str, task: str, metric: str, n_steps: int | None) -> dict:
@@ -120,12 +125,18 @@ def sculpt_case() -> dict:
     from lfd.stages import sculpt_generalize as sg
 
     with tempfile.TemporaryDirectory(prefix="lfd-quick-") as tmp:
-        cfg = compose(["task=sculpt", "study=sculpt_interp", "method=lr", "tracking=off", "seed=0", f"results_dir={tmp}"])
+        cfg = compose(
+            ["task=sculpt", "study=sculpt_interp", "method=lr", "tracking=off", "seed=0", f"results_dir={tmp}"]
+        )
         c = validate(cfg)
         t0, c0 = time.perf_counter(), time.process_time()
         phases = {}
-        for name, fn in (("synth", st.synth_sculpt), ("align", st.align), ("fit", sg.fit_policy_stage),
-                         ("generalize", sg.generalize)):
+        for name, fn in (
+            ("synth", st.synth_sculpt),
+            ("align", st.align),
+            ("fit", sg.fit_policy_stage),
+            ("generalize", sg.generalize),
+        ):
             t1 = time.perf_counter()
             fn(cfg, c)
             phases[name] = round(time.perf_counter() - t1, 2)
@@ -136,8 +147,14 @@ def sculpt_case() -> dict:
         from lfd.data import load_demo
 
         demo = load_demo(ref, kind="sculpt")
-        plan = make_plan(demo["t_s"], demo["x_m"], c.study.scales_n[0], c.study.scales_p[0], c.sim.device.dt_s,
-                         c.task.sensors.filter_cutoff_Hz)
+        plan = make_plan(
+            demo["t_s"],
+            demo["x_m"],
+            c.study.scales_n[0],
+            c.study.scales_p[0],
+            c.sim.device.dt_s,
+            c.task.sensors.filter_cutoff_Hz,
+        )
         world = st.sculpt_world(c)
         f = pol.predict(plan)
         dev = []
@@ -147,14 +164,25 @@ def sculpt_case() -> dict:
             dev.append(time.perf_counter() - t1)
         dev_s = min(dev)
     steps = int(len(traj.t))
-    return {"what": "cell sculpt_interp/method=lr,seed=0: " + ", ".join(f"{k} {v:g} s" for k, v in phases.items()),
-            "steps": steps, "steps_per_s": steps / max(dev_s, 1e-9), "wall_s": wall, "cpu_s": cpu, "phases": phases}
+    return {
+        "what": "cell sculpt_interp/method=lr,seed=0: " + ", ".join(f"{k} {v:g} s" for k, v in phases.items()),
+        "steps": steps,
+        "steps_per_s": steps / max(dev_s, 1e-9),
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "phases": phases,
+    }
 
 
 def git_revision() -> str:
     try:
-        return subprocess.run(["git", "describe", "--always", "--dirty", "--abbrev=12"], cwd=REPO, check=True,
-                              capture_output=True, text=True).stdout.strip()
+        return subprocess.run(
+            ["git", "describe", "--always", "--dirty", "--abbrev=12"],
+            cwd=REPO,
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 
@@ -165,7 +193,9 @@ def _ratio(cur, ref) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--record", action="store_true", help=f"write the numbers of this run to {REFERENCE.relative_to(REPO)}")
+    ap.add_argument(
+        "--record", action="store_true", help=f"write the numbers of this run to {REFERENCE.relative_to(REPO)}"
+    )
     ap.add_argument("--reference", default=str(REFERENCE), help="reference JSON (default: %(default)s)")
     ap.add_argument("--only", nargs="*", help="run only these cases (rope pipe whiteboard towel sculpt)")
     args = ap.parse_args(argv)
@@ -181,32 +211,57 @@ def main(argv: list[str] | None = None) -> int:
         cases["sculpt"] = sculpt_case()
         print(f"  sculpt: {cases['sculpt']['wall_s']:.1f} s", file=sys.stderr, flush=True)
     total = time.perf_counter() - t_all
-    rec = {"git_revision": git_revision(), "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-           "load_average_1min": round(load0, 2), "python": sys.version.split()[0], "steps_rope_pipe": STEPS,
-           "total_wall_s": round(total, 1),
-           "cases": {k: {kk: (round(vv, 3) if isinstance(vv, float) else vv) for kk, vv in v.items()} for k, v in cases.items()}}
+    rec = {
+        "git_revision": git_revision(),
+        "date": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "load_average_1min": round(load0, 2),
+        "python": sys.version.split()[0],
+        "steps_rope_pipe": STEPS,
+        "total_wall_s": round(total, 1),
+        "cases": {
+            k: {kk: (round(vv, 3) if isinstance(vv, float) else vv) for kk, vv in v.items()} for k, v in cases.items()
+        },
+    }
     ref_path = Path(args.reference)
     ref = json.loads(ref_path.read_text()) if ref_path.exists() else None
-    print(f"quick benchmark at {rec['git_revision']} ({rec['date']}, load average {load0:.2f}); "
-          + (f"reference: {ref['git_revision']} ({ref['date']}, load average {ref['load_average_1min']})" if ref
-             else f"no reference ({ref_path} missing: run with --record)"))
+    print(
+        f"quick benchmark at {rec['git_revision']} ({rec['date']}, load average {load0:.2f}); "
+        + (
+            f"reference: {ref['git_revision']} ({ref['date']}, load average {ref['load_average_1min']})"
+            if ref
+            else f"no reference ({ref_path} missing: run with --record)"
+        )
+    )
     print("ratios = current / reference: steps/s < 1 or seconds > 1 means slower; CPU s is the steadier under load")
-    hdr = f"{'case':<11}{'steps':>7}{'steps/s':>9}{'wall s':>8}{'CPU s':>7}{'ref steps/s':>12}{'ref wall s':>11}{'ref CPU s':>10}" \
-          f"{'steps/s ratio':>14}{'wall ratio':>11}{'CPU ratio':>10}  what"
+    hdr = (
+        f"{'case':<11}{'steps':>7}{'steps/s':>9}{'wall s':>8}{'CPU s':>7}{'ref steps/s':>12}{'ref wall s':>11}{'ref CPU s':>10}"
+        f"{'steps/s ratio':>14}{'wall ratio':>11}{'CPU ratio':>10}  what"
+    )
     print(hdr)
     for name, r in cases.items():
         rr = (ref or {}).get("cases", {}).get(name)
-        refcols = (f"{rr['steps_per_s']:>12.0f}{rr['wall_s']:>11.2f}{rr['cpu_s']:>10.2f}"
-                   f"{_ratio(r['steps_per_s'], rr['steps_per_s']):>14}{_ratio(r['wall_s'], rr['wall_s']):>11}"
-                   f"{_ratio(r['cpu_s'], rr['cpu_s']):>10}") if rr else f"{'-':>12}{'-':>11}{'-':>10}{'-':>14}{'-':>11}{'-':>10}"
+        refcols = (
+            (
+                f"{rr['steps_per_s']:>12.0f}{rr['wall_s']:>11.2f}{rr['cpu_s']:>10.2f}"
+                f"{_ratio(r['steps_per_s'], rr['steps_per_s']):>14}{_ratio(r['wall_s'], rr['wall_s']):>11}"
+                f"{_ratio(r['cpu_s'], rr['cpu_s']):>10}"
+            )
+            if rr
+            else f"{'-':>12}{'-':>11}{'-':>10}{'-':>14}{'-':>11}{'-':>10}"
+        )
         if rr and rr.get("steps") != r["steps"]:
             refcols += f"  (reference ran {rr.get('steps')} steps)"
-        print(f"{name:<11}{r['steps']:>7}{r['steps_per_s']:>9.0f}{r['wall_s']:>8.2f}{r['cpu_s']:>7.2f}{refcols}  {r['what']}")
+        print(
+            f"{name:<11}{r['steps']:>7}{r['steps_per_s']:>9.0f}{r['wall_s']:>8.2f}{r['cpu_s']:>7.2f}{refcols}  {r['what']}"
+        )
     print(f"total {total:.1f} s wall" + (f" (reference {ref['total_wall_s']} s)" if ref and not args.only else ""))
     if args.record:
         if args.only and ref:  # update only the cases run, keep the others' numbers
-            rec = {**ref, "cases": {**ref["cases"], **rec["cases"]},
-                   "updated": {k: f"{rec['git_revision']} {rec['date']}" for k in rec["cases"]}}
+            rec = {
+                **ref,
+                "cases": {**ref["cases"], **rec["cases"]},
+                "updated": {k: f"{rec['git_revision']} {rec['date']}" for k in rec["cases"]},
+            }
         ref_path.write_text(json.dumps(rec, indent=2) + "\n")
         print(f"recorded {ref_path}" + (f" (cases {', '.join(cases)})" if args.only else ""))
     return 0

@@ -108,7 +108,7 @@ class Towel:
     def height(self, u, v):
         u = np.asarray(u, dtype=float)[..., None]
         v = np.asarray(v, dtype=float)[..., None]
-        bumps = self.ba * np.exp(-((u - self.bc[:, 0]) ** 2 + (v - self.bc[:, 1]) ** 2) / (2 * self.bs ** 2))
+        bumps = self.ba * np.exp(-((u - self.bc[:, 0]) ** 2 + (v - self.bc[:, 1]) ** 2) / (2 * self.bs**2))
         u, v = u[..., 0], v[..., 0]
         return 0.003 + bumps.sum(-1) + 0.003 * np.sin(2 * np.pi * u / 0.17 + 1.3 * v)
 
@@ -185,14 +185,18 @@ class Warp:
 def make_warps(obj: str, c: np.ndarray):
     if obj == "rope":
         s160, s200 = 160 / 130, 200 / 130
-        return [Warp("scale_160cm", c, np.array([s160, s160, 1.0])),
-                Warp("scale_200cm", c, np.array([s200, s200, 1.0])),
-                Warp("bend", c, np.ones(3), "arc", 0.6),
-                Warp("bend_scale_160cm", c, np.array([s160, s160, 1.0]), "arc", 0.6)]
-    return [Warp("scale_76x45", c, np.array([76 / 68, 45 / 42, 1.0])),
-            Warp("scale_90x42", c, np.array([90 / 68, 1.0, 1.0])),
-            Warp("bend", c, np.ones(3), "drape", 0.4),
-            Warp("bend_scale_76x45", c, np.array([76 / 68, 45 / 42, 1.0]), "drape", 0.4)]
+        return [
+            Warp("scale_160cm", c, np.array([s160, s160, 1.0])),
+            Warp("scale_200cm", c, np.array([s200, s200, 1.0])),
+            Warp("bend", c, np.ones(3), "arc", 0.6),
+            Warp("bend_scale_160cm", c, np.array([s160, s160, 1.0]), "arc", 0.6),
+        ]
+    return [
+        Warp("scale_76x45", c, np.array([76 / 68, 45 / 42, 1.0])),
+        Warp("scale_90x42", c, np.array([90 / 68, 1.0, 1.0])),
+        Warp("bend", c, np.ones(3), "drape", 0.4),
+        Warp("bend_scale_76x45", c, np.array([76 / 68, 45 / 42, 1.0]), "drape", 0.4),
+    ]
 
 
 # ------------------------------------------------------------------- cases
@@ -227,6 +231,7 @@ def _surface_distance_fn(obj, shape, warp):
                 r = q - p
                 uu -= np.sum(r * dq, 1) / np.maximum(np.sum(dq * dq, 1), 1e-300)
             return np.linalg.norm(warp(shape.point(uu)) - p, axis=1)
+
         return fn
     gu, gv = np.meshgrid(np.linspace(-0.37, 0.37, 300), np.linspace(-0.23, 0.23, 190))
     uv0 = np.c_[gu.ravel(), gv.ravel()]
@@ -246,6 +251,7 @@ def _surface_distance_fn(obj, shape, warp):
             Jtr = np.einsum("kai,ka->ki", Jm, r)
             uv -= np.linalg.solve(JtJ + 1e-18 * np.eye(2), Jtr[..., None])[..., 0]
         return np.linalg.norm(warp(shape.point(uv)) - p, axis=1)
+
     return fn
 
 
@@ -274,12 +280,15 @@ def make_cases(variants=VARIANTS):
         else:
             shape = Towel(rng_obj)
             src = shape.point(shape.grid())
-            uvq = np.array([[-0.25, -0.1], [-0.1, 0.12], [0.0, 0.0], [0.15, -0.05], [0.27, 0.15],
-                            [-0.15, 0.05], [0.2, -0.1]])
+            uvq = np.array(
+                [[-0.25, -0.1], [-0.1, 0.12], [0.0, 0.0], [0.15, -0.05], [0.27, 0.15], [-0.15, 0.05], [0.2, -0.1]]
+            )
             q = shape.point(uvq)
             q[5:, 2] += 0.05
             q_tan, q_nor = shape.tangent(uvq), shape.normal(uvq)
-            ruv = np.c_[rng_obj.uniform(-TOWEL_W / 2, TOWEL_W / 2, 520), rng_obj.uniform(-TOWEL_H / 2, TOWEL_H / 2, 520)]
+            ruv = np.c_[
+                rng_obj.uniform(-TOWEL_W / 2, TOWEL_W / 2, 520), rng_obj.uniform(-TOWEL_H / 2, TOWEL_H / 2, 520)
+            ]
             resamp = shape.point(ruv)
         c = src.mean(0)
         for wi, warp in enumerate(make_warps(obj, c)):
@@ -295,8 +304,7 @@ def make_cases(variants=VARIANTS):
                     k = int(round(len(tgt) / 4))  # 20 % of the final target
                     tgt = np.vstack([tgt, _outliers(rng, base, k)])
                 tgt = tgt[rng.permutation(len(tgt))]
-                cases.append(Case(f"{obj}__{warp.name}__{var}", obj, var, src, tgt, warp, surf,
-                                  q, q_tan, q_nor))
+                cases.append(Case(f"{obj}__{warp.name}__{var}", obj, var, src, tgt, warp, surf, q, q_tan, q_nor))
     return cases
 
 
@@ -335,10 +343,21 @@ def evaluate(case: Case, kwargs, repeat: int):
         return float(np.mean(np.linalg.norm(a - b, axis=1) / np.linalg.norm(b, axis=1)))
 
     frob = float(np.mean(np.linalg.norm(Je - Jt, axis=(1, 2)) / np.linalg.norm(Jt, axis=(1, 2))))
-    return dict(case=case.name, obj=case.obj, variant=case.variant, **_force_angles(Je, Jt, case.q_nor),
-                err_mean_mm=1e3 * float(err.mean()), err_max_mm=1e3 * float(err.max()),
-                surf_mm=1e3 * float(surf.mean()), J_frob=frob, J_tan=rel(case.q_tan), J_nor=rel(case.q_nor),
-                time_s=float(np.median(times)), cpu_s=float(np.median(cpu)), cost=res.cost)
+    return dict(
+        case=case.name,
+        obj=case.obj,
+        variant=case.variant,
+        **_force_angles(Je, Jt, case.q_nor),
+        err_mean_mm=1e3 * float(err.mean()),
+        err_max_mm=1e3 * float(err.max()),
+        surf_mm=1e3 * float(surf.mean()),
+        J_frob=frob,
+        J_tan=rel(case.q_tan),
+        J_nor=rel(case.q_nor),
+        time_s=float(np.median(times)),
+        cpu_s=float(np.median(cpu)),
+        cost=res.cost,
+    )
 
 
 GOALS_ISSUE4 = [  # (object, variant, metric, limit, time limit (s) or None, description); kept for comparison
@@ -355,14 +374,24 @@ GOALS_ISSUE4 = [  # (object, variant, metric, limit, time limit (s) or None, des
 ERR_TOL = 1.05
 OUTLIER_FACTOR = 3.0
 TIME_TOL = 1.2
-REFERENCE_TIME = {"rope__bend__clean": 0.16, "rope__bend__combined": 0.29,
-                  "towel__bend__clean": 0.85, "towel__bend__combined": 1.90}  # reference runtimes, RJ-bij (s)
+REFERENCE_TIME = {
+    "rope__bend__clean": 0.16,
+    "rope__bend__combined": 0.29,
+    "towel__bend__clean": 0.85,
+    "towel__bend__combined": 1.90,
+}  # reference runtimes, RJ-bij (s)
 REFERENCE = {  # Berkeley reference (RJ-bij = rapprentice's tps_rpm_bij, library defaults), mean of
     # the 4 warps per object/variant: err_mean (surf) mm
-    ("rope", "clean"): (1.34, 0.14), ("rope", "noise2mm"): (2.68, 1.48), ("rope", "outliers20"): (21.14, 6.05),
-    ("rope", "resampled"): (4.36, 0.13), ("rope", "combined"): (16.08, 2.19),
-    ("towel", "clean"): (0.10, 0.04), ("towel", "noise2mm"): (3.01, 1.55), ("towel", "outliers20"): (5.67, 3.78),
-    ("towel", "resampled"): (27.50, 0.22), ("towel", "combined"): (26.85, 3.72),
+    ("rope", "clean"): (1.34, 0.14),
+    ("rope", "noise2mm"): (2.68, 1.48),
+    ("rope", "outliers20"): (21.14, 6.05),
+    ("rope", "resampled"): (4.36, 0.13),
+    ("rope", "combined"): (16.08, 2.19),
+    ("towel", "clean"): (0.10, 0.04),
+    ("towel", "noise2mm"): (3.01, 1.55),
+    ("towel", "outliers20"): (5.67, 3.78),
+    ("towel", "resampled"): (27.50, 0.22),
+    ("towel", "combined"): (26.85, 3.72),
 }
 
 
@@ -381,10 +410,13 @@ def resampled_explanation(cases, rows):
     softassign transports mass, so f follows the target sample's centroid and
     spread, which differ from the grid's by sampling alone.
     """
-    print("\nWhy the randomly resampled towel stays above 10 mm (error at the source points, "
-          "target = 520 random (u, v) samples, not the grid):")
-    print(f"  {'case':36s} {'err':>6s} {'surf':>6s} {'sample centroid off':>19s} {'sample spread':>13s} "
-          f"{'f spread':>8s}")
+    print(
+        "\nWhy the randomly resampled towel stays above 10 mm (error at the source points, "
+        "target = 520 random (u, v) samples, not the grid):"
+    )
+    print(
+        f"  {'case':36s} {'err':>6s} {'surf':>6s} {'sample centroid off':>19s} {'sample spread':>13s} {'f spread':>8s}"
+    )
     by_name = {r["case"]: r for r in rows}
     for c in cases:
         if c.obj != "towel" or c.variant != "resampled" or c.name not in by_name:
@@ -396,13 +428,17 @@ def resampled_explanation(cases, rows):
         fx = tps_rpm(c.src, c.tgt).forward(c.src)
         fspread = float(np.sqrt(np.prod(fx[:, :2].std(0) / true[:, :2].std(0))))
         r = by_name[c.name]
-        print(f"  {c.name:36s} {r['err_mean_mm']:6.2f} {r['surf_mm']:6.3f} {off:16.1f} mm {spread:13.3f} {fspread:8.3f}")
-    print("  f(x_i) lies on the true surface (surf, mm) but slides along it: the random sample's centroid is\n"
-          "  several mm off and its spread ~7 % narrower than the grid's (a 25-point grid spans its edges,\n"
-          "  a uniform sample's spread is 24/25 of that, plus sampling noise), and the mass-transporting\n"
-          "  softassign makes f follow the sample (f spread ~ sample spread).  The reference shows the same\n"
-          "  (27.5 mm, surf 0.22 mm).  Regular re-grids of 0.5x and 2x the points are registered to a few mm\n"
-          "  (table 'resampled grids' below and tests/test_registration_resampling.py).")
+        print(
+            f"  {c.name:36s} {r['err_mean_mm']:6.2f} {r['surf_mm']:6.3f} {off:16.1f} mm {spread:13.3f} {fspread:8.3f}"
+        )
+    print(
+        "  f(x_i) lies on the true surface (surf, mm) but slides along it: the random sample's centroid is\n"
+        "  several mm off and its spread ~7 % narrower than the grid's (a 25-point grid spans its edges,\n"
+        "  a uniform sample's spread is 24/25 of that, plus sampling noise), and the mass-transporting\n"
+        "  softassign makes f follow the sample (f spread ~ sample spread).  The reference shows the same\n"
+        "  (27.5 mm, surf 0.22 mm).  Regular re-grids of 0.5x and 2x the points are registered to a few mm\n"
+        "  (table 'resampled grids' below and tests/test_registration_resampling.py)."
+    )
 
 
 def resampled_grid_cases():
@@ -470,10 +506,15 @@ def ablation(cases, grid_cases):
     own variants do not contain.
     """
     keys = list(dict.fromkeys((c.obj, c.variant) for c in cases))
-    print("\nAblation: mean err (mm) per group, one change against the defaults at a time (ref = Berkeley RJ-bij);"
-          "\n  r/grids, t/grids: regular resamplings at 0.5x and 2x the points, mean (worst)")
-    print(f"  {'variant':52s} " + " ".join(f"{o[:1]}/{v[:6]:>6s}" for o, v in keys)
-          + f" {'r/grids':>13s} {'t/grids':>13s}")
+    print(
+        "\nAblation: mean err (mm) per group, one change against the defaults at a time (ref = Berkeley RJ-bij);"
+        "\n  r/grids, t/grids: regular resamplings at 0.5x and 2x the points, mean (worst)"
+    )
+    print(
+        f"  {'variant':52s} "
+        + " ".join(f"{o[:1]}/{v[:6]:>6s}" for o, v in keys)
+        + f" {'r/grids':>13s} {'t/grids':>13s}"
+    )
     print(f"  {'reference':52s} " + " ".join(f"{REFERENCE[k][0]:8.2f}" for k in keys))
     table = {}
     for label, over in ABLATIONS:
@@ -510,8 +551,10 @@ def preset_table(cases, rows_default):
     from lfd.registration import PRESETS
 
     keys = list(dict.fromkeys((c.obj, c.variant) for c in cases))
-    print("\nPresets (tps_rpm(preset=...); a study selects one with params.registration.preset): mean err (mm) per group,"
-          "\n  force-direction error (deg) along the normal / mean over the axes, worst cpu s, issue-19 accuracy goals")
+    print(
+        "\nPresets (tps_rpm(preset=...); a study selects one with params.registration.preset): mean err (mm) per group,"
+        "\n  force-direction error (deg) along the normal / mean over the axes, worst cpu s, issue-19 accuracy goals"
+    )
     print(f"  {'preset':10s} " + " ".join(f"{o[:1]}/{v[:6]:>6s}" for o, v in keys) + "  nor/axes deg  cpu s  goals")
     print(f"  {'reference':10s} " + " ".join(f"{REFERENCE[k][0]:8.2f}" for k in keys) + f"  {'-':>5s}/10.1")
     out = {}
@@ -523,14 +566,20 @@ def preset_table(cases, rows_default):
         axes = np.mean([r["force_axes_deg"] for r in rows])
         ok = _meets_goals(means) if len(keys) == len(REFERENCE) else None
         out[name] = dict(means=means, nor=nor, axes=axes, ok=ok)
-        print(f"  {name:10s} " + " ".join(f"{means[k]:8.2f}" for k in keys)
-              + f"  {nor:5.1f}/{axes:4.1f}  {max(r['cpu_s'] for r in rows):5.2f}  "
-              + ("all met" if ok else "not all" if ok is not None else "-"), flush=True)
-    print("  The deformable studies use 'default' (no conf/study file sets params.registration).  'accurate' meets\n"
-          "  every goal here, but its free vertical row of B shrinks the heights of the simulator's rendered\n"
-          "  clouds (B_zz ~0.5 on the rope, ~0 on the towel: --sim-check), which would squash warped gripper\n"
-          "  heights, and its final lambda 3e-3 fits the crumpled towel looser; 'default' keeps B_zz ~1 and\n"
-          "  transfers forces along the normal closer to the truth (column nor).")
+        print(
+            f"  {name:10s} "
+            + " ".join(f"{means[k]:8.2f}" for k in keys)
+            + f"  {nor:5.1f}/{axes:4.1f}  {max(r['cpu_s'] for r in rows):5.2f}  "
+            + ("all met" if ok else "not all" if ok is not None else "-"),
+            flush=True,
+        )
+    print(
+        "  The deformable studies use 'default' (no conf/study file sets params.registration).  'accurate' meets\n"
+        "  every goal here, but its free vertical row of B shrinks the heights of the simulator's rendered\n"
+        "  clouds (B_zz ~0.5 on the rope, ~0 on the towel: --sim-check), which would squash warped gripper\n"
+        "  heights, and its final lambda 3e-3 fits the crumpled towel looser; 'default' keeps B_zz ~1 and\n"
+        "  transfers forces along the normal closer to the truth (column nor)."
+    )
     return out
 
 
@@ -571,13 +620,20 @@ def main(argv=None):
     ap.add_argument("--repeat", type=int, default=3, help="calls per case for the median time")
     ap.add_argument("--params", default="{}", help="JSON dict of tps_rpm keyword overrides")
     ap.add_argument("--json", default=None, help="write all rows to this JSON file")
-    ap.add_argument("--sim-check", action="store_true",
-                    help="also register the simulator's rendered scene clouds with every preset (needs pybullet)")
-    ap.add_argument("--ablation", action="store_true",
-                    help="also print the group means with each issue-19 change put back (where the error comes from)")
+    ap.add_argument(
+        "--sim-check",
+        action="store_true",
+        help="also register the simulator's rendered scene clouds with every preset (needs pybullet)",
+    )
+    ap.add_argument(
+        "--ablation",
+        action="store_true",
+        help="also print the group means with each issue-19 change put back (where the error comes from)",
+    )
     args = ap.parse_args(argv)
-    variants = args.variants or (("clean", "outliers20") if args.quick else
-                                 ("clean", "noise2mm", "outliers20", "resampled", "combined"))
+    variants = args.variants or (
+        ("clean", "outliers20") if args.quick else ("clean", "noise2mm", "outliers20", "resampled", "combined")
+    )
     kwargs = json.loads(args.params)
     cases = make_cases(variants)
     tps_rpm(cases[0].src, cases[0].tgt, **kwargs)  # warm-up
@@ -588,12 +644,16 @@ def main(argv=None):
     for case in cases:
         r = evaluate(case, kwargs, args.repeat)
         rows.append(r)
-        print(f"{r['case']:38s} {len(case.src):4d} {len(case.tgt):4d} {r['err_mean_mm']:8.3f} {r['err_max_mm']:8.2f} "
-              f"{r['surf_mm']:7.3f} {r['J_frob']:7.3f} {r['J_tan']:6.3f} {r['J_nor']:6.3f} {r['time_s']:7.3f} {r['cpu_s']:6.3f}",
-              flush=True)
+        print(
+            f"{r['case']:38s} {len(case.src):4d} {len(case.tgt):4d} {r['err_mean_mm']:8.3f} {r['err_max_mm']:8.2f} "
+            f"{r['surf_mm']:7.3f} {r['J_frob']:7.3f} {r['J_tan']:6.3f} {r['J_nor']:6.3f} {r['time_s']:7.3f} {r['cpu_s']:6.3f}",
+            flush=True,
+        )
 
     groups = _group_means(rows)
-    print("\nMean over the 4 warps (mm): ours err_mean (surf) | reference RJ-bij err_mean (surf) | ours/ref | worst cpu s")
+    print(
+        "\nMean over the 4 warps (mm): ours err_mean (surf) | reference RJ-bij err_mean (surf) | ours/ref | worst cpu s"
+    )
     for key, rs in groups.items():
         e = np.mean([r["err_mean_mm"] for r in rs])
         s = np.mean([r["surf_mm"] for r in rs])
@@ -602,16 +662,19 @@ def main(argv=None):
         print(f"  {key[0]:5s} {key[1]:11s} {e:7.3f} ({s:.3f}) | {reft} | {max(r['cpu_s'] for r in rs):.3f}")
     jt = np.mean([r["J_tan"] for r in rows])
     jn = np.mean([r["J_nor"] for r in rows])
-    print(f"\nJacobian rel. error over all cases: tangent {jt:.3f}, normal {jn:.3f} "
-          "(reference RJ-bij: 0.197 / 0.286)")
-    print(f"Force-direction error over all cases: mean over the axes {np.mean([r['force_axes_deg'] for r in rows]):.2f} deg "
-          f"(reference RJ-bij: 10.1 deg), along the object normal {np.mean([r['force_nor_deg'] for r in rows]):.2f} deg")
+    print(f"\nJacobian rel. error over all cases: tangent {jt:.3f}, normal {jn:.3f} (reference RJ-bij: 0.197 / 0.286)")
+    print(
+        f"Force-direction error over all cases: mean over the axes {np.mean([r['force_axes_deg'] for r in rows]):.2f} deg "
+        f"(reference RJ-bij: 10.1 deg), along the object normal {np.mean([r['force_nor_deg'] for r in rows]):.2f} deg"
+    )
 
     if not kwargs and args.variants is None and not args.quick:
         preset_table(cases, rows)
 
-    print(f"\nGoals (issue 19), {'defaults' if not kwargs else json.dumps(kwargs)}: every group's mean err <= {ERR_TOL:g} x the reference's, the 20 % outlier groups "
-          f"<= reference / {OUTLIER_FACTOR:g}, cpu time <= {TIME_TOL:g} x the reference's (notes Table D):")
+    print(
+        f"\nGoals (issue 19), {'defaults' if not kwargs else json.dumps(kwargs)}: every group's mean err <= {ERR_TOL:g} x the reference's, the 20 % outlier groups "
+        f"<= reference / {OUTLIER_FACTOR:g}, cpu time <= {TIME_TOL:g} x the reference's (notes Table D):"
+    )
     n_unmet = 0
     for key, rs in groups.items():
         ref = REFERENCE[key][0]
@@ -619,8 +682,10 @@ def main(argv=None):
         val = float(np.mean([r["err_mean_mm"] for r in rs]))
         ok = val <= lim
         n_unmet += not ok
-        print(f"  [{'MET' if ok else 'NOT MET'}] {key[0]} {key[1]}: err {val:.3f} mm <= {lim:.3f} mm "
-              f"(reference {ref:.2f})")
+        print(
+            f"  [{'MET' if ok else 'NOT MET'}] {key[0]} {key[1]}: err {val:.3f} mm <= {lim:.3f} mm "
+            f"(reference {ref:.2f})"
+        )
     by_name = {r["case"]: r for r in rows}
     for name, tref in REFERENCE_TIME.items():
         if name not in by_name:
@@ -628,10 +693,15 @@ def main(argv=None):
         t, tw = by_name[name]["cpu_s"], by_name[name]["time_s"]
         ok = t <= TIME_TOL * tref
         n_unmet += not ok
-        print(f"  [{'MET' if ok else 'NOT MET'}] time {name}: {t:.3f} s cpu ({tw:.3f} s wall) <= "
-              f"{TIME_TOL * tref:.3f} s (reference {tref:.2f} s)")
-    print("All issue-19 goals met." if n_unmet == 0 else
-          f"{n_unmet} issue-19 goal(s) not met with these parameters (see the preset table above).")
+        print(
+            f"  [{'MET' if ok else 'NOT MET'}] time {name}: {t:.3f} s cpu ({tw:.3f} s wall) <= "
+            f"{TIME_TOL * tref:.3f} s (reference {tref:.2f} s)"
+        )
+    print(
+        "All issue-19 goals met."
+        if n_unmet == 0
+        else f"{n_unmet} issue-19 goal(s) not met with these parameters (see the preset table above)."
+    )
 
     print("\nEarlier goals (issue 4), for comparison:")
     for obj, var, metric, lim, tlim, desc in GOALS_ISSUE4:

@@ -48,8 +48,14 @@ def tails(nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ends, o / np.linalg.norm(o, axis=1, keepdims=True)
 
 
-def tight_span(length_m: float, seed: int, speed_m_s: float = 0.05, kp_N_m: float = 300.0, lift_m: float = 0.03,
-               t_max_s: float = 40.0) -> dict:
+def tight_span(
+    length_m: float,
+    seed: int,
+    speed_m_s: float = 0.05,
+    kp_N_m: float = 300.0,
+    lift_m: float = 0.03,
+    t_max_s: float = 40.0,
+) -> dict:
     """Pull the ends of the seeded scene apart (floating grippers) and read the span when the knot jams."""
     w = RopeWorld({"length_m": length_m, "mode": "floating"}, seed=seed)
     try:
@@ -91,8 +97,9 @@ def tight_span(length_m: float, seed: int, speed_m_s: float = 0.05, kp_N_m: floa
         w.close()
 
 
-def reach(length_m: float, seed: int, tol_m: float = 0.01, step_m: float = 0.005, lift_m: float = 0.03,
-          max_m: float = 1.5) -> dict:
+def reach(
+    length_m: float, seed: int, tol_m: float = 0.01, step_m: float = 0.005, lift_m: float = 0.03, max_m: float = 1.5
+) -> dict:
     """How far out along its tail each parked hand's IK stays within ``tol_m``, m."""
     w = RopeWorld({"length_m": length_m, "mode": "panda"}, seed=seed)
     try:
@@ -105,17 +112,30 @@ def reach(length_m: float, seed: int, tol_m: float = 0.01, step_m: float = 0.005
         lift = np.array([0.0, 0.0, lift_m]) * np.clip(ds / 0.1, 0.0, 1.0)[:, None, None]
         pos = np.concatenate([start[None] + a * (ends - start)[None], ends[None] + ds[:, None, None] * o[None] + lift])
         down = np.asarray(p.getQuaternionFromEuler([math.pi, 0.0, 0.0]))
-        _, info = joint_trajectory(w.robot.arms, pos, np.broadcast_to(down, pos.shape[:2] + (4,)),
-                                   np.arange(len(pos), dtype=float), q0, tol_m=10.0, smooth_s=0.0, return_info=True)
+        _, info = joint_trajectory(
+            w.robot.arms,
+            pos,
+            np.broadcast_to(down, pos.shape[:2] + (4,)),
+            np.arange(len(pos), dtype=float),
+            q0,
+            tol_m=10.0,
+            smooth_s=0.0,
+            return_info=True,
+        )
         err = info["fk_error_m"]
         out_m = []
         for k in range(2):
             bad = np.nonzero(err[n_reach:, k] > tol_m)[0]
             out_m.append(float(ds[bad[0] - 1]) if bad.size else float(ds[-1]))
         pl = w.panda_placement
-        return {"length_m": length_m, "seed": seed, "d0_m": float(np.linalg.norm(ends[1] - ends[0])),
-                "reach_err_m": float(err[:n_reach].max()), "out_m": out_m, **{k: pl[k] for k in (
-                    "rope_length_est_m", "hand_travel_m", "setback_m", "reach_margin_m")}}
+        return {
+            "length_m": length_m,
+            "seed": seed,
+            "d0_m": float(np.linalg.norm(ends[1] - ends[0])),
+            "reach_err_m": float(err[:n_reach].max()),
+            "out_m": out_m,
+            **{k: pl[k] for k in ("rope_length_est_m", "hand_travel_m", "setback_m", "reach_margin_m")},
+        }
     finally:
         w.close()
 
@@ -137,19 +157,27 @@ def main() -> None:
                 t0 = time.perf_counter()
                 r = tight_span(L, s, speed_m_s=args.speed)
                 sp = r.get("span_5N_m", math.nan)
-                print(f"{L:8.2f} {s:4d} {r['d0_m']:.3f}  {sp:9.3f}  {100 * r.get('loop_5N_m', math.nan):10.2f}  "
-                      f"{r.get('span_10N_m', math.nan):10.3f}  {L - sp:8.3f}  {(L - sp) / d:8.1f}  "
-                      f"{time.perf_counter() - t0:6.0f}", flush=True)
+                print(
+                    f"{L:8.2f} {s:4d} {r['d0_m']:.3f}  {sp:9.3f}  {100 * r.get('loop_5N_m', math.nan):10.2f}  "
+                    f"{r.get('span_10N_m', math.nan):10.3f}  {L - sp:8.3f}  {(L - sp) / d:8.1f}  "
+                    f"{time.perf_counter() - t0:6.0f}",
+                    flush=True,
+                )
     print(f"\nreach along the tails (take-up {ROPE_TIGHT_KNOT_TAKEUP_DIAMETERS} d):")
-    print("length_m seed  L_seen_m  travel_s_m  setback_h_m  margin_m  reach_arm0_m  reach_arm1_m  "
-          "need_m  margin_tight_m  reach_err_mm")
+    print(
+        "length_m seed  L_seen_m  travel_s_m  setback_h_m  margin_m  reach_arm0_m  reach_arm1_m  "
+        "need_m  margin_tight_m  reach_err_mm"
+    )
     for L in lengths:
         for s in seeds:
             r = reach(L, s)
             need = max(0.0, (L - ROPE_TIGHT_KNOT_TAKEUP_DIAMETERS * d - r["d0_m"]) / 2)
-            print(f"{L:8.2f} {s:4d}  {r['rope_length_est_m']:8.3f}  {r['hand_travel_m']:10.3f}  "
-                  f"{r['setback_m']:11.3f}  {r['reach_margin_m']:8.3f}  {r['out_m'][0]:12.3f}  {r['out_m'][1]:12.3f}  "
-                  f"{need:6.3f}  {min(r['out_m']) - need:14.3f}  {1e3 * r['reach_err_m']:12.1f}", flush=True)
+            print(
+                f"{L:8.2f} {s:4d}  {r['rope_length_est_m']:8.3f}  {r['hand_travel_m']:10.3f}  "
+                f"{r['setback_m']:11.3f}  {r['reach_margin_m']:8.3f}  {r['out_m'][0]:12.3f}  {r['out_m'][1]:12.3f}  "
+                f"{need:6.3f}  {min(r['out_m']) - need:14.3f}  {1e3 * r['reach_err_m']:12.1f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

@@ -52,16 +52,27 @@ def run_case(task: str, params: dict, metric: str, seed: int = 0) -> dict:
         world.cloud()
         t_cloud = time.perf_counter() - t1
         before = world.metrics()[metric]
-        plan = deformable.teacher_plan(task, world, seed, {k: v for k, v in params.items()
-                                                          if k in deformable.TASKS[task].teacher_defaults})
+        plan = deformable.teacher_plan(
+            task, world, seed, {k: v for k, v in params.items() if k in deformable.TASKS[task].teacher_defaults}
+        )
         _, info = execute_plan(world, plan)
         after = world.metrics()[metric]
     finally:
         world.close()
-    return {"task": task, "params": params, "build_s": round(t_build, 2), "cloud_s": round(t_cloud, 3),
-            "sim_s": round(plan.duration_s, 2), "steps": info["steps"], "steps_per_s": round(info["steps_per_s"]),
-            "episode_wall_s": round(info["wall_s"], 2), "total_wall_s": round(time.perf_counter() - t0, 2),
-            "metric": metric, "before": round(before, 4), "after": round(after, 4)}
+    return {
+        "task": task,
+        "params": params,
+        "build_s": round(t_build, 2),
+        "cloud_s": round(t_cloud, 3),
+        "sim_s": round(plan.duration_s, 2),
+        "steps": info["steps"],
+        "steps_per_s": round(info["steps_per_s"]),
+        "episode_wall_s": round(info["wall_s"], 2),
+        "total_wall_s": round(time.perf_counter() - t0, 2),
+        "metric": metric,
+        "before": round(before, 4),
+        "after": round(after, 4),
+    }
 
 
 REPO = Path(__file__).resolve().parents[1]
@@ -69,23 +80,27 @@ REPO = Path(__file__).resolve().parents[1]
 
 def _worktree(rev: str) -> Path:
     """A worktree of ``rev`` under /tmp (made once)."""
-    sha = subprocess.run(["git", "rev-parse", "--short", rev], cwd=REPO, check=True, capture_output=True,
-                         text=True).stdout.strip()
+    sha = subprocess.run(
+        ["git", "rev-parse", "--short", rev], cwd=REPO, check=True, capture_output=True, text=True
+    ).stdout.strip()
     path = Path(f"/tmp/lfd-bench-{sha}")
     if not path.exists():
-        subprocess.run(["git", "worktree", "add", "--detach", str(path), sha], cwd=REPO, check=True,
-                       capture_output=True)
+        subprocess.run(
+            ["git", "worktree", "add", "--detach", str(path), sha], cwd=REPO, check=True, capture_output=True
+        )
     return path
 
 
 def run_case_in(tree: Path, case) -> dict:
     """:func:`run_case` in a fresh interpreter importing ``lfd`` from ``tree``."""
-    code = (f"import json, sys; sys.path.insert(0, {str(tree)!r}); sys.path.insert(1, {str(REPO / 'benchmarks')!r}); "
-            f"import sim_worlds; print('RESULT' + json.dumps(sim_worlds.run_case(*{json.dumps(case)!s})))")
+    code = (
+        f"import json, sys; sys.path.insert(0, {str(tree)!r}); sys.path.insert(1, {str(REPO / 'benchmarks')!r}); "
+        f"import sim_worlds; print('RESULT' + json.dumps(sim_worlds.run_case(*{json.dumps(case)!s})))"
+    )
     env = dict(os.environ, PYTHONPATH=str(tree))
     out = subprocess.run([sys.executable, "-c", code], cwd=tree, env=env, capture_output=True, text=True, check=True)
     line = [x for x in out.stdout.splitlines() if x.startswith("RESULT")][-1]
-    return json.loads(line[len("RESULT"):])
+    return json.loads(line[len("RESULT") :])
 
 
 def main() -> None:
@@ -99,8 +114,10 @@ def main() -> None:
         tree = _worktree(args.before)
         print(f"before: {args.before} ({tree}); after: the working tree. Cases alternate before/after.")
         print("speed = simulated s per wall s of the teacher's episode (the worlds' time steps may differ)")
-        print(f"{'task':<11}{'params':<40}{'steps/s before':>15}{'after':>7}{'speed before':>13}{'after':>7}{'ratio':>7}"
-              "  metric before -> after (old world | new world)")
+        print(
+            f"{'task':<11}{'params':<40}{'steps/s before':>15}{'after':>7}{'speed before':>13}{'after':>7}{'ratio':>7}"
+            "  metric before -> after (old world | new world)"
+        )
         rows = []
         for c in cases:
             b = run_case_in(tree, list(c))
@@ -109,8 +126,11 @@ def main() -> None:
             sa = a["sim_s"] / max(a["episode_wall_s"], 1e-9)
             ratio = sa / sb
             rows.append({"before": b, "after": a, "ratio": ratio})
-            print(f"{c[0]:<11}{json.dumps(c[1]):<40}{b['steps_per_s']:>15}{a['steps_per_s']:>7}{sb:>13.3f}{sa:>7.3f}"
-                  f"{ratio:>7.2f}  {c[2]} {b['before']} -> {b['after']} | {a['before']} -> {a['after']}", flush=True)
+            print(
+                f"{c[0]:<11}{json.dumps(c[1]):<40}{b['steps_per_s']:>15}{a['steps_per_s']:>7}{sb:>13.3f}{sa:>7.3f}"
+                f"{ratio:>7.2f}  {c[2]} {b['before']} -> {b['after']} | {a['before']} -> {a['after']}",
+                flush=True,
+            )
         if args.json:
             with open(args.json, "w") as fh:
                 json.dump(rows, fh, indent=2)
@@ -120,8 +140,10 @@ def main() -> None:
     hdr = f"{'task':<11}{'params':<{wp}}{'build s':>8}{'steps':>7}{'steps/s':>9}{'episode s':>10}{'total s':>8}  metric"
     print(hdr)
     for r in rows:
-        print(f"{r['task']:<11}{json.dumps(r['params']):<{wp}}{r['build_s']:>8}{r['steps']:>7}{r['steps_per_s']:>9}"
-              f"{r['episode_wall_s']:>10}{r['total_wall_s']:>8}  {r['metric']} {r['before']} -> {r['after']}")
+        print(
+            f"{r['task']:<11}{json.dumps(r['params']):<{wp}}{r['build_s']:>8}{r['steps']:>7}{r['steps_per_s']:>9}"
+            f"{r['episode_wall_s']:>10}{r['total_wall_s']:>8}  {r['metric']} {r['before']} -> {r['after']}"
+        )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=2)

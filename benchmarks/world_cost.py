@@ -106,8 +106,7 @@ def time_pipe(params: dict, duration_s: float):
             return cost, err, None
         m = w.metrics()
         ratio = w.stretch_ratio()
-        fid = {"text": f"stretch {ratio:.3f}, on_pipe {int(m['on_pipe'])}",
-               "ok": ratio < 1.05 and m["on_pipe"] == 1}
+        fid = {"text": f"stretch {ratio:.3f}, on_pipe {int(m['on_pipe'])}", "ok": ratio < 1.05 and m["on_pipe"] == 1}
         return cost, err, fid
 
 
@@ -140,8 +139,17 @@ def probe_rope(params: dict) -> dict:
     try:
         L0 = w.metrics()["length_m"]
         cid = w.cid
-        fix = p.createConstraint(w.segments[0], -1, -1, -1, p.JOINT_POINT2POINT, [0, 0, 0], [0, 0, -w.L / 2],
-                                 _tip(w, 0, -1).tolist(), physicsClientId=cid)
+        fix = p.createConstraint(
+            w.segments[0],
+            -1,
+            -1,
+            -1,
+            p.JOINT_POINT2POINT,
+            [0, 0, 0],
+            [0, 0, -w.L / 2],
+            _tip(w, 0, -1).tolist(),
+            physicsClientId=cid,
+        )
         p.changeConstraint(fix, maxForce=1e4, physicsClientId=cid)
         axis = _tip(w, len(w.segments) - 1, 1) - _tip(w, 0, -1)
         axis[2] = 0
@@ -154,8 +162,9 @@ def probe_rope(params: dict) -> dict:
         for i in range(n):
             f = F * min(1.0, i / ramp)
             tip = _tip(w, len(w.segments) - 1, 1)
-            p.applyExternalForce(w.segments[-1], -1, (f * axis).tolist(), tip.tolist(), p.WORLD_FRAME,
-                                 physicsClientId=cid)
+            p.applyExternalForce(
+                w.segments[-1], -1, (f * axis).tolist(), tip.tolist(), p.WORLD_FRAME, physicsClientId=cid
+            )
             w.robot.step(hold, np.zeros((2, 3)), np.zeros((2, 3)), 1500.0, 200.0)
             if i % every == 0 or i == n - 1:
                 nd = w.nodes()
@@ -164,8 +173,10 @@ def probe_rope(params: dict) -> dict:
                 worst_len = max(worst_len, float(np.linalg.norm(np.diff(nd, axis=0), axis=1).sum()) / L0 - 1)
                 worst_gap = max(worst_gap, (w.stretch_ratio() - 1) * w.L)
         gap_max = (w.params["max_stretch_ratio"] - 1) * w.L
-        return {"text": f"stretch {100 * worst_len:.2f} %, gap {1e3 * worst_gap:.1f}/{1e3 * gap_max:.0f} mm",
-                "ok": worst_len < 0.05 and worst_gap < gap_max}
+        return {
+            "text": f"stretch {100 * worst_len:.2f} %, gap {1e3 * worst_gap:.1f}/{1e3 * gap_max:.0f} mm",
+            "ok": worst_len < 0.05 and worst_gap < gap_max,
+        }
     finally:
         w.close()
 
@@ -208,8 +219,11 @@ def probe_towel(params: dict, seeds=TOWEL_SEEDS) -> dict:
             notes.append(f"s{seed} refused at {peak[0]:.2f}x")
         finally:
             w.close()
-    text = ("stretch " + "/".join(f"{x:.2f}" for x in worst) + "x, cov " + "/".join(f"{c:.2f}" for c in cov)
-            if worst else "")
+    text = (
+        "stretch " + "/".join(f"{x:.2f}" for x in worst) + "x, cov " + "/".join(f"{c:.2f}" for c in cov)
+        if worst
+        else ""
+    )
     text = "; ".join([t for t in [text] + notes if t])
     return {"text": text, "ok": not notes and len(worst) == len(seeds) and max(worst) < 2.0}
 
@@ -240,8 +254,11 @@ def probe_board(params: dict) -> dict:
 
 # ------------------------------------------------------------------------------------ task metric
 #: world -> (task metric of the teacher's episode, extra world params): the metric the studies report.
-TASK_METRIC = {"rope": ("loop_diameter_m", {"length_m": ROPE_LEN_M}), "pipe": ("slack_m", {}),
-               "whiteboard": ("erased_fraction", {})}
+TASK_METRIC = {
+    "rope": ("loop_diameter_m", {"length_m": ROPE_LEN_M}),
+    "pipe": ("slack_m", {}),
+    "whiteboard": ("erased_fraction", {}),
+}
 TASK_SEEDS = (0, 1, 2, 3, 4)
 
 
@@ -264,45 +281,58 @@ def task_episode(world: str, params: dict, seed: int) -> float:
 # ------------------------------------------------------------------------------------ cases
 #: world -> (ranges, [(label, params)]): the default first, cheaper alternatives after.
 WORLDS = {
-    "rope": (ROPE_RANGES, [
-        ("default (substeps 4, iter 20, seg 2 cm)", {}),
-        ("substeps 3", {"substeps": 3}),
-        ("substeps 2", {"substeps": 2}),
-        ("substeps 1", {"substeps": 1}),
-        ("solver_iterations 15", {"solver_iterations": 15}),
-        ("solver_iterations 10", {"solver_iterations": 10}),
-        ("solver_iterations 5", {"solver_iterations": 5}),
-        ("segment_m 0.025", {"segment_m": 0.025}),
-        ("segment_m 0.03", {"segment_m": 0.03}),
-    ]),
-    "pipe": (PIPE_RANGES, [
-        ("default (substeps 4, iter 20, dt 1 ms)", {}),
-        ("substeps 2", {"substeps": 2}),
-        ("substeps 3", {"substeps": 3}),
-        ("solver_iterations 10", {"solver_iterations": 10}),
-        ("dt_s 2e-3", {"dt_s": 2e-3}),
-    ]),
-    "towel": (TOWEL_RANGES, [
-        ("default (spacing 4 cm, iter 20, dt 1 ms)", {}),
-        ("spacing_m 0.05", {"spacing_m": 0.05}),
-        ("spacing_m 0.06", {"spacing_m": 0.06}),
-        ("solver_iterations 10", {"solver_iterations": 10}),
-        ("dt_s 1.5e-3", {"dt_s": 1.5e-3}),
-        ("control: spacing 0.03 + dt 2e-3 (refused)", {"spacing_m": 0.03, "dt_s": 2e-3}),
-    ]),
-    "whiteboard": (BOARD_RANGES, [
-        ("default (iter 20, dt 1 ms)", {}),
-        ("solver_iterations 10", {"solver_iterations": 10}),
-        ("solver_iterations 5", {"solver_iterations": 5}),
-        ("dt_s 2e-3", {"dt_s": 2e-3}),
-    ]),
+    "rope": (
+        ROPE_RANGES,
+        [
+            ("default (substeps 4, iter 20, seg 2 cm)", {}),
+            ("substeps 3", {"substeps": 3}),
+            ("substeps 2", {"substeps": 2}),
+            ("substeps 1", {"substeps": 1}),
+            ("solver_iterations 15", {"solver_iterations": 15}),
+            ("solver_iterations 10", {"solver_iterations": 10}),
+            ("solver_iterations 5", {"solver_iterations": 5}),
+            ("segment_m 0.025", {"segment_m": 0.025}),
+            ("segment_m 0.03", {"segment_m": 0.03}),
+        ],
+    ),
+    "pipe": (
+        PIPE_RANGES,
+        [
+            ("default (substeps 4, iter 20, dt 1 ms)", {}),
+            ("substeps 2", {"substeps": 2}),
+            ("substeps 3", {"substeps": 3}),
+            ("solver_iterations 10", {"solver_iterations": 10}),
+            ("dt_s 2e-3", {"dt_s": 2e-3}),
+        ],
+    ),
+    "towel": (
+        TOWEL_RANGES,
+        [
+            ("default (spacing 4 cm, iter 20, dt 1 ms)", {}),
+            ("spacing_m 0.05", {"spacing_m": 0.05}),
+            ("spacing_m 0.06", {"spacing_m": 0.06}),
+            ("solver_iterations 10", {"solver_iterations": 10}),
+            ("dt_s 1.5e-3", {"dt_s": 1.5e-3}),
+            ("control: spacing 0.03 + dt 2e-3 (refused)", {"spacing_m": 0.03, "dt_s": 2e-3}),
+        ],
+    ),
+    "whiteboard": (
+        BOARD_RANGES,
+        [
+            ("default (iter 20, dt 1 ms)", {}),
+            ("solver_iterations 10", {"solver_iterations": 10}),
+            ("solver_iterations 5", {"solver_iterations": 5}),
+            ("dt_s 2e-3", {"dt_s": 2e-3}),
+        ],
+    ),
 }
 TIMERS = {"rope": time_rope, "pipe": time_pipe, "towel": time_towel, "whiteboard": time_board}
 PROBES = {"rope": probe_rope, "towel": probe_towel, "whiteboard": probe_board}
 
 
-def run_setting(world: str, params: dict, duration_s: float, probe: bool = True, quick: bool = False,
-                repeats: int = 3) -> dict:
+def run_setting(
+    world: str, params: dict, duration_s: float, probe: bool = True, quick: bool = False, repeats: int = 3
+) -> dict:
     outs = [TIMERS[world](params, duration_s) for _ in range(max(1, repeats))]  # fresh world each time
     out = min(outs, key=lambda o: o[0])  # the least disturbed run: the others' load only adds time
     if world == "pipe":
@@ -326,8 +356,12 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="the default and one alternative per world, no task metric")
     ap.add_argument("--duration", type=float, default=0.5, help="simulated seconds timed per setting")
     ap.add_argument("--worlds", default=",".join(WORLDS), help="comma-separated subset of " + ",".join(WORLDS))
-    ap.add_argument("--repeats", type=int, default=None,
-                    help="timings per setting (fresh world each), the fastest counts; 3, or 1 with --quick")
+    ap.add_argument(
+        "--repeats",
+        type=int,
+        default=None,
+        help="timings per setting (fresh world each), the fastest counts; 3, or 1 with --quick",
+    )
     ap.add_argument("--no-task", action="store_true", help="skip the task-metric episodes")
     args = ap.parse_args(argv)
     if args.repeats is None:
@@ -352,7 +386,7 @@ def main(argv=None) -> int:
                 base = r["cost"]
             fid = r["fid"] or {"text": "(probe as the first default)", "ok": None}
             ok = {True: "within", False: "BROKEN", None: ""}[fid["ok"]]
-            line = (f"{world:<11} {label:<42} {r['cost']:>11.2f} {r['cost'] / base:>9.2f}  {fid['text']:<40} {ok}")
+            line = f"{world:<11} {label:<42} {r['cost']:>11.2f} {r['cost'] / base:>9.2f}  {fid['text']:<40} {ok}"
             print(line, flush=True)
             if not again and (label.startswith("default") or (fid["ok"] and r["cost"] / base < 0.9)):
                 keep.append((world, label, params))
@@ -360,8 +394,10 @@ def main(argv=None) -> int:
     keep = [k for k in keep if k[0] in alt]  # only worlds with a cheaper setting that kept its bound
     if not (args.no_task or args.quick) and keep:
         seeds = TASK_SEEDS
-        print(f"\n# task metric after the teacher's episode (Panda, joint-space replay), seeds {seeds}: the default "
-              "and every alternative that keeps its bound and saves >= 10 % CPU")
+        print(
+            f"\n# task metric after the teacher's episode (Panda, joint-space replay), seeds {seeds}: the default "
+            "and every alternative that keeps its bound and saves >= 10 % CPU"
+        )
         print(f"{'world':<11} {'setting':<42} {'metric':<16} {'per seed':<24} {'mean':>7} {'d mean':>7} {'seed sd':>7}")
         ref = {}
         for world, label, params in keep:
@@ -373,8 +409,11 @@ def main(argv=None) -> int:
             d = vals.mean() - ref[world].mean()
             sd = float(ref[world].std(ddof=1)) if len(seeds) > 1 else math.nan
             verdict = "" if label.startswith("default") else ("within" if abs(d) <= sd else "OUTSIDE")
-            print(f"{world:<11} {label:<42} {TASK_METRIC[world][0]:<16} {' '.join(f'{v:.3f}' for v in vals):<24} "
-                  f"{vals.mean():>7.3f} {d:>+7.3f} {sd:>7.3f}  {verdict}", flush=True)
+            print(
+                f"{world:<11} {label:<42} {TASK_METRIC[world][0]:<16} {' '.join(f'{v:.3f}' for v in vals):<24} "
+                f"{vals.mean():>7.3f} {d:>+7.3f} {sd:>7.3f}  {verdict}",
+                flush=True,
+            )
     print(f"# total wall time {time.perf_counter() - t_all:.0f} s", flush=True)
     return 0
 

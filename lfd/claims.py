@@ -133,7 +133,9 @@ def _check_claim(c: Mapping[str, Any], i: int) -> dict:
     if c["kind"] not in KINDS:
         raise ValueError(f"{where}: kind must be one of {KINDS}, got {c['kind']!r}")
     plan = c["plan"]
-    if not (isinstance(plan, (list, tuple)) and len(plan) == 2 and all(isinstance(v, (int, float)) and v > 0 for v in plan)):
+    if not (
+        isinstance(plan, (list, tuple)) and len(plan) == 2 and all(isinstance(v, (int, float)) and v > 0 for v in plan)
+    ):
         raise ValueError(f"{where}: plan must be [scale_n, scale_p] (numbers > 0), got {plan!r}")
     c["plan"] = (float(plan[0]), float(plan[1]))
     if c["kind"] in ("ordering", "similar"):
@@ -234,14 +236,18 @@ def _fmt(tok: str, st: Stats | None) -> str:
 
 def _parse_relation(relation: str) -> list[list[list[str]]]:
     """``"a < b ~ c, d"`` -> groups (by ``<``) of ``~``-chains of ``,``-lists."""
-    return [[[x.strip() for x in chain.split(",") if x.strip()] for chain in re.split(r"~", g)] for g in relation.split("<")]
+    return [
+        [[x.strip() for x in chain.split(",") if x.strip()] for chain in re.split(r"~", g)] for g in relation.split("<")
+    ]
 
 
 def _judge_ordering(claim, stats, tol) -> tuple[bool | None, str]:
     groups = _parse_relation(claim["relation"])
     names = [x for g in groups for ch in g for x in ch]
     missing = [n for n in names if n not in stats]
-    ours = " < ".join(_fmt(n, stats.get(n)) for n in sorted(set(names), key=lambda n: stats[n].mean if n in stats else np.inf))
+    ours = " < ".join(
+        _fmt(n, stats.get(n)) for n in sorted(set(names), key=lambda n: stats[n].mean if n in stats else np.inf)
+    )
     if missing:
         return None, ours
     held = True
@@ -265,11 +271,16 @@ def _judge_similar(claim, stats, tol) -> tuple[bool | None, str]:
     for a, b in itertools.combinations(m, 2):
         sa, sb = stats[a], stats[b]
         if np.isfinite(sa.mean) and np.isfinite(sb.mean):
-            rel = abs(sa.mean - sb.mean) / max(abs(sa.mean), abs(sb.mean)) if max(abs(sa.mean), abs(sb.mean)) > 0 else 0.0
+            rel = (
+                abs(sa.mean - sb.mean) / max(abs(sa.mean), abs(sb.mean)) if max(abs(sa.mean), abs(sb.mean)) > 0 else 0.0
+            )
             se = math.sqrt(sa.sd**2 / max(sa.n, 1) + sb.sd**2 / max(sb.n, 1))
-            parts.append(f"{_fmt(a, sa)} vs {_fmt(b, sb)}: differ by {100 * rel:.0f} % (tolerance {100 * tol.rtol:.0f} %), "
-                         f"{abs(sa.mean - sb.mean) / se:.1f} SE" if se > 0 else
-                         f"{_fmt(a, sa)} vs {_fmt(b, sb)}: differ by {100 * rel:.0f} % (tolerance {100 * tol.rtol:.0f} %)")
+            parts.append(
+                f"{_fmt(a, sa)} vs {_fmt(b, sb)}: differ by {100 * rel:.0f} % (tolerance {100 * tol.rtol:.0f} %), "
+                f"{abs(sa.mean - sb.mean) / se:.1f} SE"
+                if se > 0
+                else f"{_fmt(a, sa)} vs {_fmt(b, sb)}: differ by {100 * rel:.0f} % (tolerance {100 * tol.rtol:.0f} %)"
+            )
         else:
             parts.append(f"{_fmt(a, sa)} vs {_fmt(b, sb)}")
     return held, "; ".join(parts)
@@ -293,9 +304,15 @@ def _judge_outcome(claim, cells, tol) -> tuple[bool | None, str]:
             held = False
         dn = g.dev_n[g.status == "ok"]
         dp = g.dev_p[g.status == "ok"]
-        dev = (f"; depth off by {100 * dn.median():.0f} %, parallel by {100 * dp.median():.0f} % (median)" if len(dn) else "")
-        parts.append(f"{tok} failed {n_fail}/{n} ({direction}: diverged {div}, depth beyond {100 * tol.depth_tol:.0f} % {off_n}, "
-                     f"parallel beyond {100 * tol.parallel_tol:.0f} % {off_p}{dev})")
+        dev = (
+            f"; depth off by {100 * dn.median():.0f} %, parallel by {100 * dp.median():.0f} % (median)"
+            if len(dn)
+            else ""
+        )
+        parts.append(
+            f"{tok} failed {n_fail}/{n} ({direction}: diverged {div}, depth beyond {100 * tol.depth_tol:.0f} % {off_n}, "
+            f"parallel beyond {100 * tol.parallel_tol:.0f} % {off_p}{dev})"
+        )
     return held, "; ".join(parts)
 
 
@@ -370,7 +387,12 @@ def evaluate_claim(relation: str, means: dict[str, float], approx: float = 1.5) 
         for (_, a), (_, b) in zip(parsed, parsed[1:]):
             if max(means[x] for x in a) >= min(means[x] for x in b):
                 held = False
-    ours = " < ".join(f"{n} ({means[n]:.3g})" if n in means and np.isfinite(means[n]) else f"{n} (failed)" for n in sorted(set(names_in), key=lambda n: means.get(n, np.inf) if np.isfinite(means.get(n, np.inf)) else np.inf))
+    ours = " < ".join(
+        f"{n} ({means[n]:.3g})" if n in means and np.isfinite(means[n]) else f"{n} (failed)"
+        for n in sorted(
+            set(names_in), key=lambda n: means.get(n, np.inf) if np.isfinite(means.get(n, np.inf)) else np.inf
+        )
+    )
     return held, ours
 
 
@@ -406,8 +428,10 @@ def load_deformable_claims(path: str | Path) -> DeformableClaims:
         raise ValueError(f"claims file {p}: unknown keys {sorted(unknown)} (known: similar, claims)")
     raw = list(d.get("claims") or [])
     if raw and "similar" not in d:
-        raise ValueError(f"claims file {p}: add a 'similar: {{rtol: ..., z: ...}}' block (the tolerance its "
-                         "orderings are judged with; conf/claims/sculpt.yaml has rtol: 0.35, z: 2.0)")
+        raise ValueError(
+            f"claims file {p}: add a 'similar: {{rtol: ..., z: ...}}' block (the tolerance its "
+            "orderings are judged with; conf/claims/sculpt.yaml has rtol: 0.35, z: 2.0)"
+        )
     try:
         sim = SimilarTolerance(**(d.get("similar") or {}))
     except TypeError as exc:
@@ -459,8 +483,9 @@ def _seed_stats(values) -> Stats:
     """Stats of one method's per-seed values; any infinite value makes the mean that infinity."""
     v = np.asarray(values, dtype=float).ravel()
     if np.isnan(v).any():
-        raise ValueError("per-seed values must not be NaN (an undefined outcome is inf, a failed cell is counted "
-                         "in n_failed)")
+        raise ValueError(
+            "per-seed values must not be NaN (an undefined outcome is inf, a failed cell is counted in n_failed)"
+        )
     bad = ~np.isfinite(v)
     if np.isposinf(v).any() and np.isneginf(v).any():
         raise ValueError("per-seed values hold both +inf and -inf: an undefined outcome must be the metric's worst")
@@ -480,8 +505,13 @@ def _margin(a: Stats, b: Stats) -> float:
     return diff / se
 
 
-def judge_seed_ordering(relation: str, values: Mapping[str, Any], tol: SimilarTolerance,
-                        n_failed: Mapping[str, int] | None = None, undefined: str = "undefined") -> OrderingJudgement:
+def judge_seed_ordering(
+    relation: str,
+    values: Mapping[str, Any],
+    tol: SimilarTolerance,
+    n_failed: Mapping[str, int] | None = None,
+    undefined: str = "undefined",
+) -> OrderingJudgement:
     """Judge an ordering claim (``"ours < force_default_gains < kinematic"``) on per-seed values.
 
     Each ``<`` holds where the difference of the means exceeds ``tol.z`` standard errors of the
@@ -524,9 +554,11 @@ def judge_seed_ordering(relation: str, values: Mapping[str, Any], tol: SimilarTo
 
     order = sorted(names, key=lambda n: (0, stats[n].mean, n) if n in stats else (1, 0.0, n))
     measured = " < ".join(fmt(n) for n in order)
-    reason = ([f"{n} not run" for n in names if n not in values or (n not in failed and not len(np.ravel(values[n])))]
-              + [f"{n} failed on {k} seed(s)" for n, k in failed.items() if n in names]
-              + [f"{n} has {stats[n].n} seed (the spread needs 2)" for n in names if n in stats and stats[n].n < 2])
+    reason = (
+        [f"{n} not run" for n in names if n not in values or (n not in failed and not len(np.ravel(values[n])))]
+        + [f"{n} failed on {k} seed(s)" for n, k in failed.items() if n in names]
+        + [f"{n} has {stats[n].n} seed (the spread needs 2)" for n in names if n in stats and stats[n].n < 2]
+    )
     if reason:
         return OrderingJudgement("not judged", None, f"{measured}; not judged: {', '.join(reason)}")
     dissimilar = False
@@ -546,7 +578,14 @@ def judge_seed_ordering(relation: str, values: Mapping[str, Any], tol: SimilarTo
         told = f"{margins[0]:.1f} SE"
     else:
         told = "; ".join(f"{', '.join(ga)} < {', '.join(gb)} {m:.1f} SE" for ga, gb, m in zip(flat, flat[1:], margins))
-    notes = [w for w, on in (("'~' not similar", dissimilar), ("reversed", any(m < -tol.z for m in margins)),
-                              ("tie", verdict == "tie")) if on]
+    notes = [
+        w
+        for w, on in (
+            ("'~' not similar", dissimilar),
+            ("reversed", any(m < -tol.z for m in margins)),
+            ("tie", verdict == "tie"),
+        )
+        if on
+    ]
     ours = f"{measured}: {told}" + (", " + ", ".join(notes) if notes else "")
     return OrderingJudgement(verdict, verdict == "held", ours, margins)

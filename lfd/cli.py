@@ -180,16 +180,27 @@ def _run(stage: str, cfg, exit_on_error: bool = True, kept_cells: list | None = 
         with output_lock(target, stage):
             started = True
             if kept_cells is not None and kept.restore(target, stage, cfg):
-                log.info("%s: %s restored as the batch that finished it left it (same config, code and inputs)",
-                         stage, target)
+                log.info(
+                    "%s: %s restored as the batch that finished it left it (same config, code and inputs)",
+                    stage,
+                    target,
+                )
             else:
                 _stage_fn(stage)(cfg, c)
                 if kept_cells is not None:
                     kept.keep(target, stage, cfg)
             if kept_cells is not None:
                 kept_cells.append(target)
-    except (StageError, ValueError, DemoValidationError, SimulationDiverged, FileNotFoundError, KeyError, FloatingPointError,
-            OutputBusy) as exc:
+    except (
+        StageError,
+        ValueError,
+        DemoValidationError,
+        SimulationDiverged,
+        FileNotFoundError,
+        KeyError,
+        FloatingPointError,
+        OutputBusy,
+    ) as exc:
         if os.environ.get("LFD_DEBUG"):
             raise
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
@@ -259,8 +270,10 @@ def _batch(argv: list[str]) -> int:
         return 0
     stage, rest = argv[0], argv[1:]
     if stage not in STAGES or stage == "batch":
-        print(f"lfd batch: error: unknown stage {stage!r}; choose one of: "
-              f"{', '.join(s for s in STAGES if s != 'batch')}", file=sys.stderr)
+        print(
+            f"lfd batch: error: unknown stage {stage!r}; choose one of: {', '.join(s for s in STAGES if s != 'batch')}",
+            file=sys.stderr,
+        )
         return 2
     cells, common = [], []
     i = 0
@@ -269,26 +282,33 @@ def _batch(argv: list[str]) -> int:
         if a == "--cell" or a.startswith("--cell="):
             if a == "--cell":
                 if i + 1 >= len(rest):
-                    print("lfd batch: error: --cell needs a value, e.g. --cell \"method=ours seed=1\"", file=sys.stderr)
+                    print('lfd batch: error: --cell needs a value, e.g. --cell "method=ours seed=1"', file=sys.stderr)
                     return 2
                 val, i = rest[i + 1], i + 1
             else:
                 val = a.split("=", 1)[1]
             cells.append(shlex.split(val, posix=False))  # keeps Hydra's quotes: scene='length_m=1.3'
         elif a.startswith("-"):
-            print(f"lfd batch: error: option {a!r} is not supported in a batch (only --cell); "
-                  f"run `python -m lfd {stage} {a} ...` for one cell", file=sys.stderr)
+            print(
+                f"lfd batch: error: option {a!r} is not supported in a batch (only --cell); "
+                f"run `python -m lfd {stage} {a} ...` for one cell",
+                file=sys.stderr,
+            )
             return 2
         else:
             common.append(a)
         i += 1
     if not cells:
-        print("lfd batch: error: no --cell given; e.g. lfd batch execute study=rope_tighten task=rope seed=0 "
-              "--cell \"method=ours scene='length_m=1.3'\"", file=sys.stderr)
+        print(
+            "lfd batch: error: no --cell given; e.g. lfd batch execute study=rope_tighten task=rope seed=0 "
+            "--cell \"method=ours scene='length_m=1.3'\"",
+            file=sys.stderr,
+        )
         return 2
 
-    logging.basicConfig(level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s",
-                        stream=sys.stdout, force=True)
+    logging.basicConfig(
+        level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s", stream=sys.stdout, force=True
+    )
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
@@ -320,17 +340,32 @@ def _batch(argv: list[str]) -> int:
                 ok = False
             if not ok:
                 failed.append(k)
-            log.info("batch %s: cell %d/%d %s in %.1f s", stage, k, len(cells), "done" if ok else "FAILED",
-                     time.perf_counter() - t0)
+            log.info(
+                "batch %s: cell %d/%d %s in %.1f s",
+                stage,
+                k,
+                len(cells),
+                "done" if ok else "FAILED",
+                time.perf_counter() - t0,
+            )
     import resource
 
     ru = resource.getrusage(resource.RUSAGE_SELF)
     # read by workflow/scripts/profile_reproduction.py (the process's own CPU, start-up included)
-    log.info("batch %s: %d cells, %d done, %.1f s wall, %.1f s CPU", stage, len(cells), len(cells) - len(failed),
-             time.perf_counter() - t_start, ru.ru_utime + ru.ru_stime)
+    log.info(
+        "batch %s: %d cells, %d done, %.1f s wall, %.1f s CPU",
+        stage,
+        len(cells),
+        len(cells) - len(failed),
+        time.perf_counter() - t_start,
+        ru.ru_utime + ru.ru_stime,
+    )
     if failed:
-        print(f"lfd batch {stage}: {len(failed)} of {len(cells)} cells failed: {failed} (see the log above); "
-              "the others completed and are kept: a rerun computes only the failed ones", file=sys.stderr)
+        print(
+            f"lfd batch {stage}: {len(failed)} of {len(cells)} cells failed: {failed} (see the log above); "
+            "the others completed and are kept: a rerun computes only the failed ones",
+            file=sys.stderr,
+        )
         return 1
     from . import kept
 
@@ -339,8 +374,20 @@ def _batch(argv: list[str]) -> int:
     return 0
 
 
-_VALUE_FLAGS = {"--cfg", "-c", "--package", "-p", "--config-path", "-cp", "--config-name", "-cn",
-                "--config-dir", "-cd", "--experimental-rerun", "--shell-completion"}
+_VALUE_FLAGS = {
+    "--cfg",
+    "-c",
+    "--package",
+    "-p",
+    "--config-path",
+    "-cp",
+    "--config-name",
+    "-cn",
+    "--config-dir",
+    "-cd",
+    "--experimental-rerun",
+    "--shell-completion",
+}
 
 
 def _order_args(args: list[str]) -> list[str]:
@@ -354,7 +401,12 @@ def _order_args(args: list[str]) -> list[str]:
             if a in _VALUE_FLAGS and i + 1 < len(args):
                 flags.append(args[i + 1])
                 i += 1
-            elif a in ("--info", "-i") and i + 1 < len(args) and "=" not in args[i + 1] and not args[i + 1].startswith("-"):
+            elif (
+                a in ("--info", "-i")
+                and i + 1 < len(args)
+                and "=" not in args[i + 1]
+                and not args[i + 1].startswith("-")
+            ):
                 flags.append(args[i + 1])
                 i += 1
         else:
@@ -381,8 +433,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as exc:
         signum = getattr(exc, "signum", signal.SIGINT)
         kept = "; the finished cells are kept" if stage == "batch" else ""
-        print(f"lfd {stage}: stopped by {signal.Signals(signum).name}: no half-written file is left, an open "
-              f"MLflow run ended KILLED{kept}", file=sys.stderr)
+        print(
+            f"lfd {stage}: stopped by {signal.Signals(signum).name}: no half-written file is left, an open "
+            f"MLflow run ended KILLED{kept}",
+            file=sys.stderr,
+        )
         return 128 + signum
     finally:
         if previous is not None:
@@ -453,11 +508,13 @@ def _stage_help(stage: str, conf_dir: str) -> str:
     """``python -m lfd <stage> --help``: the stage, its config groups and their options."""
     from .cli_errors import groups_help
 
-    return (f"usage: python -m lfd {stage} [key=value ...] [-m] [--cfg job]\n\n"
-            f"{stage}: {STAGES[stage]}\n\n"
-            "Config groups (choose one option each, e.g. task=rope method=ours):\n"
-            f"{groups_help(conf_dir)}\n\n"
-            "Any value of the composed config can be set as key=value (e.g. seed=1,\n"
-            "task.params.length_m=1.6); a sweep is -m key=a,b.\n"
-            f"  python -m lfd {stage} --cfg job     print the composed config (every key and its value)\n"
-            f"  python -m lfd {stage} --hydra-help  Hydra's own options\n")
+    return (
+        f"usage: python -m lfd {stage} [key=value ...] [-m] [--cfg job]\n\n"
+        f"{stage}: {STAGES[stage]}\n\n"
+        "Config groups (choose one option each, e.g. task=rope method=ours):\n"
+        f"{groups_help(conf_dir)}\n\n"
+        "Any value of the composed config can be set as key=value (e.g. seed=1,\n"
+        "task.params.length_m=1.6); a sweep is -m key=a,b.\n"
+        f"  python -m lfd {stage} --cfg job     print the composed config (every key and its value)\n"
+        f"  python -m lfd {stage} --hydra-help  Hydra's own options\n"
+    )

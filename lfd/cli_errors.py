@@ -92,13 +92,17 @@ def _parse_error(overrides: list[str], stage: str) -> str:
         if val is None:
             nxt = overrides[i + 1] if i + 1 < len(overrides) else None
             value = nxt if nxt is not None and "=" not in nxt else "<value>"
-            return (f"'{o}' is not an override (no '='): write {key}={value}, with no spaces around '='")
+            return f"'{o}' is not an override (no '='): write {key}={value}, with no spaces around '='"
         if "=" in val or " " in val:
-            return (f"the value of '{o}' contains '=' or a space: quote it for Hydra, and the whole for the "
-                    f"shell: \"{key}='{val}'\"")
-        return (f"cannot read the override '{o}': write key=value; quote a value with spaces, '=', ',', "
-                f"brackets or quotes ({key}='...'), a list is {key}=[a,b], a sweep is "
-                f"python -m lfd {stage} -m {key}=a,b")
+            return (
+                f"the value of '{o}' contains '=' or a space: quote it for Hydra, and the whole for the "
+                f"shell: \"{key}='{val}'\""
+            )
+        return (
+            f"cannot read the override '{o}': write key=value; quote a value with spaces, '=', ',', "
+            f"brackets or quotes ({key}='...'), a list is {key}=[a,b], a sweep is "
+            f"python -m lfd {stage} -m {key}=a,b"
+        )
     return "cannot read the overrides: write each as key=value"
 
 
@@ -135,8 +139,9 @@ def translate(exc: Exception, overrides: list[str], conf_dir, stage: str = "<sta
     from hydra.errors import ConfigCompositionException, MissingConfigException, OverrideParseException
 
     text = str(exc)
-    grammar = re.match(r"(missing \S+ at|mismatched input|extraneous input|no viable alternative|token recognition)",
-                       text)  # ANTLR's messages, as Hydra's argument parser re-raises them
+    grammar = re.match(
+        r"(missing \S+ at|mismatched input|extraneous input|no viable alternative|token recognition)", text
+    )  # ANTLR's messages, as Hydra's argument parser re-raises them
     if isinstance(exc, OverrideParseException) or isinstance(exc.__cause__, OverrideParseException) or grammar:
         return _parse_error(overrides, stage)
     if isinstance(exc, MissingConfigException):
@@ -153,8 +158,10 @@ def translate(exc: Exception, overrides: list[str], conf_dir, stage: str = "<sta
     m = re.search(r"Ambiguous value for argument '([^']+)'", text)
     if m:
         key, val = _split(m.group(1))
-        return (f"'{m.group(1)}' lists several values: to sweep over them add -m "
-                f"(python -m lfd {stage} -m {m.group(1)}); for one string value quote it: \"{key}='{val}'\"")
+        return (
+            f"'{m.group(1)}' lists several values: to sweep over them add -m "
+            f"(python -m lfd {stage} -m {m.group(1)}); for one string value quote it: \"{key}='{val}'\""
+        )
     m = re.search(r"Could not append to config\. An item is already at '([^']+)'", text)
     if m:
         bad = next((o for o in overrides if o.startswith("+") and _split(o)[0] == m.group(1)), f"+{m.group(1)}=...")
@@ -176,7 +183,7 @@ def translate(exc: Exception, overrides: list[str], conf_dir, stage: str = "<sta
                 level, keys = _valid_keys(compose(rest), key)
             except Exception:  # the other overrides fail too: list nothing rather than guess
                 level, keys = "", []
-        leaf = key[len(level) + 1:] if level else key
+        leaf = key[len(level) + 1 :] if level else key
         choices = keys + ([g for g in groups if "/" not in g] if not level else [])
         where = f"'{level}'" if level else "the top level"
         listed = f": {where} has {', '.join(sorted(set(choices)))}" if choices else ""
@@ -208,6 +215,7 @@ def compose_config(overrides, conf_dir=None):
     register_configs()
     GlobalHydra.instance().clear()
     with initialize_config_dir(config_dir=conf_dir, version_base="1.3"):
+
         def _compose(ov):
             return compose(config_name="config", overrides=list(ov))
 

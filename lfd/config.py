@@ -22,8 +22,18 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
 # the path templates' resolvers and scene parsing live in the light lfd.paths (re-exported here)
-from .paths import (DEFAULT_MEDIUM, KNOWN_METHODS, METHOD_OPTIONS, cell_medium, medium_dir, parse_scene,  # noqa: F401
-                    parse_variant, register_resolvers, scene_label, scene_override)
+from .paths import (
+    DEFAULT_MEDIUM,
+    KNOWN_METHODS,
+    METHOD_OPTIONS,
+    cell_medium,
+    medium_dir,
+    parse_scene,  # noqa: F401
+    parse_variant,
+    register_resolvers,
+    scene_label,
+    scene_override,
+)
 
 __all__ = [
     "LfdConfig",
@@ -35,6 +45,7 @@ __all__ = [
     "CONF_DIR",
     "DEFAULT_MEDIUM",
 ]
+
 
 def _conf_dir() -> Path:
     """The Hydra config tree: the wheel's copy (``lfd/conf``, package data) once installed,
@@ -89,9 +100,15 @@ def _schema_from_params(params_cls: type, key: str) -> type:
         return params_cls(**{f.name: getattr(self, f.name) for f in dataclasses.fields(params_cls)})
 
     name = params_cls.__name__.replace("Params", "Config")
-    return dataclasses.make_dataclass(name, fields, namespace={"__post_init__": _post, "to_params": _to_params,
-                                                               "__doc__": f"Config group ``{key}``: the fields of "
-                                                                          f":class:`{params_cls.__module__}.{params_cls.__name__}`."})
+    return dataclasses.make_dataclass(
+        name,
+        fields,
+        namespace={
+            "__post_init__": _post,
+            "to_params": _to_params,
+            "__doc__": f"Config group ``{key}``: the fields of :class:`{params_cls.__module__}.{params_cls.__name__}`.",
+        },
+    )
 
 
 # --------------------------------------------------------------------- task
@@ -112,7 +129,15 @@ class DemonstratorConfig:
     dwell_s: float = 0.4
 
     def __post_init__(self):
-        for k in ("reaction_delay_s", "ki_N_ms", "motor_noise_N", "motor_noise_rel", "speed_jitter", "depth_jitter", "dwell_s"):
+        for k in (
+            "reaction_delay_s",
+            "ki_N_ms",
+            "motor_noise_N",
+            "motor_noise_rel",
+            "speed_jitter",
+            "depth_jitter",
+            "dwell_s",
+        ):
             _positive(f"task.demonstrator.{k}", getattr(self, k), allow_zero=True)
         for k in ("kp_N_m", "kd_Ns_m", "motor_noise_cutoff_Hz"):
             _positive(f"task.demonstrator.{k}", getattr(self, k))
@@ -167,7 +192,10 @@ class SculptTaskConfig:
 def _device_medium() -> tuple[type, dict[str, type]]:
     from .sim.sculpt_params import MEDIA, DeviceParams  # plain dataclasses: no simulator is imported
 
-    return (_schema_from_params(DeviceParams, "sim.device"), {m: _schema_from_params(cls, "sim.medium") for m, cls in MEDIA.items()})
+    return (
+        _schema_from_params(DeviceParams, "sim.device"),
+        {m: _schema_from_params(cls, "sim.medium") for m, cls in MEDIA.items()},
+    )
 
 
 DeviceConfig, MEDIUM_SCHEMAS = _device_medium()
@@ -388,8 +416,12 @@ def _deformable_task_schema(task: str) -> type:
 
     return dataclasses.make_dataclass(
         f"{task.capitalize()}TaskConfig",
-        [("name", str, field(default=task)), ("n_demos", int, field(default=5)), ("stage", Optional[str], field(default=None)),
-         ("params", params_cls, field(default_factory=params_cls))],
+        [
+            ("name", str, field(default=task)),
+            ("n_demos", int, field(default=5)),
+            ("stage", Optional[str], field(default=None)),
+            ("params", params_cls, field(default_factory=params_cls)),
+        ],
         namespace={"__post_init__": _task_post},
     )
 

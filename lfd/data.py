@@ -148,9 +148,7 @@ def get_schema(kind: str) -> Schema:
     try:
         return SCHEMAS[kind]
     except KeyError:
-        raise DemoValidationError(
-            f"unknown demonstration kind {kind!r}; known kinds: {sorted(SCHEMAS)}"
-        ) from None
+        raise DemoValidationError(f"unknown demonstration kind {kind!r}; known kinds: {sorted(SCHEMAS)}") from None
 
 
 register_schema(
@@ -197,8 +195,7 @@ class Demo:
             return self.channels[name]
         except KeyError:
             raise KeyError(
-                f"demo of kind {self.kind!r} has no channel {name!r}; "
-                f"it has {sorted(self.channels)}"
+                f"demo of kind {self.kind!r} has no channel {name!r}; it has {sorted(self.channels)}"
             ) from None
 
     def __contains__(self, name: str) -> bool:
@@ -247,7 +244,9 @@ class Demo:
             )
         t = np.asarray(self.channels[schema.time_channel])
         if t.ndim != 1 or t.size < 2:
-            raise err(f"demo{where}: time channel {schema.time_channel!r} must be 1-D with >= 2 samples, got shape {t.shape}")
+            raise err(
+                f"demo{where}: time channel {schema.time_channel!r} must be 1-D with >= 2 samples, got shape {t.shape}"
+            )
         n = t.shape[0]
         for name, arr in self.channels.items():
             spec = schema.spec(name)
@@ -409,7 +408,9 @@ def _json_default(o: Any) -> Any:
     raise TypeError(f"metadata value {o!r} of type {type(o).__name__} is not JSON-serialisable")
 
 
-def save_arrays(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any] | None = None) -> Path:
+def save_arrays(
+    path: str | os.PathLike, arrays: Mapping[str, np.ndarray], meta: Mapping[str, Any] | None = None
+) -> Path:
     """Write named arrays (+ JSON metadata) to an ``.npz`` atomically.
 
     Used for derived data sets (aligned demonstrations, executions) that are
@@ -429,7 +430,9 @@ def save_arrays(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], meta:
     return path
 
 
-def load_arrays(path: str | os.PathLike, required: tuple[str, ...] = ()) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+def load_arrays(
+    path: str | os.PathLike, required: tuple[str, ...] = ()
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Read an ``.npz`` written by :func:`save_arrays`; returns ``(arrays, meta)``.
 
     Raises
@@ -444,7 +447,9 @@ def load_arrays(path: str | os.PathLike, required: tuple[str, ...] = ()) -> tupl
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
     except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
-        raise DemoFileError(f"{path} is corrupted or truncated ({type(exc).__name__}: {exc}); delete it and re-run the stage that writes it") from exc
+        raise DemoFileError(
+            f"{path} is corrupted or truncated ({type(exc).__name__}: {exc}); delete it and re-run the stage that writes it"
+        ) from exc
     meta = json.loads(str(data.pop("__meta__", "{}")))
     missing = [k for k in required if k not in data]
     if missing:

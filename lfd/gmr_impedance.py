@@ -264,9 +264,23 @@ class GMRImpedance(BaseEstimator):
         ``d``.
     """
 
-    def __init__(self, n_components=None, max_components=64, selection="lodo", K_min=0.0, K_max=1500.0, mass=6.5,
-                 damping_ratio=1.0, min_std=1e-4, arm_dims=3, fit_steps=200, reg_covar=1e-6, max_iter=500, tol=1e-4,
-                 random_state=0):
+    def __init__(
+        self,
+        n_components=None,
+        max_components=64,
+        selection="lodo",
+        K_min=0.0,
+        K_max=1500.0,
+        mass=6.5,
+        damping_ratio=1.0,
+        min_std=1e-4,
+        arm_dims=3,
+        fit_steps=200,
+        reg_covar=1e-6,
+        max_iter=500,
+        tol=1e-4,
+        random_state=0,
+    ):
         self.n_components = n_components
         self.max_components = max_components
         self.selection = selection
@@ -312,18 +326,24 @@ class GMRImpedance(BaseEstimator):
         if D < 2:
             raise ValueError(f"q: need at least 2 demonstrations to estimate their variability, got {D}")
         if U.shape != Q.shape:
-            raise ValueError(f"u has shape {U.shape} but q has {Q.shape}; poses and forces must be (n_demos, T, d) "
-                             "of the same demos, time-aligned to the same T")
+            raise ValueError(
+                f"u has shape {U.shape} but q has {Q.shape}; poses and forces must be (n_demos, T, d) "
+                "of the same demos, time-aligned to the same T"
+            )
         if T < 2 or d < 1:
             raise ValueError(f"q must have at least 2 time steps and 1 dimension, got shape {Q.shape}")
         if d % arm_dims:
-            raise ValueError(f"q has d={d} coordinates, not a multiple of arm_dims={arm_dims}; set arm_dims to the "
-                             "position coordinates per arm (3 for positions)")
+            raise ValueError(
+                f"q has d={d} coordinates, not a multiple of arm_dims={arm_dims}; set arm_dims to the "
+                "position coordinates per arm (3 for positions)"
+            )
         for name, a in (("q", Q), ("u", U)):
             if not np.all(np.isfinite(a)):
                 bad = np.argwhere(~np.isfinite(a))[0]
-                raise ValueError(f"{name} contains NaN or infinite values (first at demo {bad[0]}, step {bad[1]}, "
-                                 f"dim {bad[2]}); remove or repair that demonstration")
+                raise ValueError(
+                    f"{name} contains NaN or infinite values (first at demo {bad[0]}, step {bad[1]}, "
+                    f"dim {bad[2]}); remove or repair that demonstration"
+                )
         tt = _check_times(t, T)
         return Q, U, tt
 
@@ -364,8 +384,11 @@ class GMRImpedance(BaseEstimator):
         D, T, d = Q.shape
         k = p["arm_dims"]
         n_arms = d // k
-        steps = np.arange(T) if p["fit_steps"] is None or p["fit_steps"] >= T else \
-            np.unique(np.round(np.linspace(0, T - 1, p["fit_steps"])).astype(int))
+        steps = (
+            np.arange(T)
+            if p["fit_steps"] is None or p["fit_steps"] >= T
+            else np.unique(np.round(np.linspace(0, T - 1, p["fit_steps"])).astype(int))
+        )
         cands = [p["n_components"]] if p["n_components"] is not None else candidate_components(p["max_components"])
         mixtures, chosen, scales = [], [], []
         scores = np.full((n_arms, max(p["max_components"], max(cands))), np.nan)
@@ -374,8 +397,10 @@ class GMRImpedance(BaseEstimator):
         for a in range(n_arms):
             sl = slice(a * k, (a + 1) * k)
             # samples x = (t, q_a, u_a) of every demo at the fitting steps, (G1)
-            X = np.concatenate([np.broadcast_to(tt[steps][None, :, None], (D, steps.size, 1)), Q[:, steps, sl],
-                                U[:, steps, sl]], axis=2)  # (D, S, 1 + 2k)
+            X = np.concatenate(
+                [np.broadcast_to(tt[steps][None, :, None], (D, steps.size, 1)), Q[:, steps, sl], U[:, steps, sl]],
+                axis=2,
+            )  # (D, S, 1 + 2k)
             mean = X.reshape(-1, X.shape[2]).mean(axis=0)
             std = X.reshape(-1, X.shape[2]).std(axis=0)
             std = np.maximum(std, _STD_FLOOR_REL * np.maximum(np.abs(mean), 1.0))
@@ -385,15 +410,23 @@ class GMRImpedance(BaseEstimator):
                 path_se = np.full(len(cands), np.nan)
                 for i, K in enumerate(cands):
                     (scores[a, K - 1], ses[a, K - 1]), (path[i], path_se[i]) = self._score(
-                        Z, K, p, (p["min_std"] / std[1:1 + k]) ** 2, std[1:1 + k])
-                K_best = max(_one_se(cands, scores[a, [K - 1 for K in cands]], ses[a, [K - 1 for K in cands]]),
-                             _one_se(cands, -path, path_se))
+                        Z, K, p, (p["min_std"] / std[1 : 1 + k]) ** 2, std[1 : 1 + k]
+                    )
+                K_best = max(
+                    _one_se(cands, scores[a, [K - 1 for K in cands]], ses[a, [K - 1 for K in cands]]),
+                    _one_se(cands, -path, path_se),
+                )
                 path_scores[a, [K - 1 for K in cands]] = path
             else:
                 K_best = cands[0]
             gm = self._em(Z.reshape(-1, Z.shape[2]), K_best, p)
-            logger.debug("GMR arm %d: K=%d components (%s), scores %s", a, K_best, self.selection,
-                         np.round(scores[a], 3).tolist())
+            logger.debug(
+                "GMR arm %d: K=%d components (%s), scores %s",
+                a,
+                K_best,
+                self.selection,
+                np.round(scores[a], 3).tolist(),
+            )
             mixtures.append(gm)
             chosen.append(K_best)
             scales.append((mean, std))
@@ -415,8 +448,10 @@ class GMRImpedance(BaseEstimator):
         """EM from K equal time slices of the standardised samples Z (N, 1 + 2k)."""
         n, m = Z.shape
         if n < K * 2:
-            raise ValueError(f"{K} mixture components need at least {2 * K} samples, got {n}; lower "
-                             "max_components/n_components or raise fit_steps")
+            raise ValueError(
+                f"{K} mixture components need at least {2 * K} samples, got {n}; lower "
+                "max_components/n_components or raise fit_steps"
+            )
         edges = np.linspace(Z[:, 0].min(), Z[:, 0].max(), K + 1)
         idx = np.clip(np.searchsorted(edges, Z[:, 0], side="right") - 1, 0, K - 1)
         means = np.zeros((K, m))
@@ -431,10 +466,18 @@ class GMRImpedance(BaseEstimator):
             precisions[i] = np.linalg.inv(C)
             weights[i] = max((idx == i).sum(), 1)
         # init_params: the explicit weights, means and precisions replace whatever it computes
-        gm = GaussianMixture(n_components=K, covariance_type="full", reg_covar=p["reg_covar"], max_iter=p["max_iter"],
-                             tol=p["tol"], init_params="random_from_data", random_state=int(self.random_state),
-                             weights_init=weights / weights.sum(),
-                             means_init=means, precisions_init=0.5 * (precisions + np.swapaxes(precisions, 1, 2)))
+        gm = GaussianMixture(
+            n_components=K,
+            covariance_type="full",
+            reg_covar=p["reg_covar"],
+            max_iter=p["max_iter"],
+            tol=p["tol"],
+            init_params="random_from_data",
+            random_state=int(self.random_state),
+            weights_init=weights / weights.sum(),
+            means_init=means,
+            precisions_init=0.5 * (precisions + np.swapaxes(precisions, 1, 2)),
+        )
         return gm.fit(Z)
 
     def _score(self, Z: np.ndarray, K: int, p: dict, floor: np.ndarray, q_std: np.ndarray):
@@ -454,12 +497,14 @@ class GMRImpedance(BaseEstimator):
         for j in range(D):  # leave demo j out: its positions under the others' GMR
             train = np.delete(Z, j, axis=0).reshape(-1, Z.shape[2])
             gm = self._em(train, K, p)
-            ll.append(_position_loglik(gm, Z[j, :, 0], Z[j, :, 1:1 + k], floor).mean())
+            ll.append(_position_loglik(gm, Z[j, :, 0], Z[j, :, 1 : 1 + k], floor).mean())
             m = _gmr(gm, Z[j, :, 0])[3][:, :k]
-            se2.append(float(np.mean(np.sum(((m - Z[j, :, 1:1 + k]) * q_std) ** 2, axis=1))))
+            se2.append(float(np.mean(np.sum(((m - Z[j, :, 1 : 1 + k]) * q_std) ** 2, axis=1))))
         sem = np.sqrt(D)
-        return ((float(np.mean(ll)), float(np.std(ll, ddof=1) / sem)),
-                (float(np.mean(se2)), float(np.std(se2, ddof=1) / sem)))
+        return (
+            (float(np.mean(ll)), float(np.std(ll, ddof=1) / sem)),
+            (float(np.mean(se2)), float(np.std(se2, ddof=1) / sem)),
+        )
 
     # ---------------------------------------------------------------- predict
     def _regress(self, a: int, t: np.ndarray):
@@ -555,10 +600,27 @@ class GMRImpedance(BaseEstimator):
         Kp, Kv = self.gains(tt)
         cov = np.stack([self._regress(a, tt)[1] for a in range(self.n_arms_)], axis=1)
         nan = float("nan")
-        return ImpedancePlan(t=tt.copy(), q_mean=q_mean, qd_mean=np.gradient(q_mean, tt, axis=0), u_mean=u_mean,
-                             Kp=Kp, Kv=Kv, Kp_raw=Kp.copy(), Kv_raw=Kv.copy(), cov=cov, sigma=nan, K0p=nan, K0v=nan,
-                             wp=nan, wv=nan, nu=nan, per_dof=False, joint=False, constraint="none",
-                             n_demos=self.n_demos_)
+        return ImpedancePlan(
+            t=tt.copy(),
+            q_mean=q_mean,
+            qd_mean=np.gradient(q_mean, tt, axis=0),
+            u_mean=u_mean,
+            Kp=Kp,
+            Kv=Kv,
+            Kp_raw=Kp.copy(),
+            Kv_raw=Kv.copy(),
+            cov=cov,
+            sigma=nan,
+            K0p=nan,
+            K0v=nan,
+            wp=nan,
+            wv=nan,
+            nu=nan,
+            per_dof=False,
+            joint=False,
+            constraint="none",
+            n_demos=self.n_demos_,
+        )
 
 
 def fit_gmr_impedance(aligned_demos, *, t=None, **params) -> ImpedancePlan:
@@ -580,9 +642,11 @@ def fit_gmr_impedance(aligned_demos, *, t=None, **params) -> ImpedancePlan:
     ImpedancePlan
     """
     if not isinstance(aligned_demos, Mapping) and _get(aligned_demos, _POSITION_KEYS, "", False) is None:
-        raise ValueError(f"aligned_demos must be a mapping or object with poses, forces and times (keys "
-                         f"{list(_POSITION_KEYS)}, {list(_FORCE_KEYS)}, {list(_TIME_KEYS)}), got "
-                         f"{type(aligned_demos).__name__}")
+        raise ValueError(
+            f"aligned_demos must be a mapping or object with poses, forces and times (keys "
+            f"{list(_POSITION_KEYS)}, {list(_FORCE_KEYS)}, {list(_TIME_KEYS)}), got "
+            f"{type(aligned_demos).__name__}"
+        )
     q = _get(aligned_demos, _POSITION_KEYS, "poses")
     u = _get(aligned_demos, _FORCE_KEYS, "forces")
     tt = t if t is not None else _get(aligned_demos, _TIME_KEYS, "times")

@@ -188,8 +188,9 @@ class ImpedancePlan:
         q = _as_vector(q, "q", self.n_dims)
         qd = _as_vector(qd, "qd", self.n_dims)
         # eq. (2), mean
-        return impedance_law(self.Kp[step], self.Kv[step], self.q_mean[step], q, self.qd_mean[step], qd,
-                             self.u_mean[step])
+        return impedance_law(
+            self.Kp[step], self.Kv[step], self.q_mean[step], q, self.qd_mean[step], qd, self.u_mean[step]
+        )
 
 
 # ----------------------------------------------------------------------------
@@ -229,17 +230,14 @@ def _stack_demos(x, name: str) -> np.ndarray:
             a = np.asarray(items, dtype=float)
         except ValueError:
             raise ValueError(
-                f"{name}: demonstrations have different shapes "
-                f"{[v.shape for v in items]}; they must all be (T, d)"
+                f"{name}: demonstrations have different shapes {[v.shape for v in items]}; they must all be (T, d)"
             ) from None
     try:
         a = np.asarray(a, dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"{name} must contain real numbers") from None
     if a.ndim != 3:
-        raise ValueError(
-            f"{name} must have shape (n_demos, T, d), got shape {a.shape} ({a.ndim}-D)"
-        )
+        raise ValueError(f"{name} must have shape (n_demos, T, d), got shape {a.shape} ({a.ndim}-D)")
     return a
 
 
@@ -276,9 +274,7 @@ def _check_times(t, T: int) -> np.ndarray:
         raise ValueError("t contains NaN or infinite values")
     if T > 1 and np.any(np.diff(t) <= 0):
         i = int(np.argmax(np.diff(t) <= 0))
-        raise ValueError(
-            f"t must be strictly increasing; t[{i}]={t[i]!r} >= t[{i + 1}]={t[i + 1]!r}"
-        )
+        raise ValueError(f"t must be strictly increasing; t[{i}]={t[i]!r} >= t[{i + 1}]={t[i + 1]!r}")
     return t
 
 
@@ -470,9 +466,7 @@ def fit_gains(
     U = _stack_demos(u, "u")
     D, T, d = Q.shape
     if D < 2:
-        raise ValueError(
-            f"q: need at least 2 demonstrations to estimate a covariance, got {D}"
-        )
+        raise ValueError(f"q: need at least 2 demonstrations to estimate a covariance, got {D}")
     for name, a in (("qd", Qd), ("u", U)):
         if a.shape[0] != D:
             raise ValueError(f"{name} has {a.shape[0]} demonstrations but q has {D}")
@@ -489,8 +483,7 @@ def fit_gains(
         if not np.all(np.isfinite(a)):
             bad = np.argwhere(~np.isfinite(a))[0]
             raise ValueError(
-                f"{name} contains NaN or infinite values (first at demo {bad[0]}, step {bad[1]}, "
-                f"dim {bad[2]})"
+                f"{name} contains NaN or infinite values (first at demo {bad[0]}, step {bad[1]}, dim {bad[2]})"
             )
     tt = _check_times(t, T)
     sigma = _check_positive(sigma, "sigma")
@@ -508,7 +501,13 @@ def fit_gains(
 
     logger.debug(
         "fit_gains: D=%d demos, T=%d steps, d=%d, sigma=%g s, per_dof=%s, joint=%s, constraint=%s",
-        D, T, d, sigma, per_dof, joint, constraint,
+        D,
+        T,
+        d,
+        sigma,
+        per_dof,
+        joint,
+        constraint,
     )
     # Sec. VI-A: means at each step, no temporal window (Sec. VI-C)
     mq, mqd, mu = Q.mean(axis=0), Qd.mean(axis=0), U.mean(axis=0)
@@ -638,10 +637,7 @@ def _get(container, keys: Sequence[str], what: str, required: bool = True):
                 return getattr(container, k)
     if required:
         have = sorted(container) if isinstance(container, Mapping) else type(container).__name__
-        raise ValueError(
-            f"aligned_demos has no {what}; expected one of the keys/attributes {list(keys)} "
-            f"(got {have})"
-        )
+        raise ValueError(f"aligned_demos has no {what}; expected one of the keys/attributes {list(keys)} (got {have})")
     return None
 
 
@@ -691,9 +687,7 @@ def fit_variable_impedance(aligned_demos, *, t=None, **kwargs) -> ImpedancePlan:
     else:
         demos = list(aligned_demos)
         if len(demos) < 2:
-            raise ValueError(
-                f"aligned_demos: need at least 2 demonstrations, got {len(demos)}"
-            )
+            raise ValueError(f"aligned_demos: need at least 2 demonstrations, got {len(demos)}")
         q = _stack_demos([_get(dm, _POSITION_KEYS, "poses") for dm in demos], "aligned_demos poses")
         u = _stack_demos([_get(dm, _FORCE_KEYS, "forces") for dm in demos], "aligned_demos forces")
         tt = None
@@ -703,8 +697,7 @@ def fit_variable_impedance(aligned_demos, *, t=None, **kwargs) -> ImpedancePlan:
                 tt = np.asarray(tt, dtype=float)
             except ValueError:
                 raise ValueError(
-                    "aligned_demos: demonstrations have time vectors of different lengths; "
-                    "time-align them first"
+                    "aligned_demos: demonstrations have time vectors of different lengths; time-align them first"
                 ) from None
     if t is not None:
         tt = t
@@ -746,7 +739,5 @@ def to_joint_space(plan: ImpedancePlan, jacobians, kp_pd, kv_pd) -> tuple[np.nda
     J = np.asarray(jacobians, dtype=float)
     T, d = plan.n_steps, plan.n_dims
     if J.ndim != 3 or J.shape[0] != T or J.shape[1] != d:
-        raise ValueError(
-            f"jacobians must have shape (T={T}, d={d}, n_joints), got shape {J.shape}"
-        )
+        raise ValueError(f"jacobians must have shape (T={T}, d={d}, n_joints), got shape {J.shape}")
     return _joint_gains(plan.Kp, plan.Kv, J, kp_pd, kv_pd)  # Sec. VI-D

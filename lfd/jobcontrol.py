@@ -30,8 +30,15 @@ import time
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["Stopped", "OutputBusy", "STOP_SIGNALS", "install_stop_handlers", "restore_handlers", "deferred_stop",
-           "output_lock"]
+__all__ = [
+    "Stopped",
+    "OutputBusy",
+    "STOP_SIGNALS",
+    "install_stop_handlers",
+    "restore_handlers",
+    "deferred_stop",
+    "output_lock",
+]
 
 #: the signals that stop a stage cleanly
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -135,8 +142,9 @@ def output_lock(target: str | os.PathLike, what: str) -> Iterator[Path]:
         except BlockingIOError:
             holder = os.pread(fd, 4096, 0).decode("utf-8", "replace").strip() or "another process"
             os.close(fd)
-            raise OutputBusy(f"{target} is being written by {holder}; let that process finish (or stop it) "
-                             "and run again") from None
+            raise OutputBusy(
+                f"{target} is being written by {holder}; let that process finish (or stop it) and run again"
+            ) from None
         try:
             if os.stat(lock).st_ino == os.fstat(fd).st_ino:
                 break

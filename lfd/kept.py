@@ -42,7 +42,9 @@ def _files(root: Path) -> list[Path]:
     """``root`` if it is a file, else the files under it (hidden ones left out), sorted."""
     if root.is_file():
         return [root]
-    return sorted(p for p in root.rglob("*") if p.is_file() and not any(s.startswith(".") for s in p.relative_to(root).parts))
+    return sorted(
+        p for p in root.rglob("*") if p.is_file() and not any(s.startswith(".") for s in p.relative_to(root).parts)
+    )
 
 
 def _outputs(target: Path) -> dict[str, Path]:
@@ -77,7 +79,11 @@ def _identity(stage: str, cfg, target: Path) -> dict:
 
 def _code() -> dict:
     """sha256 of the source file of each ``lfd`` module loaded in this process."""
-    files = {getattr(m, "__file__", None) for name, m in list(sys.modules.items()) if name == "lfd" or name.startswith("lfd.")}
+    files = {
+        getattr(m, "__file__", None)
+        for name, m in list(sys.modules.items())
+        if name == "lfd" or name.startswith("lfd.")
+    }
     return {f: _sha256(Path(f)) for f in sorted(f for f in files if f and os.path.isfile(f))}
 
 
@@ -114,9 +120,11 @@ def restore(target: str | os.PathLike, stage: str, cfg) -> bool:
     except (OSError, ValueError):
         discard(target)
         return False
-    same = ({k: rec.get(k) for k in ("stage", "config", "inputs")} == _identity(stage, cfg, target)
-            and all(os.path.isfile(f) and _sha256(Path(f)) == h for f, h in rec["code"].items())
-            and all((d / "files" / n).is_file() for n in rec["files"]))
+    same = (
+        {k: rec.get(k) for k in ("stage", "config", "inputs")} == _identity(stage, cfg, target)
+        and all(os.path.isfile(f) and _sha256(Path(f)) == h for f, h in rec["code"].items())
+        and all((d / "files" / n).is_file() for n in rec["files"])
+    )
     if not same:
         log.info("kept files of %s are not this config's, code's or inputs': computing it", target)
         discard(target)

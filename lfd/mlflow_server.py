@@ -40,15 +40,17 @@ def free_port() -> int:
 
 def get_json(url: str, data: dict | None = None, timeout: float = 60.0) -> dict:
     """GET ``url`` (or POST ``data`` as JSON) and decode the JSON reply (``{}`` when empty)."""
-    req = urllib.request.Request(url, data=json.dumps(data).encode() if data is not None else None,
-                                 headers={"Content-Type": "application/json"})
+    req = urllib.request.Request(
+        url, data=json.dumps(data).encode() if data is not None else None, headers={"Content-Type": "application/json"}
+    )
     with urllib.request.urlopen(req, timeout=timeout) as r:
         return json.loads(r.read().decode() or "{}")
 
 
 @contextmanager
-def loopback_server(backend_uri: str, *, cwd: str | Path | None = None, env: dict | None = None,
-                    timeout_s: float = 180.0) -> Iterator[str]:
+def loopback_server(
+    backend_uri: str, *, cwd: str | Path | None = None, env: dict | None = None, timeout_s: float = 180.0
+) -> Iterator[str]:
     """Run ``mlflow server`` on 127.0.0.1 against ``backend_uri``; yield its base URL.
 
     Parameters
@@ -69,12 +71,30 @@ def loopback_server(backend_uri: str, *, cwd: str | Path | None = None, env: dic
         If the server exits or is not healthy within ``timeout_s``.
     """
     port = free_port()
-    env = dict(os.environ if env is None else env, MLFLOW_DISABLE_TELEMETRY="true",
-               MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false")
-    proc = subprocess.Popen([sys.executable, "-m", "mlflow", "server", "--backend-store-uri", backend_uri,
-                             "--host", "127.0.0.1", "--port", str(port), "--workers", "1"],
-                            cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    env = dict(
+        os.environ if env is None else env, MLFLOW_DISABLE_TELEMETRY="true", MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false"
+    )
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mlflow",
+            "server",
+            "--backend-store-uri",
+            backend_uri,
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--workers",
+            "1",
+        ],
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     base = f"http://127.0.0.1:{port}"
     try:
         deadline = time.monotonic() + timeout_s
@@ -86,8 +106,10 @@ def loopback_server(backend_uri: str, *, cwd: str | Path | None = None, env: dic
             except OSError:
                 pass
             if proc.poll() is not None:
-                raise RuntimeError(f"mlflow server exited with code {proc.returncode} before it was healthy "
-                                   f"(backend {backend_uri}); run it by hand to see why")
+                raise RuntimeError(
+                    f"mlflow server exited with code {proc.returncode} before it was healthy "
+                    f"(backend {backend_uri}); run it by hand to see why"
+                )
             if time.monotonic() > deadline:
                 raise RuntimeError(f"mlflow server on {base} was not healthy within {timeout_s:.0f} s")
             time.sleep(0.5)
@@ -103,18 +125,29 @@ def loopback_server(backend_uri: str, *, cwd: str | Path | None = None, env: dic
             pass
 
 
-def headless_chromium_flags(user_data_dir: str | Path, virtual_time_ms: int = 20_000,
-                            window: tuple[int, int] = (1400, 900)) -> list[str]:
+def headless_chromium_flags(
+    user_data_dir: str | Path, virtual_time_ms: int = 20_000, window: tuple[int, int] = (1400, 900)
+) -> list[str]:
     """Flags for Debian's ``chromium`` to render a page headless, without sandbox, GPU or network chatter.
 
     ``virtual_time_ms`` lets the MLflow single-page app finish its REST calls before a
     ``--screenshot`` or ``--dump-dom`` is taken. ``window`` is (width, height) in pixels: the
     runs table renders only the rows that fit, so read a long table through a tall window.
     """
-    return ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-            "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage",
-            f"--user-data-dir={user_data_dir}", f"--window-size={window[0]},{window[1]}",
-            f"--virtual-time-budget={virtual_time_ms}", "--hide-scrollbars"]
+    return [
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        "--disable-dev-shm-usage",
+        f"--user-data-dir={user_data_dir}",
+        f"--window-size={window[0]},{window[1]}",
+        f"--virtual-time-budget={virtual_time_ms}",
+        "--hide-scrollbars",
+    ]
 
 
 def study_urls(backend_uri: str, base: str = "http://127.0.0.1:5000") -> list[tuple[str, str, str | None]]:
@@ -150,9 +183,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--host", default="127.0.0.1")
     ap.add_argument("--port", type=int, default=5000)
     args = ap.parse_args(argv)
-    if args.backend_store_uri.startswith("sqlite:///") and not Path(args.backend_store_uri[len("sqlite:///"):]).exists():
-        print(f"{args.backend_store_uri} does not exist: run the workflow first (make reproduce or make ci-workflow)",
-              file=sys.stderr)
+    if (
+        args.backend_store_uri.startswith("sqlite:///")
+        and not Path(args.backend_store_uri[len("sqlite:///") :]).exists()
+    ):
+        print(
+            f"{args.backend_store_uri} does not exist: run the workflow first (make reproduce or make ci-workflow)",
+            file=sys.stderr,
+        )
         return 2
     base = f"http://{args.host}:{args.port}"
     print(f"MLflow, model-training view (open this): {ui_url(base)}")
@@ -162,8 +200,21 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {'':22s} table: {table}")
     sys.stdout.flush()
     env = dict(os.environ, MLFLOW_DISABLE_TELEMETRY="true", MLFLOW_SERVER_ENABLE_JOB_EXECUTION="false")
-    return subprocess.call([sys.executable, "-m", "mlflow", "ui", "--backend-store-uri", args.backend_store_uri,
-                            "--host", args.host, "--port", str(args.port)], env=env)
+    return subprocess.call(
+        [
+            sys.executable,
+            "-m",
+            "mlflow",
+            "ui",
+            "--backend-store-uri",
+            args.backend_store_uri,
+            "--host",
+            args.host,
+            "--port",
+            str(args.port),
+        ],
+        env=env,
+    )
 
 
 if __name__ == "__main__":

@@ -21,10 +21,25 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-__all__ = ["DEFAULT_MEDIUM", "KNOWN_METHODS", "METHOD_OPTIONS", "parse_scene", "scene_label", "scene_override",
-           "parse_variant", "method_variant", "medium_dir", "cell_medium",
-           "register_resolvers", "template", "path_for", "cell_dir", "study_media", "aggregate_aligned_paths",
-           "study_cell_dirs"]
+__all__ = [
+    "DEFAULT_MEDIUM",
+    "KNOWN_METHODS",
+    "METHOD_OPTIONS",
+    "parse_scene",
+    "scene_label",
+    "scene_override",
+    "parse_variant",
+    "method_variant",
+    "medium_dir",
+    "cell_medium",
+    "register_resolvers",
+    "template",
+    "path_for",
+    "cell_dir",
+    "study_media",
+    "aggregate_aligned_paths",
+    "study_cell_dirs",
+]
 
 #: Medium of the sculpting world when none is chosen (conf/sim/sculpt.yaml's default); its
 #: results keep the paths without a ``medium=`` part.
@@ -96,7 +111,9 @@ def parse_variant(variant: str) -> list[str]:
         raise ValueError(f"config key study.variants: {variant!r} is not of the form 'method=<name>[,key=value...]'")
     known = set(KNOWN_METHODS) | set(METHOD_OPTIONS)
     if kv[0][1] not in known:
-        raise ValueError(f"config key study.variants: unknown method {kv[0][1]!r} in {variant!r}; known: {sorted(known)}")
+        raise ValueError(
+            f"config key study.variants: unknown method {kv[0][1]!r} in {variant!r}; known: {sorted(known)}"
+        )
     return [f"method={kv[0][1]}"] + [f"method.params.{k}={v}" for k, v in kv[1:]]
 
 
@@ -206,7 +223,7 @@ def _pruned(c: dict, key: str) -> dict:
                 dots = len(ref) - len(ref.lstrip("."))
                 if dots:  # relative (``${.params.order}``): from the node holding the string
                     parent = where.split(".")[:-1]
-                    parent = parent[:len(parent) - (dots - 1)] if dots > 1 else parent
+                    parent = parent[: len(parent) - (dots - 1)] if dots > 1 else parent
                     ref = ".".join([*parent, ref[dots:]])
                 todo.append(ref)
     return out
@@ -262,8 +279,15 @@ def path_for(cfg: DictConfig, key: str, **values: Any) -> Path:
     return Path(template(cfg, key, **values))
 
 
-def cell_dir(cfg: DictConfig, *, variant: str | None = None, seed: Any = None, scene: Any = None,
-             medium: str | None = None, as_template: bool = False) -> Path | str:
+def cell_dir(
+    cfg: DictConfig,
+    *,
+    variant: str | None = None,
+    seed: Any = None,
+    scene: Any = None,
+    medium: str | None = None,
+    as_template: bool = False,
+) -> Path | str:
     """Directory of one cell of ``cfg``'s study; unset parts are ``cfg``'s own.
 
     A deformable-object study (``study.task`` set) names a cell by its test scene, method
@@ -293,8 +317,10 @@ def cell_dir(cfg: DictConfig, *, variant: str | None = None, seed: Any = None, s
     deformable = bool(OmegaConf.select(cfg, "study.task", default=""))
     if scene is not None:
         if not deformable:
-            raise ValueError(f"study {OmegaConf.select(cfg, 'study.name')} is not a deformable-object study: its cells "
-                             "have no test scene")
+            raise ValueError(
+                f"study {OmegaConf.select(cfg, 'study.name')} is not a deformable-object study: its cells "
+                "have no test scene"
+            )
         values["scene"] = scene_label(scene)
     s = template(cfg, "scene_cell_dir" if deformable else "cell_dir", **values)
     return s if as_template else Path(s)
@@ -316,5 +342,9 @@ def aggregate_aligned_paths(cfg: DictConfig) -> list[str]:
 
 def study_cell_dirs(cfg: DictConfig) -> list[tuple[str, str, int, Path]]:
     """``(medium, variant, seed, cell_dir)`` of every cell of a generalisation study."""
-    return [(m, v, int(s), cell_dir(cfg, medium=m, variant=v, seed=int(s)))
-            for m in study_media(cfg) for v in cfg.study.variants for s in cfg.study.seeds]
+    return [
+        (m, v, int(s), cell_dir(cfg, medium=m, variant=v, seed=int(s)))
+        for m in study_media(cfg)
+        for v in cfg.study.variants
+        for s in cfg.study.seeds
+    ]

@@ -76,4 +76,5 @@ def check_made_by(path: str | Path, recorded: Mapping, expected: Mapping, remake
     raise StaleInputError(
         f"{path} was made by another configuration than this run's: {shown}{more}. It was not used. "
         f"A file made under another budget or by hand with other overrides is never taken as up to date: "
-        f"delete it (or its directory) and remake it with `{remake}` (Snakemake remakes a deleted file itself)")
+        f"delete it (or its directory) and remake it with `{remake}` (Snakemake remakes a deleted file itself)"
+    )

@@ -73,11 +73,15 @@ class LearnerSettings:
         if self.execution not in ("learned", "pfactor"):
             raise ValueError(f"method parameter execution must be 'learned' or 'pfactor', got {self.execution!r}")
         if self.covariance not in ("diagonal", "full"):
-            raise ValueError(f"method parameter covariance must be 'diagonal' (the paper) or 'full' (full 3x3 "
-                             f"per arm), got {self.covariance!r}")
+            raise ValueError(
+                f"method parameter covariance must be 'diagonal' (the paper) or 'full' (full 3x3 "
+                f"per arm), got {self.covariance!r}"
+            )
         if self.gmr_selection not in ("lodo", "bic"):
-            raise ValueError(f"method parameter gmr_selection must be 'lodo' (leave one demo out) or 'bic', got "
-                             f"{self.gmr_selection!r}")
+            raise ValueError(
+                f"method parameter gmr_selection must be 'lodo' (leave one demo out) or 'bic', got "
+                f"{self.gmr_selection!r}"
+            )
         for name, low in (("gmr_max_components", 1), ("gmr_fit_steps", 2)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < low:

@@ -51,9 +51,23 @@ from .jobcontrol import deferred_stop
 
 log = logging.getLogger(__name__)
 
-__all__ = ["init_store", "cell_run", "study_parent_run", "publish_study_page", "study_page_url", "study_table_url",
-           "ui_url", "main_metrics", "metric_unit", "units_note", "purge_run", "git_revision", "resolve_uri",
-           "CELLS_VIEW", "UI_MODE"]
+__all__ = [
+    "init_store",
+    "cell_run",
+    "study_parent_run",
+    "publish_study_page",
+    "study_page_url",
+    "study_table_url",
+    "ui_url",
+    "main_metrics",
+    "metric_unit",
+    "units_note",
+    "purge_run",
+    "git_revision",
+    "resolve_uri",
+    "CELLS_VIEW",
+    "UI_MODE",
+]
 
 #: the saved view of every study's experiment that shows its cells (experiment tag ``mlflow.sharedViewState.cells``)
 CELLS_VIEW = "cells"
@@ -73,7 +87,7 @@ def resolve_uri(uri: str) -> str:
     if env:
         return env
     if uri.startswith("sqlite:///") and not uri.startswith("sqlite:////"):
-        path = Path(uri[len("sqlite:///"):]).resolve()
+        path = Path(uri[len("sqlite:///") :]).resolve()
         path.parent.mkdir(parents=True, exist_ok=True)
         return f"sqlite:///{path}"
     return uri
@@ -83,10 +97,18 @@ def git_revision(default: str = "unknown") -> str:
     """The git revision of the working tree (``+dirty`` if modified)."""
     try:
         root = Path(__file__).resolve().parents[1]
-        rev = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10)
+        rev = subprocess.run(
+            ["git", "rev-parse", "--short=12", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10
+        )
         if rev.returncode != 0:
             return default
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        )
         return rev.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return default
@@ -185,9 +207,15 @@ def init_store(tracking_uri: str, artifact_dir: str, experiments: dict[str, str]
                 client.set_terminated(parent, "FINISHED")
         exp = client.get_experiment(exp_id)
         if not exp.tags.get(_NOTE):
-            client.set_experiment_tag(exp_id, _NOTE, f"{study}: every cell of the study is a run below; its table "
-                                      "appears here when the study's aggregate job has run.")
-        ran = client.search_runs([exp_id], filter_string="tags.`lfd.role` = 'cell'", run_view_type=ViewType.ALL, max_results=1)
+            client.set_experiment_tag(
+                exp_id,
+                _NOTE,
+                f"{study}: every cell of the study is a run below; its table "
+                "appears here when the study's aggregate job has run.",
+            )
+        ran = client.search_runs(
+            [exp_id], filter_string="tags.`lfd.role` = 'cell'", run_view_type=ViewType.ALL, max_results=1
+        )
         if not ran and client.get_experiment(exp_id).lifecycle_stage == "active":
             client.delete_experiment(exp_id)  # hidden until its first cell run
         out[study] = {"experiment": exp_name, "experiment_id": exp_id, "parent_run_id": parent}
@@ -352,8 +380,11 @@ def _log_cell_figures(client, run_id: str, cell_dir: Path | None) -> list[str]:
 
 
 def _cell_note(study: str, cell: str, tags: dict[str, str], metrics: dict[str, float], figures: list[str]) -> str:
-    lines = [f"Cell {cell} of the study {study}: method {tags.get('method') or '-'}, scene {tags.get('scene')}, "
-             f"seed {tags.get('seed')}. Its figures and files are in the Artifacts tab.", ""]
+    lines = [
+        f"Cell {cell} of the study {study}: method {tags.get('method') or '-'}, scene {tags.get('scene')}, "
+        f"seed {tags.get('seed')}. Its figures and files are in the Artifacts tab.",
+        "",
+    ]
     if figures:
         lines += ["Figures: " + ", ".join(f"`{f}`" for f in figures) + ".", ""]
     units = units_note(metrics)
@@ -412,7 +443,9 @@ def units_note(keys) -> str:
     parts = []
     for (unit, what), ks in groups.items():
         shown = ", ".join(ks[:6]) + (f" and {len(ks) - 6} more" if len(ks) > 6 else "")
-        parts.append(f"{shown} " + ("dimensionless" if unit in ("1", "0/1") else f"in {unit}") + (f" ({what})" if what else ""))
+        parts.append(
+            f"{shown} " + ("dimensionless" if unit in ("1", "0/1") else f"in {unit}") + (f" ({what})" if what else "")
+        )
     example = next((u for (u, _w) in groups if u not in ("1", "0/1", "count")), None)
     tail = f" Values are logged at full precision: read 0.000123456 {example} as 1.23e-4 {example}." if example else ""
     return "Units (SI): " + "; ".join(parts) + "." + tail
@@ -473,11 +506,17 @@ def cell_tags(cell: str, params: dict[str, Any]) -> dict[str, str]:
         if tok in rest:
             rest.remove(tok)
     scene = ",".join(t for t in rest if t) or str(params.get("scene") or "default")
-    return {"method": variant[len("method="):] if variant.startswith("method=") else variant, "scene": scene, "seed": seed}
+    return {
+        "method": variant[len("method=") :] if variant.startswith("method=") else variant,
+        "scene": scene,
+        "seed": seed,
+    }
 
 
 #: cell metrics that describe how a run went rather than its result (not columns of the cells view)
-_NOT_MAIN = re.compile(r"(^|[._])(initial|train|dev)_|diverged|_done$|steps_per_s$|wall_s$|slip_time_s$|stall_fraction$")
+_NOT_MAIN = re.compile(
+    r"(^|[._])(initial|train|dev)_|diverged|_done$|steps_per_s$|wall_s$|slip_time_s$|stall_fraction$"
+)
 
 
 def main_metrics(cell_keys, study_keys=(), limit: int = 12) -> list[str]:
@@ -538,8 +577,10 @@ def _all_runs(client, exp_id: str, filt: str) -> list:
 
 def _study_markdown(client, run_id: str) -> tuple[str, list[str]]:
     """The markdown tables logged to ``files/`` of the study run, joined; and their names."""
-    mds = sorted((f.path for f in client.list_artifacts(run_id, "files") if f.path.endswith(".md")),
-                 key=lambda p: (Path(p).name.startswith("claims"), p))  # the study's tables before its claims
+    mds = sorted(
+        (f.path for f in client.list_artifacts(run_id, "files") if f.path.endswith(".md")),
+        key=lambda p: (Path(p).name.startswith("claims"), p),
+    )  # the study's tables before its claims
     with tempfile.TemporaryDirectory() as tmp:
         texts = [Path(client.download_artifacts(run_id, p, tmp)).read_text() for p in mds]
     return "\n\n".join(t.strip() for t in texts), [Path(p).name for p in mds]
@@ -578,22 +619,33 @@ def publish_study_page(tracking_uri: str, experiment_id: str, study: str, study_
     metrics = main_metrics({k for r in cells for k in r.data.metrics}, study_run.data.metrics)
     md, tables = _study_markdown(client, study_run_id)
     if md:
-        client.set_tag(study_run_id, _NOTE, _clip(md, _RUN_NOTE_MAX, f"(cut here: the whole table is {', '.join(tables)} in this run's files)"))
+        client.set_tag(
+            study_run_id,
+            _NOTE,
+            _clip(md, _RUN_NOTE_MAX, f"(cut here: the whole table is {', '.join(tables)} in this run's files)"),
+        )
     note = study_description(study, experiment_id, study_run_id, len(cells), metrics, md, tables)
     client.set_experiment_tag(experiment_id, _NOTE, note)
     columns = ["tags.`method`", "tags.`scene`", "tags.`seed`", *(f"metrics.`{m}`" for m in metrics)]
-    state = {"searchFilter": "tags.`lfd.role` = 'cell'", "orderByKey": "tags.`mlflow.runName`", "orderByAsc": True,
-             "selectedColumns": columns, "columnOrder": columns,
-             "columnWidths": {c: 130 for c in columns if c.startswith("metrics.")}}
+    state = {
+        "searchFilter": "tags.`lfd.role` = 'cell'",
+        "orderByKey": "tags.`mlflow.runName`",
+        "orderByAsc": True,
+        "selectedColumns": columns,
+        "columnOrder": columns,
+        "columnWidths": {c: 130 for c in columns if c.startswith("metrics.")},
+    }
     now = int(time.time() * 1000)
     old = client.get_experiment(experiment_id).tags.get(_VIEW_TAG + CELLS_VIEW)
     try:
         created = int(json.loads(old)["createdAt"]) if old else now
     except (ValueError, KeyError, TypeError):  # edited by hand: saved anew
         created = now
-    client.set_experiment_tag(experiment_id, _VIEW_TAG + CELLS_VIEW, json.dumps(
-        {"name": CELLS_VIEW, "createdAt": created, "updatedAt": now,
-         "state": json.dumps(state)}))
+    client.set_experiment_tag(
+        experiment_id,
+        _VIEW_TAG + CELLS_VIEW,
+        json.dumps({"name": CELLS_VIEW, "createdAt": created, "updatedAt": now, "state": json.dumps(state)}),
+    )
     log.info("MLflow page of %s: %d cells, view columns %s", study, len(cells), ", ".join(columns))
     return {"view_columns": columns, "metrics": metrics, "tables": tables, "description": note}
 
@@ -603,8 +655,15 @@ def _plain(text: str) -> str:
     return re.sub(r"\s+", " ", re.sub(r"[*`#\[\]|<>]", "", text)).strip()
 
 
-def study_description(study: str, experiment_id: str, study_run_id: str, n_cells: int, metrics: list[str],
-                      md: str = "", tables: list[str] = ()) -> str:
+def study_description(
+    study: str,
+    experiment_id: str,
+    study_run_id: str,
+    n_cells: int,
+    metrics: list[str],
+    md: str = "",
+    tables: list[str] = (),
+) -> str:
     """The experiment description of a study (markdown whose first paragraph is plain text).
 
     The first paragraph is what the experiments list shows (raw) and what the runs page shows
@@ -619,10 +678,13 @@ def study_description(study: str, experiment_id: str, study_run_id: str, n_cells
     heading = next((ln.lstrip("#").strip() for ln in md.splitlines() if ln.startswith("# ")), "") or study
     shown = ", ".join(f"{m} ({metric_unit(m)[0]})" if metric_unit(m) else m for m in metrics[:4])
     shown += f" and {len(metrics) - 4} more metrics" if len(metrics) > 4 else ""
-    first = (f"{heading}. {n_cells} cells, one run each; the view {CELLS_VIEW} lists them with method, scene, seed"
-             + (f" and {shown}" if shown else "") + " as columns"
-             + (f"; the study table is on the run {_study_run_name(study)} (Artifacts, files/{tables[0]})" if tables else "")
-             + ".")
+    first = (
+        f"{heading}. {n_cells} cells, one run each; the view {CELLS_VIEW} lists them with method, scene, seed"
+        + (f" and {shown}" if shown else "")
+        + " as columns"
+        + (f"; the study table is on the run {_study_run_name(study)} (Artifacts, files/{tables[0]})" if tables else "")
+        + "."
+    )
     links = [f"[Cells: every cell with its metrics as columns]({study_page_url(experiment_id)})"]
     if tables:
         links.append(f"[The study table, {tables[0]}]({study_table_url(experiment_id, study_run_id, tables[0])})")

@@ -137,7 +137,9 @@ def warp_and_align(
         pos = _get(demo, pos_key)
         force = _get(demo, force_key)
         if pos.shape != force.shape or pos.shape[-1] != 3 or pos.shape[0] != t.shape[0]:
-            raise ValueError(f"demo {k}: {pos_key} {pos.shape}, {force_key} {force.shape} and t_s {t.shape} do not match (T, [n_arms,] 3)")
+            raise ValueError(
+                f"demo {k}: {pos_key} {pos.shape}, {force_key} {force.shape} and t_s {t.shape} do not match (T, [n_arms,] 3)"
+            )
         res = tps_rpm(_get(demo, cloud_key), test_cloud, **(registration or {}))
         arms = pos.reshape(t.shape[0], -1, 3)
         fr = force.reshape(t.shape[0], -1, 3)
@@ -147,14 +149,21 @@ def warp_and_align(
             w = warp_trajectory(res.forward, arms[:, a], forces=fr[:, a])
             q_w[:, a], u_w[:, a] = w.positions, w.forces
         q_flat = q_w.reshape(t.shape[0], -1)
-        warped.append({"t_s": t, "q": q_flat, "u": u_w.reshape(t.shape[0], -1),
-                       "qd": np.gradient(q_flat, t, axis=0) if t.shape[0] > 1 else np.zeros_like(q_flat)})
+        warped.append(
+            {
+                "t_s": t,
+                "q": q_flat,
+                "u": u_w.reshape(t.shape[0], -1),
+                "qd": np.gradient(q_flat, t, axis=0) if t.shape[0] > 1 else np.zeros_like(q_flat),
+            }
+        )
         results.append(res)
     costs = np.array([r.cost for r in results], float)
     order = np.argsort(costs, kind="stable")
     ordered = [warped[i] for i in order]
-    al = align_demos(ordered, reference=0, features=feats, channels=["q", "u"], window=window,
-                     znormalize=bool(dtw_znormalize))
+    al = align_demos(
+        ordered, reference=0, features=feats, channels=["q", "u"], window=window, znormalize=bool(dtw_znormalize)
+    )
     q = al.channels["q"]
     qd = np.gradient(q, al.t, axis=1)
     return WarpedDemos(t=al.t, q=q, qd=qd, u=al.channels["u"], order=order, costs=costs, warps=results)

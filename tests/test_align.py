@@ -396,8 +396,13 @@ def test_align_demo_objects_resample_and_as_demos():
         demos.append(
             Demo(
                 "sculpt",
-                {"t_s": d["t_s"], "x_m": x, "xd_m_s": np.gradient(x, d["t_s"], axis=0),
-                 "xdd_m_s2": rng.normal(size=x.shape) * 1e-3, "f_N": d["f_N"]},
+                {
+                    "t_s": d["t_s"],
+                    "x_m": x,
+                    "xd_m_s": np.gradient(x, d["t_s"], axis=0),
+                    "xdd_m_s2": rng.normal(size=x.shape) * 1e-3,
+                    "f_N": d["f_N"],
+                },
             ).validate()
         )
     # default features: every float channel except t_s

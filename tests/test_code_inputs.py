@@ -31,8 +31,15 @@ from lfd_code import JOBS, job_code  # noqa: E402
 TASKS = tuple(sorted(p.stem for p in (REPO / "conf" / "task").glob("*.yaml")))
 
 #: The kinds of job and the task each one is run for in the workflow.
-SCULPT_KINDS = ("synth-sculpt", "align", "table1", "aggregate-table1", "fit-policy", "generalize",
-                "aggregate-generalize")
+SCULPT_KINDS = (
+    "synth-sculpt",
+    "align",
+    "table1",
+    "aggregate-table1",
+    "fit-policy",
+    "generalize",
+    "aggregate-generalize",
+)
 DEFORMABLE_KINDS = ("synth-deformable", "warp", "execute", "aggregate-deformable")
 DEFORMABLE_TASKS = ("pipe", "rope", "towel", "whiteboard")
 
@@ -79,7 +86,10 @@ def _append(f: Path, text: str) -> None:
 PLANTS = {
     # (file that imports the planted module, the import statement appended to it)
     "module level, absolute": ("lfd/settings.py", "import lfd.zz_planted"),
-    "inside a function": ("lfd/sim/joint_execution.py", "def _zz():\n    from lfd import zz_planted\n    return zz_planted"),
+    "inside a function": (
+        "lfd/sim/joint_execution.py",
+        "def _zz():\n    from lfd import zz_planted\n    return zz_planted",
+    ),
     "relative, from a subpackage": ("lfd/registration/__init__.py", "from .. import zz_planted  # noqa"),
 }
 
@@ -155,11 +165,17 @@ print("MODULES=" + json.dumps({{n: getattr(m, "__file__", None) for n, m in sys.
     for kind, task in _cases():
         groups.setdefault((JOBS[kind][1].split(":")[0], str(task)), []).append(kind)
     for (mod, task), kinds in sorted(groups.items()):
-        r = subprocess.run([sys.executable, "-c", prog, mod, task], cwd=REPO, capture_output=True, text=True,
-                           timeout=600, env={**os.environ, "PYTHONPATH": str(REPO)})
+        r = subprocess.run(
+            [sys.executable, "-c", prog, mod, task],
+            cwd=REPO,
+            capture_output=True,
+            text=True,
+            timeout=600,
+            env={**os.environ, "PYTHONPATH": str(REPO)},
+        )
         assert r.returncode == 0, r.stderr[-3000:]
         line = [ln for ln in r.stdout.splitlines() if ln.startswith("MODULES=")][-1]
-        have = _module_files(json.loads(line[len("MODULES="):]), REPO)
+        have = _module_files(json.loads(line[len("MODULES=") :]), REPO)
         assert REPO.joinpath(*mod.split(".")).with_suffix(".py").relative_to(REPO).as_posix() in have
         for kind in kinds:
             t = None if task == "None" else task
@@ -168,6 +184,7 @@ print("MODULES=" + json.dumps({{n: getattr(m, "__file__", None) for n, m in sys.
 
 
 # ------------------------------------------------------------------ a real workflow run
+
 
 def _dry_run_jobs(wd: Path) -> list[dict]:
     """Every job of the workflow in ``wd`` as Snakemake reports it (``-n --forceall``): rule,
@@ -205,7 +222,9 @@ def test_every_module_a_real_stage_run_imported_is_a_code_input(ci_run):
             # must not recreate the experiments; its cells' code inputs rerun the cells instead
             continue
         missing = _module_files(rec["modules"], ci_run) - set(job["input"])
-        assert not missing, f"rule {job['rule']} ({' '.join(rec['argv'][1:])}) imported {sorted(missing)}, not among its inputs"
+        assert not missing, (
+            f"rule {job['rule']} ({' '.join(rec['argv'][1:])}) imported {sorted(missing)}, not among its inputs"
+        )
     # the ci run exercised every kind of stage
     for rule in ("synth_sculpt", "align_sculpt", "table1_cell", "table1_aggregate", "fit_policy", "report_md"):
         assert rule in seen_rules, (rule, sorted(seen_rules))

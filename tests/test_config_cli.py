@@ -84,13 +84,16 @@ def test_cli_bad_value_exits_nonzero_with_message(tmp_path):
     assert not (tmp_path / "demos").exists()  # nothing written
 
 
-@pytest.mark.parametrize("args, message", [
-    (["table1", "method=foo"], "lfd table1: error: unknown method 'foo': choose one of force_default_gains, gmr,"),
-    (["synth", "task.dept=0.01"], "lfd synth: error: unknown key 'task.dept': 'task' has demonstrator, depths_m,"),
-    (["synth", "seed", "1"], "lfd synth: error: 'seed' is not an override (no '='): write seed=1"),
-    (["synth", "-m", "seed=[1"], "lfd synth: error: cannot read the override 'seed=[1'"),
-    (["synth", "method=lr,lwr"], "add -m (python -m lfd synth -m method=lr,lwr)"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["table1", "method=foo"], "lfd table1: error: unknown method 'foo': choose one of force_default_gains, gmr,"),
+        (["synth", "task.dept=0.01"], "lfd synth: error: unknown key 'task.dept': 'task' has demonstrator, depths_m,"),
+        (["synth", "seed", "1"], "lfd synth: error: 'seed' is not an override (no '='): write seed=1"),
+        (["synth", "-m", "seed=[1"], "lfd synth: error: cannot read the override 'seed=[1'"),
+        (["synth", "method=lr,lwr"], "add -m (python -m lfd synth -m method=lr,lwr)"),
+    ],
+)
 def test_cli_config_mistakes_get_one_line_of_lfd(args, message, tmp_path):
     """Hydra's own messages ("To append to your config use +...", HYDRA_FULL_ERROR) never reach the user."""
     r = _lfd(*args, f"results_dir={tmp_path / 'res'}")
@@ -125,10 +128,12 @@ def test_sculpt_config_schemas_agree_with_the_simulator_dataclasses(pair):
     from lfd.sim.sculpt import DeviceParams, MediumParams
     from lfd.sim.sculpt_teacher import DemonstratorParams, SensorParams
 
-    cfg_cls, sim_cls = {"demonstrator": (config.DemonstratorConfig, DemonstratorParams),
-                        "sensors": (config.SensorConfig, SensorParams),
-                        "device": (config.DeviceConfig, DeviceParams),
-                        "medium": (config.MediumConfig, MediumParams)}[pair]
+    cfg_cls, sim_cls = {
+        "demonstrator": (config.DemonstratorConfig, DemonstratorParams),
+        "sensors": (config.SensorConfig, SensorParams),
+        "device": (config.DeviceConfig, DeviceParams),
+        "medium": (config.MediumConfig, MediumParams),
+    }[pair]
     cfg_fields = {f.name: f.default for f in dataclasses.fields(cfg_cls)}
     assert cfg_fields == {f.name: f.default for f in dataclasses.fields(sim_cls)}
     for name in cfg_fields:
@@ -140,7 +145,9 @@ def test_sculpt_config_schemas_agree_with_the_simulator_dataclasses(pair):
                     rejected.append(False)
                 except ValueError:
                     rejected.append(True)
-            assert rejected[0] == rejected[1], f"{pair}.{name}={bad}: config rejects {rejected[0]}, simulator {rejected[1]}"
+            assert rejected[0] == rejected[1], (
+                f"{pair}.{name}={bad}: config rejects {rejected[0]}, simulator {rejected[1]}"
+            )
 
 
 # ---------------------------------------------------------------- python -m lfd batch
@@ -156,14 +163,17 @@ def _capture(monkeypatch):
             if str(cfg.method.name) == "no_such_thing":
                 raise ValueError("a cell that fails")
             seen.append(OmegaConf.to_yaml(cfg, resolve=True))
+
         return run
 
     monkeypatch.setattr(cli, "_stage_fn", fake_stage)
     return seen
 
 
-CELLS = [["method=ours", "scene='length_m=1.3'"],
-         ["method=ours", "method.params.sigma=0.3", "method.variant='method=ours,sigma=0.3'", "scene='length_m=1.6'"]]
+CELLS = [
+    ["method=ours", "scene='length_m=1.3'"],
+    ["method=ours", "method.params.sigma=0.3", "method.variant='method=ours,sigma=0.3'", "scene='length_m=1.6'"],
+]
 
 
 def test_a_batched_cell_gets_the_config_a_single_run_gets(monkeypatch, tmp_path):
@@ -190,9 +200,22 @@ def test_a_failing_cell_fails_the_batch_after_the_others_ran(monkeypatch, tmp_pa
     import lfd.cli as cli
 
     seen = _capture(monkeypatch)
-    rc = cli.main(["batch", "execute", "study=rope_tighten", "task=rope", f"results_dir={tmp_path}", "tracking=off",
-                   "--cell", "method=no_such_method", "--cell", "method=ours method.name=no_such_thing",
-                   "--cell", "method=kinematic"])
+    rc = cli.main(
+        [
+            "batch",
+            "execute",
+            "study=rope_tighten",
+            "task=rope",
+            f"results_dir={tmp_path}",
+            "tracking=off",
+            "--cell",
+            "method=no_such_method",
+            "--cell",
+            "method=ours method.name=no_such_thing",
+            "--cell",
+            "method=kinematic",
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 1
     assert len(seen) == 1 and "name: kinematic" in seen[0]  # the third cell still ran
@@ -201,13 +224,16 @@ def test_a_failing_cell_fails_the_batch_after_the_others_ran(monkeypatch, tmp_pa
     assert "unknown method 'no_such_method': choose one of" in err  # in lfd's words
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["batch"], "usage: python -m lfd batch"),
-    (["batch", "no-such-stage", "--cell", "seed=1"], "unknown stage 'no-such-stage'"),
-    (["batch", "execute", "seed=1"], "no --cell given"),
-    (["batch", "execute", "-m", "--cell", "seed=1"], "not supported in a batch"),
-    (["batch", "execute", "--cell"], "--cell needs a value"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["batch"], "usage: python -m lfd batch"),
+        (["batch", "no-such-stage", "--cell", "seed=1"], "unknown stage 'no-such-stage'"),
+        (["batch", "execute", "seed=1"], "no --cell given"),
+        (["batch", "execute", "-m", "--cell", "seed=1"], "not supported in a batch"),
+        (["batch", "execute", "--cell"], "--cell needs a value"),
+    ],
+)
 def test_batch_usage_errors_say_what_to_change(argv, message, capsys):
     import lfd.cli as cli
 
@@ -221,12 +247,18 @@ def test_stages_use_one_blas_thread_unless_told_otherwise():
     """A stage run by hand computes what the workflow's job (Snakemake: `threads` = 1) computes."""
     import os
 
-    code = ("import lfd.cli, numpy, threadpoolctl; "
-            "print(os.environ['OPENBLAS_NUM_THREADS'], max(i['num_threads'] for i in threadpoolctl.threadpool_info()))")
+    code = (
+        "import lfd.cli, numpy, threadpoolctl; "
+        "print(os.environ['OPENBLAS_NUM_THREADS'], max(i['num_threads'] for i in threadpoolctl.threadpool_info()))"
+    )
     env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
     out = subprocess.run([sys.executable, "-c", "import os; " + code], env=env, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["1", "1"]
-    out = subprocess.run([sys.executable, "-c", "import os; " + code], env={**env, "OPENBLAS_NUM_THREADS": "2"},
-                         capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-c", "import os; " + code],
+        env={**env, "OPENBLAS_NUM_THREADS": "2"},
+        capture_output=True,
+        text=True,
+    )
     assert out.stdout.split()[0] == "2"

@@ -3,8 +3,17 @@
 import numpy as np
 import pytest
 
-from lfd.control import (as_gain_matrix, clip_torque, impedance_law, joint_torque, limit_norm, pd_matrix,
-                         stable_pd_force, task_space_torque, to_joint_space)
+from lfd.control import (
+    as_gain_matrix,
+    clip_torque,
+    impedance_law,
+    joint_torque,
+    limit_norm,
+    pd_matrix,
+    stable_pd_force,
+    task_space_torque,
+    to_joint_space,
+)
 
 
 def _spd(rng, n, d, scale):
@@ -34,8 +43,9 @@ def test_stable_pd_is_the_pd_law_at_the_predicted_next_state():
     assert np.allclose(pd, expect)
     # with no damping it is the plain PD at the predicted position
     Z = np.zeros_like(Kv)
-    assert np.allclose(stable_pd_force(Kp, Z, q_des, q, qd_des, qd, u, dt, m),
-                       np.einsum("nij,nj->ni", Kp, q_des - q - dt * qd) + u)
+    assert np.allclose(
+        stable_pd_force(Kp, Z, q_des, q, qd_des, qd, u, dt, m), np.einsum("nij,nj->ni", Kp, q_des - q - dt * qd) + u
+    )
 
 
 def test_force_and_torque_limits():
@@ -73,8 +83,17 @@ def test_the_plan_form_of_to_joint_space_gives_the_same_numbers():
     Kp, Kv = _spd(rng, T, 3, 100.0), _spd(rng, T, 3, 10.0)
     J = rng.normal(size=(T, 3, 7))
     z = np.zeros((T, 3))
-    plan = ImpedancePlan(t=np.arange(T) * 0.1, q_mean=z, qd_mean=z, u_mean=z, Kp=Kp, Kv=Kv, Kp_raw=Kp, Kv_raw=Kv,
-                         cov=np.zeros((T, 3, 3, 3)))
+    plan = ImpedancePlan(
+        t=np.arange(T) * 0.1,
+        q_mean=z,
+        qd_mean=z,
+        u_mean=z,
+        Kp=Kp,
+        Kv=Kv,
+        Kp_raw=Kp,
+        Kv_raw=Kv,
+        cov=np.zeros((T, 3, 3, 3)),
+    )
     a, b = plan_to_joint_space(plan, J, 1.0, 0.2)
     c, d = to_joint_space(Kp, Kv, J, 1.0, 0.2)
     assert np.array_equal(a, c) and np.array_equal(b, d)
@@ -125,10 +144,16 @@ def test_pfactor_broadcasts_over_time_steps_and_arms():
     np.testing.assert_allclose(pf, np.clip(k.min(axis=-1) / 100.0, 0.0, 1.0))
 
 
-@pytest.mark.parametrize("Kp,ref,match", [(np.eye(2), 100.0, r"shape \(\.\.\., 3, 3\)"),
-                                          (np.ones(3), 100.0, r"shape \(\.\.\., 3, 3\)"),
-                                          (np.full((3, 3), np.nan), 100.0, "NaN"),
-                                          (np.eye(3), 0.0, "ref_N_m"), (np.eye(3), float("inf"), "ref_N_m")])
+@pytest.mark.parametrize(
+    "Kp,ref,match",
+    [
+        (np.eye(2), 100.0, r"shape \(\.\.\., 3, 3\)"),
+        (np.ones(3), 100.0, r"shape \(\.\.\., 3, 3\)"),
+        (np.full((3, 3), np.nan), 100.0, "NaN"),
+        (np.eye(3), 0.0, "ref_N_m"),
+        (np.eye(3), float("inf"), "ref_N_m"),
+    ],
+)
 def test_pfactor_rejects_bad_input(Kp, ref, match):
     from lfd.control import pfactor
 

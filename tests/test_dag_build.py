@@ -110,11 +110,17 @@ def test_templates_of_a_read_only_config_equal_those_of_a_plain_one():
     plain = OmegaConf.create(c)
     ro = OmegaConf.create(c)
     OmegaConf.set_readonly(ro, True)
-    cases = [dict(seed=s, scene=sc, **{"method.variant": v}) for s in (0, 3, "{seed}")
-             for sc in ("length_m=1.6", "{scene}") for v in ("method=ours,sigma=0.1", "{variant}")]
+    cases = [
+        dict(seed=s, scene=sc, **{"method.variant": v})
+        for s in (0, 3, "{seed}")
+        for sc in ("length_m=1.6", "{scene}")
+        for v in ("method=ours,sigma=0.1", "{variant}")
+    ]
     for values in cases:
         for key in ("scene_cell_dir", "demos_dir", "aligned"):
             assert template(ro, key, **values) == template(plain, key, **values), (key, values)
     for v in ("method=ours", "method=ours,sigma=3.0"):
-        assert cell_dir(ro, variant=v, seed=1, scene="length_m=1.3") == cell_dir(plain, variant=v, seed=1, scene="length_m=1.3")
+        assert cell_dir(ro, variant=v, seed=1, scene="length_m=1.3") == cell_dir(
+            plain, variant=v, seed=1, scene="length_m=1.3"
+        )
     assert not OmegaConf.is_readonly(plain) and OmegaConf.to_container(ro, resolve=False) == c  # nothing was written

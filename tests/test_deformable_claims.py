@@ -72,8 +72,11 @@ def test_a_missing_method_is_not_judged():
 def test_a_chain_holds_only_where_every_step_holds():
     sd, n = 0.003, 5
     se = math.sqrt(2 * sd**2 / n)
-    v = {"ours": _seeds(0.01, sd), "force_default_gains": _seeds(0.01 + 5 * se, sd),
-         "kinematic": _seeds(0.01 + 5.3 * se, sd)}
+    v = {
+        "ours": _seeds(0.01, sd),
+        "force_default_gains": _seeds(0.01 + 5 * se, sd),
+        "kinematic": _seeds(0.01 + 5.3 * se, sd),
+    }
     j = judge_seed_ordering("ours < force_default_gains < kinematic", v, TOL)
     assert j.verdict == "tie" and j.margins == (pytest.approx(5.0), pytest.approx(0.3))
     v["kinematic"] = _seeds(0.01 + 10 * se, sd)
@@ -95,12 +98,26 @@ def test_the_report_table_judges_per_seed_cells_and_keeps_its_columns():
     rows = []
     for m, vals in _pair(0.3, a=0.0101).items():
         for s, x in enumerate(vals):
-            rows.append({"scene": "length_m=1.3", "variant": f"method={m}", "seed": s, "stage": "wrap",
-                         "status": "ok", "slack_m": x})
-    claims = [{"text": "pipe", "scene": "length_m=1.3", "stage": "wrap", "metric": "slack_m",
-               "relation": "ours < kinematic"},
-              {"text": "not run here", "scene": "length_m=1.6", "stage": "wrap", "metric": "slack_m",
-               "relation": "ours < kinematic"}]
+            rows.append(
+                {
+                    "scene": "length_m=1.3",
+                    "variant": f"method={m}",
+                    "seed": s,
+                    "stage": "wrap",
+                    "status": "ok",
+                    "slack_m": x,
+                }
+            )
+    claims = [
+        {"text": "pipe", "scene": "length_m=1.3", "stage": "wrap", "metric": "slack_m", "relation": "ours < kinematic"},
+        {
+            "text": "not run here",
+            "scene": "length_m=1.6",
+            "stage": "wrap",
+            "metric": "slack_m",
+            "relation": "ours < kinematic",
+        },
+    ]
     tab = _claims_table(pd.DataFrame(rows), claims, TOL, PRIMARY_METRICS["pipe"])
     assert list(tab.columns) == ["claim", "scene", "metric", "paper", "ours", "held"]
     assert len(tab) == 1 and tab.held[0] == "tie" and "0.3 SE" in tab.ours[0]

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from lfd.config import parse_scene, scene_label, scene_override
-from lfd.experiments.deformable import (METHODS, LearnerSettings, WarpResult, controller_plan, fit_plan,
-                                        scene_seed)
+from lfd.experiments.deformable import METHODS, LearnerSettings, WarpResult, controller_plan, fit_plan, scene_seed
 from lfd.warped_demos import WarpedDemos
 
 
@@ -24,7 +23,7 @@ def _warp(D=5, T=200, n_arms=2, seed=0):
     u = u.reshape(D, T, -1)
     wd = WarpedDemos(t=t, q=q, qd=np.gradient(q, t, axis=1), u=u, order=np.arange(D), costs=np.zeros(D))
     grip = np.zeros((T, n_arms), int)
-    grip[T // 4:] = 1
+    grip[T // 4 :] = 1
     stage = (np.arange(T) >= T // 4).astype(int)
     return WarpResult(wd, grip, stage, np.zeros((10, 3)), [], [], n_arms)
 
@@ -74,8 +73,9 @@ def test_pfactor_adds_the_default_gains_scaled_by_the_learned_stiffness():
     np.testing.assert_allclose(np.einsum("tnii->tni", pf.Kv), kvl + 197.5 * factor[..., None])
 
 
-@pytest.mark.parametrize("bad,match", [({"sigma": -1.0}, "sigma"), ({"wp": float("nan")}, "wp"),
-                                       ({"gain": 3.0}, "unknown method parameter")])
+@pytest.mark.parametrize(
+    "bad,match", [({"sigma": -1.0}, "sigma"), ({"wp": float("nan")}, "wp"), ({"gain": 3.0}, "unknown method parameter")]
+)
 def test_settings_reject_bad_values(bad, match):
     with pytest.raises(ValueError, match=match):
         LearnerSettings.from_dict(bad)
@@ -214,7 +214,9 @@ def test_a_lost_knot_is_counted_not_averaged():
     from lfd.stages.deformable_report import _fmt
 
     # 4 of 5 seeds finished; 1 of those has no knot left (loop diameter inf); the mean is of the other 3
-    assert _fmt(0.015, 0.005, 100.0, n_ok=4, n=5, n_undef=1, undef="knot lost") == "1.5 ± 0.5 (1/5 knot lost) (1/5 failed)"
+    assert (
+        _fmt(0.015, 0.005, 100.0, n_ok=4, n=5, n_undef=1, undef="knot lost") == "1.5 ± 0.5 (1/5 knot lost) (1/5 failed)"
+    )
     assert _fmt(np.nan, 0.0, 100.0, n_ok=2, n=2, n_undef=2, undef="knot lost") == "knot lost 2/2"
     assert _fmt(np.nan, 0.0, 100.0, n_ok=0, n=5) == "failed 5/5"
 
@@ -248,8 +250,15 @@ def test_length_sweep_figure_labels_points_averaged_over_fewer_seeds():
 
     from lfd.plots.deformable import plot_metric_sweep
 
-    summary = pd.DataFrame({"scene": ["length_m=1.2", "length_m=1.8"] * 2, "variant": ["a", "a", "b", "b"],
-                            "n_seeds": [5, 5, 5, 5], "tighten.n_ok": [5, 3, 5, 0],
-                            "tighten.m.mean": [0.02, 0.01, 0.03, np.nan], "tighten.m.sd": [0.0] * 4})
+    summary = pd.DataFrame(
+        {
+            "scene": ["length_m=1.2", "length_m=1.8"] * 2,
+            "variant": ["a", "a", "b", "b"],
+            "n_seeds": [5, 5, 5, 5],
+            "tighten.n_ok": [5, 3, 5, 0],
+            "tighten.m.mean": [0.02, 0.01, 0.03, np.nan],
+            "tighten.m.sd": [0.0] * 4,
+        }
+    )
     fig = plot_metric_sweep(summary, "tighten.m", scale=100.0, unit="cm")
     assert sorted(t.get_text() for t in fig.axes[0].texts) == ["3/5"]  # full points and the failed scene unlabelled

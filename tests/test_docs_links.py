@@ -86,7 +86,10 @@ def _ignored(paths: list[Path], repo: Path) -> set[Path]:
         rel = "\n".join(os.path.relpath(p, repo) for p in paths)
         proc = subprocess.run(
             ["git", "-C", str(repo), "check-ignore", "--no-index", "--stdin"],
-            input=rel, capture_output=True, text=True, check=False,
+            input=rel,
+            capture_output=True,
+            text=True,
+            check=False,
         )
         if proc.returncode in (0, 1):
             return {Path(os.path.normpath(repo / line)) for line in proc.stdout.splitlines() if line}
@@ -173,6 +176,8 @@ def test_a_dead_link_is_caught(tmp_path, git):
 
 def test_slug_matches_github():
     assert slug("Paper 000: sculpting") == "paper-000-sculpting"
-    assert slug("Which claims depend on the medium (`sculpt_media`)") == "which-claims-depend-on-the-medium-sculpt_media"
+    assert (
+        slug("Which claims depend on the medium (`sculpt_media`)") == "which-claims-depend-on-the-medium-sculpt_media"
+    )
     assert slug("Running on a cluster (SLURM)") == "running-on-a-cluster-slurm"
     assert slug("The simulators (`lfd.sim`)") == "the-simulators-lfdsim"

@@ -148,7 +148,11 @@ def _lodo_by_hand(method, params, grid, channels, direction):
     [
         ("lr", {}, {"ridge": [0.0, 1e-3]}),
         ("lwr", {"ridge": 1e-8}, {"bandwidth": [0.2, 0.5, 1.0]}),
-        ("lwpr", {"n_epochs": 2, "w_gen": 0.2, "norm_in": "auto", "norm_out": "auto", "seed": 0}, {"init_D": [5.0, 25.0]}),
+        (
+            "lwpr",
+            {"n_epochs": 2, "w_gen": 0.2, "norm_in": "auto", "norm_out": "auto", "seed": 0},
+            {"init_D": [5.0, 25.0]},
+        ),
         ("gwdl", {"order": 2}, {"diff_intercept": [True, False], "ridge": [0.0, 1e-6]}),
     ],
 )

@@ -23,7 +23,9 @@ def _env():
 
 
 def _stage(cwd, *args, check=True):
-    r = subprocess.run([sys.executable, "-m", "lfd", *args], cwd=cwd, env=_env(), capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-m", "lfd", *args], cwd=cwd, env=_env(), capture_output=True, text=True, timeout=600
+    )
     if check:
         assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     return r
@@ -34,7 +36,9 @@ def test_killed_job_leaves_nothing_finished_and_rerun_completes(tmp_path):
     wd = _copy_repo(tmp_path)
     target = "results/ci/sculpt_table1/table1.csv"
     cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", target]
-    p = subprocess.Popen(cmd, cwd=wd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    p = subprocess.Popen(
+        cmd, cwd=wd, env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
     # wait until a job is running (its log exists), then SIGKILL the whole group
     deadline = time.time() + 300
     while time.time() < deadline and not list((wd / "results/ci/logs").glob("synth/sculpt/*.log")):

@@ -34,7 +34,7 @@ def _demos(K, D_gain, n_demos=40, T=200, seed=0):
         qdk = np.gradient(qk, t, axis=0)
         qd0 = np.gradient(base, t, axis=0)
         for a in range(n):
-            u[d, :, 3 * a:3 * a + 3] = -(qk[:, a] - base[:, a]) @ K[a].T - (qdk[:, a] - qd0[:, a]) @ D_gain[a].T
+            u[d, :, 3 * a : 3 * a + 3] = -(qk[:, a] - base[:, a]) @ K[a].T - (qdk[:, a] - qd0[:, a]) @ D_gain[a].T
         q[d] = qk.reshape(T, 3 * n)
     wd = WarpedDemos(t=t, q=q, qd=np.gradient(q, t, axis=1), u=u, order=np.arange(n_demos), costs=np.zeros(n_demos))
     return WarpResult(wd, np.ones((T, n), int), np.zeros(T, int), np.zeros((1, 3)), [], [], n)

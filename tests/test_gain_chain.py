@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lfd.experiments.gain_chain import (chain_stats, data_gain, force_window, pull_axes, stage_time_base)
+from lfd.experiments.gain_chain import chain_stats, data_gain, force_window, pull_axes, stage_time_base
 from lfd.registration import TPS, warp_trajectory
 
 
@@ -149,12 +149,21 @@ def test_gains_table_reads_the_cells_plan_and_the_warped_demos(tmp_path):
     plan = fit_variable_impedance({"q": q, "u": u, "t": t}, K0p=1500.0, K0v=197.5, sigma=1.0)
     cell, warped = tmp_path / "cell", tmp_path / "warped"
     save_arrays(warped / "tighten.npz", {"t_s": t, "q_m": q, "u_N": u, "stage": stage})
-    save_arrays(cell / "plan.npz", {"tighten.Kp": np.einsum("tii->ti", plan.Kp), "tighten.stage": stage},
-                {"settings": {"K0p": 1500.0, "sigma": 1.0}})
-    study = SimpleNamespace(task="rope", scenes=["length_m=1.6"], variants=["method=ours", "method=kinematic"],
-                            seeds=[0], stages=["tighten"])
-    files = SimpleNamespace(cell=lambda sc, v, s: cell if v == "method=ours" else tmp_path / "none",
-                            warped=lambda sc, s: warped)
+    save_arrays(
+        cell / "plan.npz",
+        {"tighten.Kp": np.einsum("tii->ti", plan.Kp), "tighten.stage": stage},
+        {"settings": {"K0p": 1500.0, "sigma": 1.0}},
+    )
+    study = SimpleNamespace(
+        task="rope",
+        scenes=["length_m=1.6"],
+        variants=["method=ours", "method=kinematic"],
+        seeds=[0],
+        stages=["tighten"],
+    )
+    files = SimpleNamespace(
+        cell=lambda sc, v, s: cell if v == "method=ours" else tmp_path / "none", warped=lambda sc, s: warped
+    )
     md = gains_table(study, files)
     assert md.startswith("## Learned gains in the force-driven window") and "drop to zero" in md
     row = [ln for ln in md.splitlines() if ln.startswith("| length_m=1.6")]

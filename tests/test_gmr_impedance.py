@@ -231,31 +231,51 @@ def test_nan_in_a_demo_raises(demos):
         GMRImpedance(n_components=1).fit(q, badu, t)
 
 
-@pytest.mark.parametrize("case,match", [
-    ("one_demo", "at least 2 demonstrations"),
-    ("u_shape", "u has shape"),
-    ("t_length", "time stamps but the demonstrations have"),
-    ("t_order", "strictly increasing"),
-    ("arm_dims", "not a multiple of arm_dims"),
-    ("ragged", "different lengths"),
-    ("two_d", r"shape \(n_demos, T, d\)"),
-])
+@pytest.mark.parametrize(
+    "case,match",
+    [
+        ("one_demo", "at least 2 demonstrations"),
+        ("u_shape", "u has shape"),
+        ("t_length", "time stamps but the demonstrations have"),
+        ("t_order", "strictly increasing"),
+        ("arm_dims", "not a multiple of arm_dims"),
+        ("ragged", "different lengths"),
+        ("two_d", r"shape \(n_demos, T, d\)"),
+    ],
+)
 def test_wrong_shapes_raise(demos, case, match):
     t, q, u = demos
-    args = {"one_demo": (q[:1], u[:1], t), "u_shape": (q, u[:, :-1], t), "t_length": (q, u, t[:-1]),
-            "t_order": (q, u, t[::-1]), "arm_dims": (q[..., :2], u[..., :2], t),
-            "ragged": ([q[0], q[1][:-3]], [u[0], u[1][:-3]], t), "two_d": (q[0], u[0], t)}[case]
+    args = {
+        "one_demo": (q[:1], u[:1], t),
+        "u_shape": (q, u[:, :-1], t),
+        "t_length": (q, u, t[:-1]),
+        "t_order": (q, u, t[::-1]),
+        "arm_dims": (q[..., :2], u[..., :2], t),
+        "ragged": ([q[0], q[1][:-3]], [u[0], u[1][:-3]], t),
+        "two_d": (q[0], u[0], t),
+    }[case]
     with pytest.raises(ValueError, match=match):
         GMRImpedance(n_components=1).fit(*args)
 
 
-@pytest.mark.parametrize("params,match", [
-    ({"K_min": 2000.0}, "K_max"), ({"K_min": -1.0}, "K_min"), ({"K_max": float("nan")}, "K_max"),
-    ({"mass": 0.0}, "mass"), ({"max_components": 0}, "max_components"), ({"n_components": 1.5}, "n_components"),
-    ({"selection": "aic"}, "selection"), ({"min_std": 0.0}, "min_std"), ({"arm_dims": 0}, "arm_dims"),
-    ({"fit_steps": 1}, "fit_steps"), ({"reg_covar": -1e-3}, "reg_covar"), ({"damping_ratio": -1.0}, "damping_ratio"),
-    ({"random_state": None}, "random_state"),
-])
+@pytest.mark.parametrize(
+    "params,match",
+    [
+        ({"K_min": 2000.0}, "K_max"),
+        ({"K_min": -1.0}, "K_min"),
+        ({"K_max": float("nan")}, "K_max"),
+        ({"mass": 0.0}, "mass"),
+        ({"max_components": 0}, "max_components"),
+        ({"n_components": 1.5}, "n_components"),
+        ({"selection": "aic"}, "selection"),
+        ({"min_std": 0.0}, "min_std"),
+        ({"arm_dims": 0}, "arm_dims"),
+        ({"fit_steps": 1}, "fit_steps"),
+        ({"reg_covar": -1e-3}, "reg_covar"),
+        ({"damping_ratio": -1.0}, "damping_ratio"),
+        ({"random_state": None}, "random_state"),
+    ],
+)
 def test_bad_hyper_parameters_raise(demos, params, match):
     t, q, u = demos
     with pytest.raises(ValueError, match=match):
@@ -292,7 +312,7 @@ def test_gmr_controller_plan_on_warped_demos():
     assert lam.min() >= -1e-9 and lam.max() <= st.default_Kp_N_m + 1e-9
     np.testing.assert_allclose(plan.Kv @ plan.Kv, 4 * st.gmr_mass_kg * plan.Kp, atol=1e-6 * 4 * 6.5 * 1500)
     # the demos repeat z best (1 mm) and x worst (10 mm): z stiff, x soft, on both arms
-    kp = np.einsum("tnii->tni", plan.Kp)[T // 4:-T // 4]
+    kp = np.einsum("tnii->tni", plan.Kp)[T // 4 : -T // 4]
     assert np.all(kp[..., 2] > kp[..., 1]) and np.all(kp[..., 1] > kp[..., 0])
 
 
@@ -316,14 +336,38 @@ def test_gmr_settings_compose_from_conf():
         LearnerSettings(gmr_max_components=0)
 
 
-@pytest.mark.parametrize("study,task,scene", [
-    ("rope_tighten", "rope", "length_m=1.6"), ("rope_pipe", "pipe", "length_m=1.6"),
-    ("towel_flatten", "towel", "width_m=0.68,height_m=0.42"), ("whiteboard_erase", "whiteboard", "default"),
-    ("rope_gain_prior", "rope", "length_m=1.6"), ("whiteboard_gain_prior", "whiteboard", "default")])
+@pytest.mark.parametrize(
+    "study,task,scene",
+    [
+        ("rope_tighten", "rope", "length_m=1.6"),
+        ("rope_pipe", "pipe", "length_m=1.6"),
+        ("towel_flatten", "towel", "width_m=0.68,height_m=0.42"),
+        ("whiteboard_erase", "whiteboard", "default"),
+        ("rope_gain_prior", "rope", "length_m=1.6"),
+        ("whiteboard_gain_prior", "whiteboard", "default"),
+    ],
+)
 def test_gmr_composes_in_a_study_with_cfg_job(study, task, scene):
-    out = subprocess.run([sys.executable, "-m", "lfd", "execute", f"study={study}", f"task={task}", "method=gmr",
-                          f"scene='{scene}'", "seed=0", "--cfg", "job", "--resolve"],
-                         cwd=REPO, capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lfd",
+            "execute",
+            f"study={study}",
+            f"task={task}",
+            "method=gmr",
+            f"scene='{scene}'",
+            "seed=0",
+            "--cfg",
+            "job",
+            "--resolve",
+        ],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     from omegaconf import OmegaConf
 

@@ -44,12 +44,7 @@ def linear_gaussian_demos(seed, D, t, Kp, Kv, sq, sv, noise=0.05, d=3):
     ubar = np.stack([2.0 + np.cos(0.3 * t + k) for k in range(d)], axis=1)
     dq = sq[None, :, None] * rng.standard_normal((D, T, d))
     dv = sv[None, :, None] * rng.standard_normal((D, T, d))
-    u = (
-        ubar
-        - Kp[None, :, None] * dq
-        - Kv[None, :, None] * dv
-        + noise * rng.standard_normal((D, T, d))
-    )
+    u = ubar - Kp[None, :, None] * dq - Kv[None, :, None] * dv + noise * rng.standard_normal((D, T, d))
     return qbar + dq, qdbar + dv, u
 
 
@@ -116,8 +111,7 @@ def test_full_covariance_learns_rotated_stiffness():
 
 
 @settings(max_examples=25, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), shift=st.floats(-5.0, 5.0), per_dof=st.booleans(),
-       joint=st.booleans())
+@given(seed=st.integers(0, 2**31 - 1), shift=st.floats(-5.0, 5.0), per_dof=st.booleans(), joint=st.booleans())
 def test_gains_invariant_to_offsets_time_shift_and_demo_order(seed, shift, per_dof, joint):
     """Gains depend on deviations only: adding constants to q, qd, u, shifting
     time or reordering the demos leaves them unchanged."""
@@ -127,8 +121,9 @@ def test_gains_invariant_to_offsets_time_shift_and_demo_order(seed, shift, per_d
     t = np.cumsum(rng.uniform(0.05, 0.5, T))
     base = fit_gains(q, qd, u, t, sigma=0.7, per_dof=per_dof, joint=joint)
     perm = rng.permutation(D)
-    moved = fit_gains(q[perm] + shift, qd[perm] - shift, u[perm] + 2 * shift, t + shift,
-                      sigma=0.7, per_dof=per_dof, joint=joint)
+    moved = fit_gains(
+        q[perm] + shift, qd[perm] - shift, u[perm] + 2 * shift, t + shift, sigma=0.7, per_dof=per_dof, joint=joint
+    )
     np.testing.assert_allclose(moved.Kp, base.Kp, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(moved.Kv, base.Kv, rtol=1e-6, atol=1e-6)
     if per_dof:
@@ -215,17 +210,19 @@ def test_window_weights_normalised_over_samples():
     np.testing.assert_allclose(diag(narrow.Kp_raw)[:, 0], [2.0, 0.0], atol=1e-5)
     # direct check of the helper
     m = np.array([[1.0], [9.0]])
-    np.testing.assert_allclose(windowed_covariance(np.array(t), m, 1.0),
-                               [[(1 + 9 * np.exp(-0.5)) / (1 + np.exp(-0.5))],
-                                [(9 + np.exp(-0.5)) / (1 + np.exp(-0.5))]])
+    np.testing.assert_allclose(
+        windowed_covariance(np.array(t), m, 1.0),
+        [[(1 + 9 * np.exp(-0.5)) / (1 + np.exp(-0.5))], [(9 + np.exp(-0.5)) / (1 + np.exp(-0.5))]],
+    )
 
 
 def test_weak_and_strong_prior_interpolate():
     """Raw per-DOF gain = (D Σ̂_qq K̂ + Ψ_qq K0p)/(D Σ̂_qq + Ψ_qq): the strong
     prior drives the gains to K0p, the weak one to the data."""
     t = np.linspace(0.0, 10.0, 51)
-    q, qd, u = linear_gaussian_demos(5, 20, t, np.full(51, 300.0), np.full(51, 5.0),
-                                     np.full(51, 0.01), np.full(51, 0.1))
+    q, qd, u = linear_gaussian_demos(
+        5, 20, t, np.full(51, 300.0), np.full(51, 5.0), np.full(51, 0.01), np.full(51, 0.1)
+    )
     strong = fit_gains(q, qd, u, t, wp=1e6, wv=1e6)
     np.testing.assert_allclose(diag(strong.Kp), 100.0, rtol=1e-3)
     np.testing.assert_allclose(diag(strong.Kv), 20.0, rtol=1e-3)
@@ -319,8 +316,9 @@ def total_variation(plan):
 def test_window_makes_gains_smoother_as_sigma_grows(seed):
     t = np.linspace(0.0, 20.0, 201)
     Kp = 100.0 + 60.0 * np.sin(0.3 * t)  # slowly varying truth
-    q, qd, u = linear_gaussian_demos(seed, 5, t, Kp, np.full(201, 10.0),
-                                     np.full(201, 0.01), np.full(201, 0.05), noise=0.5)
+    q, qd, u = linear_gaussian_demos(
+        seed, 5, t, Kp, np.full(201, 10.0), np.full(201, 0.01), np.full(201, 0.05), noise=0.5
+    )
     sigmas = [0.05, 0.2, 0.5, 1.0, 3.0]
     tv = [total_variation(fit_gains(q, qd, u, t, sigma=s)) for s in sigmas]
     assert all(a > b for a, b in zip(tv, tv[1:])), tv
@@ -365,8 +363,12 @@ def test_fit_variable_impedance_accepts_lfd_demos():
 
     t = np.linspace(0.0, 1.0, 20)
     rng = np.random.default_rng(0)
-    demos = [Demo(kind="sculpt", channels={"t_s": t, "x_m": rng.standard_normal((20, 2)),
-                                           "f_N": rng.standard_normal((20, 2))}) for _ in range(3)]
+    demos = [
+        Demo(
+            kind="sculpt", channels={"t_s": t, "x_m": rng.standard_normal((20, 2)), "f_N": rng.standard_normal((20, 2))}
+        )
+        for _ in range(3)
+    ]
     plan = fit_variable_impedance(demos)
     assert plan.Kp.shape == (20, 2, 2) and plan.n_demos == 3
 
@@ -379,10 +381,14 @@ def test_fit_variable_impedance_accepts_lfd_demos():
         ({"q": np.zeros((3, 5, 2)), "u": np.zeros((3, 5, 2))}, "times"),
         ({"q": np.zeros((3, 1, 2)), "u": np.zeros((3, 1, 2)), "t": [0.0]}, "2 time steps"),
         ([{"q": np.zeros((5, 2)), "u": np.zeros((5, 2)), "t": np.arange(5.0)}], "at least 2"),
-        ({"q": np.zeros((3, 5, 2)), "u": np.zeros((3, 5, 2)),
-          "t": np.arange(15.0).reshape(3, 5)}, "shared"),
-        ([{"q": np.zeros((5, 2)), "u": np.zeros((5, 2)), "t": np.arange(5.0)},
-          {"q": np.zeros((6, 2)), "u": np.zeros((6, 2)), "t": np.arange(6.0)}], "different lengths"),
+        ({"q": np.zeros((3, 5, 2)), "u": np.zeros((3, 5, 2)), "t": np.arange(15.0).reshape(3, 5)}, "shared"),
+        (
+            [
+                {"q": np.zeros((5, 2)), "u": np.zeros((5, 2)), "t": np.arange(5.0)},
+                {"q": np.zeros((6, 2)), "u": np.zeros((6, 2)), "t": np.arange(6.0)},
+            ],
+            "different lengths",
+        ),
     ],
 )
 def test_fit_variable_impedance_bad_input(demos, match):
@@ -409,9 +415,14 @@ def planar_jacobian(theta, l1=1.0, l2=1.0):
 def constant_plan(Kp, Kv, T=2, d=2, u=None):
     z = np.zeros((T, d))
     return ImpedancePlan(
-        t=np.arange(float(T)), q_mean=z, qd_mean=z, u_mean=z if u is None else u,
-        Kp=np.broadcast_to(Kp, (T, d, d)).copy(), Kv=np.broadcast_to(Kv, (T, d, d)).copy(),
-        Kp_raw=np.broadcast_to(Kp, (T, d, d)).copy(), Kv_raw=np.broadcast_to(Kv, (T, d, d)).copy(),
+        t=np.arange(float(T)),
+        q_mean=z,
+        qd_mean=z,
+        u_mean=z if u is None else u,
+        Kp=np.broadcast_to(Kp, (T, d, d)).copy(),
+        Kv=np.broadcast_to(Kv, (T, d, d)).copy(),
+        Kp_raw=np.broadcast_to(Kp, (T, d, d)).copy(),
+        Kv_raw=np.broadcast_to(Kv, (T, d, d)).copy(),
         cov=np.zeros((T, d, 3, 3)),
     )
 
@@ -429,9 +440,16 @@ def test_to_joint_space_two_link_by_hand():
     np.testing.assert_allclose(Kvt[1], [[30.2, 20.0], [20.0, 20.2]], atol=1e-10)
     # torque law: τ = Kθp(θ_t - θ) + Kθv(θ̇_t - θ̇) + Jᵀ ū
     # dθ = (0.01, 0), dθ̇ = (0, 0.1), ū = (1, 2): Jᵀ ū = (1, -1)
-    tau = joint_torque(theta - [0.01, 0.0], np.array([0.0, -0.1]), theta_ref=theta,
-                       thetad_ref=np.zeros(2), kp_theta=Kpt[0], kv_theta=Kvt[0],
-                       jacobian=J, u_ref=np.array([1.0, 2.0]))
+    tau = joint_torque(
+        theta - [0.01, 0.0],
+        np.array([0.0, -0.1]),
+        theta_ref=theta,
+        thetad_ref=np.zeros(2),
+        kp_theta=Kpt[0],
+        kv_theta=Kvt[0],
+        jacobian=J,
+        u_ref=np.array([1.0, 2.0]),
+    )
     np.testing.assert_allclose(tau, [1.51 + 2.0 + 1.0, 1.0 + 2.02 - 1.0], atol=1e-10)
 
 
@@ -452,9 +470,14 @@ def test_joint_stiffness_matches_task_space_spring():
 def test_joint_torque_batches_over_time():
     rng = np.random.default_rng(0)
     T, n, d = 4, 3, 2
-    args = dict(theta_ref=rng.standard_normal((T, n)), thetad_ref=rng.standard_normal((T, n)),
-                kp_theta=rng.standard_normal((T, n, n)), kv_theta=rng.standard_normal((T, n, n)),
-                jacobian=rng.standard_normal((T, d, n)), u_ref=rng.standard_normal((T, d)))
+    args = dict(
+        theta_ref=rng.standard_normal((T, n)),
+        thetad_ref=rng.standard_normal((T, n)),
+        kp_theta=rng.standard_normal((T, n, n)),
+        kv_theta=rng.standard_normal((T, n, n)),
+        jacobian=rng.standard_normal((T, d, n)),
+        u_ref=rng.standard_normal((T, d)),
+    )
     th, thd = rng.standard_normal((T, n)), rng.standard_normal((T, n))
     tau = joint_torque(th, thd, **args)
     for i in range(T):
@@ -471,14 +494,25 @@ def test_joint_space_bad_input():
     with pytest.raises(ValueError, match="jacobians"):
         to_joint_space(plan, np.full((2, 2, 2), np.nan), 1.0, 1.0)
     with pytest.raises(ValueError, match="u_ref"):
-        joint_torque(np.zeros(2), np.zeros(2), theta_ref=np.zeros(2), thetad_ref=np.zeros(2),
-                     kp_theta=np.eye(2), kv_theta=np.eye(2), jacobian=np.eye(2), u_ref=np.zeros(3))
+        joint_torque(
+            np.zeros(2),
+            np.zeros(2),
+            theta_ref=np.zeros(2),
+            thetad_ref=np.zeros(2),
+            kp_theta=np.eye(2),
+            kv_theta=np.eye(2),
+            jacobian=np.eye(2),
+            u_ref=np.zeros(3),
+        )
 
 
 def test_plan_force_is_eq2_mean():
-    t, q, qd, u, *_ = (np.linspace(0, 1, 11), *linear_gaussian_demos(
-        0, 5, np.linspace(0, 1, 11), np.full(11, 50.0), np.full(11, 5.0),
-        np.full(11, 0.01), np.full(11, 0.1)))
+    t, q, qd, u, *_ = (
+        np.linspace(0, 1, 11),
+        *linear_gaussian_demos(
+            0, 5, np.linspace(0, 1, 11), np.full(11, 50.0), np.full(11, 5.0), np.full(11, 0.01), np.full(11, 0.1)
+        ),
+    )
     plan = fit_gains(q, qd, u, t)
     x, v = q[0, 3], qd[0, 3]
     expected = plan.Kp[3] @ (plan.q_mean[3] - x) + plan.Kv[3] @ (plan.qd_mean[3] - v) + plan.u_mean[3]
@@ -493,8 +527,12 @@ def test_plan_force_is_eq2_mean():
 
 def _ok(D=3, T=6, d=2):
     rng = np.random.default_rng(0)
-    return (rng.standard_normal((D, T, d)), rng.standard_normal((D, T, d)),
-            rng.standard_normal((D, T, d)), np.linspace(0.0, 1.0, T))
+    return (
+        rng.standard_normal((D, T, d)),
+        rng.standard_normal((D, T, d)),
+        rng.standard_normal((D, T, d)),
+        np.linspace(0.0, 1.0, T),
+    )
 
 
 def _with(i, value):
@@ -558,15 +596,19 @@ def test_plot_gains_like_fig5(tmp_path):
 
     t, q, qd, u = diverging_demos()
     plan = fit_gains(q, qd, u, t)
-    fig = plot_gains(plan, stage_bounds=[(0.0, 5.0), (5.0, 15.0)], title="position gains - test",
-                     stage_names=["grasp", "pull"])
+    fig = plot_gains(
+        plan, stage_bounds=[(0.0, 5.0), (5.0, 15.0)], title="position gains - test", stage_names=["grasp", "pull"]
+    )
     assert isinstance(fig, Figure)
     ax = fig.axes[0]
     assert len(ax.lines) == 3
     for line, k in zip(ax.lines, range(3)):
         np.testing.assert_allclose(line.get_ydata(), plan.Kp[:, k, k])
     assert [tx.get_text() for tx in ax.get_legend().get_texts()] == [
-        "x (side to side)", "y (in and out)", "z (up and down)"]
+        "x (side to side)",
+        "y (in and out)",
+        "z (up and down)",
+    ]
     assert len(ax.patches) == 2
     fig.savefig(tmp_path / "gains.png")
     assert (tmp_path / "gains.png").stat().st_size > 0

@@ -16,8 +16,16 @@ import pybullet_data
 import pytest
 
 from lfd.impedance import joint_torque
-from lfd.sim.joint_execution import (DEFAULT_KP_PD, DEFAULT_KV_PD, DEFAULT_ROT_KP, DEFAULT_ROT_KV, execute_joint_plan,
-                                     joint_limits, joint_plan, joint_trajectory)
+from lfd.sim.joint_execution import (
+    DEFAULT_KP_PD,
+    DEFAULT_KV_PD,
+    DEFAULT_ROT_KP,
+    DEFAULT_ROT_KV,
+    execute_joint_plan,
+    joint_limits,
+    joint_plan,
+    joint_trajectory,
+)
 from lfd.sim.pybullet_util import connect, min_jerk
 from lfd.sim.robot import PandaArms, PandaTaskSpace
 from lfd.sim.world import ControllerPlan, World
@@ -49,8 +57,9 @@ def fk(arms: PandaArms, k: int, q) -> np.ndarray:
     """Independent FK: set the joints in the simulator and read the fingertip link frame."""
     for j in range(7):
         p.resetJointState(arms.ids[k], j, float(q[j]), 0.0, physicsClientId=arms.cid)
-    return np.asarray(p.getLinkState(arms.ids[k], arms.EE_LINK, computeForwardKinematics=True,
-                                     physicsClientId=arms.cid)[4])
+    return np.asarray(
+        p.getLinkState(arms.ids[k], arms.EE_LINK, computeForwardKinematics=True, physicsClientId=arms.cid)[4]
+    )
 
 
 def fd_jacobian(arms: PandaArms, k: int, q, h: float = 1e-3) -> np.ndarray:
@@ -73,16 +82,19 @@ def fd_angular_jacobian(arms: PandaArms, k: int, q, h: float = 1e-3) -> np.ndarr
     from scipy.spatial.transform import Rotation
 
     q = np.asarray(q, float)
-    cols = [Rotation.from_matrix(fk_rot(arms, k, q + h * e) @ fk_rot(arms, k, q - h * e).T).as_rotvec() / (2 * h)
-            for e in np.eye(7)]
+    cols = [
+        Rotation.from_matrix(fk_rot(arms, k, q + h * e) @ fk_rot(arms, k, q - h * e).T).as_rotvec() / (2 * h)
+        for e in np.eye(7)
+    ]
     return np.stack(cols, 1)
 
 
 def reach_path(world: World, T_s: float = 1.0, offset=(0.15, 0.1, 0.1)):
     x0, _ = world.robot.ee_pose()
     t = np.arange(0.0, T_s + 1e-9, DT_PLAN)
-    pos = np.stack([min_jerk(t, 0.0, T_s, x0[k], x0[k] + np.asarray(offset) * (1, 1, 1 - k))
-                    for k in range(x0.shape[0])], 1)
+    pos = np.stack(
+        [min_jerk(t, 0.0, T_s, x0[k], x0[k] + np.asarray(offset) * (1, 1, 1 - k)) for k in range(x0.shape[0])], 1
+    )
     quat = np.broadcast_to(world.robot.quat_des[None], (t.size,) + world.robot.quat_des.shape)
     return t, pos, quat
 
@@ -179,8 +191,9 @@ def test_joint_gains_match_finite_difference_jacobian(world):
     t, pos, quat = reach_path(world, T_s=0.5)
     T, n = pos.shape[:2]
     kp, kv = 800.0, 60.0
-    plan = ControllerPlan(t, pos, np.gradient(pos, t, axis=0), np.zeros_like(pos), kp, kv, np.zeros((T, n), int),
-                          np.zeros(T, int))
+    plan = ControllerPlan(
+        t, pos, np.gradient(pos, t, axis=0), np.zeros_like(pos), kp, kv, np.zeros((T, n), int), np.zeros(T, int)
+    )
     jp = joint_plan(world, plan)
     assert jp.max_fk_error_m < 2e-3
     np.testing.assert_allclose(jp.thetad, np.gradient(jp.theta, t, axis=0))
@@ -189,10 +202,12 @@ def test_joint_gains_match_finite_difference_jacobian(world):
             J = fd_jacobian(arms, k, jp.theta[i, k])
             Jw = fd_angular_jacobian(arms, k, jp.theta[i, k])
             # the paper's 6-DOF gains: positions (the plan's) and orientations (the robot's hold)
-            np.testing.assert_allclose(jp.Kp_theta[i, k], kp * J.T @ J + DEFAULT_ROT_KP * Jw.T @ Jw
-                                       + np.diag(DEFAULT_KP_PD), atol=0.2)
-            np.testing.assert_allclose(jp.Kv_theta[i, k], kv * J.T @ J + DEFAULT_ROT_KV * Jw.T @ Jw
-                                       + np.diag(DEFAULT_KV_PD), atol=0.02)
+            np.testing.assert_allclose(
+                jp.Kp_theta[i, k], kp * J.T @ J + DEFAULT_ROT_KP * Jw.T @ Jw + np.diag(DEFAULT_KP_PD), atol=0.2
+            )
+            np.testing.assert_allclose(
+                jp.Kv_theta[i, k], kv * J.T @ J + DEFAULT_ROT_KV * Jw.T @ Jw + np.diag(DEFAULT_KV_PD), atol=0.02
+            )
     # rot_kp = 0: positions only
     jp0 = joint_plan(world, plan, rot_kp=0.0, rot_kv=0.0)
     J = fd_jacobian(arms, 0, jp0.theta[0, 0])
@@ -212,11 +227,12 @@ def test_hold_with_pd_only_drifts_little(world):
     t = np.arange(0.0, 1.0 + 1e-9, DT_PLAN)
     T = t.size
     z = np.zeros((T, 2, 3))
-    plan = ControllerPlan(t, np.broadcast_to(x0, (T, 2, 3)), z, z, 0.0, 0.0, np.zeros((T, 2), int),
-                          np.zeros(T, int))
+    plan = ControllerPlan(t, np.broadcast_to(x0, (T, 2, 3)), z, z, 0.0, 0.0, np.zeros((T, 2), int), np.zeros(T, int))
     ch, info = execute_joint_plan(world, plan, settle_after_s=0.0)  # the plan alone, no post-plan hold
-    assert set(info) == {"steps", "plan_steps", "hold_steps", "wall_s", "steps_per_s", "unreachable",
-                         "max_fk_error_m"} and info["steps"] == 1001
+    assert (
+        set(info) == {"steps", "plan_steps", "hold_steps", "wall_s", "steps_per_s", "unreachable", "max_fk_error_m"}
+        and info["steps"] == 1001
+    )
     assert info["unreachable"] == 0.0 and info["max_fk_error_m"] < 1e-3
     assert np.linalg.norm(ch["pos_m"] - x0, axis=-1).max() < 1e-4
     # without gravity compensation the same low gains let the arms sag by decimetres
@@ -235,8 +251,9 @@ def test_applied_torque_is_the_sec_vi_d_law(world, monkeypatch):
     t, pos, quat = reach_path(world, T_s=0.2)
     T = t.size
     force = np.broadcast_to([1.0, -2.0, 3.0], pos.shape)
-    plan = ControllerPlan(t, pos, np.gradient(pos, t, axis=0), force, 500.0, 40.0, np.zeros((T, 2), int),
-                          np.zeros(T, int))
+    plan = ControllerPlan(
+        t, pos, np.gradient(pos, t, axis=0), force, 500.0, 40.0, np.zeros((T, 2), int), np.zeros(T, int)
+    )
     jp = joint_plan(world, plan)
     calls = []
     step = arms.step
@@ -319,8 +336,12 @@ def _wipe_tilts(rot_kp: float) -> np.ndarray:
     with WhiteboardWorld({"mode": "panda"}, seed=0) as w:
         plan = whiteboard_teacher_plan(w, 0)
         kp = w.params["default_Kp_N_m"]
-        plan = replace(plan, force_N=np.zeros_like(plan.force_N), Kp=np.full_like(plan.Kp, 0.0) + kp * np.eye(3),
-                       Kv=np.zeros_like(plan.Kv) + w.params["default_Kv_N_s_m"] * np.eye(3))
+        plan = replace(
+            plan,
+            force_N=np.zeros_like(plan.force_N),
+            Kp=np.full_like(plan.Kp, 0.0) + kp * np.eye(3),
+            Kv=np.zeros_like(plan.Kv) + w.params["default_Kv_N_s_m"] * np.eye(3),
+        )
         tilts = []
         post = w.post_step
 

@@ -13,9 +13,24 @@ REPO = Path(__file__).resolve().parents[1]
 #: what a config must not pull in: the simulators (but their plain parameter modules), the
 #: experiments, the stages, and the libraries they use
 LIGHT_SIM = {"lfd.sim", "lfd.sim.params", "lfd.sim.sculpt_params"}
-HEAVY_PREFIXES = ("pybullet", "numba", "scipy", "open3d", "mlflow", "sklearn", "matplotlib",
-                  "lfd.experiments", "lfd.stages", "lfd.policies", "lfd.registration", "lfd.align", "lfd.tracking",
-                  "lfd.impedance", "lfd.warped_demos", "lfd.plots")
+HEAVY_PREFIXES = (
+    "pybullet",
+    "numba",
+    "scipy",
+    "open3d",
+    "mlflow",
+    "sklearn",
+    "matplotlib",
+    "lfd.experiments",
+    "lfd.stages",
+    "lfd.policies",
+    "lfd.registration",
+    "lfd.align",
+    "lfd.tracking",
+    "lfd.impedance",
+    "lfd.warped_demos",
+    "lfd.plots",
+)
 
 
 def _modules_after(code: str) -> list[str]:
@@ -24,7 +39,7 @@ def _modules_after(code: str) -> list[str]:
     r = subprocess.run([sys.executable, "-c", prog], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     line = [ln for ln in r.stdout.splitlines() if ln.startswith("MODULES=")][-1]
-    return json.loads(line[len("MODULES="):])
+    return json.loads(line[len("MODULES=") :])
 
 
 def _heavy(mods: list[str]) -> list[str]:
@@ -37,13 +52,16 @@ def test_import_lfd_config_loads_no_simulator_or_experiment():
     assert not _heavy(mods), _heavy(mods)
 
 
-@pytest.mark.parametrize("overrides", [
-    ["method=ours", "task=rope", "study=rope_tighten"],
-    ["method=ours_pfactor", "task=whiteboard", "study=whiteboard_gain_prior"],
-    ["method=kinematic", "task=towel", "study=towel_flatten", "scene='width_m=0.76,height_m=0.45'"],
-    ["method=force_default_gains", "task=pipe", "study=rope_pipe"],
-    ["method=gwdl", "task=sculpt", "study=sculpt_media", "sim/medium=viscoelastic"],
-])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["method=ours", "task=rope", "study=rope_tighten"],
+        ["method=ours_pfactor", "task=whiteboard", "study=whiteboard_gain_prior"],
+        ["method=kinematic", "task=towel", "study=towel_flatten", "scene='width_m=0.76,height_m=0.45'"],
+        ["method=force_default_gains", "task=pipe", "study=rope_pipe"],
+        ["method=gwdl", "task=sculpt", "study=sculpt_media", "sim/medium=viscoelastic"],
+    ],
+)
 def test_composing_and_validating_a_config_loads_no_simulator(overrides):
     code = f"""
 from hydra import compose, initialize_config_dir

@@ -19,7 +19,10 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 pytestmark = [
     pytest.mark.browser,
     pytest.mark.workflow,
-    pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium; bootstrap does it as root)"),
+    pytest.mark.skipif(
+        CHROMIUM is None,
+        reason="Debian's chromium is not installed (apt-get install chromium; bootstrap does it as root)",
+    ),
 ]
 
 
@@ -35,7 +38,9 @@ def mlflow_server(ci_run):
 def test_cells_are_top_level_runs_with_their_method_scene_seed_and_metrics(mlflow_server):
     base = mlflow_server
     exp = get_json(base + "/api/2.0/mlflow/experiments/get-by-name?experiment_name=sculpt_interp")["experiment"]
-    runs = get_json(base + "/api/2.0/mlflow/runs/search", {"experiment_ids": [exp["experiment_id"]], "max_results": 100})["runs"]
+    runs = get_json(
+        base + "/api/2.0/mlflow/runs/search", {"experiment_ids": [exp["experiment_id"]], "max_results": 100}
+    )["runs"]
     tags = {r["info"]["run_name"]: {t["key"]: t["value"] for t in r["data"].get("tags", [])} for r in runs}
     cells = {r["info"]["run_name"]: r for r in runs if tags[r["info"]["run_name"]].get("lfd.role") == "cell"}
     assert "method=lwpr,seed=0" in cells and len(cells) == 6
@@ -62,16 +67,35 @@ def test_cells_are_top_level_runs_with_their_method_scene_seed_and_metrics(mlflo
 
 def test_make_mlflow_check_reads_the_numbers_off_the_pages(ci_run):
     """`make mlflow-check` on the ci store: cells on disk match the runs, and each study's page shows them."""
-    r = subprocess.run([sys.executable, str(REPO / "workflow/scripts/mlflow_check.py"), "--results", str(ci_run / "results/ci"),
-                        "--page", "sculpt_interp", "--page", "whiteboard_erase"], capture_output=True, text=True, timeout=1200)
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "workflow/scripts/mlflow_check.py"),
+            "--results",
+            str(ci_run / "results/ci"),
+            "--page",
+            "sculpt_interp",
+            "--page",
+            "whiteboard_erase",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     lines = r.stdout.splitlines()
-    rows = {ln.split()[0]: ln.split()[1:3] for ln in lines[1:] if ln.strip() and not ln.startswith((" ", "pages", "screenshots"))}
+    rows = {
+        ln.split()[0]: ln.split()[1:3]
+        for ln in lines[1:]
+        if ln.strip() and not ln.startswith((" ", "pages", "screenshots"))
+    }
     assert rows["whiteboard_erase"] == ["5", "5"] and rows["sculpt_interp"] == ["6", "6"]
     assert "whiteboard.md" in next(ln for ln in lines if ln.startswith("whiteboard_erase"))
     page = next(ln for ln in lines if ln.strip().startswith("sculpt_interp") and "page shows" in ln)
     # the first cell by name, its method, scene, seed and metric values, read off the rendered page
-    run = json.loads((ci_run / "results/ci/sculpt_interp/method=gwdl,order=1,seed=0/metrics.json").read_text())["metrics"]
+    run = json.loads((ci_run / "results/ci/sculpt_interp/method=gwdl,order=1,seed=0/metrics.json").read_text())[
+        "metrics"
+    ]
     assert "row of 'method=gwdl,order=1,seed=0', method=gwdl,order=1, scene=default, seed=0" in page
     assert f"E_n={run['E_n']:.6g}" in page
     assert "methods gwdl,order=1, gwdl,order=2, gwdl,order=3, lr, lwpr, lwr" in page
@@ -87,7 +111,17 @@ def test_make_mlflow_check_reads_the_numbers_off_the_pages(ci_run):
 
 
 def test_the_store_check_without_a_browser(ci_run):
-    r = subprocess.run([sys.executable, str(REPO / "workflow/scripts/mlflow_check.py"), "--results", str(ci_run / "results/ci"),
-                        "--no-browser"], capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "workflow/scripts/mlflow_check.py"),
+            "--results",
+            str(ci_run / "results/ci"),
+            "--no-browser",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     assert "page" not in r.stdout and "ok   reruns leave nothing behind" in r.stdout

@@ -11,7 +11,9 @@ pytestmark = pytest.mark.workflow
 
 def test_server_answers_and_is_gone_after_the_block(tmp_path):
     with loopback_server(f"sqlite:///{tmp_path / 'store.db'}", cwd=tmp_path) as base:
-        names = [e["name"] for e in get_json(base + "/api/2.0/mlflow/experiments/search", {"max_results": 10})["experiments"]]
+        names = [
+            e["name"] for e in get_json(base + "/api/2.0/mlflow/experiments/search", {"max_results": 10})["experiments"]
+        ]
         assert names == ["Default"]  # a fresh store holds only MLflow's default experiment
     with pytest.raises(OSError):  # the whole process group was stopped: nothing listens any more
         urllib.request.urlopen(base + "/health", timeout=5)

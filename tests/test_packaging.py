@@ -22,8 +22,11 @@ def test_package_list_matches_the_source_tree():
     from setuptools import find_packages
 
     tool = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
-    groups = {"lfd.conf." + d.relative_to(REPO / "conf").as_posix().replace("/", ".")
-              for d in (REPO / "conf").rglob("*") if d.is_dir() and not d.name.startswith((".", "__"))}
+    groups = {
+        "lfd.conf." + d.relative_to(REPO / "conf").as_posix().replace("/", ".")
+        for d in (REPO / "conf").rglob("*")
+        if d.is_dir() and not d.name.startswith((".", "__"))
+    }
     assert set(tool["packages"]) == set(find_packages(str(REPO), include=["lfd", "lfd.*"])) | {"lfd.conf"} | groups
     assert tool["package-dir"] == {"lfd.conf": "conf"}
 
@@ -45,7 +48,10 @@ def test_wheel_installs_and_composes_outside_the_repo(tmp_path):
         shutil.copy2(REPO / name, src / name)
     dist = tmp_path / "dist"
     # no build isolation: the test extras pin a setuptools that builds the wheel offline
-    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(dist), str(src)], tmp_path)
+    _run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(dist), str(src)],
+        tmp_path,
+    )
     (wheel,) = dist.glob("lfd-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     conf_files = {f"lfd/conf/{p.relative_to(REPO / 'conf').as_posix()}" for p in (REPO / "conf").rglob("*.yaml")}
@@ -56,15 +62,22 @@ def test_wheel_installs_and_composes_outside_the_repo(tmp_path):
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], tmp_path)
     py = venv / "bin" / "python"
-    _run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q", "--no-deps", "--no-index", str(wheel)], tmp_path)
-    purelib = Path(_run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], tmp_path).stdout.strip())
+    _run(
+        [sys.executable, "-m", "pip", "--python", str(py), "install", "-q", "--no-deps", "--no-index", str(wheel)],
+        tmp_path,
+    )
+    purelib = Path(
+        _run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], tmp_path).stdout.strip()
+    )
     deps = {sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]}
     (purelib / "_lfd_test_deps.pth").write_text("\n".join(sorted(deps)) + "\n")
 
     run = tmp_path / "elsewhere"
     run.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "LFD_CONF_DIR")}
-    where = _run([str(py), "-c", "import lfd, lfd.config; print(lfd.__file__); print(lfd.config.CONF_DIR)"], run, env).stdout.split()
+    where = _run(
+        [str(py), "-c", "import lfd, lfd.config; print(lfd.__file__); print(lfd.config.CONF_DIR)"], run, env
+    ).stdout.split()
     assert Path(where[0]).is_relative_to(purelib), where  # the installed copy, not the checkout
     assert Path(where[1]) == purelib / "lfd" / "conf", where
 

@@ -23,7 +23,7 @@ DEMO_L = 1.3
 def _loop_length(nodes):
     cr = crossings_xy(nodes)
     i0, i1 = min(i for i, _ in cr), max(j for _, j in cr) + 1
-    return float(np.linalg.norm(np.diff(nodes[i0:i1 + 1], axis=0), axis=1).sum())
+    return float(np.linalg.norm(np.diff(nodes[i0 : i1 + 1], axis=0), axis=1).sum())
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -99,7 +99,14 @@ def test_studies_default_to_the_pandas():
     register_configs()
     for task in ("rope", "pipe", "towel", "whiteboard"):
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base=None):
-            cfg = compose("config", overrides=[f"task={task}", f"study={dict(rope='rope_tighten', pipe='rope_pipe', towel='towel_flatten', whiteboard='whiteboard_erase')[task]}", "method=ours"])
+            cfg = compose(
+                "config",
+                overrides=[
+                    f"task={task}",
+                    f"study={dict(rope='rope_tighten', pipe='rope_pipe', towel='towel_flatten', whiteboard='whiteboard_erase')[task]}",
+                    "method=ours",
+                ],
+            )
         assert cfg.task.params.mode == "panda", task
 
 
@@ -122,8 +129,8 @@ def test_panda_force_estimate_takes_out_the_arm_dynamics():
         w.post_step = post
         ch, _ = execute_plan(w, plan, record_every=10)
     F = ch["force_N"][:, 0]
-    fn = np.asarray(fn[:len(F)])
-    st = ch["stage"][:len(fn)]
+    fn = np.asarray(fn[: len(F)])
+    st = ch["stage"][: len(fn)]
     press = (st == 1) & (fn > 3.0)
     assert press.sum() > 100
     # pressing: the sensed downward force matches the board's reaction within 20 %

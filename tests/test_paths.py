@@ -21,22 +21,45 @@ def _compose(*overrides):
 
 def test_a_deformable_cell_is_the_one_the_execute_stage_writes():
     base = _compose("study=rope_sigma_sweep", "task=rope")
-    cell = _compose("study=rope_sigma_sweep", "task=rope", "method=ours", "method.params.sigma=0.3",
-                    "method.variant='method=ours,sigma=0.3'", "scene='length_m=1.60'", "seed=2")
+    cell = _compose(
+        "study=rope_sigma_sweep",
+        "task=rope",
+        "method=ours",
+        "method.params.sigma=0.3",
+        "method.variant='method=ours,sigma=0.3'",
+        "scene='length_m=1.60'",
+        "seed=2",
+    )
     d = cell_dir(base, scene="length_m=1.60", variant="method=ours,sigma=0.3", seed=2)
-    assert d == Path(cell.paths.scene_cell_dir) == Path("results/rope_sigma_sweep/length_m=1.6,method=ours,sigma=0.3,seed=2")
+    assert (
+        d
+        == Path(cell.paths.scene_cell_dir)
+        == Path("results/rope_sigma_sweep/length_m=1.6,method=ours,sigma=0.3,seed=2")
+    )
     # a scene given as a mapping names the same cell
     assert cell_dir(base, scene={"length_m": 1.6}, variant="method=ours,sigma=0.3", seed=2) == d
 
 
 def test_snakemake_wildcards_pass_through():
     base = _compose("study=towel_flatten", "task=towel")
-    assert cell_dir(base, scene="{scene}", variant="{variant}", seed="{seed}", as_template=True) == \
-        "results/towel_flatten/{scene},{variant},seed={seed}"
-    assert template(base, "scene_cell_dir", scene="{scene}", seed="{seed}", **{"study.name": "{dstudy}", "method.variant": "{variant}"}) == \
-        "results/{dstudy}/{scene},{variant},seed={seed}"
-    assert str(path_for(base, "warped_dir", scene=scene_label("width_m=0.76,height_m=0.45"), seed=1)) == \
-        "results/warped/towel/width_m=0.76,height_m=0.45,seed=1"
+    assert (
+        cell_dir(base, scene="{scene}", variant="{variant}", seed="{seed}", as_template=True)
+        == "results/towel_flatten/{scene},{variant},seed={seed}"
+    )
+    assert (
+        template(
+            base,
+            "scene_cell_dir",
+            scene="{scene}",
+            seed="{seed}",
+            **{"study.name": "{dstudy}", "method.variant": "{variant}"},
+        )
+        == "results/{dstudy}/{scene},{variant},seed={seed}"
+    )
+    assert (
+        str(path_for(base, "warped_dir", scene=scene_label("width_m=0.76,height_m=0.45"), seed=1))
+        == "results/warped/towel/width_m=0.76,height_m=0.45,seed=1"
+    )
 
 
 @pytest.mark.parametrize("medium", ["clay", "viscoelastic"])
@@ -70,8 +93,12 @@ def test_no_stage_or_rule_spells_a_cell_name_itself():
     """A cell's name (``...,<variant>,seed=<n>``) is built by lfd.paths only (log and benchmark
     file names of the rules are not cells)."""
     offenders = []
-    files = [*(REPO / "lfd" / "stages").glob("*.py"), *(REPO / "lfd" / "experiments").glob("*.py"),
-             *(REPO / "workflow" / "rules").glob("*.smk"), REPO / "Snakefile"]
+    files = [
+        *(REPO / "lfd" / "stages").glob("*.py"),
+        *(REPO / "lfd" / "experiments").glob("*.py"),
+        *(REPO / "workflow" / "rules").glob("*.smk"),
+        REPO / "Snakefile",
+    ]
     for f in files:
         for i, line in enumerate(f.read_text().splitlines(), 1):
             if re.search(r",seed=\{", line) and not re.search(r"/(logs|benchmarks)/", line):
@@ -79,12 +106,15 @@ def test_no_stage_or_rule_spells_a_cell_name_itself():
     assert not offenders, "\n".join(offenders)
 
 
-@pytest.mark.parametrize("overrides", [
-    ("study=rope_sigma_sweep", "task=rope", "seed=3"),
-    ("task=sculpt", "study=sculpt_media", "sim/medium=viscoelastic", "method=gwdl"),
-    ("task=sculpt", "study=sculpt_interp", "method=lwpr", "results_dir=/tmp/elsewhere"),
-    ("study=towel_flatten", "task=towel", "scene='width_m=0.76,height_m=0.45'"),
-])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ("study=rope_sigma_sweep", "task=rope", "seed=3"),
+        ("task=sculpt", "study=sculpt_media", "sim/medium=viscoelastic", "method=gwdl"),
+        ("task=sculpt", "study=sculpt_interp", "method=lwpr", "results_dir=/tmp/elsewhere"),
+        ("study=towel_flatten", "task=towel", "scene='width_m=0.76,height_m=0.45'"),
+    ],
+)
 def test_template_resolves_as_the_whole_config_does(overrides):
     """template() resolves only the values a path refers to; it must give what resolving the
     whole (replaced) config gives, for every path and with replaced values."""

@@ -83,16 +83,27 @@ def test_pipe_world_builds_on_the_pandas_and_the_arms_reach_the_task(length_m, s
         nd = w.nodes()
         near = nd[[0, -1]] - nd[[3, -4]]
         far = nd[[3, -4]] - nd[[8, -9]]
-        cos = np.sum(near[:, :2] * far[:, :2], 1) / np.linalg.norm(near[:, :2], axis=1) / np.linalg.norm(far[:, :2], axis=1)
+        cos = (
+            np.sum(near[:, :2] * far[:, :2], 1)
+            / np.linalg.norm(near[:, :2], axis=1)
+            / np.linalg.norm(far[:, :2], axis=1)
+        )
         assert np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).max() < 5.0
         # the pulls diverge: the hands move apart as they pull
         path = _task_path(w)
         assert np.linalg.norm(np.diff(path[-1, :, :2], axis=0)) > np.linalg.norm(np.diff(path[30, :, :2], axis=0))
         # the parked arms' fingertips reach the legs' ends and the teacher's farthest pull, fingers down
         q0, _ = w.robot.arms.joint_state()
-        _, info = joint_trajectory(w.robot.arms, path, np.broadcast_to(DOWN, path.shape[:2] + (4,)),
-                                   np.arange(path.shape[0], dtype=float), q0, tol_m=10.0, smooth_s=0.0,
-                                   return_info=True)
+        _, info = joint_trajectory(
+            w.robot.arms,
+            path,
+            np.broadcast_to(DOWN, path.shape[:2] + (4,)),
+            np.arange(path.shape[0], dtype=float),
+            q0,
+            tol_m=10.0,
+            smooth_s=0.0,
+            return_info=True,
+        )
         err = info["fk_error_m"]
         assert err.max() <= 0.01, f"IK misses the pipe task by {100 * err.max():.1f} cm"
 

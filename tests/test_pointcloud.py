@@ -89,15 +89,22 @@ def test_pybullet_rendered_plane_backprojects_to_plane():
     cid = p.connect(p.DIRECT)
     try:
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.5, 0.5, 0.01], physicsClientId=cid)
-        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.5, 0.5, 0.01], rgbaColor=[0.2, 0.8, 0.2, 1],
-                                  physicsClientId=cid)
+        vis = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=[0.5, 0.5, 0.01], rgbaColor=[0.2, 0.8, 0.2, 1], physicsClientId=cid
+        )
         body = p.createMultiBody(0, col, vis, basePosition=[0, 0, -0.01], physicsClientId=cid)  # top at z = 0
         W, H, fov, near, far = 80, 60, 60.0, 0.05, 3.0
         view = p.computeViewMatrix([0.2, -0.4, 0.7], [0.0, 0.0, 0.0], [0, 0, 1], physicsClientId=cid)
         proj = p.computeProjectionMatrixFOV(fov, W / H, near, far, physicsClientId=cid)
         _, _, rgb, zbuf, seg = p.getCameraImage(
-            W, H, view, proj, renderer=p.ER_TINY_RENDERER,
-            flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX, physicsClientId=cid)
+            W,
+            H,
+            view,
+            proj,
+            renderer=p.ER_TINY_RENDERER,
+            flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
+            physicsClientId=cid,
+        )
         zbuf = np.reshape(zbuf, (H, W))
         seg = np.reshape(seg, (H, W))
         rgb = np.reshape(rgb, (H, W, 4))

@@ -16,6 +16,7 @@ from lfd.policies import GWDL, LR, LWPR, LWR
 
 # ---------------------------------------------------------------- scikit-learn
 
+
 def test_check_estimator_lr():
     check_estimator(LR())
 
@@ -32,6 +33,7 @@ def test_public_names():
 
 
 # ---------------------------------------------------------------- LWR
+
 
 def _smooth_data(n=400, d=3, seed=0):
     rng = np.random.default_rng(seed)
@@ -62,8 +64,9 @@ def test_lwr_reproduces_a_linear_law_at_any_bandwidth():
     y = X @ np.array([3.0, -2.0, 0.5]) + 1.0
     Q = _smooth_data(30, seed=3)[0]
     for b in (0.3, 1.0, 5.0):  # (much smaller: one row dominates, the local fit is degenerate)
-        np.testing.assert_allclose(LWR(bandwidth=b, ridge=0.0).fit(X, y).predict(Q),
-                                   Q @ np.array([3.0, -2.0, 0.5]) + 1.0, atol=1e-6)
+        np.testing.assert_allclose(
+            LWR(bandwidth=b, ridge=0.0).fit(X, y).predict(Q), Q @ np.array([3.0, -2.0, 0.5]) + 1.0, atol=1e-6
+        )
 
 
 def test_lwr_per_dim_bandwidth_chunks_and_multi_output():
@@ -73,10 +76,12 @@ def test_lwr_per_dim_bandwidth_chunks_and_multi_output():
     m = LWR(bandwidth=[0.3, 0.2, 1.0]).fit(X, Y)
     P = m.predict(Q)
     assert P.shape == (77, 2)
-    np.testing.assert_allclose(P, LWR(bandwidth=[0.3, 0.2, 1.0], chunk_size=5).fit(X, Y).predict(Q),
-                               rtol=1e-10, atol=1e-10)
-    np.testing.assert_allclose(P[:, 1], LWR(bandwidth=[0.3, 0.2, 1.0]).fit(X, Y[:, 1]).predict(Q),
-                               rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(
+        P, LWR(bandwidth=[0.3, 0.2, 1.0], chunk_size=5).fit(X, Y).predict(Q), rtol=1e-10, atol=1e-10
+    )
+    np.testing.assert_allclose(
+        P[:, 1], LWR(bandwidth=[0.3, 0.2, 1.0]).fit(X, Y[:, 1]).predict(Q), rtol=1e-10, atol=1e-10
+    )
     far = m.predict(np.array([[10.0, 10.0, 100.0]]))  # far from all data: still finite
     assert np.all(np.isfinite(far))
 
@@ -87,8 +92,9 @@ def test_lwr_is_invariant_to_training_row_order(seed, bw):
     X, y = _smooth_data(60, seed=seed)
     perm = np.random.default_rng(seed).permutation(60)
     Q = X[:7] + 0.01
-    np.testing.assert_allclose(LWR(bandwidth=bw).fit(X, y).predict(Q),
-                               LWR(bandwidth=bw).fit(X[perm], y[perm]).predict(Q), rtol=1e-7, atol=1e-7)
+    np.testing.assert_allclose(
+        LWR(bandwidth=bw).fit(X, y).predict(Q), LWR(bandwidth=bw).fit(X[perm], y[perm]).predict(Q), rtol=1e-7, atol=1e-7
+    )
 
 
 @pytest.mark.parametrize("bw", [0.0, -1.0, [1.0, 2.0], float("nan")])
@@ -128,6 +134,7 @@ def test_lwr_speed_15000_by_5000():
 
 
 # ---------------------------------------------------------------- GWDL
+
 
 def _demos(K=3, N=40, D=3, seed=0):
     """K time-aligned demos of N steps with generic (non-collinear) inputs."""
@@ -248,8 +255,7 @@ def test_gwdl_multi_output():
     P = m.predict(Q)
     assert P.shape == (len(Q), 2)
     for d in range(2):
-        np.testing.assert_allclose(P[:, d], GWDL(order=2).fit(X, Y[:, d], groups=g).predict(Q),
-                                   rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(P[:, d], GWDL(order=2).fit(X, Y[:, d], groups=g).predict(Q), rtol=1e-10, atol=1e-12)
 
 
 def test_gwdl_bad_input():

@@ -156,8 +156,10 @@ def test_a_batch_job_counts_its_cells_and_its_own_cpu(tmp_path):
     _tsv(tmp_path / "benchmarks/rope_tighten/seed=0.tsv", 100.0, 60.0)
     log = tmp_path / "logs/rope_tighten/seed=0.log"
     log.parent.mkdir(parents=True)
-    log.write_text("[2026-12-15 06:00:00,000][lfd][INFO] - batch execute: cell 1/9: ...\n"
-                   "[2026-12-15 06:01:40,000][lfd][INFO] - batch execute: 9 cells, 9 done, 98.5 s wall, 90.0 s CPU\n")
+    log.write_text(
+        "[2026-12-15 06:00:00,000][lfd][INFO] - batch execute: cell 1/9: ...\n"
+        "[2026-12-15 06:01:40,000][lfd][INFO] - batch execute: 9 cells, 9 done, 98.5 s wall, 90.0 s CPU\n"
+    )
     _tsv(tmp_path / "benchmarks/rope_tighten/aggregate.tsv", 5.0, 4.0)  # no log: Snakemake's numbers
     jobs = {j.path: j for j in prof.collect(tmp_path, TASKS)}
     b = jobs["rope_tighten/seed=0.tsv"]
@@ -175,17 +177,25 @@ def test_the_summary_names_the_runs_elapsed_time(tmp_path):
     _tsv(tmp_path / "results/benchmarks/rope_tighten/seed=0.tsv", 100.0, 60.0)
     logs = tmp_path / ".snakemake/log"
     logs.mkdir(parents=True)
-    (logs / "2026-12-15T064736.snakemake.log").write_text("Building DAG of jobs...\n199 of 199 steps (100%) done\n"
-                                                          "lfd: Snakemake's own process used 95.4 s of CPU\n"
-                                                          "Complete log: ...\nElapsed time: 0:52:07.3\n")
+    (logs / "2026-12-15T064736.snakemake.log").write_text(
+        "Building DAG of jobs...\n199 of 199 steps (100%) done\n"
+        "lfd: Snakemake's own process used 95.4 s of CPU\n"
+        "Complete log: ...\nElapsed time: 0:52:07.3\n"
+    )
     (logs / "2026-12-15T090000.snakemake.log").write_text("Building DAG of jobs...\n")  # a run that did not finish
     log = prof.latest_run_log(tmp_path / "results")
     assert log.name == "2026-12-15T064736.snakemake.log"
     assert prof.snakemake_elapsed(log) == pytest.approx(52 * 60 + 7.3)
     jobs = prof.collect(tmp_path / "results", TASKS)
     assert prof.snakemake_own_cpu(log) == pytest.approx(95.4)
-    text = prof.summary(jobs, prof.Overhead(2.0, 2.0), prof.critical_path(jobs, 2), prof.snakemake_elapsed(log), log,
-                        prof.snakemake_own_cpu(log))
+    text = prof.summary(
+        jobs,
+        prof.Overhead(2.0, 2.0),
+        prof.critical_path(jobs, 2),
+        prof.snakemake_elapsed(log),
+        log,
+        prof.snakemake_own_cpu(log),
+    )
     assert "| Snakemake's `Elapsed time` | 0:52:07" in text
     assert "| CPU time of Snakemake's own process (the scheduler) | 0:01:35 |" in text
     assert "| jobs | 1 |" in text and "3.3 % of the CPU time" in text

@@ -20,8 +20,11 @@ from lfd.provenance import StaleInputError, check_made_by, differences
 def test_differences_lists_nested_keys_and_treats_a_tuple_as_its_list():
     rec = {"task": "rope", "params": {"length_m": 1.3, "pull": (0.1, 0.2), "dt_s": 0.001}}
     exp = {"task": "rope", "params": {"length_m": 1.6, "pull": [0.1, 0.2], "extra": 1}}
-    assert differences(rec, exp) == [("params.dt_s", 0.001, None), ("params.extra", None, 1),
-                                     ("params.length_m", 1.3, 1.6)]
+    assert differences(rec, exp) == [
+        ("params.dt_s", 0.001, None),
+        ("params.extra", None, 1),
+        ("params.length_m", 1.3, 1.6),
+    ]
     assert differences(rec, rec) == []
     assert differences({"x": float("nan")}, {"x": float("nan")}) == []
 
@@ -90,6 +93,8 @@ def test_deformable_demos_of_other_task_parameters_are_refused(tmp_path, capsys)
     assert _lfd("synth", *common) == 0
     assert _lfd("warp", *common, "task.params.friction=0.6") == 1
     err = capsys.readouterr().err
-    assert "demo_0.npz was made by another configuration than this run's: params.friction is 0.4 in the file, " \
-           "0.6 in this run" in err
+    assert (
+        "demo_0.npz was made by another configuration than this run's: params.friction is 0.4 in the file, "
+        "0.6 in this run" in err
+    )
     assert "python -m lfd synth task=whiteboard task.stage=erase seed=0 budget=ci" in err

@@ -34,8 +34,7 @@ def _smooth_warp(x):
 def _rope(n=120, length=1.3):
     """S-shaped rope centre line on a table (m)."""
     u = np.linspace(0, 1, n)
-    return np.c_[length * (u - 0.5) + 0.6, 0.2 * np.sin(2 * np.pi * u),
-                 0.005 + 0.002 * np.sin(6 * np.pi * u)]
+    return np.c_[length * (u - 0.5) + 0.6, 0.2 * np.sin(2 * np.pi * u), 0.005 + 0.002 * np.sin(6 * np.pi * u)]
 
 
 def _fd_jacobian(f, q, h=1e-6):
@@ -286,8 +285,9 @@ def test_warp_trajectory_nonrigid():
     out = warp_trajectory(f, q, rotations=Rs, forces=F)
     assert out.positions.shape == (T, 3) and out.torques is None
     np.testing.assert_allclose(np.linalg.det(out.rotations), 1.0, atol=1e-10)
-    np.testing.assert_allclose(np.einsum("tji,tjk->tik", out.rotations, out.rotations),
-                               np.broadcast_to(np.eye(3), (T, 3, 3)), atol=1e-10)
+    np.testing.assert_allclose(
+        np.einsum("tji,tjk->tik", out.rotations, out.rotations), np.broadcast_to(np.eye(3), (T, 3, 3)), atol=1e-10
+    )
     np.testing.assert_allclose(out.forces, np.einsum("tga,ta->tg", f.jacobian(q), F))
     assert np.all(np.abs(out.forces[:, 2] + 5.0) < 0.5)  # vertical force stays vertical-ish
     with pytest.raises(ValueError, match="forces"):
@@ -302,8 +302,7 @@ def test_orthonormalize():
     for method in ("polar", "cross"):
         R = orthonormalize(M, method=method)
         np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-10)
-        np.testing.assert_allclose(np.einsum("nji,njk->nik", R, R),
-                                   np.broadcast_to(np.eye(3), (20, 3, 3)), atol=1e-10)
+        np.testing.assert_allclose(np.einsum("nji,njk->nik", R, R), np.broadcast_to(np.eye(3), (20, 3, 3)), atol=1e-10)
     Rt = Rotation.random(5, random_state=0).as_matrix()
     np.testing.assert_allclose(orthonormalize(Rt * 1.7), Rt, atol=1e-12)
     with pytest.raises(ValueError):

@@ -25,15 +25,17 @@ def _rope_param(n, offset=0.0):
 def _rope(u):
     """S-shaped rope centre line of 1.3 m on a table (m)."""
     L = 1.3 / 1.27  # the S-curve's arclength for unit width is ~1.27
-    return np.c_[L * (u - 0.5) + 0.6, 0.18 * L * np.sin(2 * np.pi * u),
-                 0.005 + 0.002 * np.sin(6 * np.pi * u)]
+    return np.c_[L * (u - 0.5) + 0.6, 0.18 * L * np.sin(2 * np.pi * u), 0.005 + 0.002 * np.sin(6 * np.pi * u)]
 
 
 def _towel(uv):
     """68 x 42 cm sheet with a few smooth bumps (m)."""
     u, v = uv[:, 0], uv[:, 1]
-    z = 0.003 + 0.01 * np.exp(-((u - 0.1) ** 2 + (v + 0.05) ** 2) / 0.01) \
+    z = (
+        0.003
+        + 0.01 * np.exp(-((u - 0.1) ** 2 + (v + 0.05) ** 2) / 0.01)
         + 0.003 * np.sin(2 * np.pi * u / 0.17 + 1.3 * v)
+    )
     return np.c_[u + 0.6, v, z]
 
 
@@ -44,16 +46,19 @@ def _grid(nu, nv):
 
 def _bend_scale(c, s=160 / 130, R=0.6):
     """Scale the plane by ``s`` about ``c``, then bend the x axis into an arc of radius R."""
+
     def warp(p):
         q = (p - c) * [s, s, 1.0]
         th = q[:, 0] / R
         rho = R - q[:, 1]
         return np.c_[rho * np.sin(th), R - rho * np.cos(th), q[:, 2]] + c
+
     return warp
 
 
 def _surface_distance(points, dense):
     from scipy.spatial import cKDTree
+
     return cKDTree(dense).query(points)[0]
 
 
@@ -110,8 +115,9 @@ def test_count_balance_is_what_fixes_the_rope():
 def test_affine_map_of_a_towel_is_reproduced():
     src = _towel(_grid(25, 16))
     th = 0.1  # from ~0.2 rad on, the regular grid aliases by one lattice step (a known limit)
-    A = np.array([[1.1 * np.cos(th), 1.1 * np.sin(th), 0.0], [-0.95 * np.sin(th), 0.95 * np.cos(th), 0.0],
-                  [0.0, 0.0, 1.0]])
+    A = np.array(
+        [[1.1 * np.cos(th), 1.1 * np.sin(th), 0.0], [-0.95 * np.sin(th), 0.95 * np.cos(th), 0.0], [0.0, 0.0, 1.0]]
+    )
     b = np.array([0.05, -0.03, 0.0])
     tgt = src @ A + b
     res = tps_rpm(src, tgt[np.random.default_rng(0).permutation(len(tgt))])
@@ -177,8 +183,10 @@ def test_presets():
     np.testing.assert_allclose(acc(q), tps_rpm(src, tgt, **PRESETS["accurate"]).forward(q), atol=1e-12)
     # an argument set to a non-default value wins over the preset
     mine = (1e-3, 1e-3, 0.01)
-    np.testing.assert_array_equal(tps_rpm(src, tgt, preset="accurate", rot_reg=mine).forward(q),
-                                  tps_rpm(src, tgt, rot_reg=mine, reg_final=3e-3).forward(q))
+    np.testing.assert_array_equal(
+        tps_rpm(src, tgt, preset="accurate", rot_reg=mine).forward(q),
+        tps_rpm(src, tgt, rot_reg=mine, reg_final=3e-3).forward(q),
+    )
     # the noisy 2 mm-high rope does not determine the vertical scale: the default keeps B_zz at 1
     # (the true warp does not change heights), the free row of 'accurate' shrinks it
     assert abs(base.lin_[2, 2] - 1.0) < 0.02

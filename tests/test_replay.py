@@ -27,8 +27,9 @@ def _anchored_rope() -> RopeWorld:
     w = RopeWorld(PARAMS, seed=0, build_knot=False)
     far = w.segments[-1]  # nodes run from +x (segment 0) to -x (the last segment)
     tip = w.nodes()[-1]
-    c = p.createConstraint(far, -1, -1, -1, p.JOINT_POINT2POINT, [0, 0, 0], [0, 0, w.L / 2], tip.tolist(),
-                           physicsClientId=w.cid)
+    c = p.createConstraint(
+        far, -1, -1, -1, p.JOINT_POINT2POINT, [0, 0, 0], [0, 0, w.L / 2], tip.tolist(), physicsClientId=w.cid
+    )
     p.changeConstraint(c, maxForce=1e4, physicsClientId=w.cid)
     return w
 
@@ -41,7 +42,7 @@ def _pull_plan(w: RopeWorld, pull_m: float = 0.06, force_N: float = 6.0) -> Cont
     end = w.nodes()[0]
     pos = np.repeat(start[None], t.size, 0)
     reach = np.clip(t / 1.0, 0, 1)[:, None]
-    s = reach ** 3 * (10 - 15 * reach + 6 * reach ** 2)
+    s = reach**3 * (10 - 15 * reach + 6 * reach**2)
     pos[:, 0] = start[0] + s * (end - start[0])
     pulling = np.clip((t - 1.2) / 1.0, 0, 1)[:, None]
     pos[:, 0] += pulling * np.array([pull_m, 0.0, 0.0])
@@ -103,8 +104,9 @@ def test_replay_force_equals_the_rope_tension(passes):
 def test_replay_validates_shapes():
     with RopeWorld(PARAMS, seed=0, build_knot=False) as w:
         with pytest.raises(ValueError, match="theta and thetad"):
-            replay_joint_trajectory(w, np.arange(3.0), np.zeros((3, 1, 7)), np.zeros((3, 1, 7)),
-                                    np.zeros((3, 2)), np.zeros(3), 10)
+            replay_joint_trajectory(
+                w, np.arange(3.0), np.zeros((3, 1, 7)), np.zeros((3, 1, 7)), np.zeros((3, 2)), np.zeros(3), 10
+            )
 
 
 def test_replay_refuses_a_nan_trajectory():

@@ -35,8 +35,7 @@ def _const_plan(t, pos, grip, kp=DEFAULT_KP_N_M, kv=DEFAULT_KV_N_S_M):
     n = pos.shape[1]
     Kp = np.broadcast_to(kp * np.eye(3), (t.size, n, 3, 3)).copy()
     Kv = np.broadcast_to(kv * np.eye(3), (t.size, n, 3, 3)).copy()
-    return ControllerPlan(t, pos, np.gradient(pos, t, axis=0), np.zeros_like(pos), Kp, Kv, grip,
-                          np.zeros(t.size, int))
+    return ControllerPlan(t, pos, np.gradient(pos, t, axis=0), np.zeros_like(pos), Kp, Kv, grip, np.zeros(t.size, int))
 
 
 def test_panda_fingertips_pressed_below_the_table_stay_on_its_top():
@@ -50,8 +49,9 @@ def test_panda_fingertips_pressed_below_the_table_stay_on_its_top():
         t = np.arange(0.0, 1.5 + 1e-9, 0.01)
         pos = np.repeat(x0[None], t.size, axis=0)
         # move over, then straight down (a finger dragged while pressed would tip the hand over it)
-        pos[:, 0] = np.where((t < 0.4)[:, None], min_jerk(t, 0.0, 0.4, x0[0], above),
-                             min_jerk(t, 0.4, 0.9, above, goal))
+        pos[:, 0] = np.where(
+            (t < 0.4)[:, None], min_jerk(t, 0.0, 0.4, x0[0], above), min_jerk(t, 0.4, 0.9, above, goal)
+        )
         lowest = {"landing": np.inf, "pressed": np.inf}
         cps = []
         plan = _const_plan(t, pos, np.zeros((t.size, 2), int))
@@ -78,12 +78,15 @@ def _floating_rope(settle_s=0.1):
     return RopeWorld({"length_m": 1.3, "settle_s": settle_s}, seed=0, build_knot=False)
 
 
-@pytest.mark.parametrize("offset, held", [
-    ((0.0, 0.10, 0.0), False),   # 10 cm beside the end: nothing within reach
-    ((0.0, 0.03, 0.0), True),    # 3 cm beside it along the closing axis: inside the 80 mm jaws, swept in
-    ((0.03, 0.0, 0.0), False),   # 3 cm beyond the tip along the rope: the pads (20 mm) close on air
-    ((0.0, 0.0, 0.025), False),  # 2.5 cm above it: the pads (20 mm long) pass over the rope
-])
+@pytest.mark.parametrize(
+    "offset, held",
+    [
+        ((0.0, 0.10, 0.0), False),  # 10 cm beside the end: nothing within reach
+        ((0.0, 0.03, 0.0), True),  # 3 cm beside it along the closing axis: inside the 80 mm jaws, swept in
+        ((0.03, 0.0, 0.0), False),  # 3 cm beyond the tip along the rope: the pads (20 mm) close on air
+        ((0.0, 0.0, 0.025), False),  # 2.5 cm above it: the pads (20 mm long) pass over the rope
+    ],
+)
 def test_a_gripper_holds_what_lies_between_its_open_fingers(offset, held):
     """The Franka Hand opens 80 mm: closing 3 cm beside a rope end (across it, along the fingers'
     travel) takes the rope and centres it within the fingers' closing time, no slip; 3 cm beyond the
@@ -152,8 +155,9 @@ def test_slip_time_counts_from_the_plan_start(settle_s):
         x, q = p.getBasePositionAndOrientation(seg0, physicsClientId=w.cid)
         R = np.asarray(p.getMatrixFromQuaternion(q)).reshape(3, 3)
         tip0 = np.asarray(x) - R[:, 2] * w.L / 2
-        fix = p.createConstraint(seg0, -1, -1, -1, p.JOINT_POINT2POINT, [0, 0, 0], [0, 0, -w.L / 2], tip0.tolist(),
-                                 physicsClientId=w.cid)
+        fix = p.createConstraint(
+            seg0, -1, -1, -1, p.JOINT_POINT2POINT, [0, 0, 0], [0, 0, -w.L / 2], tip0.tolist(), physicsClientId=w.cid
+        )
         p.changeConstraint(fix, maxForce=1e4, physicsClientId=w.cid)
         execute_plan(w, _yank_plan(w, t_pull))
         o = w.outcomes()
@@ -227,12 +231,15 @@ def test_arms_built_inside_each_other_are_refused():
     cid = connect(1e-3, 20)
     try:
         with pytest.raises(ValueError, match="overlap.*bases farther apart"):
-            PandaTaskSpace(cid, [[0.27, -0.55, 0.0], [0.36, -0.55, 0.0]], [np.pi / 2] * 2,
-                           [[0.32, 0.0, 0.1], [0.31, 0.03, 0.1]])
+            PandaTaskSpace(
+                cid, [[0.27, -0.55, 0.0], [0.36, -0.55, 0.0]], [np.pi / 2] * 2, [[0.32, 0.0, 0.1], [0.31, 0.03, 0.1]]
+            )
     finally:
         disconnect(cid)
     cid = connect(1e-3, 20)
     try:
-        PandaTaskSpace(cid, [[-0.6, -0.55, 0.0], [0.6, -0.55, 0.0]], [np.pi / 2] * 2, [[-0.5, 0.0, 0.1], [0.5, 0.0, 0.1]])
+        PandaTaskSpace(
+            cid, [[-0.6, -0.55, 0.0], [0.6, -0.55, 0.0]], [np.pi / 2] * 2, [[-0.5, 0.0, 0.1], [0.5, 0.0, 0.1]]
+        )
     finally:
         disconnect(cid)

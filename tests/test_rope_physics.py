@@ -13,8 +13,15 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from lfd.sim.robot import (GRIP_SLIP_FORCE_N, PANDA_CARTESIAN_MASS_KG, PANDA_MAX_FORCE_N, FloatingGrippers,
-                           PandaTaskSpace, panda_cartesian_inertia, panda_force_limit)
+from lfd.sim.robot import (
+    GRIP_SLIP_FORCE_N,
+    PANDA_CARTESIAN_MASS_KG,
+    PANDA_MAX_FORCE_N,
+    FloatingGrippers,
+    PandaTaskSpace,
+    panda_cartesian_inertia,
+    panda_force_limit,
+)
 from lfd.sim.rope import RopeWorld
 
 
@@ -30,8 +37,17 @@ def test_rope_pulled_with_150_N_keeps_its_length(length_m):
     try:
         L0 = w.metrics()["length_m"]
         cid = w.cid
-        fix = p.createConstraint(w.segments[0], -1, -1, -1, p.JOINT_POINT2POINT, [0, 0, 0], [0, 0, -w.L / 2],
-                                 _tip(w, 0, -1).tolist(), physicsClientId=cid)
+        fix = p.createConstraint(
+            w.segments[0],
+            -1,
+            -1,
+            -1,
+            p.JOINT_POINT2POINT,
+            [0, 0, 0],
+            [0, 0, -w.L / 2],
+            _tip(w, 0, -1).tolist(),
+            physicsClientId=cid,
+        )
         p.changeConstraint(fix, maxForce=1e4, physicsClientId=cid)
         axis = _tip(w, len(w.segments) - 1, 1) - _tip(w, 0, -1)
         axis[2] = 0
@@ -41,8 +57,9 @@ def test_rope_pulled_with_150_N_keeps_its_length(length_m):
         for i in range(1500):
             f = F * min(1.0, i / 300)
             tip = _tip(w, len(w.segments) - 1, 1)
-            p.applyExternalForce(w.segments[-1], -1, (f * axis).tolist(), tip.tolist(), p.WORLD_FRAME,
-                                 physicsClientId=cid)
+            p.applyExternalForce(
+                w.segments[-1], -1, (f * axis).tolist(), tip.tolist(), p.WORLD_FRAME, physicsClientId=cid
+            )
             w.robot.step(hold, np.zeros((2, 3)), np.zeros((2, 3)), 1500.0, 200.0)
             if i % 50 == 0 or i == 1499:
                 nd = w.nodes()
@@ -61,8 +78,17 @@ def test_grasp_slips_at_the_grip_limit_and_is_recorded():
     w = RopeWorld({"length_m": 1.3, "settle_s": 0.1}, seed=0, build_knot=False)
     try:
         cid = w.cid
-        fix = p.createConstraint(w.segments[0], -1, -1, -1, p.JOINT_POINT2POINT, [0, 0, 0], [0, 0, -w.L / 2],
-                                 _tip(w, 0, -1).tolist(), physicsClientId=cid)
+        fix = p.createConstraint(
+            w.segments[0],
+            -1,
+            -1,
+            -1,
+            p.JOINT_POINT2POINT,
+            [0, 0, 0],
+            [0, 0, -w.L / 2],
+            _tip(w, 0, -1).tolist(),
+            physicsClientId=cid,
+        )
         p.changeConstraint(fix, maxForce=1e4, physicsClientId=cid)
         end = w.nodes()[-1]
         start, _ = w.robot.ee_pose()
@@ -127,8 +153,13 @@ def test_hand_mass_and_force_limit_are_the_pandas():
     """Re-measure the Panda's Cartesian inertia and force limit at the rope study's start poses."""
     cid = p.connect(p.DIRECT)
     try:
-        arms = PandaTaskSpace(cid, np.array([[-0.7, -0.55, 0], [0.7, -0.55, 0]]), [math.pi / 2] * 2,
-                              np.array([[-0.65, 0.0, 0.09], [0.65, 0.0, 0.09]]), 1e-3)
+        arms = PandaTaskSpace(
+            cid,
+            np.array([[-0.7, -0.55, 0], [0.7, -0.55, 0]]),
+            [math.pi / 2] * 2,
+            np.array([[-0.65, 0.0, 0.09], [0.65, 0.0, 0.09]]),
+            1e-3,
+        )
         q, _ = arms.arms.joint_state()
         for k in range(2):
             J = arms.arms.jacobian(k, q[k])

@@ -36,9 +36,16 @@ def _ik_errors(world: RopeWorld, path: np.ndarray) -> np.ndarray:
     """Per-step IK (fingers down) of the parked arms along ``path`` (T, 2, 3) m: FK errors (T, 2) m."""
     arms = world.robot.arms
     q0, _ = arms.joint_state()
-    _, info = joint_trajectory(arms, path, np.broadcast_to(DOWN, path.shape[:2] + (4,)),
-                               np.arange(path.shape[0], dtype=float), q0, tol_m=10.0, smooth_s=0.0,
-                               return_info=True)
+    _, info = joint_trajectory(
+        arms,
+        path,
+        np.broadcast_to(DOWN, path.shape[:2] + (4,)),
+        np.arange(path.shape[0], dtype=float),
+        q0,
+        tol_m=10.0,
+        smooth_s=0.0,
+        return_info=True,
+    )
     return info["fk_error_m"]
 
 

@@ -84,12 +84,25 @@ def test_a_real_snakemake_run_keeps_few_threads(tmp_path, with_fix, max_threads)
     this fix is for exists in the installed Snakemake; if that case fails, upstream fixed it).
     """
     snakefile = tmp_path / "Snakefile"
-    head = (f'import sys\nsys.path.insert(0, "{LIB}")\nimport lfd_scheduler_fix\n'
-            'assert lfd_scheduler_fix.install_scheduler_fix()\n') if with_fix else ""
-    snakefile.write_text(head + 'rule all:\n    input: expand("out/{i}", i=range(40))\n\n'
-                         'rule one:\n    output: "out/{i}"\n    shell: "sleep 0.3; touch {output}"\n')
-    proc = subprocess.Popen([sys.executable, "-m", "snakemake", "-c2", "-q", "all"], cwd=tmp_path,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    head = (
+        (
+            f'import sys\nsys.path.insert(0, "{LIB}")\nimport lfd_scheduler_fix\n'
+            "assert lfd_scheduler_fix.install_scheduler_fix()\n"
+        )
+        if with_fix
+        else ""
+    )
+    snakefile.write_text(
+        head + 'rule all:\n    input: expand("out/{i}", i=range(40))\n\n'
+        'rule one:\n    output: "out/{i}"\n    shell: "sleep 0.3; touch {output}"\n'
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "snakemake", "-c2", "-q", "all"],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     peak = 0
     t0 = time.monotonic()
     while proc.poll() is None and time.monotonic() - t0 < 300:
@@ -104,4 +117,6 @@ def test_a_real_snakemake_run_keeps_few_threads(tmp_path, with_fix, max_threads)
     if with_fix:
         assert peak <= max_threads, f"{peak} threads"
     else:
-        assert peak >= 25, f"only {peak} threads: has Snakemake fixed its timer chains? then drop workflow/lib/lfd_scheduler_fix.py"
+        assert peak >= 25, (
+            f"only {peak} threads: has Snakemake fixed its timer chains? then drop workflow/lib/lfd_scheduler_fix.py"
+        )

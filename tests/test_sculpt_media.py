@@ -99,7 +99,9 @@ def test_medium_group_composes_to_its_simulator_class(medium):
     import dataclasses
 
     cfg_cls = MEDIUM_SCHEMAS[medium]
-    assert {f.name: f.default for f in dataclasses.fields(cfg_cls)} == {f.name: f.default for f in dataclasses.fields(MEDIA[medium])}
+    assert {f.name: f.default for f in dataclasses.fields(cfg_cls)} == {
+        f.name: f.default for f in dataclasses.fields(MEDIA[medium])
+    }
     for f in dataclasses.fields(cfg_cls):
         if f.name == "name":
             continue
@@ -158,7 +160,12 @@ def _seeds(token, values, status="ok", dev=(0.01, 0.01)):
 
 
 def test_ordering_claims_on_hand_made_tables():
-    cells = _cells(_seeds("a", [1.0, 1.1, 0.9]) + _seeds("b", [2.0, 2.1, 1.9]) + _seeds("c", [2.2, 2.0, 2.4]) + _seeds("d", [9.0, 8.0, 10.0]))
+    cells = _cells(
+        _seeds("a", [1.0, 1.1, 0.9])
+        + _seeds("b", [2.0, 2.1, 1.9])
+        + _seeds("c", [2.2, 2.0, 2.4])
+        + _seeds("d", [9.0, 8.0, 10.0])
+    )
     assert judge_claim(_claim(kind="ordering", metric="E_n", relation="a < b ~ c < d"), cells, CS)[0] is True
     assert judge_claim(_claim(kind="ordering", metric="E_n", relation="a < b, d"), cells, CS)[0] is True
     assert judge_claim(_claim(kind="ordering", metric="E_n", relation="b < a"), cells, CS)[0] is False
@@ -166,7 +173,9 @@ def test_ordering_claims_on_hand_made_tables():
     held, ours = judge_claim(_claim(kind="ordering", metric="E_p", relation="a < b"), cells, CS)
     assert held and ours.startswith("a (1)")
     # a diverged method ranks after every finite error
-    div = _cells(_seeds("a", [1.0, 1.0]) + [("b", "diverged", np.nan, np.nan, np.nan, np.nan), ("b", "ok", 0.5, 0.5, 0.0, 0.0)])
+    div = _cells(
+        _seeds("a", [1.0, 1.0]) + [("b", "diverged", np.nan, np.nan, np.nan, np.nan), ("b", "ok", 0.5, 0.5, 0.0, 0.0)]
+    )
     assert judge_claim(_claim(kind="ordering", metric="E_n", relation="a < b"), div, CS)[0] is True
     held, ours = judge_claim(_claim(kind="ordering", metric="E_n", relation="b < a"), div, CS)
     assert held is False and "b (diverged 1/2)" in ours
@@ -185,7 +194,9 @@ def test_similar_uses_the_relative_tolerance_and_the_seeds_spread():
     assert held is True and "differ by 50 %" in ours  # the seeds cannot tell them apart
     strict = ClaimSet(claims=(), outcome=CS.outcome, similar=SimilarTolerance(rtol=0.1, z=0.0))
     assert judge_claim(c, close, strict)[0] is False
-    assert judge_claim(c, _cells(_seeds("a", [1.0]) + [("b", "diverged", np.nan, np.nan, np.nan, np.nan)]), CS)[0] is False
+    assert (
+        judge_claim(c, _cells(_seeds("a", [1.0]) + [("b", "diverged", np.nan, np.nan, np.nan, np.nan)]), CS)[0] is False
+    )
 
 
 def test_fails_claim_reads_held_when_the_method_fails():
@@ -203,7 +214,11 @@ def test_fails_claim_reads_held_when_the_method_fails():
     assert judge_claim(_claim(kind="fails", methods=["g"], direction="normal"), off_par, CS)[0] is False
     assert judge_claim(_claim(kind="fails", methods=["g"], direction="parallel"), off_par, CS)[0] is True
     # a majority of seeds decides; every listed method must
-    mixed = _cells(_seeds("g", [0.1, 0.1], dev=(0.5, 0.0)) + _seeds("g", [0.1], dev=(0.0, 0.0)) + _seeds("h", [0.1] * 3, dev=(0.0, 0.0)))
+    mixed = _cells(
+        _seeds("g", [0.1, 0.1], dev=(0.5, 0.0))
+        + _seeds("g", [0.1], dev=(0.0, 0.0))
+        + _seeds("h", [0.1] * 3, dev=(0.0, 0.0))
+    )
     assert judge_claim(fails, mixed, CS)[0] is True
     assert judge_claim(_claim(kind="fails", methods=["g", "h"], direction="both"), mixed, CS)[0] is False
     held, ours = judge_claim(fails, diverged, CS)
@@ -289,10 +304,17 @@ def test_workflow_tracks_the_first_seeds_aligned_demos(tmp_path):
     from test_workflow import _copy_repo, _snakemake
 
     wd = _copy_repo(tmp_path)
-    r = _snakemake(wd, "-n", "--config", 'overrides=["budget=ci","study.seeds=[3,4]"]', "--", "results/ci/sculpt_interp/summary.csv")
+    r = _snakemake(
+        wd,
+        "-n",
+        "--config",
+        'overrides=["budget=ci","study.seeds=[3,4]"]',
+        "--",
+        "results/ci/sculpt_interp/summary.csv",
+    )
     out = r.stdout + r.stderr
     assert r.returncode == 0, out[-3000:]
-    block = out[out.index("rule generalize_aggregate:"):]
+    block = out[out.index("rule generalize_aggregate:") :]
     inputs = block[: block.index("\n    output:")]
     assert "results/ci/aligned/sculpt/seed=3/aligned.npz" in inputs
     assert "seed=0" not in inputs

@@ -34,9 +34,13 @@ def test_the_same_cell_of_two_studies_has_one_identity():
     assert config_hash(a) != config_hash(b)  # the configs differ (study name, paper numbers, variants)
     assert cell_identity(a) == cell_identity(b)
     # ... but not where the result can differ
-    for other in (["study=rope_tighten", "method=teacher"], ["study=rope_tighten", "seed=1"],
-                  ["study=rope_tighten", "study.stages=[tighten]", "task.params.friction=0.6"],
-                  ["study=rope_tighten", "study.voxel_m=0.02"], ["study=rope_tighten", "study.seeds=[1,2]"]):
+    for other in (
+        ["study=rope_tighten", "method=teacher"],
+        ["study=rope_tighten", "seed=1"],
+        ["study=rope_tighten", "study.stages=[tighten]", "task.params.friction=0.6"],
+        ["study=rope_tighten", "study.voxel_m=0.02"],
+        ["study=rope_tighten", "study.seeds=[1,2]"],
+    ):
         assert cell_identity(_cell(*other)) != cell_identity(a), other
     assert cell_identity(_cell("study=rope_tighten", "share_from=/x", "results_dir=/y")) == cell_identity(a)
 
@@ -44,16 +48,27 @@ def test_the_same_cell_of_two_studies_has_one_identity():
 # ------------------------------------------------------------------ the workflow's plan
 def _dry_run(*config):
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}"}
-    r = subprocess.run([sys.executable, "-m", "snakemake", "-n", "-p", "--config", *config], cwd=REPO, env=env,
-                       capture_output=True, text=True, timeout=900)
+    r = subprocess.run(
+        [sys.executable, "-m", "snakemake", "-n", "-p", "--config", *config],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     return r.stdout + r.stderr
 
 
 @pytest.mark.workflow
 def test_identical_cells_across_studies_are_computed_by_one_job():
-    out = _dry_run('overrides=["budget=full","study.seeds=[0]"]', "--", "results/rope_tighten/summary.csv",
-                   "results/rope_gain_prior/summary.csv", "results/rope_sigma_sweep/summary.csv")
+    out = _dry_run(
+        'overrides=["budget=full","study.seeds=[0]"]',
+        "--",
+        "results/rope_tighten/summary.csv",
+        "results/rope_gain_prior/summary.csv",
+        "results/rope_sigma_sweep/summary.csv",
+    )
     shells = [ln for ln in out.splitlines() if ln.startswith("Shell command: python -m lfd batch execute")]
     computed, copied = [], []
     for sh in shells:
@@ -62,7 +77,9 @@ def test_identical_cells_across_studies_are_computed_by_one_job():
             scene = re.search(r"scene='([^']*)'", cell).group(1)
             variant = re.search(r"method.variant='([^']*)'", cell)
             method = variant.group(1) if variant else re.search(r"\b(method=\w+)", cell).group(1)
-            (copied if "share_from=" in cell else computed).append((scene, method, study.group(1) if study else "shared"))
+            (copied if "share_from=" in cell else computed).append(
+                (scene, method, study.group(1) if study else "shared")
+            )
     # ours, teacher and GMR on the 160 cm rope are in two or three of these studies: computed once
     for method in ("method=ours", "method=teacher", "method=gmr"):
         assert [c for c in computed if c[:2] == ("length_m=1.6", method)] == [("length_m=1.6", method, "shared")]
@@ -71,7 +88,11 @@ def test_identical_cells_across_studies_are_computed_by_one_job():
     assert ("length_m=1.6", "method=ours", "rope_tighten") in copied
     # a cell only one study has is computed by that study
     assert ("length_m=1.6", "method=ours,sigma=0.1", "rope_sigma_sweep") in computed
-    assert ("length_m=2.0", "method=ours", "rope_tighten") in computed or ("length_m=2", "method=ours", "rope_tighten") in computed
+    assert ("length_m=2.0", "method=ours", "rope_tighten") in computed or (
+        "length_m=2",
+        "method=ours",
+        "rope_tighten",
+    ) in computed
 
 
 # ----------------------------------------------------------------------- the copy itself
@@ -91,9 +112,14 @@ def test_a_shared_cell_is_copied_checked_and_tracked_in_each_study(tmp_path):
     for stage in ("synth", "warp"):
         _lfd(stage, *common, "tracking=off")
     shared = res / "cells/whiteboard/default,method=ours,seed=0,id=test"
-    _lfd("execute", *common, "study=whiteboard_erase", "method=ours", "tracking=off", f"paths.scene_cell_dir='{shared}'")
-    info = tracking.init_store(f"sqlite:///{res}/mlflow.db", str(res / "mlartifacts"),
-                               {"whiteboard_erase": "whiteboard_erase", "whiteboard_gain_prior": "whiteboard_gain_prior"})
+    _lfd(
+        "execute", *common, "study=whiteboard_erase", "method=ours", "tracking=off", f"paths.scene_cell_dir='{shared}'"
+    )
+    info = tracking.init_store(
+        f"sqlite:///{res}/mlflow.db",
+        str(res / "mlartifacts"),
+        {"whiteboard_erase": "whiteboard_erase", "whiteboard_gain_prior": "whiteboard_gain_prior"},
+    )
     (res / "mlflow").mkdir()
     (res / "mlflow/init.json").write_text(json.dumps(info))
     for study in ("whiteboard_erase", "whiteboard_gain_prior"):
@@ -121,7 +147,12 @@ def test_a_shared_cell_is_copied_checked_and_tracked_in_each_study(tmp_path):
 
 @pytest.mark.workflow
 def test_sharing_can_be_turned_off_to_compare():
-    out = _dry_run('overrides=["budget=full","study.seeds=[0]"]', "share_cells=0", "--",
-                   "results/rope_tighten/summary.csv", "results/rope_gain_prior/summary.csv")
+    out = _dry_run(
+        'overrides=["budget=full","study.seeds=[0]"]',
+        "share_cells=0",
+        "--",
+        "results/rope_tighten/summary.csv",
+        "results/rope_gain_prior/summary.csv",
+    )
     assert "execute_shared_rope" not in out and "share_from=" not in out
     assert "execute_rope_gain_prior" in out

@@ -23,8 +23,17 @@ from lfd.sim.world import ControllerPlan, execute_plan  # noqa: E402
 def _truncate(plan: ControllerPlan, t_end: float) -> ControllerPlan:
     k = int(np.searchsorted(plan.t_s, t_end)) + 1
     q = None if plan.quat_xyzw is None else plan.quat_xyzw[:k]
-    return ControllerPlan(plan.t_s[:k], plan.pos_m[:k], plan.vel_m_s[:k], plan.force_N[:k], plan.Kp[:k],
-                          plan.Kv[:k], plan.grip[:k], plan.stage[:k], q)
+    return ControllerPlan(
+        plan.t_s[:k],
+        plan.pos_m[:k],
+        plan.vel_m_s[:k],
+        plan.force_N[:k],
+        plan.Kp[:k],
+        plan.Kv[:k],
+        plan.grip[:k],
+        plan.stage[:k],
+        q,
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -60,8 +69,13 @@ def test_rope_metrics_tight_loop_is_zero():
     th = np.linspace(-np.pi / 2, 1.5 * np.pi, 12)
     D = 0.018  # centre-line diameter below 2 rope diameters: closed on the strand
     circ = np.c_[D / 2 * np.cos(th), D / 2 + D / 2 * np.sin(th)]
-    xy = np.vstack([np.c_[np.linspace(-0.3, -0.01, 10), np.linspace(-0.01, 0, 10)], circ,
-                    np.c_[np.linspace(0.01, 0.3, 10), np.linspace(0, -0.01, 10)]])
+    xy = np.vstack(
+        [
+            np.c_[np.linspace(-0.3, -0.01, 10), np.linspace(-0.01, 0, 10)],
+            circ,
+            np.c_[np.linspace(0.01, 0.3, 10), np.linspace(0, -0.01, 10)],
+        ]
+    )
     dia, n = loop_diameter(np.c_[xy, np.zeros(len(xy))], 0.005)
     assert n >= 1 and dia == 0.0
 
@@ -345,9 +359,12 @@ def test_towel_crumpled_and_teacher_runs_every_stage(small_towel_run):
     assert set(np.unique(r["ch"]["stage"])) == {0, 1, 2, 3}
 
 
-@pytest.mark.xfail(strict=False, reason="issue 16: on the 36 x 24 cm CI towel the teacher's lay leaves the "
-                   "corner-visible crumple less covered (measured 0.74 -> 0.67 on seed 0); the paper-size demos "
-                   "gain (test_towel_paper_size_five_demos)")
+@pytest.mark.xfail(
+    strict=False,
+    reason="issue 16: on the 36 x 24 cm CI towel the teacher's lay leaves the "
+    "corner-visible crumple less covered (measured 0.74 -> 0.67 on seed 0); the paper-size demos "
+    "gain (test_towel_paper_size_five_demos)",
+)
 def test_towel_teacher_straightens_small_towel(small_towel_run):
     r = small_towel_run
     assert r["after"]["coverage"] > r["before"]["coverage"]
@@ -541,14 +558,18 @@ def test_towel_panda_pinch_follows_the_arm_and_releases():
         corner = w.nodes()[c0] + [0.0, 0.0, 0.005]
         t = np.arange(0.0, 2.0 + 1e-9, 0.01)
         pos = np.repeat(x0[None], t.size, axis=0)
-        pos[:, 0] = np.where((t <= 1.0)[:, None], min_jerk(t, 0.0, 1.0, x0[0], corner),
-                             min_jerk(t, 1.1, 1.8, corner, corner + [0.0, 0.0, 0.15]))
+        pos[:, 0] = np.where(
+            (t <= 1.0)[:, None],
+            min_jerk(t, 0.0, 1.0, x0[0], corner),
+            min_jerk(t, 1.1, 1.8, corner, corner + [0.0, 0.0, 0.15]),
+        )
         grip = np.zeros((t.size, 2), int)
         grip[t >= 1.0, 0] = 1
         Kp = np.broadcast_to(1500.0 * np.eye(3), (t.size, 2, 3, 3)).copy()
         Kv = 2.0 * np.sqrt(Kp * w.robot.mass) * 1.5
-        plan = ControllerPlan(t, pos, np.gradient(pos, t, axis=0), np.zeros((t.size, 2, 3)), Kp, Kv, grip,
-                              np.zeros(t.size, int))
+        plan = ControllerPlan(
+            t, pos, np.gradient(pos, t, axis=0), np.zeros((t.size, 2, 3)), Kp, Kv, grip, np.zeros(t.size, int)
+        )
         execute_plan(w, plan)
         lifted = w.nodes()[c0]
         tip, _ = w.robot.ee_pose()
@@ -595,9 +616,12 @@ def test_towel_panda_teacher_does_both_stages(stage):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="the ceiling of docs/studies.md (Towels): on this scene the straightened "
-                   "towel's lay drags it and lowers the coverage (measured 0.727 -> 0.611), as it does on some "
-                   "test scenes of the studies' teacher-on-the-test-scene rows")
+@pytest.mark.xfail(
+    strict=True,
+    reason="the ceiling of docs/studies.md (Towels): on this scene the straightened "
+    "towel's lay drags it and lowers the coverage (measured 0.727 -> 0.611), as it does on some "
+    "test scenes of the studies' teacher-on-the-test-scene rows",
+)
 def test_towel_panda_teacher_raises_the_coverage_on_seed_1():
     before, after = _towel_panda_teacher("straighten")
     assert after["coverage"] > before["coverage"]

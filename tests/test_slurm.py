@@ -62,7 +62,7 @@ def cluster():
 
 def _run(cmd, cwd, env, timeout=1200):
     r = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
-    assert r.returncode == 0, (r.stdout[-3000:] + r.stderr[-3000:])
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     return r
 
 
@@ -77,7 +77,9 @@ def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
     remote = _copy_repo(tmp_path / "slurm")
     with loopback_server(f"sqlite:///{remote}/results/mlflow_server.db", cwd=remote, env=cluster, timeout_s=120) as uri:
         env = dict(cluster, MLFLOW_TRACKING_URI=uri)
-        r = _run([sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/slurm_ci", target], remote, env)
+        r = _run(
+            [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/slurm_ci", target], remote, env
+        )
         assert "slurm" in (r.stdout + r.stderr).lower()
         # identical tables from SLURM and from the local run
         assert (remote / target).read_bytes() == (local / target).read_bytes()
@@ -86,20 +88,50 @@ def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
         # the MLflow runs went to the server, one finished run for the cell
         # looked up by the study's experiment name (ids depend on how many studies the store holds)
         exp = get_json(uri + "/api/2.0/mlflow/experiments/get-by-name?experiment_name=sculpt_table1", timeout=30)
-        body = {"experiment_ids": [exp["experiment"]["experiment_id"]],
-                "filter": "tags.`lfd.cell` = 'method=lr,seed=0'", "max_results": 50}
+        body = {
+            "experiment_ids": [exp["experiment"]["experiment_id"]],
+            "filter": "tags.`lfd.cell` = 'method=lr,seed=0'",
+            "max_results": 50,
+        }
         runs = get_json(uri + "/api/2.0/mlflow/runs/search", body, timeout=30).get("runs", [])
         assert [r["info"]["status"] for r in runs] == ["FINISHED"]
         metrics = {m["key"]: m["value"] for m in runs[0]["data"]["metrics"]}
-        local_metrics = json.loads((local / "results/ci/sculpt_table1/method=lr,seed=0/metrics.json").read_text())["metrics"]
+        local_metrics = json.loads((local / "results/ci/sculpt_table1/method=lr,seed=0/metrics.json").read_text())[
+            "metrics"
+        ]
         assert metrics["mse_normal_Demo1"] == pytest.approx(local_metrics["mse_normal_Demo1"], rel=1e-12)
 
         # a 2-point Hydra sweep through the submitit launcher
-        sweep = [sys.executable, "-m", "lfd", "synth", "-m", "seed=5,6", "budget=ci", "tracking=off",
-                 "hydra/launcher=lfd_slurm", "hydra.launcher.timeout_min=10", "hydra.launcher.mem_gb=1",
-                 f"hydra.sweep.dir={tmp_path / 'sweep'}"]
+        sweep = [
+            sys.executable,
+            "-m",
+            "lfd",
+            "synth",
+            "-m",
+            "seed=5,6",
+            "budget=ci",
+            "tracking=off",
+            "hydra/launcher=lfd_slurm",
+            "hydra.launcher.timeout_min=10",
+            "hydra.launcher.mem_gb=1",
+            f"hydra.sweep.dir={tmp_path / 'sweep'}",
+        ]
         _run(sweep, remote, env)
-        _run([sys.executable, "-m", "lfd", "synth", "-m", "seed=5,6", "budget=ci", "tracking=off", f"hydra.sweep.dir={tmp_path / 'sweep_local'}"], local, env_local)
+        _run(
+            [
+                sys.executable,
+                "-m",
+                "lfd",
+                "synth",
+                "-m",
+                "seed=5,6",
+                "budget=ci",
+                "tracking=off",
+                f"hydra.sweep.dir={tmp_path / 'sweep_local'}",
+            ],
+            local,
+            env_local,
+        )
         for seed in (5, 6):
             for k in (1, 2, 3):
                 a = np.load(remote / f"results/ci/demos/sculpt/seed={seed}/demo_{k}.npz")

@@ -37,8 +37,12 @@ def test_result_files_get_the_mode_the_umask_gives(tmp_path, umask, mode):
     z = np.zeros((20, 2))
     old = os.umask(umask)
     try:
-        files = [save_demo(tmp_path / "demo.npz", Demo("sculpt", {"t_s": t, "x_m": z, "xd_m_s": z, "xdd_m_s2": z, "f_N": z})),
-                 save_arrays(tmp_path / "arrays.npz", {"a": z})]
+        files = [
+            save_demo(
+                tmp_path / "demo.npz", Demo("sculpt", {"t_s": t, "x_m": z, "xd_m_s": z, "xdd_m_s2": z, "f_N": z})
+            ),
+            save_arrays(tmp_path / "arrays.npz", {"a": z}),
+        ]
         atomic_write_text(tmp_path / "table.csv", "a,b\n1,2\n")
         files.append(tmp_path / "table.csv")
     finally:
@@ -68,8 +72,14 @@ def test_a_stopped_stage_ends_its_mlflow_run_killed(tmp_path, how):
     """A stop signal unwinds the stage: its open MLflow run ends KILLED (not RUNNING, not FAILED)
     and it exits 128 + the signal number."""
     uri = f"sqlite:///{tmp_path}/mlflow.db"
-    p = subprocess.Popen([sys.executable, "-c", _OPEN_RUN, uri, str(tmp_path / "art")], cwd=tmp_path, env=_env(),
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-c", _OPEN_RUN, uri, str(tmp_path / "art")],
+        cwd=tmp_path,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert p.stdout.readline().strip() == "open", p.stderr.read()
         p.send_signal(getattr(signal, how))
@@ -87,9 +97,19 @@ def test_a_second_lock_holder_is_refused_with_the_first_ones_pid(tmp_path):
     from lfd.jobcontrol import OutputBusy, output_lock
 
     cell = tmp_path / "study" / "method=lr,seed=0"
-    holder = subprocess.Popen([sys.executable, "-c", "import sys; from lfd.jobcontrol import output_lock\n"
-                               f"with output_lock({str(cell)!r}, 'test'):\n print('held', flush=True); sys.stdin.read()"],
-                              cwd=REPO, env=_env(), stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import sys; from lfd.jobcontrol import output_lock\n"
+            f"with output_lock({str(cell)!r}, 'test'):\n print('held', flush=True); sys.stdin.read()",
+        ],
+        cwd=REPO,
+        env=_env(),
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout.readline().strip() == "held"
         before = sorted(tmp_path.rglob("*"))
@@ -107,8 +127,9 @@ def test_a_second_lock_holder_is_refused_with_the_first_ones_pid(tmp_path):
 
 # ------------------------------------------------- two processes on one cell; rerun artifacts
 def _stage(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "lfd", *args], cwd=REPO, env=_env(), capture_output=True, text=True,
-                          timeout=600, **kw)
+    return subprocess.run(
+        [sys.executable, "-m", "lfd", *args], cwd=REPO, env=_env(), capture_output=True, text=True, timeout=600, **kw
+    )
 
 
 def _files(root: Path) -> dict:
@@ -120,7 +141,9 @@ def test_two_processes_on_one_cell_and_a_rerun_leave_one_run_and_one_artifact_fo
 
     res = tmp_path / "res"
     common = [f"results_dir={res}", "budget=ci"]
-    info = tracking.init_store(f"sqlite:///{res}/mlflow.db", str(res / "mlartifacts"), {"sculpt_table1": "sculpt_table1"})
+    info = tracking.init_store(
+        f"sqlite:///{res}/mlflow.db", str(res / "mlartifacts"), {"sculpt_table1": "sculpt_table1"}
+    )
     (res / "mlflow").mkdir()
     (res / "mlflow/init.json").write_text(json.dumps(info))
     for stage in ("synth", "align"):
@@ -128,8 +151,14 @@ def test_two_processes_on_one_cell_and_a_rerun_leave_one_run_and_one_artifact_fo
         assert r.returncode == 0, r.stderr[-3000:]
     cell = res / "sculpt_table1/method=lr,seed=0"
     lock = cell.parent / f".{cell.name}.lock"
-    first = subprocess.Popen([sys.executable, "-m", "lfd", "table1", *common], cwd=REPO, env=_env(),
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    first = subprocess.Popen(
+        [sys.executable, "-m", "lfd", "table1", *common],
+        cwd=REPO,
+        env=_env(),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         deadline = time.time() + 300
         while not (lock.exists() and lock.read_text()):  # the first process holds the cell's lock: pause it there
@@ -245,7 +274,14 @@ def _running_runs(db: Path) -> list:
 @pytest.mark.slow  # Snakemake reads the workflow first (tens of seconds)
 def test_sigint_to_snakemake_stops_its_running_stage(tmp_path):
     wd = _copy_repo(tmp_path)
-    cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", "results/ci/mlflow/init.json"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "--workflow-profile",
+        "workflow/profiles/ci",
+        "results/ci/mlflow/init.json",
+    ]
     sm = subprocess.Popen(cmd, cwd=wd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.time() + 1800  # Snakemake builds its DAG first: minutes on a loaded machine
@@ -285,10 +321,11 @@ def test_sigint_while_snakemake_builds_its_dag_prints_one_line(tmp_path):
         sm.wait(timeout=120)
     finally:
         sm.kill()
-    after = "".join(lines[lines.index(next(ln for ln in lines if ln.startswith("Building DAG"))) + 1:])
+    after = "".join(lines[lines.index(next(ln for ln in lines if ln.startswith("Building DAG"))) + 1 :])
     assert sm.returncode == 128 + signal.SIGINT, "".join(lines)[-3000:]
-    assert after.strip().splitlines() == ["lfd: SIGINT while Snakemake read the workflow and built its DAG: "
-                                          "stopped, no job had started"], after
+    assert after.strip().splitlines() == [
+        "lfd: SIGINT while Snakemake read the workflow and built its DAG: stopped, no job had started"
+    ], after
 
 
 @pytest.mark.workflow
@@ -301,8 +338,16 @@ def test_a_failed_batch_job_keeps_its_finished_cells_under_snakemake(tmp_path):
 
     wd = _copy_repo(tmp_path)
     pol = wd / "results/ci/policies/sculpt"
-    cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", "--cores", "1",
-           "results/ci/policies/sculpt/method=lr,seed=0/policy.pkl"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "snakemake",
+        "--workflow-profile",
+        "workflow/profiles/ci",
+        "--cores",
+        "1",
+        "results/ci/policies/sculpt/method=lr,seed=0/policy.pkl",
+    ]
     with output_lock(pol / "method=lwr,seed=0", "test"):  # GEN_VARIANTS has lr, lwr and more
         r = subprocess.run(cmd, cwd=wd, env=_env(), capture_output=True, text=True, timeout=1800)
         kept = {p.parent.parent.name: p.stat().st_ino for p in pol.glob(".*.done/files/policy.pkl")}
@@ -315,5 +360,7 @@ def test_a_failed_batch_job_keeps_its_finished_cells_under_snakemake(tmp_path):
     log = (wd / "results/ci/logs/fit_policy/seed=0.log").read_text()
     assert log.count("restored as the batch that finished it left it") == len(kept), log[-3000:]
     # the same inodes, which the keeps held on to (Snakemake touches its outputs: their mtime is new)
-    assert {f".{p.parent.name}.done": p.stat().st_ino for p in pol.glob("*/policy.pkl") if f".{p.parent.name}.done" in kept} == kept
+    assert {
+        f".{p.parent.name}.done": p.stat().st_ino for p in pol.glob("*/policy.pkl") if f".{p.parent.name}.done" in kept
+    } == kept
     assert (pol / "method=lwr,seed=0/policy.pkl").is_file() and not list(pol.glob(".*"))

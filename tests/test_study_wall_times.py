@@ -7,7 +7,8 @@ from datetime import timedelta
 from pathlib import Path
 
 _spec = importlib.util.spec_from_file_location(
-    "study_wall_times", Path(__file__).resolve().parents[1] / "workflow" / "scripts" / "study_wall_times.py")
+    "study_wall_times", Path(__file__).resolve().parents[1] / "workflow" / "scripts" / "study_wall_times.py"
+)
 swt = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(swt)
 

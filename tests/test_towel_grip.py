@@ -50,9 +50,13 @@ def test_towel_pinch_slips_at_the_grip_limit():
     with TowelWorld(SMALL, seed=0) as w:
         nd = w.nodes()
         nx, ny = w.nx, w.ny
-        bar = p.createMultiBody(0, p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.2, 0.01, 0.005],
-                                                          physicsClientId=w.cid),
-                                -1, [0.0, nd[-1, 1] + 0.02, 0.01], physicsClientId=w.cid)
+        bar = p.createMultiBody(
+            0,
+            p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.2, 0.01, 0.005], physicsClientId=w.cid),
+            -1,
+            [0.0, nd[-1, 1] + 0.02, 0.01],
+            physicsClientId=w.cid,
+        )
         p.setCollisionFilterGroupMask(bar, -1, 0, 0, physicsClientId=w.cid)
         for j in range((ny - 1) * nx, ny * nx):  # the far edge, held
             p.createSoftBodyAnchor(w.towel, j, bar, -1, physicsClientId=w.cid)
@@ -65,8 +69,15 @@ def test_towel_pinch_slips_at_the_grip_limit():
         grip[t >= tr, 0] = 1
         force = np.zeros((t.size, 2, 3))
         force[:, 0, 1] = -50.0 * np.clip((t - t_pull) / ramp_s, 0.0, 1.0)
-        plan = _plan(t, x0, [(0.0, tr, 0, corner), (tr + 0.05, t_pull - 0.05, 0, corner + [0.0, 0.0, 0.08])],
-                     grip, force, soft_axis=1, t_soft=t_pull)
+        plan = _plan(
+            t,
+            x0,
+            [(0.0, tr, 0, corner), (tr + 0.05, t_pull - 0.05, 0, corner + [0.0, 0.0, 0.08])],
+            grip,
+            force,
+            soft_axis=1,
+            t_soft=t_pull,
+        )
         felt = {}  # physics step -> the arm's force on the cloth from its joint torques, before the check
         handle = w.handle_slips
 

@@ -27,8 +27,14 @@ ON_TOP_Z_M = 0.015
 def _scene(size: str, seed: int) -> dict:
     W, H = SIZES[size]
     with TowelWorld({"width_m": W, "height_m": H}, seed=seed) as w:
-        return {"nodes": w.nodes(), "cloud": w.cloud(), "coverage": w.metrics()["coverage"],
-                "corners": w.corner_indices(), "W": W, "H": H}
+        return {
+            "nodes": w.nodes(),
+            "cloud": w.cloud(),
+            "coverage": w.metrics()["coverage"],
+            "corners": w.corner_indices(),
+            "W": W,
+            "H": H,
+        }
 
 
 def _corner_visibility(scene: dict) -> list[tuple[float, float]]:
@@ -43,8 +49,11 @@ def _corner_visibility(scene: dict) -> list[tuple[float, float]]:
 
 
 # CI: the demo size on seeds 0-4 and every test size on seed 0; the other 8 scenes are slow (10 s each)
-_CORNER_CASES = [pytest.param(size, seed, marks=() if size == "68x42" or seed == 0 else pytest.mark.slow)
-                 for size in SIZES for seed in range(5)]
+_CORNER_CASES = [
+    pytest.param(size, seed, marks=() if size == "68x42" or seed == 0 else pytest.mark.slow)
+    for size in SIZES
+    for seed in range(5)
+]
 
 
 @pytest.mark.parametrize("size,seed", _CORNER_CASES)
@@ -124,13 +133,20 @@ def _teacher_reach_error(stage: str, k: int) -> tuple[float, float]:
         q0, _ = arms.joint_state()
         down = np.asarray(p.getQuaternionFromEuler([math.pi, 0, 0]))
         quat = np.broadcast_to(down, plan.pos_m.shape[:2] + (4,))
-        errs = [joint_trajectory(arms, plan.pos_m, quat, plan.t_s, q0, return_info=True, tol_m=10.0,
-                                 **kw)[1]["max_fk_error_m"] for kw in ({"smooth_s": 0.0}, {})]
+        errs = [
+            joint_trajectory(arms, plan.pos_m, quat, plan.t_s, q0, return_info=True, tol_m=10.0, **kw)[1][
+                "max_fk_error_m"
+            ]
+            for kw in ({"smooth_s": 0.0}, {})
+        ]
     return errs[0], errs[1]
 
 
-_REACH_CASES = [pytest.param(stage, k, marks=() if k == 0 else pytest.mark.slow)
-                for stage in ("straighten", "fold") for k in range(5)]
+_REACH_CASES = [
+    pytest.param(stage, k, marks=() if k == 0 else pytest.mark.slow)
+    for stage in ("straighten", "fold")
+    for k in range(5)
+]
 
 
 @pytest.mark.parametrize("stage,k", _REACH_CASES)
@@ -160,8 +176,11 @@ def test_the_robot_parks_for_a_plan_beyond_its_reach():
     s = demo_seed(0, 0)
     with make_world("towel", {"mode": "panda"}, s, "straighten") as w:
         plan = teacher_plan("towel", w, s, None, "straighten")
-        assert w.park_for_plan(plan.pos_m) == {"park_shift_y_m": 0.0, "park_shift_x_m": 0.0,
-                                               "park_ik_error_m": pytest.approx(0.0, abs=0.01)}
+        assert w.park_for_plan(plan.pos_m) == {
+            "park_shift_y_m": 0.0,
+            "park_shift_x_m": 0.0,
+            "park_ik_error_m": pytest.approx(0.0, abs=0.01),
+        }
         far = plan.pos_m + [0.0, 0.20, 0.0]
         arms = panda_arms_of(w)
         q0, _ = arms.joint_state()

@@ -26,7 +26,9 @@ def _client(uri):
 def _cell(t, study, cell, info, params=None, metrics=None):
     from lfd import tracking
 
-    with tracking.cell_run(t, study, study, cell, params or {"seed": 0}, "h", parent_run_id=info[study]["parent_run_id"]) as ml:
+    with tracking.cell_run(
+        t, study, study, cell, params or {"seed": 0}, "h", parent_run_id=info[study]["parent_run_id"]
+    ) as ml:
         ml.log_metrics(metrics or {"E_n": 1.5e-4})
         ml.log_text("x", "files/x.txt")
         return ml.active_run().info.run_id
@@ -60,7 +62,9 @@ def test_a_rerun_deletes_the_replaced_run_and_its_artifacts_for_good(tmp_path):
     run_dir = tmp_path / "mlartifacts" / "a" / first
     assert (run_dir / "artifacts/files/x.txt").exists()
     second = _cell(t, "a", "method=lr,seed=0", info)
-    runs = _client(uri).search_runs([info["a"]["experiment_id"]], "tags.`lfd.role` = 'cell'", run_view_type=ViewType.ALL)
+    runs = _client(uri).search_runs(
+        [info["a"]["experiment_id"]], "tags.`lfd.role` = 'cell'", run_view_type=ViewType.ALL
+    )
     assert [r.info.run_id for r in runs] == [second]  # not even in the deleted stage
     assert not run_dir.exists()
     assert [p.name for p in (tmp_path / "mlartifacts" / "a").iterdir()] == [second]
@@ -75,8 +79,14 @@ def test_a_cell_run_carries_the_figures_of_its_directory_and_a_description_with_
     fig = plt.figure()
     fig.savefig(cell / "before_after.png")
     plt.close(fig)
-    rid = _cell(t, "a", cell.name, info, params={"seed": 0, "method.variant": "method=lr", "paths.cell_dir": str(cell)},
-                metrics={"E_n": 1.5e-4, "tighten.tension_N": 3.0})
+    rid = _cell(
+        t,
+        "a",
+        cell.name,
+        info,
+        params={"seed": 0, "method.variant": "method=lr", "paths.cell_dir": str(cell)},
+        metrics={"E_n": 1.5e-4, "tighten.tension_N": 3.0},
+    )
     client = _client(uri)
     assert [f.path for f in client.list_artifacts(rid, "figures")] == ["figures/before_after.png"]
     note = client.get_run(rid).data.tags["mlflow.note.content"]
@@ -108,7 +118,10 @@ def test_urls_open_the_model_training_view():
 
     assert tracking.ui_url("http://h:1") == "http://h:1/#/experiments?workflowType=machine_learning"
     assert tracking.study_page_url("7").endswith("/runs?workflowType=machine_learning&viewStateShareKey=cells")
-    assert tracking.study_table_url("7", "r", "t.md") == "/#/experiments/7/runs/r/artifacts/files/t.md?workflowType=machine_learning"
+    assert (
+        tracking.study_table_url("7", "r", "t.md")
+        == "/#/experiments/7/runs/r/artifacts/files/t.md?workflowType=machine_learning"
+    )
 
 
 def test_study_urls_lists_only_studies_with_cells(tmp_path):

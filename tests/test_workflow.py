@@ -36,7 +36,9 @@ def _snakemake(cwd: Path, *args, timeout=1800, env=None):
 
 
 def _job_lines(out: str) -> list[str]:
-    return sorted(ln.strip() for ln in out.splitlines() if ln.strip().startswith(("input:", "output:", "Shell command:")))
+    return sorted(
+        ln.strip() for ln in out.splitlines() if ln.strip().startswith(("input:", "output:", "Shell command:"))
+    )
 
 
 def test_dry_run_lists_the_chain(tmp_path):
@@ -58,7 +60,9 @@ def test_dry_run_lists_the_chain(tmp_path):
 def test_sweep_variants_get_their_own_cells(tmp_path):
     """A method variant with parameters (method=ours,sigma=0.1) runs in, and names, its own cell."""
     wd = _copy_repo(tmp_path)
-    r = _snakemake(wd, "-n", "-p", "--config", 'overrides=["budget=full"]', "--", "results/rope_sigma_sweep/summary.csv")
+    r = _snakemake(
+        wd, "-n", "-p", "--config", 'overrides=["budget=full"]', "--", "results/rope_sigma_sweep/summary.csv"
+    )
     out = r.stdout + r.stderr
     assert r.returncode == 0, out[-3000:]
     assert "results/rope_sigma_sweep/length_m=1.6,method=ours,sigma=0.1,seed=0/results.csv" in out
@@ -121,8 +125,13 @@ def test_deformable_study_is_produced(ci_run):
     """The ci budget runs the whiteboard study end to end: synth -> warp -> execute x 5 -> aggregate."""
     res = ci_run / "results/ci"
     w = pd.read_csv(res / "whiteboard_erase/summary.csv").set_index("variant")
-    assert set(w.index) == {"method=ours", "method=force_default_gains", "method=kinematic", "method=teacher",
-                            "method=gmr"}
+    assert set(w.index) == {
+        "method=ours",
+        "method=force_default_gains",
+        "method=kinematic",
+        "method=teacher",
+        "method=gmr",
+    }
     # kinematic-only commands no force (whether it erases is the study's finding, not a test: on the
     # Pandas its replay of positions recorded while pressing still presses the eraser)
     kin = np.load(res / "whiteboard_erase/default,method=kinematic,seed=0/plan.npz")
@@ -147,8 +156,13 @@ def test_rope_table1_on_the_ci_budget(tmp_path):
     res = wd / "results/ci"
     t = pd.read_csv(res / "rope_tighten/summary.csv")
     assert list(t.scene) == ["length_m=1.6"] * 5
-    assert set(t.variant) == {"method=ours", "method=force_default_gains", "method=kinematic", "method=teacher",
-                              "method=gmr"}
+    assert set(t.variant) == {
+        "method=ours",
+        "method=force_default_gains",
+        "method=kinematic",
+        "method=teacher",
+        "method=gmr",
+    }
     ours = t[t.variant == "method=ours"].iloc[0]
     # the learned plan runs and tightens the knot (the 160 cm test rope starts with a larger loop
     # than the 130 cm demo ropes, its extra length in the knot)
@@ -175,7 +189,9 @@ def test_mlflow_holds_one_finished_run_per_cell(ci_run):
     exps = {e.name for e in MlflowClient(f"sqlite:///{db}").search_experiments()}
     assert {"sculpt_table1", "sculpt_interp", "sculpt_extrap", "sculpt_both", "sculpt_sweep"} <= exps
     assert _cell_runs(db, "sculpt_interp") == 6
-    cell_metrics = json.loads((ci_run / "results/ci/sculpt_table1/method=lr,seed=0/metrics.json").read_text())["metrics"]
+    cell_metrics = json.loads((ci_run / "results/ci/sculpt_table1/method=lr,seed=0/metrics.json").read_text())[
+        "metrics"
+    ]
     assert metrics["mse_normal_Demo1"] == pytest.approx(cell_metrics["mse_normal_Demo1"])
 
 

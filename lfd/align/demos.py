@@ -125,9 +125,7 @@ def resample(t, values, n_samples, axis=0):
     except np.exceptions.AxisError:
         raise ValueError(f"axis={axis} is out of range for values of shape {values.shape}") from None
     if values.shape[0] != t.shape[0]:
-        raise ValueError(
-            f"values has {values.shape[0]} samples along axis {axis} but t has {t.shape[0]}"
-        )
+        raise ValueError(f"values has {values.shape[0]} samples along axis {axis} but t has {t.shape[0]}")
     t_new = np.linspace(t[0], t[-1], n_samples)
     t_new[-1] = t[-1]
     idx = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, t.shape[0] - 2)
@@ -169,9 +167,7 @@ def _as_channels(demo: Any, k: int) -> tuple[dict[str, np.ndarray], str, set[str
 
 def _time_axis(chans, time_name, k) -> np.ndarray:
     if time_name not in chans:
-        raise ValueError(
-            f"demos[{k}] has no time channel {time_name!r} (time in s); it has {sorted(chans)}"
-        )
+        raise ValueError(f"demos[{k}] has no time channel {time_name!r} (time in s); it has {sorted(chans)}")
     t = np.asarray(chans[time_name], dtype=np.float64)
     if t.ndim != 1 or t.shape[0] < 1:
         raise ValueError(f"demos[{k}]: time channel {time_name!r} must be 1-D and non-empty, got shape {t.shape}")
@@ -195,8 +191,7 @@ def _check_names(names, what, available, k) -> list[str]:
     missing = [n for n in names if n not in available]
     if missing:
         raise ValueError(
-            f"unknown channel name(s) {missing} in {what}: demos[{k}] has time-indexed "
-            f"channels {sorted(available)}"
+            f"unknown channel name(s) {missing} in {what}: demos[{k}] has time-indexed channels {sorted(available)}"
         )
     return names
 
@@ -326,7 +321,7 @@ def align_demos(
     if channels is None:
         channels = common
     else:
-        for name in ([channels] if isinstance(channels, str) else channels):
+        for name in [channels] if isinstance(channels, str) else channels:
             if name in time_names:
                 raise ValueError(
                     f"channels contains the time channel {name!r}; it is returned as "

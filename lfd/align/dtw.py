@@ -210,9 +210,7 @@ def _check_window(window, n: int, m: int) -> int:
         if isinstance(window, numbers.Real) and float(window).is_integer() and not isinstance(window, (bool, np.bool_)):
             window = int(window)
         else:
-            raise ValueError(
-                f"window must be None or a non-negative integer number of samples, got {window!r}"
-            )
+            raise ValueError(f"window must be None or a non-negative integer number of samples, got {window!r}")
     window = int(window)
     if window < 0:
         raise ValueError(f"window must be None or a non-negative integer number of samples, got {window}")
@@ -288,7 +286,6 @@ def dtw_path(a, b, window=None, znormalize=False):
     cost = float(cost)
     if not np.isfinite(cost):
         raise ValueError(
-            "the DTW cost overflowed float64 (values too large to square); rescale a and b "
-            "or use znormalize=True"
+            "the DTW cost overflowed float64 (values too large to square); rescale a and b or use znormalize=True"
         )
     return path, cost

@@ -19,5 +19,16 @@ from .laws import clip_torque, impedance_law, joint_torque, limit_norm, stable_p
 from .pfactor import pfactor
 from .plan import ControllerPlan
 
-__all__ = ["ControllerPlan", "as_gain_matrix", "pd_matrix", "to_joint_space", "impedance_law", "stable_pd_force", "limit_norm",
-           "clip_torque", "task_space_torque", "joint_torque", "pfactor"]
+__all__ = [
+    "ControllerPlan",
+    "as_gain_matrix",
+    "pd_matrix",
+    "to_joint_space",
+    "impedance_law",
+    "stable_pd_force",
+    "limit_norm",
+    "clip_torque",
+    "task_space_torque",
+    "joint_torque",
+    "pfactor",
+]

@@ -77,9 +77,7 @@ def to_joint_space(Kp, Kv, jacobians, kp_pd, kv_pd) -> tuple[np.ndarray, np.ndar
     T, d = Kp.shape[:2]
     J = np.asarray(jacobians, dtype=float)
     if J.ndim != 3 or J.shape[0] != T or J.shape[1] != d:
-        raise ValueError(
-            f"jacobians must have shape (T={T}, d={d}, n_joints), got shape {J.shape}"
-        )
+        raise ValueError(f"jacobians must have shape (T={T}, d={d}, n_joints), got shape {J.shape}")
     if not np.all(np.isfinite(J)):
         raise ValueError("jacobians contain NaN or infinite values")
     n = J.shape[2]

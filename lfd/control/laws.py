@@ -162,9 +162,7 @@ def joint_torque(
     if Jm.ndim < 2 or Jm.shape[-1] != n:
         raise ValueError(f"jacobian must have shape (..., d, {n}), got shape {Jm.shape}")
     if arrs["u_ref"].shape[-1:] != Jm.shape[-2:-1]:
-        raise ValueError(
-            f"u_ref must end in d={Jm.shape[-2]} (rows of jacobian), got shape {arrs['u_ref'].shape}"
-        )
+        raise ValueError(f"u_ref must end in d={Jm.shape[-2]} (rows of jacobian), got shape {arrs['u_ref'].shape}")
     mv = lambda M, x: np.einsum("...ij,...j->...i", M, x)  # noqa: E731
     return (
         mv(arrs["kp_theta"], arrs["theta_ref"] - arrs["theta"])

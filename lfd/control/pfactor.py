@@ -45,13 +45,20 @@ def pfactor(Kp, ref_N_m: float) -> np.ndarray:
     """
     K = np.asarray(Kp, dtype=float)
     if K.ndim < 2 or K.shape[-2:] != (3, 3):
-        raise ValueError(f"pfactor: Kp must have shape (..., 3, 3) (a 3x3 translational stiffness per arm and "
-                         f"time step), got shape {K.shape}")
+        raise ValueError(
+            f"pfactor: Kp must have shape (..., 3, 3) (a 3x3 translational stiffness per arm and "
+            f"time step), got shape {K.shape}"
+        )
     if not np.all(np.isfinite(K)):
         raise ValueError("pfactor: Kp contains NaN or infinite values; check the fitted gains")
-    if isinstance(ref_N_m, bool) or not isinstance(ref_N_m, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(float(ref_N_m)) or float(ref_N_m) <= 0:
-        raise ValueError(f"pfactor: ref_N_m must be a finite stiffness > 0 in N/m (the authors use 100), "
-                         f"got {ref_N_m!r}")
+    if (
+        isinstance(ref_N_m, bool)
+        or not isinstance(ref_N_m, (int, float, np.integer, np.floating))
+        or not math.isfinite(float(ref_N_m))
+        or float(ref_N_m) <= 0
+    ):
+        raise ValueError(
+            f"pfactor: ref_N_m must be a finite stiffness > 0 in N/m (the authors use 100), got {ref_N_m!r}"
+        )
     diag = np.abs(np.diagonal(K, axis1=-2, axis2=-1))  # (..., 3)
     return np.clip(diag.min(axis=-1) / float(ref_N_m), 0.0, 1.0)

@@ -66,8 +66,15 @@ class ControllerPlan:
         self.Kv = as_gain_matrix(self.Kv, n, 3, T) if np.ndim(self.Kv) < 4 else np.asarray(self.Kv, float)
         self.grip = np.asarray(self.grip, int)
         self.stage = np.asarray(self.stage, int)
-        for name, shape in [("pos_m", (T, n, 3)), ("vel_m_s", (T, n, 3)), ("force_N", (T, n, 3)),
-                            ("Kp", (T, n, 3, 3)), ("Kv", (T, n, 3, 3)), ("grip", (T, n)), ("stage", (T,))]:
+        for name, shape in [
+            ("pos_m", (T, n, 3)),
+            ("vel_m_s", (T, n, 3)),
+            ("force_N", (T, n, 3)),
+            ("Kp", (T, n, 3, 3)),
+            ("Kv", (T, n, 3, 3)),
+            ("grip", (T, n)),
+            ("stage", (T,)),
+        ]:
             a = getattr(self, name)
             if a.shape != shape:
                 raise ValueError(f"ControllerPlan.{name} has shape {a.shape}, expected {shape}")
@@ -102,8 +109,18 @@ class ControllerPlan:
         if self.quat_xyzw is not None:
             q = lin(self.quat_xyzw)
             q /= np.linalg.norm(q, axis=-1, keepdims=True)
-        return ControllerPlan(t, lin(self.pos_m), lin(self.vel_m_s), lin(self.force_N), lin(self.Kp), lin(self.Kv),
-                              self.grip[idx], self.stage[idx], q, dict(self.meta))
+        return ControllerPlan(
+            t,
+            lin(self.pos_m),
+            lin(self.vel_m_s),
+            lin(self.force_N),
+            lin(self.Kp),
+            lin(self.Kv),
+            self.grip[idx],
+            self.stage[idx],
+            q,
+            dict(self.meta),
+        )
 
     @classmethod
     def from_dict(cls, d: dict) -> "ControllerPlan":

@@ -73,38 +73,57 @@ from ..warped_demos import WarpedDemos, warp_and_align
 
 log = logging.getLogger(__name__)
 
-__all__ = ["METHODS", "LearnerSettings", "WarpResult", "warp_to_scene", "fit_plan", "controller_plan",
-           "scene_seed", "PRIMARY_METRICS", "teacher_test_plan"]
+__all__ = [
+    "METHODS",
+    "LearnerSettings",
+    "WarpResult",
+    "warp_to_scene",
+    "fit_plan",
+    "controller_plan",
+    "scene_seed",
+    "PRIMARY_METRICS",
+    "teacher_test_plan",
+]
 
 #: Methods of the deformable studies, in table order.
 METHODS = ("ours", "force_default_gains", "kinematic")
 #: Variable-impedance baselines of other groups, beyond the paper (``gmr``: :mod:`lfd.gmr_impedance`).
 BASELINES = ("gmr",)
 #: Labels used in tables.
-METHOD_LABELS = {"ours": "ours (learned gains + force)", "force_default_gains": "default gains + force",
-                 "kinematic": "kinematic only",
-                 "ours_paper_prior": "ours, paper's prior (K0p=100 N/m, K0v=20 N s/m)",
-                 "ours_pfactor": "ours, paper's prior + pfactor x default PD (authors' execution)",
-                 "ours_fullcov": "ours, full 3x3 covariances per arm",
-                 "gmr": "GMR: stiffness from demo variability (Calinon et al. 2010)",
-                 "teacher": "teacher on the test scene (privileged; the ceiling)"}
+METHOD_LABELS = {
+    "ours": "ours (learned gains + force)",
+    "force_default_gains": "default gains + force",
+    "kinematic": "kinematic only",
+    "ours_paper_prior": "ours, paper's prior (K0p=100 N/m, K0v=20 N s/m)",
+    "ours_pfactor": "ours, paper's prior + pfactor x default PD (authors' execution)",
+    "ours_fullcov": "ours, full 3x3 covariances per arm",
+    "gmr": "GMR: stiffness from demo variability (Calinon et al. 2010)",
+    "teacher": "teacher on the test scene (privileged; the ceiling)",
+}
 
 #: Headline metric(s) per task and stage, the first the one the study's figure plots: (stage, metric key,
 #: table label, unit scale, unit,
 #: True = lower is better / False = higher is better / None = context, no direction).
 PRIMARY_METRICS: dict[str, list[tuple[str, str, str, float, str, bool]]] = {
-    "rope": [("tighten", "loop_diameter_m", "final loop diameter", 100.0, "cm", True),
-             ("tighten", "tension_N", "rope tension", 1.0, "N", None)],
-    "pipe": [("wrap", "on_pipe", "stays on the pipe", 1.0, "fraction of seeds", False),
-             ("wrap", "slack_m", "slack", 100.0, "cm", True),
-             ("wrap", "contact_fraction", "contact with the pipe", 1.0, "-", False),
-             ("wrap", "tension_N", "rope tension", 1.0, "N", None)],
-    "towel": [("straighten", "coverage", "coverage after stage 1", 1.0, "-", False),
-              ("straighten", "straightened", "straightened at the end of the stretch (held-corner span / W)",
-               1.0, "-", None),
-              ("fold", "fold_error_m", "fold error after stage 2", 100.0, "cm", True)],
-    "whiteboard": [("erase", "erased_fraction", "erased fraction", 1.0, "-", False),
-                   ("erase", "mean_normal_force_N", "eraser's normal force (mean while wiping)", 1.0, "N", None)],
+    "rope": [
+        ("tighten", "loop_diameter_m", "final loop diameter", 100.0, "cm", True),
+        ("tighten", "tension_N", "rope tension", 1.0, "N", None),
+    ],
+    "pipe": [
+        ("wrap", "on_pipe", "stays on the pipe", 1.0, "fraction of seeds", False),
+        ("wrap", "slack_m", "slack", 100.0, "cm", True),
+        ("wrap", "contact_fraction", "contact with the pipe", 1.0, "-", False),
+        ("wrap", "tension_N", "rope tension", 1.0, "N", None),
+    ],
+    "towel": [
+        ("straighten", "coverage", "coverage after stage 1", 1.0, "-", False),
+        ("straighten", "straightened", "straightened at the end of the stretch (held-corner span / W)", 1.0, "-", None),
+        ("fold", "fold_error_m", "fold error after stage 2", 100.0, "cm", True),
+    ],
+    "whiteboard": [
+        ("erase", "erased_fraction", "erased fraction", 1.0, "-", False),
+        ("erase", "mean_normal_force_N", "eraser's normal force (mean while wiping)", 1.0, "N", None),
+    ],
 }
 
 
@@ -146,8 +165,16 @@ class WarpResult:
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         w = self.warped
-        out = {"t_s": w.t, "q_m": w.q, "u_N": w.u, "order": w.order, "costs": w.costs, "grip": self.grip,
-               "stage": self.stage, "test_cloud_m": self.test_cloud}
+        out = {
+            "t_s": w.t,
+            "q_m": w.q,
+            "u_N": w.u,
+            "order": w.order,
+            "costs": w.costs,
+            "grip": self.grip,
+            "stage": self.stage,
+            "test_cloud_m": self.test_cloud,
+        }
         for k, (c, p) in enumerate(zip(self.demo_clouds, self.demo_pos)):
             out[f"demo_cloud_{k}"] = c
             out[f"demo_pos_{k}"] = p
@@ -158,12 +185,25 @@ class WarpResult:
     def from_arrays(cls, a: dict[str, np.ndarray]) -> "WarpResult":
         D = a["q_m"].shape[0]
         t = a["t_s"]
-        wd = WarpedDemos(t=t, q=a["q_m"], qd=np.gradient(a["q_m"], t, axis=1), u=a["u_N"], order=a["order"],
-                         costs=a["costs"], warps=[])
+        wd = WarpedDemos(
+            t=t,
+            q=a["q_m"],
+            qd=np.gradient(a["q_m"], t, axis=1),
+            u=a["u_N"],
+            order=a["order"],
+            costs=a["costs"],
+            warps=[],
+        )
         n_arms = a["q_m"].shape[2] // 3
-        return cls(wd, a["grip"].astype(int), a["stage"].astype(int), a["test_cloud_m"],
-                   [a[f"demo_cloud_{k}"] for k in range(D) if f"demo_cloud_{k}" in a],
-                   [a[f"demo_pos_{k}"] for k in range(D) if f"demo_pos_{k}" in a], n_arms)
+        return cls(
+            wd,
+            a["grip"].astype(int),
+            a["stage"].astype(int),
+            a["test_cloud_m"],
+            [a[f"demo_cloud_{k}"] for k in range(D) if f"demo_cloud_{k}" in a],
+            [a[f"demo_pos_{k}"] for k in range(D) if f"demo_pos_{k}" in a],
+            n_arms,
+        )
 
 
 def _downsample(cloud: np.ndarray, voxel_m: float | None) -> np.ndarray:
@@ -174,8 +214,14 @@ def _downsample(cloud: np.ndarray, voxel_m: float | None) -> np.ndarray:
     return voxel_downsample(cloud, voxel_m)
 
 
-def warp_to_scene(demos: list[Demo], test_cloud: np.ndarray, *, registration: dict | None = None,
-                  voxel_m: float | None = None, window: int | None = None) -> WarpResult:
+def warp_to_scene(
+    demos: list[Demo],
+    test_cloud: np.ndarray,
+    *,
+    registration: dict | None = None,
+    voxel_m: float | None = None,
+    window: int | None = None,
+) -> WarpResult:
     """Register, warp and align ``demos`` into the scene of ``test_cloud`` (Fig. 3, left half).
 
     Parameters
@@ -204,19 +250,28 @@ def warp_to_scene(demos: list[Demo], test_cloud: np.ndarray, *, registration: di
         raise ValueError(f"demonstrations have different numbers of arms: {sorted(arms)}")
     n_arms = arms.pop()
     test_cloud = np.asarray(test_cloud, float)
-    small = [{"t_s": d["t_s"], "pos_m": d["pos_m"], "force_N": d["force_N"],
-              "cloud_m": _downsample(d["cloud_m"], voxel_m)} for d in demos]
+    small = [
+        {"t_s": d["t_s"], "pos_m": d["pos_m"], "force_N": d["force_N"], "cloud_m": _downsample(d["cloud_m"], voxel_m)}
+        for d in demos
+    ]
     wd = warp_and_align(small, _downsample(test_cloud, voxel_m), window=window, registration=registration)
     ref = demos[int(wd.order[0])]
     T = wd.t.shape[0]
     grip = ref["grip"] if "grip" in ref else np.ones((T, n_arms), int)
     stage = ref["stage"]
     if grip.shape[0] != T or stage.shape[0] != T:
-        raise ValueError(f"reference demo has {grip.shape[0]} grip / {stage.shape[0]} stage samples, the aligned "
-                         f"demos {T}")
-    return WarpResult(wd, np.asarray(grip, int), np.asarray(stage, int), test_cloud,
-                      [np.asarray(d["cloud_m"], float) for d in demos], [np.asarray(d["pos_m"], float) for d in demos],
-                      n_arms)
+        raise ValueError(
+            f"reference demo has {grip.shape[0]} grip / {stage.shape[0]} stage samples, the aligned demos {T}"
+        )
+    return WarpResult(
+        wd,
+        np.asarray(grip, int),
+        np.asarray(stage, int),
+        test_cloud,
+        [np.asarray(d["cloud_m"], float) for d in demos],
+        [np.asarray(d["pos_m"], float) for d in demos],
+        n_arms,
+    )
 
 
 def fit_plan(warp: WarpResult, settings: LearnerSettings) -> ImpedancePlan:
@@ -227,33 +282,54 @@ def fit_plan(warp: WarpResult, settings: LearnerSettings) -> ImpedancePlan:
     assembles block-diagonal gains (T, 3n, 3n); the returned plan's ``cov``
     then holds the per-arm MAP covariances, shape (T, n_arms, 9, 9).
     """
-    kw: dict[str, Any] = dict(sigma=settings.sigma, K0p=settings.K0p, K0v=settings.K0v, wp=settings.wp,
-                              wv=settings.wv)
+    kw: dict[str, Any] = dict(sigma=settings.sigma, K0p=settings.K0p, K0v=settings.K0v, wp=settings.wp, wv=settings.wv)
     if settings.nu is not None:
         kw["nu"] = settings.nu
     data = warp.warped.as_mapping()
     if settings.covariance == "diagonal":
         return fit_variable_impedance(data, **kw)
     n = warp.n_arms
-    arms = [fit_variable_impedance({"q": data["q"][..., 3 * a:3 * a + 3], "u": data["u"][..., 3 * a:3 * a + 3],
-                                    "t": data["t"]}, per_dof=False, **kw) for a in range(n)]
+    arms = [
+        fit_variable_impedance(
+            {"q": data["q"][..., 3 * a : 3 * a + 3], "u": data["u"][..., 3 * a : 3 * a + 3], "t": data["t"]},
+            per_dof=False,
+            **kw,
+        )
+        for a in range(n)
+    ]
     T = arms[0].n_steps
 
     def blocks(name):
         out = np.zeros((T, 3 * n, 3 * n))
         for a, arm in enumerate(arms):
-            out[:, 3 * a:3 * a + 3, 3 * a:3 * a + 3] = getattr(arm, name)
+            out[:, 3 * a : 3 * a + 3, 3 * a : 3 * a + 3] = getattr(arm, name)
         return out
 
     def cat(name):
         return np.concatenate([getattr(arm, name) for arm in arms], axis=1)
 
     a0 = arms[0]
-    return ImpedancePlan(t=a0.t, q_mean=cat("q_mean"), qd_mean=cat("qd_mean"), u_mean=cat("u_mean"),
-                         Kp=blocks("Kp"), Kv=blocks("Kv"), Kp_raw=blocks("Kp_raw"), Kv_raw=blocks("Kv_raw"),
-                         cov=np.stack([arm.cov for arm in arms], axis=1), sigma=a0.sigma, K0p=a0.K0p, K0v=a0.K0v,
-                         wp=a0.wp, wv=a0.wv, nu=a0.nu, per_dof=False, joint=a0.joint, constraint=a0.constraint,
-                         n_demos=a0.n_demos)
+    return ImpedancePlan(
+        t=a0.t,
+        q_mean=cat("q_mean"),
+        qd_mean=cat("qd_mean"),
+        u_mean=cat("u_mean"),
+        Kp=blocks("Kp"),
+        Kv=blocks("Kv"),
+        Kp_raw=blocks("Kp_raw"),
+        Kv_raw=blocks("Kv_raw"),
+        cov=np.stack([arm.cov for arm in arms], axis=1),
+        sigma=a0.sigma,
+        K0p=a0.K0p,
+        K0v=a0.K0v,
+        wp=a0.wp,
+        wv=a0.wv,
+        nu=a0.nu,
+        per_dof=False,
+        joint=a0.joint,
+        constraint=a0.constraint,
+        n_demos=a0.n_demos,
+    )
 
 
 def teacher_test_plan(task: str, params: dict, seed: int, stage: str | None = None):
@@ -293,10 +369,18 @@ def fit_gmr_plan(warp: WarpResult, settings: LearnerSettings) -> ImpedancePlan:
     """
     from ..gmr_impedance import fit_gmr_impedance
 
-    return fit_gmr_impedance(warp.warped.as_mapping(), max_components=settings.gmr_max_components,
-                             selection=settings.gmr_selection, K_min=settings.gmr_K_min_N_m,
-                             K_max=settings.default_Kp_N_m, mass=settings.gmr_mass_kg, min_std=settings.gmr_min_std_m,
-                             arm_dims=3, fit_steps=settings.gmr_fit_steps, random_state=settings.gmr_seed)
+    return fit_gmr_impedance(
+        warp.warped.as_mapping(),
+        max_components=settings.gmr_max_components,
+        selection=settings.gmr_selection,
+        K_min=settings.gmr_K_min_N_m,
+        K_max=settings.default_Kp_N_m,
+        mass=settings.gmr_mass_kg,
+        min_std=settings.gmr_min_std_m,
+        arm_dims=3,
+        fit_steps=settings.gmr_fit_steps,
+        random_state=settings.gmr_seed,
+    )
 
 
 def _arm_blocks(K: np.ndarray, n_arms: int) -> np.ndarray:
@@ -304,12 +388,11 @@ def _arm_blocks(K: np.ndarray, n_arms: int) -> np.ndarray:
     T = K.shape[0]
     out = np.empty((T, n_arms, 3, 3))
     for a in range(n_arms):
-        out[:, a] = K[:, 3 * a:3 * a + 3, 3 * a:3 * a + 3]
+        out[:, a] = K[:, 3 * a : 3 * a + 3, 3 * a : 3 * a + 3]
     return out
 
 
-def controller_plan(warp: WarpResult, method: str, settings: LearnerSettings,
-                    impedance: ImpedancePlan | None = None):
+def controller_plan(warp: WarpResult, method: str, settings: LearnerSettings, impedance: ImpedancePlan | None = None):
     """The :class:`~lfd.sim.world.ControllerPlan` of ``method`` for one warped scene.
 
     Parameters
@@ -353,6 +436,7 @@ def controller_plan(warp: WarpResult, method: str, settings: LearnerSettings,
         force = imp.u_mean.reshape(T, n, 3) if method == "force_default_gains" else np.zeros((T, n, 3))
         Kp = np.broadcast_to(settings.default_Kp_N_m * eye, (T, n, 3, 3)).copy()
         Kv = np.broadcast_to(settings.default_Kv_N_s_m * eye, (T, n, 3, 3)).copy()
-    plan = ControllerPlan(t, pos, vel, force, Kp, Kv, warp.grip, warp.stage,
-                          meta={"method": method, **settings.to_dict()})
+    plan = ControllerPlan(
+        t, pos, vel, force, Kp, Kv, warp.grip, warp.stage, meta={"method": method, **settings.to_dict()}
+    )
     return plan, imp

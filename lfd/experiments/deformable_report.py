@@ -100,19 +100,25 @@ def _metric_stats(vals: pd.Series, cells: list[str], metric: str) -> tuple[float
     v = vals.to_numpy(float)
     if np.isnan(v).any():
         bad = [c for c, x in zip(cells, v) if np.isnan(x)]
-        raise ValueError(f"{metric} is NaN in finished cell(s) {bad}: their results.csv is damaged or the metric "
-                         "failed; delete those cell directories and rerun `snakemake`")
+        raise ValueError(
+            f"{metric} is NaN in finished cell(s) {bad}: their results.csv is damaged or the metric "
+            "failed; delete those cell directories and rerun `snakemake`"
+        )
     finite = v[np.isfinite(v)]
-    return (float(finite.mean()) if finite.size else np.nan,
-            float(finite.std(ddof=1)) if finite.size > 1 else 0.0, int(v.size - finite.size))
+    return (
+        float(finite.mean()) if finite.size else np.nan,
+        float(finite.std(ddof=1)) if finite.size > 1 else 0.0,
+        int(v.size - finite.size),
+    )
 
 
 #: How a cell whose metric is not finite (but whose simulation finished) reads in a table.
 UNDEFINED = {"loop_diameter_m": "knot lost"}
 
 
-def study_report(study, files: StudyFiles, partial: bool = False, claims: list[dict] = (),
-                 similar: SimilarTolerance | None = None) -> StudyReport:
+def study_report(
+    study, files: StudyFiles, partial: bool = False, claims: list[dict] = (), similar: SimilarTolerance | None = None
+) -> StudyReport:
     """Study table (mean ± sd over seeds), paper numbers, claims, figures of a deformable study.
 
     Parameters
@@ -155,9 +161,11 @@ def study_report(study, files: StudyFiles, partial: bool = False, claims: list[d
                     missing.append(p.parent.name)
                     continue
                 if not p.exists():
-                    raise FileNotFoundError(f"{p} is missing: run `python -m lfd execute study={study.name} "
-                                            f"task={task} {' '.join(parse_variant(v))} scene='{sc}' "
-                                            f"seed={s}` first")
+                    raise FileNotFoundError(
+                        f"{p} is missing: run `python -m lfd execute study={study.name} "
+                        f"task={task} {' '.join(parse_variant(v))} scene='{sc}' "
+                        f"seed={s}` first"
+                    )
                 frames.append(pd.read_csv(p).assign(scene=scene_label(parse_scene(sc)), variant=v, seed=s))
     if not frames:
         raise FileNotFoundError(f"no cell of study {study.name} has finished yet (looked in {study_dir})")
@@ -176,38 +184,51 @@ def study_report(study, files: StudyFiles, partial: bool = False, claims: list[d
             row[f"{stage}.n_ok"] = int(len(ok))
         rows.append(row)
     summary = pd.DataFrame(rows)
-    lines = [f"# {study.paper}: {study.name}", "",
-             f"Task `{task}`, test scenes {list(study.scenes)}, demos at the default size; mean ± sd over seeds "
-             f"{list(study.seeds)} (scene and demo seeds). Every cell ends in a physical outcome: an object "
-             "that slipped out of a gripper (past the grip limit) or an arm that stalled at its force limit is "
-             "counted in the table 'Slips and stalls'; a simulation that diverges is a bug in the world and stops "
-             "the study instead of entering a table."]
+    lines = [
+        f"# {study.paper}: {study.name}",
+        "",
+        f"Task `{task}`, test scenes {list(study.scenes)}, demos at the default size; mean ± sd over seeds "
+        f"{list(study.seeds)} (scene and demo seeds). Every cell ends in a physical outcome: an object "
+        "that slipped out of a gripper (past the grip limit) or an arm that stalled at its force limit is "
+        "counted in the table 'Slips and stalls'; a simulation that diverges is a bug in the world and stops "
+        "the study instead of entering a table.",
+    ]
     if missing:
-        lines += ["", f"**Incomplete: {len(missing)} of {len(missing) + len(frames)} cells have not run yet** "
-                  f"(aggregated with `aggregate_partial=true`; the n of each entry is in `summary.csv`). "
-                  f"Missing: {', '.join(missing[:12])}{' …' if len(missing) > 12 else ''}."]
+        lines += [
+            "",
+            f"**Incomplete: {len(missing)} of {len(missing) + len(frames)} cells have not run yet** "
+            f"(aggregated with `aggregate_partial=true`; the n of each entry is in `summary.csv`). "
+            f"Missing: {', '.join(missing[:12])}{' …' if len(missing) > 12 else ''}.",
+        ]
     for stage, key, title, scale, unit, lower in metrics:
         tab = summary.pivot(index="scene", columns="variant", values=f"{stage}.{key}.mean")
         cells = pd.DataFrame("not run", index=tab.index, columns=tab.columns, dtype=object)
         for r in summary.itertuples(index=False):
             rd = dict(zip(summary.columns, r))
-            txt = _fmt(rd[f"{stage}.{key}.mean"], rd[f"{stage}.{key}.sd"], scale, rd[f"{stage}.n_ok"], rd["n_seeds"],
-                       rd[f"{stage}.{key}.n_undefined"], UNDEFINED.get(key, "undefined"))
+            txt = _fmt(
+                rd[f"{stage}.{key}.mean"],
+                rd[f"{stage}.{key}.sd"],
+                scale,
+                rd[f"{stage}.n_ok"],
+                rd["n_seeds"],
+                rd[f"{stage}.{key}.n_undefined"],
+                UNDEFINED.get(key, "undefined"),
+            )
             if rd["n_seeds"] < len(study.seeds):
                 txt += f" [n={rd['n_seeds']}]"
             cells.loc[rd["scene"], rd["variant"]] = txt
         cells = cells[[v for v in study.variants if v in cells.columns]]
         cells.columns = [label(v) for v in cells.columns]
         better = {True: " (lower is better)", False: " (higher is better)", None: ""}[lower]
-        lines += ["", f"## {title} [{unit}]{better}", "",
-                  cells.rename_axis("scene").to_markdown()]
+        lines += ["", f"## {title} [{unit}]{better}", "", cells.rename_axis("scene").to_markdown()]
     lines += _slip_lines(df, list(study.variants), len(study.seeds), label)
     paper = (study.params or {}).get("paper")
     if paper:
         unit = paper.get("unit", "")
         pscenes = [str(x) for x in paper.get("scenes", study.scenes)]
-        ptab = pd.DataFrame({METHOD_LABELS.get(k, k): v for k, v in paper.items() if k not in ("unit", "note", "scenes")},
-                            index=pscenes)
+        ptab = pd.DataFrame(
+            {METHOD_LABELS.get(k, k): v for k, v in paper.items() if k not in ("unit", "note", "scenes")}, index=pscenes
+        )
         lines += ["", f"## Paper [{unit}]", "", ptab.rename_axis("scene").to_markdown()]
         if paper.get("note"):
             lines += ["", str(paper["note"])]
@@ -230,19 +251,32 @@ def study_report(study, files: StudyFiles, partial: bool = False, claims: list[d
     if len(metrics) and (len(study.scenes) > 1 or study.table == "sweep"):
         stage, key, title, scale, unit, lower = metrics[0]
         if len(study.scenes) > 1:
-            fig = plot_metric_sweep(summary, f"{stage}.{key}", title=f"{study.name}: {title} (mean ± sd over seeds)",
-                                    scale=scale, unit=unit, variant_order=list(study.variants))
+            fig = plot_metric_sweep(
+                summary,
+                f"{stage}.{key}",
+                title=f"{study.name}: {title} (mean ± sd over seeds)",
+                scale=scale,
+                unit=unit,
+                variant_order=list(study.variants),
+            )
         else:  # one scene, the method's parameters swept
-            fig = plot_variant_sweep(summary, f"{stage}.{key}", {v: label(v, short=True) for v in study.variants},
-                                     title=f"{study.name} ({summary.scene.iloc[0]}): {title}, mean ± sd over seeds",
-                                     scale=scale, unit=unit)
+            fig = plot_variant_sweep(
+                summary,
+                f"{stage}.{key}",
+                {v: label(v, short=True) for v in study.variants},
+                title=f"{study.name} ({summary.scene.iloc[0]}): {title}, mean ± sd over seeds",
+                scale=scale,
+                unit=unit,
+            )
         figures["sweep.png"] = fig
     sc0 = scene_label(parse_scene(study.scenes[-1]))
     first_stage = (study.stages or _stages(task))[0]
     wfile = files.warped(sc0, s0) / f"{first_stage}.npz"
     if wfile.exists():
         a, _ = load_arrays(wfile)
-        figures["warped_demos.png"] = plot_warped(a, title=f"{task} ({sc0}, seed {s0}): demos warped into the test scene")
+        figures["warped_demos.png"] = plot_warped(
+            a, title=f"{task} ({sc0}, seed {s0}): demos warped into the test scene"
+        )
     ours_v = [v for v in study.variants if v.startswith("method=ours")]
     if ours_v:
         pfile = files.cell(sc0, ours_v[0], s0) / "plan.npz"
@@ -254,18 +288,37 @@ def study_report(study, files: StudyFiles, partial: bool = False, claims: list[d
     # (a diverged cell has none)
     best = []
     for sc in [sc0] + [scene_label(parse_scene(x)) for x in study.scenes]:
-        ba = [files.cell(sc, v, s0) / f"{st}_before_after.png" for v in study.variants
-              for st in (study.stages or _stages(task))]
+        ba = [
+            files.cell(sc, v, s0) / f"{st}_before_after.png"
+            for v in study.variants
+            for st in (study.stages or _stages(task))
+        ]
         ba = [f for f in ba if f.exists()]
         if len(ba) > len(best[1] if best else []):
             best = [sc, ba]
     if best:
         sc_ba, ba = best
-        lines += ["", "Before/after renders (seed " + str(s0) + ", " + sc_ba + "): " + ", ".join(
-            f"[{f.parent.name.split(',seed=')[0].split(',', sc_ba.count(',') + 1)[-1]} {f.stem.split('_')[0]}]"
-            f"({f.relative_to(study_dir)})" for f in ba)]
-    return StudyReport(all_cells=df, summary=summary, metrics=metrics, claims=claims_tab, figures=figures,
-                       markdown="\n".join(lines) + "\n")
+        lines += [
+            "",
+            "Before/after renders (seed "
+            + str(s0)
+            + ", "
+            + sc_ba
+            + "): "
+            + ", ".join(
+                f"[{f.parent.name.split(',seed=')[0].split(',', sc_ba.count(',') + 1)[-1]} {f.stem.split('_')[0]}]"
+                f"({f.relative_to(study_dir)})"
+                for f in ba
+            ),
+        ]
+    return StudyReport(
+        all_cells=df,
+        summary=summary,
+        metrics=metrics,
+        claims=claims_tab,
+        figures=figures,
+        markdown="\n".join(lines) + "\n",
+    )
 
 
 def _claims_table(df: pd.DataFrame, claims, tol: SimilarTolerance, metrics) -> pd.DataFrame | None:
@@ -288,8 +341,10 @@ def _claims_table(df: pd.DataFrame, claims, tol: SimilarTolerance, metrics) -> p
         for v, g in sub.groupby("variant", sort=False):
             m = parse_variant(v)[0].split("=", 1)[1]
             if m in variant_of:
-                raise ValueError(f"claim {cl['text']!r}: variants {variant_of[m]!r} and {v!r} are both method {m!r}; "
-                                 "a claims file names one variant per method")
+                raise ValueError(
+                    f"claim {cl['text']!r}: variants {variant_of[m]!r} and {v!r} are both method {m!r}; "
+                    "a claims file names one variant per method"
+                )
             variant_of[m] = v
             gs = g[g.stage == stage]
             ok = gs[gs.status == "ok"]
@@ -297,9 +352,19 @@ def _claims_table(df: pd.DataFrame, claims, tol: SimilarTolerance, metrics) -> p
             if lower.get((stage, key)) is False:
                 vals = np.where(np.isposinf(vals), -np.inf, vals)  # undefined: the worst, for a higher-is-better metric
             values[m], n_failed[m] = vals, int(len(gs) - len(ok))
-        j = judge_seed_ordering(cl["relation"], values, tol, n_failed=n_failed, undefined=UNDEFINED.get(key, "undefined"))
-        claims_rows.append({"claim": cl["text"], "scene": sc, "metric": f"{stage}.{key}",
-                            "paper": cl["relation"], "ours": j.ours, "held": j.verdict})
+        j = judge_seed_ordering(
+            cl["relation"], values, tol, n_failed=n_failed, undefined=UNDEFINED.get(key, "undefined")
+        )
+        claims_rows.append(
+            {
+                "claim": cl["text"],
+                "scene": sc,
+                "metric": f"{stage}.{key}",
+                "paper": cl["relation"],
+                "ours": j.ours,
+                "held": j.verdict,
+            }
+        )
     return pd.DataFrame(claims_rows) if claims_rows else None
 
 
@@ -310,8 +375,9 @@ def _slip_lines(df: pd.DataFrame, variants: list[str], n_seeds: int, label: Call
         return []
     cells = {}
     for (sc, v), g in df.groupby(["scene", "variant"], sort=False):
-        per_seed = g.groupby("seed").agg(slipped=("slipped", "max"), force=("slip_force_N", "max"),
-                                         stall=("stall_fraction", "max"))
+        per_seed = g.groupby("seed").agg(
+            slipped=("slipped", "max"), force=("slip_force_N", "max"), stall=("stall_fraction", "max")
+        )
         n_slip = int((per_seed.slipped > 0).sum())
         txt = f"slipped {n_slip}/{len(per_seed)}"
         if n_slip:
@@ -331,14 +397,20 @@ def _slip_lines(df: pd.DataFrame, variants: list[str], n_seeds: int, label: Call
     n_div = int((df.status != "ok").sum()) if "status" in df else 0
     n_ref = int((df.unreachable > 0).sum()) if "unreachable" in df else 0
     n_miss = int((df.missed_grasp > 0).sum()) if "missed_grasp" in df else 0
-    total = (f"In all: {len(df)} stage-cells of {df.groupby(['scene', 'variant', 'seed']).ngroups} cells, "
-             f"{n_div} diverged, {n_slip} in which an object slipped out of a gripper"
-             + (f", {n_miss} in which a gripper missed its grasp (closed with nothing between its pads)"
-                if n_miss else "")
-             + (f", {n_ref} whose plan the arms could not reach (refused, the arms held their pose)." if n_ref
-                else "."))
-    return ["", "## Slips and stalls (cells of each method; largest stall time of an arm)", "",
-            tab.rename_axis("scene").to_markdown(), "", total]
+    total = (
+        f"In all: {len(df)} stage-cells of {df.groupby(['scene', 'variant', 'seed']).ngroups} cells, "
+        f"{n_div} diverged, {n_slip} in which an object slipped out of a gripper"
+        + (f", {n_miss} in which a gripper missed its grasp (closed with nothing between its pads)" if n_miss else "")
+        + (f", {n_ref} whose plan the arms could not reach (refused, the arms held their pose)." if n_ref else ".")
+    )
+    return [
+        "",
+        "## Slips and stalls (cells of each method; largest stall time of an arm)",
+        "",
+        tab.rename_axis("scene").to_markdown(),
+        "",
+        total,
+    ]
 
 
 def _initial_lines(df: pd.DataFrame, metrics, variants: list[str], label: Callable[[str], str]) -> list[str]:
@@ -353,12 +425,19 @@ def _initial_lines(df: pd.DataFrame, metrics, variants: list[str], label: Callab
         ok = df[(df.stage == stage) & (df.status == "ok")] if "status" in df else df.iloc[:0]
         if col not in ok or ok[col].isna().all():
             continue
-        tab = ok.groupby(["scene", "variant"], sort=False)[col].agg(
-            lambda v: f"{v.mean() * scale:.3g} ± {(v.std() if len(v) > 1 else 0.0) * scale:.2g} (n={len(v)})").unstack()
+        tab = (
+            ok.groupby(["scene", "variant"], sort=False)[col]
+            .agg(lambda v: f"{v.mean() * scale:.3g} ± {(v.std() if len(v) > 1 else 0.0) * scale:.2g} (n={len(v)})")
+            .unstack()
+        )
         tab = tab[[v for v in variants if v in tab.columns]]
         tab.columns = [label(v) for v in tab.columns]
-        lines += ["", f"## Before the plan: {title} [{unit}] of the test scenes (cells that finished)", "",
-                  tab.fillna("-").rename_axis("scene").to_markdown()]
+        lines += [
+            "",
+            f"## Before the plan: {title} [{unit}] of the test scenes (cells that finished)",
+            "",
+            tab.fillna("-").rename_axis("scene").to_markdown(),
+        ]
     return lines
 
 
@@ -378,8 +457,12 @@ def _teacher_lines(study, files: "StudyFiles", metrics) -> list[str]:
     """
     rows = []
     have = {(m[0], m[1]) for m in metrics}  # a force already among the headline metrics is listed once
-    extra = [(st, key, title, 1.0, unit, True) for key, title, unit in _DEMO_FORCES
-             for st in dict.fromkeys(m[0] for m in metrics) if (st, key) not in have]
+    extra = [
+        (st, key, title, 1.0, unit, True)
+        for key, title, unit in _DEMO_FORCES
+        for st in dict.fromkeys(m[0] for m in metrics)
+        if (st, key) not in have
+    ]
     for stage, key, title, scale, unit, _lower in list(metrics) + extra:
         vals = {"teacher": [], "replay": []}
         for s in study.seeds:
@@ -396,15 +479,21 @@ def _teacher_lines(study, files: "StudyFiles", metrics) -> list[str]:
         row = {"metric": f"{title} [{unit}]"}
         for which, col in (("teacher", "teacher's pass"), ("replay", "stiff replay (the demo)")):
             v = vals[which]
-            row[col] = f"{np.mean(v) * scale:.3g} ± {(np.std(v, ddof=1) if len(v) > 1 else 0.0) * scale:.2g}" if v else "-"
+            row[col] = (
+                f"{np.mean(v) * scale:.3g} ± {(np.std(v, ddof=1) if len(v) > 1 else 0.0) * scale:.2g}" if v else "-"
+            )
         v = vals["replay"]
         row["range (demo)"] = f"{min(v) * scale:.3g} – {max(v) * scale:.3g}"
         row["n demos"] = len(v)
         rows.append(row)
     if not rows:
         return []
-    return ["", "## The teachers' own demos (demo size, mean ± sd): the teacher's pass and its stiff replay", "",
-            pd.DataFrame(rows).to_markdown(index=False)]
+    return [
+        "",
+        "## The teachers' own demos (demo size, mean ± sd): the teacher's pass and its stiff replay",
+        "",
+        pd.DataFrame(rows).to_markdown(index=False),
+    ]
 
 
 def _pm(vals) -> str:
@@ -458,10 +547,15 @@ def _span_lines(study, files: "StudyFiles") -> list[str]:
                 if demo and "test_cloud_m" in a:
                     spread.append(_extent_m(a["test_cloud_m"]) / float(np.mean(demo)))
         if ratios:
-            rows.append({"scene": label, "rope length [m]": float(scene["length_m"]),
-                         "max gripper span / length (plan)": _pm(ratios),
-                         "test / demo cloud extent": _pm(spread) if spread else "-",
-                         "n seeds": len(ratios)})
+            rows.append(
+                {
+                    "scene": label,
+                    "rope length [m]": float(scene["length_m"]),
+                    "max gripper span / length (plan)": _pm(ratios),
+                    "test / demo cloud extent": _pm(spread) if spread else "-",
+                    "n seeds": len(ratios),
+                }
+            )
     demo_ratios = []
     for s in study.seeds:
         ddir = files.demos(s)
@@ -472,20 +566,27 @@ def _span_lines(study, files: "StudyFiles") -> list[str]:
                 demo_ratios.append(_max_span_m(a["pos_m"]) / float(L))
     if not rows:
         return []
-    out = ["", "## Diagnostic: commanded gripper span", "",
-           "Largest distance between the two grippers along the executed plan (the warped mean trajectory, "
-           "shared by the three methods) divided by the test rope's length, mean ± sd over seeds; and the "
-           "extent of the test scene's cloud along its principal axis over the mean extent of the demo clouds "
-           "(a rough measure of how much TPS-RPM stretches the demonstrated motion; the demo rope is 1.3 m)."]
+    out = [
+        "",
+        "## Diagnostic: commanded gripper span",
+        "",
+        "Largest distance between the two grippers along the executed plan (the warped mean trajectory, "
+        "shared by the three methods) divided by the test rope's length, mean ± sd over seeds; and the "
+        "extent of the test scene's cloud along its principal axis over the mean extent of the demo clouds "
+        "(a rough measure of how much TPS-RPM stretches the demonstrated motion; the demo rope is 1.3 m).",
+    ]
     if demo_ratios:
-        out += [f"The teachers' demos reach {np.mean(demo_ratios):.3g} ± {np.std(demo_ratios, ddof=1):.2g} "
-                f"(n = {len(demo_ratios)} demos)."]
+        out += [
+            f"The teachers' demos reach {np.mean(demo_ratios):.3g} ± {np.std(demo_ratios, ddof=1):.2g} "
+            f"(n = {len(demo_ratios)} demos)."
+        ]
     out += ["", pd.DataFrame(rows).to_markdown(index=False)]
     return out
 
 
-def _variant_label(v: str, short: bool = False, swept: tuple = (),
-                   method_params: Callable[[str], Mapping] | None = None) -> str:
+def _variant_label(
+    v: str, short: bool = False, swept: tuple = (), method_params: Callable[[str], Mapping] | None = None
+) -> str:
     """A table label for a study variant: ``"method=ours,sigma=0.1"`` -> ``"ours (learned gains + force) (sigma=0.1)"``.
 
     ``short`` drops the method's long name (``"ours (sigma=0.1)"``), for figure axes. ``swept``

@@ -61,10 +61,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["THRESHOLD_N", "PULL_STAGE", "data_gain", "GainStats", "pull_axes", "force_window",
-           "stage_time_base", "chain_stats", "chain_for_seed", "ChainResult", "chain_table",
-           "DTW_VARIANTS", "FIG5_SENTENCE", "warp_end_diagnostics", "plot_warped_ends", "gains_table",
-           "gains_table_lines"]
+__all__ = [
+    "THRESHOLD_N",
+    "PULL_STAGE",
+    "data_gain",
+    "GainStats",
+    "pull_axes",
+    "force_window",
+    "stage_time_base",
+    "chain_stats",
+    "chain_for_seed",
+    "ChainResult",
+    "chain_table",
+    "DTW_VARIANTS",
+    "FIG5_SENTENCE",
+    "warp_end_diagnostics",
+    "plot_warped_ends",
+    "gains_table",
+    "gains_table_lines",
+]
 
 #: Force threshold of the force-driven window (N): the mean outward force of the demos above it.
 THRESHOLD_N = 1.0
@@ -79,15 +94,16 @@ def _sign_text(khat, prior: bool = True) -> str:
     if (k > 0).all():
         return "> 0 on every seed and arm: the demos further out pull less; the data add stiffness"
     if (k < 0).all():
-        return ("< 0 on every seed and arm: further out, more force; the data lower the gain "
-                "(to 0 as in Fig. 5 where w K̂ outweighs the prior)")
+        return (
+            "< 0 on every seed and arm: further out, more force; the data lower the gain "
+            "(to 0 as in Fig. 5 where w K̂ outweighs the prior)"
+        )
     mixed = f"mixed ({int((k > 0).sum())} of {k.size} seed-arms > 0): the data neither add nor remove stiffness on the whole"
     return mixed + ("; the prior's share (1 - w) K0p remains" if prior else "")
 
 
 #: Paper 001, Fig. 5 caption.
-FIG5_SENTENCE = ("the lateral gains drop to zero during tightening, when the behavior is dominated by the "
-                 "pulling force")
+FIG5_SENTENCE = "the lateral gains drop to zero during tightening, when the behavior is dominated by the pulling force"
 
 
 # --------------------------------------------------------------------------------- the numbers
@@ -167,8 +183,10 @@ def data_gain(q, u, window, t=None, sigma_s: float | None = 1.0) -> GainStats:
     if W.shape != (q.shape[1],):
         raise ValueError(f"window must have shape ({q.shape[1]},) like the time axis of q, got {W.shape}")
     if not W.any():
-        raise ValueError("the window is empty: no step has the mean force above the threshold; lower threshold_N "
-                         "or check the pull stage label")
+        raise ValueError(
+            "the window is empty: no step has the mean force above the threshold; lower threshold_N "
+            "or check the pull stage label"
+        )
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(u))):
         raise ValueError("q or u contains NaN or infinite values")
     m = _moments(q, u)
@@ -178,8 +196,9 @@ def data_gain(q, u, window, t=None, sigma_s: float | None = 1.0) -> GainStats:
     se = np.nan
     if D >= 3:
         keep = ~np.eye(D, dtype=bool)
-        jk = np.array([(lambda r: -r[1] / r[0] if r[0] > 0 else np.nan)(_moments(q[k], u[k])[W].mean(axis=0))
-                       for k in keep])
+        jk = np.array(
+            [(lambda r: -r[1] / r[0] if r[0] > 0 else np.nan)(_moments(q[k], u[k])[W].mean(axis=0)) for k in keep]
+        )
         se = float(np.sqrt((D - 1) / D * np.sum((jk - jk.mean()) ** 2)))
     K_win = np.nan
     if t is not None and sigma_s is not None:
@@ -187,8 +206,15 @@ def data_gain(q, u, window, t=None, sigma_s: float | None = 1.0) -> GainStats:
 
         mw = windowed_covariance(np.asarray(t, float), m, sigma_s)[W].mean(axis=0)  # Sec. VI-C
         K_win = -mw[1] / mw[0] if mw[0] > 0 else np.nan
-    return GainStats(float(K_raw), float(K_win), float(np.sqrt(raw[0])), float(np.sqrt(raw[2])),
-                     float(u.mean(axis=0)[W].mean()), int(W.sum()), se)
+    return GainStats(
+        float(K_raw),
+        float(K_win),
+        float(np.sqrt(raw[0])),
+        float(np.sqrt(raw[2])),
+        float(u.mean(axis=0)[W].mean()),
+        int(W.sum()),
+        se,
+    )
 
 
 def pull_axes(u, stage, pull_stage: int) -> np.ndarray:
@@ -250,7 +276,7 @@ def force_window(u_axis_mean, stage, pull_stage: int, threshold_N: float = THRES
         return out
     above = idx[ua[idx] > threshold_N]
     if above.size:
-        out[above[0]:idx[-1] + 1] = True
+        out[above[0] : idx[-1] + 1] = True
         out &= st == pull_stage
     return out
 
@@ -293,8 +319,9 @@ def stage_time_base(channels: Sequence[Mapping[str, np.ndarray]], reference: int
         for s in labels:
             i = np.flatnonzero(st == s)
             if i.size == 0:
-                raise ValueError(f"a demo has no sample of stage {s} (the reference has {i.size}); the demos must "
-                                 "share their stages")
+                raise ValueError(
+                    f"a demo has no sample of stage {s} (the reference has {i.size}); the demos must share their stages"
+                )
             ph[i] = s + (np.arange(i.size) / max(i.size, 1))
         return ph
 
@@ -329,8 +356,19 @@ def _arm_stats(q, u, axes, stage, pull_stage, t, sigma_s, threshold_N, relative_
     return out
 
 
-def chain_stats(q, u, stage, t, pull_stage: int, *, axes=None, relative: bool = False, per_demo_axes=False,
-                sigma_s: float | None = 1.0, threshold_N: float = THRESHOLD_N) -> list[GainStats]:
+def chain_stats(
+    q,
+    u,
+    stage,
+    t,
+    pull_stage: int,
+    *,
+    axes=None,
+    relative: bool = False,
+    per_demo_axes=False,
+    sigma_s: float | None = 1.0,
+    threshold_N: float = THRESHOLD_N,
+) -> list[GainStats]:
     """GainStats per arm of demos on a common time base (one step of the chain).
 
     Parameters
@@ -409,9 +447,17 @@ def _downsample(cloud, voxel_m):
     return voxel_downsample(np.asarray(cloud, float), voxel_m)
 
 
-def chain_for_seed(demos: Sequence, test_cloud: np.ndarray, task: str, *, registration: dict | None = None,
-                   voxel_m: float | None = None, sigma_s: float = 1.0, threshold_N: float = THRESHOLD_N,
-                   dtw_variants: Mapping[str, tuple[tuple[str, ...], bool]] | None = None) -> ChainResult:
+def chain_for_seed(
+    demos: Sequence,
+    test_cloud: np.ndarray,
+    task: str,
+    *,
+    registration: dict | None = None,
+    voxel_m: float | None = None,
+    sigma_s: float = 1.0,
+    threshold_N: float = THRESHOLD_N,
+    dtw_variants: Mapping[str, tuple[tuple[str, ...], bool]] | None = None,
+) -> ChainResult:
     """K̂ at each step of the chain for one set of demos and one test cloud.
 
     The steps (keys of :attr:`ChainResult.steps`):
@@ -466,8 +512,10 @@ def chain_for_seed(demos: Sequence, test_cloud: np.ndarray, task: str, *, regist
     if D < 2:
         raise ValueError(f"need at least 2 demos, got {D}")
     tc = _downsample(test_cloud, voxel_m)
-    small = [{"t_s": d["t_s"], "pos_m": d["pos_m"], "force_N": d["force_N"],
-              "cloud_m": _downsample(d["cloud_m"], voxel_m)} for d in demos]
+    small = [
+        {"t_s": d["t_s"], "pos_m": d["pos_m"], "force_N": d["force_N"], "cloud_m": _downsample(d["cloud_m"], voxel_m)}
+        for d in demos
+    ]
     t0 = time.perf_counter()
     wa = warp_and_align(small, tc, registration=registration)  # the plan's input (registers every demo)
     t_reg = time.perf_counter() - t0
@@ -505,21 +553,44 @@ def chain_for_seed(demos: Sequence, test_cloud: np.ndarray, task: str, *, regist
     for i in wa.order:
         w = warped[int(i)]
         qf = w["q"].reshape(w["q"].shape[0], -1)
-        ordered.append({"t_s": w["t_s"], "q": qf, "u": w["u"].reshape(qf.shape), "qd": np.gradient(qf, w["t_s"], axis=0)})
+        ordered.append(
+            {"t_s": w["t_s"], "q": qf, "u": w["u"].reshape(qf.shape), "qd": np.gradient(qf, w["t_s"], axis=0)}
+        )
     for label, (feats, zn) in (DTW_VARIANTS if dtw_variants is None else dtw_variants).items():
         al = align_demos(ordered, reference=0, features=list(feats), channels=["q", "u"], znormalize=zn)
         vq, vu = al.channels["q"].reshape(D, T, n, 3), al.channels["u"].reshape(D, T, n, 3)
         if tuple(feats) == ("q", "u") and zn and not (np.allclose(vq, aq) and np.allclose(vu, au)):
-            raise RuntimeError("the re-alignment of the warped demos does not reproduce warp_and_align's; "
-                               "gain_chain.chain_for_seed is out of step with lfd.warped_demos")
+            raise RuntimeError(
+                "the re-alignment of the warped demos does not reproduce warp_and_align's; "
+                "gain_chain.chain_for_seed is out of step with lfd.warped_demos"
+            )
         steps[f"aligned[{label}]"] = chain_stats(vq, vu, st_a, al.t, ps, axes=axes, **kw)
-    info = {"costs": wa.costs.tolist(), "order": wa.order.tolist(), "reference": ref, "warp_and_align_s": t_reg,
-            "dtw_variants_s": time.perf_counter() - t1}
-    arrays = {"t": t, "stage": st, "own_q": own["q"], "own_u": own["u"], "warped_q": wb["q"], "warped_u": wb["u"],
-              "aligned_t": wa.t, "aligned_stage": st_a, "aligned_q": aq, "aligned_u": au,
-              "test_cloud": np.asarray(test_cloud, float), "demo_clouds": [np.asarray(d["cloud_m"], float) for d in demos],
-              "warped_clouds": wclouds, "demo_pos": [r["q"] for r in raw], "warped_pos": [w["q"] for w in warped],
-              "axes": axes, "warps": [w.forward for w in wa.warps]}
+    info = {
+        "costs": wa.costs.tolist(),
+        "order": wa.order.tolist(),
+        "reference": ref,
+        "warp_and_align_s": t_reg,
+        "dtw_variants_s": time.perf_counter() - t1,
+    }
+    arrays = {
+        "t": t,
+        "stage": st,
+        "own_q": own["q"],
+        "own_u": own["u"],
+        "warped_q": wb["q"],
+        "warped_u": wb["u"],
+        "aligned_t": wa.t,
+        "aligned_stage": st_a,
+        "aligned_q": aq,
+        "aligned_u": au,
+        "test_cloud": np.asarray(test_cloud, float),
+        "demo_clouds": [np.asarray(d["cloud_m"], float) for d in demos],
+        "warped_clouds": wclouds,
+        "demo_pos": [r["q"] for r in raw],
+        "warped_pos": [w["q"] for w in warped],
+        "axes": axes,
+        "warps": [w.forward for w in wa.warps],
+    }
     return ChainResult(steps=steps, axes=axes, info=info, arrays=arrays)
 
 
@@ -527,14 +598,15 @@ def _cell(stats: list[GainStats], windowed: bool = False) -> str:
     if windowed:
         K = " / ".join(f"{s.K_win_N_m:+.0f}" for s in stats)
     else:
-        K = " / ".join(f"{s.K_raw_N_m:+.0f}" + (f" ± {s.K_raw_se_N_m:.0f}" if np.isfinite(s.K_raw_se_N_m) else "")
-                       for s in stats)
-    return (f"{K}; {1000 * np.mean([s.pos_sd_m for s in stats]):.0f} mm; "
-            f"{np.mean([s.force_sd_N for s in stats]):.1f} N")
+        K = " / ".join(
+            f"{s.K_raw_N_m:+.0f}" + (f" ± {s.K_raw_se_N_m:.0f}" if np.isfinite(s.K_raw_se_N_m) else "") for s in stats
+        )
+    return f"{K}; {1000 * np.mean([s.pos_sd_m for s in stats]):.0f} mm; {np.mean([s.force_sd_N for s in stats]):.1f} N"
 
 
-def chain_table(results: Mapping[int, ChainResult], steps: Sequence[str] = ("own", "warped", "aligned"),
-                windowed: bool = False) -> str:
+def chain_table(
+    results: Mapping[int, ChainResult], steps: Sequence[str] = ("own", "warped", "aligned"), windowed: bool = False
+) -> str:
     """Markdown table: per seed, ``K̂ arm 0 / arm 1 (N/m) ± se; pos sd (mm); force sd (N)`` per step.
 
     The spreads are the means over the arms.
@@ -547,13 +619,21 @@ def chain_table(results: Mapping[int, ChainResult], steps: Sequence[str] = ("own
     windowed : bool
         Show K̂ of the windowed covariances instead of the raw ones.
     """
-    names = {"own": "demos in their own scenes", "own rel": "own scenes, from the grasp", "warped": "warped, no DTW",
-             "warped rel": "warped, from the grasp", "aligned": "warped + DTW (plan's input)"}
+    names = {
+        "own": "demos in their own scenes",
+        "own rel": "own scenes, from the grasp",
+        "warped": "warped, no DTW",
+        "warped rel": "warped, from the grasp",
+        "aligned": "warped + DTW (plan's input)",
+    }
     head = ["seed"] + [names.get(s, s.replace("aligned[", "DTW on ").rstrip("]")) for s in steps]
     rows = ["| " + " | ".join(head) + " |", "| " + " | ".join("---" for _ in head) + " |"]
     for seed, r in results.items():
-        rows.append("| " + " | ".join([str(seed)] + [_cell(r.steps[s], windowed) if s in r.steps else "-"
-                                                      for s in steps]) + " |")
+        rows.append(
+            "| "
+            + " | ".join([str(seed)] + [_cell(r.steps[s], windowed) if s in r.steps else "-" for s in steps])
+            + " |"
+        )
     return "\n".join(rows)
 
 
@@ -578,8 +658,9 @@ def _window_means(q, u, axes, stage, pull_stage, threshold_N, relative=False, pe
     return Q, U
 
 
-def warp_end_diagnostics(result: ChainResult, task: str, test_ends=None, beyond_m: float = 0.25,
-                         threshold_N: float = THRESHOLD_N) -> list[dict]:
+def warp_end_diagnostics(
+    result: ChainResult, task: str, test_ends=None, beyond_m: float = 0.25, threshold_N: float = THRESHOLD_N
+) -> list[dict]:
     """What each demo's warp does at the object's ends and beyond them.
 
     Per demo ``d`` and arm ``a`` (rows in input order), with ``e`` the demo's grasp point (its
@@ -637,17 +718,25 @@ def warp_end_diagnostics(result: ChainResult, task: str, test_ends=None, beyond_
             err = np.nan
             if test_ends is not None:
                 err = 1000 * float(np.linalg.norm((f(e[a][None])[0] - np.asarray(test_ends, float)[a])[:2]))
-            rows.append({"demo": d, "arm": a, "end_error_mm": err, "stretch_end": float(n0 @ Je @ nd[a]),
-                         "stretch_beyond": float(n0 @ Jp @ nd[a]),
-                         "radial_beyond_mm": 1000 * float(np.linalg.norm(kern(p) - kern(e[a]))),
-                         "pull_own_mm": 1000 * float(Q_rel[d, a]), "pos_own_mm": 1000 * float(Q_abs[d, a]),
-                         "pos_warped_mm": 1000 * float(Q_w[d, a]), "u_own_N": float(U_own[d, a]),
-                         "end_distance_m": float(np.linalg.norm(e[0] - e[-1]))})
+            rows.append(
+                {
+                    "demo": d,
+                    "arm": a,
+                    "end_error_mm": err,
+                    "stretch_end": float(n0 @ Je @ nd[a]),
+                    "stretch_beyond": float(n0 @ Jp @ nd[a]),
+                    "radial_beyond_mm": 1000 * float(np.linalg.norm(kern(p) - kern(e[a]))),
+                    "pull_own_mm": 1000 * float(Q_rel[d, a]),
+                    "pos_own_mm": 1000 * float(Q_abs[d, a]),
+                    "pos_warped_mm": 1000 * float(Q_w[d, a]),
+                    "u_own_N": float(U_own[d, a]),
+                    "end_distance_m": float(np.linalg.norm(e[0] - e[-1])),
+                }
+            )
     return rows
 
 
-def plot_warped_ends(result: ChainResult, task: str, title: str = "", test_ends=None,
-                     threshold_N: float = THRESHOLD_N):
+def plot_warped_ends(result: ChainResult, task: str, title: str = "", test_ends=None, threshold_N: float = THRESHOLD_N):
     """Figure: the warped paths and ends over the test cloud, and position vs force per demo.
 
     Left: top-down view of the test cloud, every demo's warped end-effector paths (one colour per
@@ -679,15 +768,23 @@ def plot_warped_ends(result: ChainResult, task: str, title: str = "", test_ends=
     Qw_all = A["warped_q"]
     own = A["own_q"]
     for d in range(own.shape[0]):  # the demos' own grasp points, each in its own scene (world frame)
-        ax0.plot(own[d, i0, :, 0], own[d, i0, :, 1], "^", color=colors[d % len(colors)], ms=5, mfc="none",
-                 label="own scenes' grasp points" if d == 0 else None)
+        ax0.plot(
+            own[d, i0, :, 0],
+            own[d, i0, :, 1],
+            "^",
+            color=colors[d % len(colors)],
+            ms=5,
+            mfc="none",
+            label="own scenes' grasp points" if d == 0 else None,
+        )
     for d, wp in enumerate(A["warped_pos"]):
         col = colors[d % len(colors)]
         for a in range(n_arms):
             ax0.plot(wp[:, a, 0], wp[:, a, 1], color=col, lw=0.9, label=f"demo {d} (warped)" if a == 0 else None)
             ax0.plot(*Qw_all[d, i0, a, :2], "o", color=col, ms=5, mfc="none")
-            W = force_window((np.einsum("dtc,c->dt", A["warped_u"][:, :, a], result.axes[a])).mean(0), st, ps,
-                             threshold_N)
+            W = force_window(
+                (np.einsum("dtc,c->dt", A["warped_u"][:, :, a], result.axes[a])).mean(0), st, ps, threshold_N
+            )
             ax0.plot(*Qw_all[d, W, a, :2].mean(0), "s", color=col, ms=5)
     if test_ends is not None:
         te = np.asarray(test_ends, float)
@@ -695,13 +792,13 @@ def plot_warped_ends(result: ChainResult, task: str, title: str = "", test_ends=
     ax0.set_aspect("equal", adjustable="datalim")
     ax0.set_xlabel("x (m)")
     ax0.set_ylabel("y (m)")
-    ax0.set_title("warped paths (o: warped grasp, ■: mean in the force window; △: grasp in its own scene)",
-                  fontsize=9)
+    ax0.set_title("warped paths (o: warped grasp, ■: mean in the force window; △: grasp in its own scene)", fontsize=9)
     ax0.legend(fontsize=7, loc="lower center", ncol=3)
-    steps = [("own", "own scene (world frame)", A["own_q"], A["own_u"], st, pull_axes(A["own_u"], st, ps)),
-             ("warped", "warped, no DTW", A["warped_q"], A["warped_u"], st, result.axes),
-             ("aligned", "warped + DTW (plan's input)", A["aligned_q"], A["aligned_u"], A["aligned_stage"],
-              result.axes)]
+    steps = [
+        ("own", "own scene (world frame)", A["own_q"], A["own_u"], st, pull_axes(A["own_u"], st, ps)),
+        ("warped", "warped, no DTW", A["warped_q"], A["warped_u"], st, result.axes),
+        ("aligned", "warped + DTW (plan's input)", A["aligned_q"], A["aligned_u"], A["aligned_stage"], result.axes),
+    ]
     marks = {"own": "^", "warped": "o", "aligned": "s"}
     for a in range(n_arms):
         ax = fig.add_subplot(gs[1 + a])
@@ -804,36 +901,45 @@ def gains_table(study, files, stage: str | None = None) -> str | None:
                     frac.append(k / K0p if K0p > 0 else np.nan)
                     khat.append(g.K_win_N_m)
                     # Kp = w K̂ + (1 - w) K0p where no gain is clipped: the data's weight w back
-                    wts.append((K0p - k) / (K0p - g.K_win_N_m) if name != "gmr" and k > 0 and K0p != g.K_win_N_m
-                               else np.nan)  # GMR has no prior: its gain is the spread's, not w K̂ + (1 - w) K0p
+                    wts.append(
+                        (K0p - k) / (K0p - g.K_win_N_m) if name != "gmr" and k > 0 and K0p != g.K_win_N_m else np.nan
+                    )  # GMR has no prior: its gain is the spread's, not w K̂ + (1 - w) K0p
                 n += 1
             if not kp:
                 continue
             kh = float(np.mean(khat))
-            rows.append({"scene": label, "method": v, "n seeds": n,
-                         "pull-axis Kp [N/m]": f"{np.mean(kp):.0f} ({min(kp):.0f}–{max(kp):.0f})",
-                         "Kp / K0p": f"{np.nanmean(frac):.2f}",
-                         "data weight w": f"{np.nanmean(wts):.2f}" if np.isfinite(wts).any() else "-",
-                         "data gain K̂ [N/m]": f"{kh:+.0f} ({min(khat):+.0f} to {max(khat):+.0f})",
-                         "sign of K̂": _sign_text(khat, prior=name != "gmr")})
+            rows.append(
+                {
+                    "scene": label,
+                    "method": v,
+                    "n seeds": n,
+                    "pull-axis Kp [N/m]": f"{np.mean(kp):.0f} ({min(kp):.0f}–{max(kp):.0f})",
+                    "Kp / K0p": f"{np.nanmean(frac):.2f}",
+                    "data weight w": f"{np.nanmean(wts):.2f}" if np.isfinite(wts).any() else "-",
+                    "data gain K̂ [N/m]": f"{kh:+.0f} ({min(khat):+.0f} to {max(khat):+.0f})",
+                    "sign of K̂": _sign_text(khat, prior=name != "gmr"),
+                }
+            )
     if not rows:
         return None
     import pandas as pd
 
     tab = pd.DataFrame(rows)
-    return "\n".join([
-        "## Learned gains in the force-driven window",
-        "",
-        f"Paper 001, Fig. 5: \"{FIG5_SENTENCE}\". The window: from the first step of the pull stage at "
-        f"which the demos' mean outward force exceeds {THRESHOLD_N:g} N to the end of that stage; the pull "
-        "axis: the horizontal direction of each arm's mean force. Kp: the learned gain along that axis "
-        "(mean over the window, seeds and arms; range over seeds and arms in brackets), a fraction of the "
-        "prior K0p; K̂ = -Σ̂uq/Σ̂qq of the warped, aligned demos (windowed covariances, Sec. VI-C). The raw "
-        "gain is w K̂ + (1 - w) K0p with the data weight w = D Σ̂qq / (D Σ̂qq + Ψqq) (the column gives "
-        "(K0p - Kp) / (K0p - K̂)); it drops to zero only where K̂ < 0 outweighs the prior.",
-        "",
-        tab.to_markdown(index=False),
-    ])
+    return "\n".join(
+        [
+            "## Learned gains in the force-driven window",
+            "",
+            f'Paper 001, Fig. 5: "{FIG5_SENTENCE}". The window: from the first step of the pull stage at '
+            f"which the demos' mean outward force exceeds {THRESHOLD_N:g} N to the end of that stage; the pull "
+            "axis: the horizontal direction of each arm's mean force. Kp: the learned gain along that axis "
+            "(mean over the window, seeds and arms; range over seeds and arms in brackets), a fraction of the "
+            "prior K0p; K̂ = -Σ̂uq/Σ̂qq of the warped, aligned demos (windowed covariances, Sec. VI-C). The raw "
+            "gain is w K̂ + (1 - w) K0p with the data weight w = D Σ̂qq / (D Σ̂qq + Ψqq) (the column gives "
+            "(K0p - Kp) / (K0p - K̂)); it drops to zero only where K̂ < 0 outweighs the prior.",
+            "",
+            tab.to_markdown(index=False),
+        ]
+    )
 
 
 def gains_table_lines(study, files) -> list[str]:

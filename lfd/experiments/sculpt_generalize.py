@@ -144,10 +144,16 @@ def lodo_select(method: str, params: dict, grid: dict[str, list], channels: dict
     keys = sorted(grid)
     est = make_policy(method, params)
     search = GridSearchCV(
-        est, {k: list(grid[k]) for k in keys}, scoring=make_scorer(_neg_mse, greater_is_better=False),
-        cv=LeaveOneGroupOut(), refit=False, error_score=-np.inf,
+        est,
+        {k: list(grid[k]) for k in keys},
+        scoring=make_scorer(_neg_mse, greater_is_better=False),
+        cv=LeaveOneGroupOut(),
+        refit=False,
+        error_score=-np.inf,
     )
-    log.info("LODO CV %s %s: %d candidates x %d demos", method, direction, int(np.prod([len(grid[k]) for k in keys])), K)
+    log.info(
+        "LODO CV %s %s: %d candidates x %d demos", method, direction, int(np.prod([len(grid[k]) for k in keys])), K
+    )
     with sklearn.config_context(enable_metadata_routing=True):
         if fit_kwargs(est, groups):
             est.set_fit_request(groups=True)
@@ -158,7 +164,9 @@ def lodo_select(method: str, params: dict, grid: dict[str, list], channels: dict
                 raise
             raise FloatingPointError(f"every CV candidate of {method} failed for the {direction} direction") from exc
     res = search.cv_results_
-    table = pd.DataFrame([{**cand, "cv_mse_N2": -float(score)} for cand, score in zip(res["params"], res["mean_test_score"])])
+    table = pd.DataFrame(
+        [{**cand, "cv_mse_N2": -float(score)} for cand, score in zip(res["params"], res["mean_test_score"])]
+    )
     best_row = table.iloc[int(np.argmin(table["cv_mse_N2"].to_numpy()))]
     if not np.isfinite(best_row["cv_mse_N2"]):
         raise FloatingPointError(f"every CV candidate of {method} failed for the {direction} direction")
@@ -243,8 +251,15 @@ def execute_plan(world, policy: FittedPolicy, plan: Plan, label: str = "executio
     x_hat = np.column_stack([np.interp(plan.t, traj.t, traj.x[:, i]) for i in range(2)])
     err = plan.x - x_hat
     dev_n, dev_p = plan_deviation(plan.x, x_hat)
-    return Execution(plan=plan, f_pred=f, x_hat=x_hat, E_n=float(np.sum(err[:, 0] ** 2)), E_p=float(np.sum(err[:, 1] ** 2)),
-                     dev_n=dev_n, dev_p=dev_p)
+    return Execution(
+        plan=plan,
+        f_pred=f,
+        x_hat=x_hat,
+        E_n=float(np.sum(err[:, 0] ** 2)),
+        E_p=float(np.sum(err[:, 1] ** 2)),
+        dev_n=dev_n,
+        dev_p=dev_p,
+    )
 
 
 def train_mse(policy: FittedPolicy, channels: dict[str, np.ndarray]) -> pd.DataFrame:
@@ -289,5 +304,7 @@ def gwdl_range(policy: FittedPolicy, plan: Plan) -> dict[str, float]:
         "beyond_n": float(np.mean(s_n[:, 0] > np.max(sav_n))),
         "beyond_p": float(np.mean(s_p[:, 0] > np.max(est_p.s_av_[:, 0]))),
         "gap_n_mm": 1e3 * float(np.max(np.abs(s_n[:, 0] - sav_n[idx]))),
-        "dw1_over_w_xn": float(np.ravel(est_n.dw_[0])[0] / np.ravel(est_n.w_)[0]) if np.ravel(est_n.w_)[0] != 0 else np.nan,
+        "dw1_over_w_xn": float(np.ravel(est_n.dw_[0])[0] / np.ravel(est_n.w_)[0])
+        if np.ravel(est_n.w_)[0] != 0
+        else np.nan,
     }

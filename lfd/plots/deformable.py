@@ -10,7 +10,15 @@ import numpy as np  # noqa: E402
 
 from .sculpt import save_figure  # noqa: E402,F401  (atomic save, shared)
 
-__all__ = ["plot_gains", "plot_warped", "plot_metric_sweep", "plot_variant_sweep", "plot_before_after", "placeholder", "save_figure"]
+__all__ = [
+    "plot_gains",
+    "plot_warped",
+    "plot_metric_sweep",
+    "plot_variant_sweep",
+    "plot_before_after",
+    "placeholder",
+    "save_figure",
+]
 
 AXES = "xyz"
 
@@ -36,8 +44,13 @@ def plot_gains(arrays: dict, stage: str, title: str = ""):
             ax.axvline(t[e], color="k", ls="--", lw=0.8)
         for s in np.unique(st):
             idx = np.flatnonzero(st == s)
-            ax.text(t[idx].mean(), ax.get_ylim()[1] * 0.92 if ax.get_ylim()[1] > 0 else 1, f"stage {s}",
-                    ha="center", fontsize=8)
+            ax.text(
+                t[idx].mean(),
+                ax.get_ylim()[1] * 0.92 if ax.get_ylim()[1] > 0 else 1,
+                f"stage {s}",
+                ha="center",
+                fontsize=8,
+            )
         ax.set_ylabel(f"arm {a}: Kp (N/m)")
         ax.legend(fontsize=8, loc="upper right")
     axes[-1, 0].set_xlabel("t (s)")
@@ -73,8 +86,14 @@ def plot_warped(arrays: dict, title: str = ""):
     for d in range(q.shape[0]):
         col = colors[int(order[d]) % len(colors)]
         for arm in range(n_arms):
-            a1.plot(q[d, :, 3 * arm], q[d, :, 3 * arm + 1], color=col, lw=1, ls="-" if arm == 0 else "--",
-                    label=f"demo {int(order[d])} warped" if arm == 0 else None)
+            a1.plot(
+                q[d, :, 3 * arm],
+                q[d, :, 3 * arm + 1],
+                color=col,
+                lw=1,
+                ls="-" if arm == 0 else "--",
+                label=f"demo {int(order[d])} warped" if arm == 0 else None,
+            )
     for ax, ttl in ((a0, "demonstrations (their own scenes)"), (a1, "warped into the test scene")):
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_xlabel("x (m)")
@@ -86,8 +105,7 @@ def plot_warped(arrays: dict, title: str = ""):
     return fig
 
 
-def plot_metric_sweep(summary, column: str, title: str = "", scale: float = 1.0, unit: str = "",
-                      variant_order=None):
+def plot_metric_sweep(summary, column: str, title: str = "", scale: float = 1.0, unit: str = "", variant_order=None):
     """Metric (mean ± sd over seeds) against the scene, one line per method variant.
 
     A point averaged over fewer seeds than the study ran (the others diverged) is labelled
@@ -111,8 +129,14 @@ def plot_metric_sweep(summary, column: str, title: str = "", scale: float = 1.0,
         if n_ok_col in sub and n_col in sub:  # how many seeds a partial point averages ("3/5")
             for x, y, k, n in zip(xs, m, sub[n_ok_col].to_numpy(float), sub[n_col].to_numpy(float)):
                 if np.isfinite(y) and k < n:
-                    ax.annotate(f"{int(k)}/{int(n)}", (x, y), xytext=(5, 4), textcoords="offset points",
-                                fontsize=7, color=line[0].get_color())
+                    ax.annotate(
+                        f"{int(k)}/{int(n)}",
+                        (x, y),
+                        xytext=(5, 4),
+                        textcoords="offset points",
+                        fontsize=7,
+                        color=line[0].get_color(),
+                    )
     ax.set_xlabel(scenes[0].split("=")[0] if scenes and "=" in scenes[0] else "scene")
     ax.set_ylabel(f"{column} ({unit})")
     ax.set_title(title)
@@ -135,8 +159,15 @@ def plot_variant_sweep(summary, column: str, labels: dict, title: str = "", scal
         if np.isfinite(m):
             ax.errorbar([i], [m], yerr=[0.0 if not np.isfinite(sd) else sd], marker="o", capsize=4, color="C0")
         else:
-            ax.annotate("failed", (i, 0), xycoords=("data", "axes fraction"), xytext=(0, 4),
-                        textcoords="offset points", ha="center", color="C3")
+            ax.annotate(
+                "failed",
+                (i, 0),
+                xycoords=("data", "axes fraction"),
+                xytext=(0, 4),
+                textcoords="offset points",
+                ha="center",
+                color="C3",
+            )
     ax.set_xticks(range(len(labels)), list(labels.values()), rotation=20, ha="right", fontsize=8)
     ax.set_xlim(-0.5, len(labels) - 0.5)
     ax.set_ylabel(f"{column} ({unit})")

@@ -86,14 +86,19 @@ def plot_gains(
     if stage_bounds is not None:
         spans = _spans(stage_bounds, float(t[0]), float(t[-1]))
         if stage_names is not None and len(stage_names) != len(spans):
-            raise ValueError(
-                f"stage_names has {len(stage_names)} names for {len(spans)} stages"
-            )
+            raise ValueError(f"stage_names has {len(stage_names)} names for {len(spans)} stages")
         for i, (s, e) in enumerate(spans):
             ax.axvspan(s, e, color="0.85" if i % 2 == 0 else "0.93", zorder=0, lw=0)
             if stage_names is not None:
-                ax.text(0.5 * (s + e), 1.0, stage_names[i], transform=ax.get_xaxis_transform(),
-                        ha="center", va="bottom", fontsize=8)
+                ax.text(
+                    0.5 * (s + e),
+                    1.0,
+                    stage_names[i],
+                    transform=ax.get_xaxis_transform(),
+                    ha="center",
+                    va="bottom",
+                    fontsize=8,
+                )
     for k in range(plan.n_dims):
         name = labels[k] if k < len(labels) else f"dof {k}"
         ax.plot(t, K[:, k, k], label=name, lw=1.5)

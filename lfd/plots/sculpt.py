@@ -12,7 +12,17 @@ import numpy as np  # noqa: E402
 
 from ..data import atomic_path  # noqa: E402
 
-__all__ = ["plot_demos", "plot_aligned", "plot_force_estimation", "plot_generalization", "plot_sweep_heatmaps", "plot_media_errors", "variant_style", "VARIANT_STYLES", "save_figure"]
+__all__ = [
+    "plot_demos",
+    "plot_aligned",
+    "plot_force_estimation",
+    "plot_generalization",
+    "plot_sweep_heatmaps",
+    "plot_media_errors",
+    "variant_style",
+    "VARIANT_STYLES",
+    "save_figure",
+]
 
 
 def save_figure(fig, path: str | Path, dpi: int = 120) -> Path:
@@ -132,7 +142,9 @@ def plot_generalization(plan, executions: dict, demo_forces=None, demo_t=None, t
     if demo_forces is not None:
         for k in range(demo_forces.shape[0]):
             for j in range(2):
-                axes[0, j].plot(demo_t, demo_forces[k, :, j], "b--", lw=0.6, alpha=0.6, label="demonstrated" if k == 0 else None)
+                axes[0, j].plot(
+                    demo_t, demo_forces[k, :, j], "b--", lw=0.6, alpha=0.6, label="demonstrated" if k == 0 else None
+                )
     for label, ex in executions.items():
         st = variant_style(label)
         for j in range(2):
@@ -166,7 +178,9 @@ def plot_sweep_heatmaps(df, value: str = "E_n_mean", title: str = ""):
     vmin, vmax = float(vals.min()), float(vals.max())
     for ax, v in zip(axes.flat, variants):
         s = df[df.variant == v].pivot(index="scale_p", columns="scale_n", values=value)
-        im = ax.imshow(np.log10(s.to_numpy().clip(1e-12)), origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis")
+        im = ax.imshow(
+            np.log10(s.to_numpy().clip(1e-12)), origin="lower", aspect="auto", vmin=vmin, vmax=vmax, cmap="viridis"
+        )
         ax.set_xticks(range(len(s.columns)), [f"{c:g}" for c in s.columns], fontsize=7)
         ax.set_yticks(range(len(s.index)), [f"{c:g}" for c in s.index], fontsize=7)
         ax.set_xlabel("scale_n")
@@ -211,8 +225,16 @@ def plot_media_errors(summary, tables: dict, media: list, title: str = ""):
                     if not np.isfinite(mean):
                         ax.annotate("×", (x, 0.02), xycoords=("data", "axes fraction"), ha="center", color=st["color"])
                         continue
-                    ax.bar(x, mean, width, color=st["color"], edgecolor="k", lw=0.4,
-                           hatch="//" if r.n_ok < r.n_seeds else None, label=lab if mi == 0 else None)
+                    ax.bar(
+                        x,
+                        mean,
+                        width,
+                        color=st["color"],
+                        edgecolor="k",
+                        lw=0.4,
+                        hatch="//" if r.n_ok < r.n_seeds else None,
+                        label=lab if mi == 0 else None,
+                    )
                     ax.errorbar(x, mean, yerr=[[min(sd, 0.9 * mean)], [sd]], color="k", lw=0.6, capsize=1.5)
             ax.set_yscale("log")
             ax.set_xticks(range(len(media)), media)

@@ -21,7 +21,13 @@ def validate_fit_data(estimator, X, y, *, reset: bool = True):
     e.g. a later :meth:`partial_fit`). Raises ``ValueError`` naming the argument.
     """
     return validate_data(
-        estimator, X, y, reset=reset, dtype=np.float64, multi_output=True, y_numeric=True,
+        estimator,
+        X,
+        y,
+        reset=reset,
+        dtype=np.float64,
+        multi_output=True,
+        y_numeric=True,
         ensure_all_finite=True,
     )
 

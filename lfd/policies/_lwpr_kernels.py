@@ -28,16 +28,27 @@ from numba import njit
 # --- field indices ------------------------------------------------------------
 _D, _M, _ALPHA, _B, _HM, _U, _P, _SXY, _SSX = range(9)
 N_MATS = 9
-(_C, _MEANX, _VARX, _BETA, _SSS2, _SSY, _H, _R, _SUMW, _SUMECV2, _NDATA, _LAM,
- _S) = range(13)
+(_C, _MEANX, _VARX, _BETA, _SSS2, _SSY, _H, _R, _SUMW, _SUMECV2, _NDATA, _LAM, _S) = range(13)
 N_VECS = 13
 _BETA0, _SUME2, _SSP, _W, _TRUST, _NREG = range(6)
 N_SCAL = 6
 
 # --- parameter vector layout ---------------------------------------------------
-(P_DIAG, P_META, P_META_RATE, P_PENALTY, P_WGEN, P_WPRUNE, P_INIT_LAMBDA,
- P_TAU_LAMBDA, P_FINAL_LAMBDA, P_INIT_S2, P_ADD_THRESHOLD, P_KERNEL,
- P_UPDATE_D) = range(13)
+(
+    P_DIAG,
+    P_META,
+    P_META_RATE,
+    P_PENALTY,
+    P_WGEN,
+    P_WPRUNE,
+    P_INIT_LAMBDA,
+    P_TAU_LAMBDA,
+    P_FINAL_LAMBDA,
+    P_INIT_S2,
+    P_ADD_THRESHOLD,
+    P_KERNEL,
+    P_UPDATE_D,
+) = range(13)
 N_PARAMS = 13
 
 GAUSSIAN, BISQUARE = 0, 1
@@ -276,8 +287,9 @@ def _update_regression(mats, vecs, scal, k, x, y, w, xres, yres, e_cv, ytarget, 
 
 
 @njit(cache=True, error_model="numpy")
-def _update_distance_metric(mats, vecs, scal, k, w, dwdq, ddwdqdq, e_cv, e, x, params,
-                            dx, dwdM, dJdM, ddwdMdM, ddJ2dMdM, ps, pse, ok):
+def _update_distance_metric(
+    mats, vecs, scal, k, w, dwdq, ddwdqdq, e_cv, e, x, params, dx, dwdM, dJdM, ddwdMdM, ddJ2dMdM, ps, pse, ok
+):
     """Leave-one-out gradient step on M (``lwpr_aux_update_distance_metric``).
 
     Cost: weighted leave-one-out error plus ``(penalty/N) sum D^2``. With
@@ -445,8 +457,11 @@ def _check_add_projection(mats, vecs, scal, k, n_in, params):
     mse_r = vecs[k, _SUMECV2, n_reg - 1] / vecs[k, _SUMW, n_reg - 1] + 1e-10
     mse_r1 = vecs[k, _SUMECV2, n_reg - 2] / vecs[k, _SUMW, n_reg - 2] + 1e-10
     nd = vecs[k, _NDATA, n_reg - 1]
-    if (mse_r < params[P_ADD_THRESHOLD] * mse_r1 and nd > 0.99 * vecs[k, _NDATA, 0]
-            and nd * (1.0 - vecs[k, _LAM, n_reg - 1]) > 0.5):
+    if (
+        mse_r < params[P_ADD_THRESHOLD] * mse_r1
+        and nd > 0.99 * vecs[k, _NDATA, 0]
+        and nd * (1.0 - vecs[k, _LAM, n_reg - 1]) > 0.5
+    ):
         j = n_reg
         vecs[k, _SSS2, j] = params[P_INIT_S2]
         mats[k, _U, j, j] = 1.0
@@ -458,8 +473,7 @@ def _check_add_projection(mats, vecs, scal, k, n_in, params):
 
 
 @njit(cache=True, error_model="numpy")
-def train(mats, vecs, scal, n_rf, X, Y, start, params, init_D, init_M, init_alpha,
-          yp_out, wmax_out, n_pruned):
+def train(mats, vecs, scal, n_rf, X, Y, start, params, init_D, init_M, init_alpha, yp_out, wmax_out, n_pruned):
     """Apply ``lwpr_update`` to rows ``start..`` of (X, Y) in order.
 
     Parameters are the RF storage (modified in place), ``n_rf`` (1-element
@@ -518,14 +532,34 @@ def train(mats, vecs, scal, n_rf, X, Y, start, params, init_D, init_M, init_alph
             if w > W_UPDATE:
                 scal[k, _W] = w
                 ymz = _update_means(mats, vecs, scal, k, x, y, w, xmz)
-                yp_k, e_cv_r, e = _update_regression(mats, vecs, scal, k, xmz, ymz, w, xres,
-                                                     yres, e_cv, ytarget, s_tmp, xu)
+                yp_k, e_cv_r, e = _update_regression(
+                    mats, vecs, scal, k, xmz, ymz, w, xres, yres, e_cv, ytarget, s_tmp, xu
+                )
                 if scal[k, _TRUST] != 0.0:
                     yp += w * yp_k
                     sum_w += w
                 if update_D:
-                    _update_distance_metric(mats, vecs, scal, k, w, dwdq, ddwdqdq, e_cv_r, e, x,
-                                            params, dx, dwdM, dJdM, ddwdMdM, ddJ2dMdM, ps, pse, ok)
+                    _update_distance_metric(
+                        mats,
+                        vecs,
+                        scal,
+                        k,
+                        w,
+                        dwdq,
+                        ddwdqdq,
+                        e_cv_r,
+                        e,
+                        x,
+                        params,
+                        dx,
+                        dwdM,
+                        dJdM,
+                        ddwdMdM,
+                        ddJ2dMdM,
+                        ps,
+                        pse,
+                        ok,
+                    )
                 _check_add_projection(mats, vecs, scal, k, n_in, params)
                 # forgetting
                 for j in range(int(scal[k, _NREG])):
@@ -539,8 +573,7 @@ def train(mats, vecs, scal, n_rf, X, Y, start, params, init_D, init_M, init_alph
         if w_max <= params[P_WGEN]:
             k = n_rf[0]
             use_tmpl = w_max > 0.1 * params[P_WGEN] and scal[ind_max, _TRUST] != 0.0
-            _init_rf(mats, vecs, scal, k, use_tmpl, ind_max, x, y, params, init_D, init_M,
-                     init_alpha)
+            _init_rf(mats, vecs, scal, k, use_tmpl, ind_max, x, y, params, init_D, init_M, init_alpha)
             n_rf[0] = k + 1
         elif w_sec > params[P_WPRUNE]:
             tr_max = 0.0

@@ -106,20 +106,16 @@ class GWDL(RegressorMixin, BaseEstimator):
             raise ValueError(f"order must be an integer >= 1, got {self.order!r}")
         if groups is None:
             raise ValueError(
-                "groups is required: pass the demo index of every row, "
-                "e.g. GWDL(order=2).fit(X, y, groups=demo_index)"
+                "groups is required: pass the demo index of every row, e.g. GWDL(order=2).fit(X, y, groups=demo_index)"
             )
         X, y = validate_fit_data(self, X, y)
         groups = np.asarray(groups)
         if groups.shape != (X.shape[0],):
-            raise ValueError(
-                f"groups must have shape ({X.shape[0]},) (one demo index per row), got {groups.shape}"
-            )
+            raise ValueError(f"groups must have shape ({X.shape[0]},) (one demo index per row), got {groups.shape}")
         labels, inverse, counts = np.unique(groups, return_inverse=True, return_counts=True)
         if len(labels) < 2:
             raise ValueError(
-                f"GWDL needs at least 2 demonstrations (eqs. 8-9 use differences between demos), "
-                f"got {len(labels)}"
+                f"GWDL needs at least 2 demonstrations (eqs. 8-9 use differences between demos), got {len(labels)}"
             )
         if np.any(counts != counts[0]):
             raise ValueError(
@@ -141,7 +137,7 @@ class GWDL(RegressorMixin, BaseEstimator):
         dF = (F[k1] - F[k2]).reshape(-1, F.shape[2])
         dws = []
         for r in range(1, self.order + 1):
-            lr_r = LR(fit_intercept=self.diff_intercept, ridge=self.ridge).fit(dS ** r, dF ** r)
+            lr_r = LR(fit_intercept=self.diff_intercept, ridge=self.ridge).fit(dS**r, dF**r)
             dw = lr_r.w_ if self.diff_intercept else np.vstack([lr_r.w_, np.zeros((1, Y.shape[1]))])
             dws.append(dw)
         self.s_av_ = S.mean(axis=0)  # eq. (10)
@@ -171,7 +167,7 @@ class GWDL(RegressorMixin, BaseEstimator):
         f = np.hstack([s_min, ones]) @ w  # w^T s~_min
         diff = np.hstack([X - s_min, np.zeros((len(X), 1))])  # s~' - s~_min, last entry 0
         for r in range(1, dw.shape[0] + 1):
-            f += (diff ** r) @ dw[r - 1]  # Delta w_r^T h_r(.), eqs. (13)-(14)
+            f += (diff**r) @ dw[r - 1]  # Delta w_r^T h_r(.), eqs. (13)-(14)
         return f[:, 0] if self._single else f
 
     def __sklearn_tags__(self):

@@ -212,8 +212,7 @@ class LWPR(RegressorMixin, BaseEstimator):
             M = np.linalg.cholesky(D).T  # upper factor, D = M^T M
         except np.linalg.LinAlgError:
             raise ValueError(
-                "init_D must be positive definite (a scalar init_D must be > 0), "
-                f"got {self.init_D!r}"
+                f"init_D must be positive definite (a scalar init_D must be > 0), got {self.init_D!r}"
             ) from None
         alpha = self._matrix("init_alpha", self.init_alpha, n_in, fill=True)
         if np.any(alpha <= 0):
@@ -242,8 +241,9 @@ class LWPR(RegressorMixin, BaseEstimator):
 
     def _reset(self, X, y):
         n_in, n_out = X.shape[1], (1 if y.ndim == 1 else y.shape[1])
-        (self._params, self._init_D, self._init_M, self._init_alpha, self._norm_in,
-         self._norm_out) = self._check_params(X, y)
+        (self._params, self._init_D, self._init_M, self._init_alpha, self._norm_in, self._norm_out) = (
+            self._check_params(X, y)
+        )
         self.norm_in_, self.norm_out_ = self._norm_in.copy(), self._norm_out.copy()
         self._state = []
         for _ in range(n_out):
@@ -305,9 +305,22 @@ class LWPR(RegressorMixin, BaseEstimator):
             st = self._state[d]
             t = 0
             while True:
-                t = K.train(st[0], st[1], st[2], self._n_rf[d], Xn, yn, t, self._params,
-                            self._init_D, self._init_M, self._init_alpha, ypd, wmax,
-                            self._n_pruned[d])
+                t = K.train(
+                    st[0],
+                    st[1],
+                    st[2],
+                    self._n_rf[d],
+                    Xn,
+                    yn,
+                    t,
+                    self._params,
+                    self._init_D,
+                    self._init_M,
+                    self._init_alpha,
+                    ypd,
+                    wmax,
+                    self._n_pruned[d],
+                )
                 if t >= len(X):
                     break
                 st[0], st[1], st[2] = K.grow_state(st[0], st[1], st[2], 2 * st[0].shape[0])
@@ -348,8 +361,19 @@ class LWPR(RegressorMixin, BaseEstimator):
         for d in range(self.n_outputs_):
             st = self._state[d]
             yd, cd = np.zeros(n), np.zeros(n)
-            K.predict(st[0], st[1], st[2], int(self._n_rf[d, 0]), Xn, float(cutoff),
-                      int(self._params[K.P_KERNEL]), bool(return_conf), yd, cd, wmax)
+            K.predict(
+                st[0],
+                st[1],
+                st[2],
+                int(self._n_rf[d, 0]),
+                Xn,
+                float(cutoff),
+                int(self._params[K.P_KERNEL]),
+                bool(return_conf),
+                yd,
+                cd,
+                wmax,
+            )
             Y[:, d] = yd * self._norm_out[d]
             C[:, d] = np.where(cd >= 1e20, cd, cd * self._norm_out[d])
         if self._single:

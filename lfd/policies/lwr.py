@@ -86,8 +86,7 @@ class LWR(RegressorMixin, BaseEstimator):
             # a vector bandwidth's length and entries depend on the data (the scalar case
             # is covered by the parameter constraints)
             raise ValueError(
-                f"bandwidth must be a positive finite scalar or a vector of length {d}, "
-                f"got {self.bandwidth!r}"
+                f"bandwidth must be a positive finite scalar or a vector of length {d}, got {self.bandwidth!r}"
             )
         self._mean = X.mean(axis=0)
         std = X.std(axis=0)
@@ -100,10 +99,15 @@ class LWR(RegressorMixin, BaseEstimator):
         # products needed for the weighted moments, one matmul per chunk
         Z, Y = self.X_, self.y_
         n = len(Z)
-        self._feats = np.hstack([
-            np.ones((n, 1)), Z, (Z[:, :, None] * Z[:, None, :]).reshape(n, -1),
-            Y, (Z[:, :, None] * Y[:, None, :]).reshape(n, -1),
-        ])
+        self._feats = np.hstack(
+            [
+                np.ones((n, 1)),
+                Z,
+                (Z[:, :, None] * Z[:, None, :]).reshape(n, -1),
+                Y,
+                (Z[:, :, None] * Y[:, None, :]).reshape(n, -1),
+            ]
+        )
         U = Z / bw
         self._U = U
         self._U2h = 0.5 * np.einsum("ij,ij->i", U, U)
@@ -116,7 +120,7 @@ class LWR(RegressorMixin, BaseEstimator):
         d, m = Q.shape[1], self.y_.shape[1]
         out = np.empty((len(Q), m))
         for a in range(0, len(Q), self.chunk_size):
-            out[a:a + self.chunk_size] = self._predict_chunk(Q[a:a + self.chunk_size], d, m)
+            out[a : a + self.chunk_size] = self._predict_chunk(Q[a : a + self.chunk_size], d, m)
         return out[:, 0] if self._single else out
 
     def _predict_chunk(self, Q, d, m):
@@ -130,13 +134,13 @@ class LWR(RegressorMixin, BaseEstimator):
         S = L @ self._feats  # weighted sums of 1, z, z z^T, y, z y^T
         s0 = S[:, 0]
         o = 1
-        mz = S[:, o:o + d] / s0[:, None]
+        mz = S[:, o : o + d] / s0[:, None]
         o += d
-        szz = S[:, o:o + d * d].reshape(-1, d, d) / s0[:, None, None]
+        szz = S[:, o : o + d * d].reshape(-1, d, d) / s0[:, None, None]
         o += d * d
-        my = S[:, o:o + m] / s0[:, None]
+        my = S[:, o : o + m] / s0[:, None]
         o += m
-        szy = S[:, o:o + d * m].reshape(-1, d, m) / s0[:, None, None]
+        szy = S[:, o : o + d * m].reshape(-1, d, m) / s0[:, None, None]
         # weighted covariances; the local model is y = my + b^T (z - mz)
         czz = szz - mz[:, :, None] * mz[:, None, :]
         czy = szy - mz[:, :, None] * my[:, None, :]

@@ -85,13 +85,14 @@ def validate_cloud(points, name: str = "points", min_points: int = 4) -> np.ndar
     """
     arr = np.asarray(points, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ValueError(f"{name} must be an (n, 3) array of xyz points in metres, "
-                         f"got shape {np.shape(points)}")
+        raise ValueError(f"{name} must be an (n, 3) array of xyz points in metres, got shape {np.shape(points)}")
     if arr.shape[0] == 0:
         raise ValueError(f"{name} is empty: check the segmentation mask or colour filter")
     if arr.shape[0] < min_points:
-        raise ValueError(f"{name} has only {arr.shape[0]} points, at least {min_points} are needed "
-                         "(use a smaller voxel size or a looser mask)")
+        raise ValueError(
+            f"{name} has only {arr.shape[0]} points, at least {min_points} are needed "
+            "(use a smaller voxel size or a looser mask)"
+        )
     if not np.all(np.isfinite(arr)):
         bad = int(np.sum(~np.all(np.isfinite(arr), axis=1)))
         raise ValueError(f"{name} contains {bad} points with NaN or infinite coordinates")
@@ -201,8 +202,10 @@ def backproject_depth(depth_m, intrinsics: CameraIntrinsics, extrinsic=None, mas
     d = np.asarray(depth_m, dtype=np.float64)
     h, w = intrinsics.height, intrinsics.width
     if d.shape != (h, w):
-        raise ValueError(f"depth image has shape {d.shape} but intrinsics are for "
-                         f"(height, width) = ({h}, {w}); use matching intrinsics_from_fov(width, height, ...)")
+        raise ValueError(
+            f"depth image has shape {d.shape} but intrinsics are for "
+            f"(height, width) = ({h}, {w}); use matching intrinsics_from_fov(width, height, ...)"
+        )
     keep = np.isfinite(d) & (d > 0)
     if mask is not None:
         mk = np.asarray(mask)
@@ -211,8 +214,7 @@ def backproject_depth(depth_m, intrinsics: CameraIntrinsics, extrinsic=None, mas
         keep &= mk.astype(bool)
     v, u = np.nonzero(keep)
     z = d[v, u]
-    pts = np.column_stack([(u - intrinsics.cx) / intrinsics.fx * z,
-                           (v - intrinsics.cy) / intrinsics.fy * z, z])
+    pts = np.column_stack([(u - intrinsics.cx) / intrinsics.fx * z, (v - intrinsics.cy) / intrinsics.fy * z, z])
     if extrinsic is not None:
         E = np.asarray(extrinsic, dtype=np.float64)
         if E.shape != (4, 4):

@@ -124,8 +124,7 @@ class TPSFitter:
                 self.SK = 0.5 * (SK + SK.T)
         self._sr_cache = {}
 
-    def fit(self, targets, weights=None, regularization: float = 1e-3, rot_reg=0.0,
-            method: str = "auto") -> "TPS":
+    def fit(self, targets, weights=None, regularization: float = 1e-3, rot_reg=0.0, method: str = "auto") -> "TPS":
         """Fit a TPS mapping the centres to ``targets``.
 
         Parameters
@@ -308,8 +307,7 @@ class TPS:
         """
         x = _as_points(src, "src", min_points=1)
         _as_points(dst, "dst", min_points=1)
-        fitted = TPSFitter(x).fit(dst, weights=weights, regularization=regularization,
-                                  rot_reg=rot_reg)
+        fitted = TPSFitter(x).fit(dst, weights=weights, regularization=regularization, rot_reg=rot_reg)
         self.__dict__.update(fitted.__dict__)
         return self
 
@@ -359,12 +357,12 @@ class TPS:
         c = self.centers_
         if c.shape[0]:
             for s in range(0, m, chunk):
-                d = p[s:s + chunk, None, :] - c[None, :, :]  # (k, n, 3)
+                d = p[s : s + chunk, None, :] - c[None, :, :]  # (k, n, 3)
                 r = np.sqrt(np.einsum("kna,kna->kn", d, d))
                 with np.errstate(divide="ignore", invalid="ignore"):
                     inv = np.where(r > 1e-12, 1.0 / r, 0.0)
                 # d(-r)/dx_a = -(x_a - c_a) / r
-                J[s:s + chunk] -= np.einsum("kna,kn,ng->kga", d, inv, self.w_)
+                J[s : s + chunk] -= np.einsum("kna,kn,ng->kga", d, inv, self.w_)
         return J[0] if single else J
 
     def transform_vectors(self, points, vectors) -> np.ndarray:
@@ -394,5 +392,4 @@ class TPS:
         return float(max(np.einsum("ig,ij,jg->", self.w_, K, self.w_), 0.0))
 
     def __repr__(self) -> str:  # pragma: no cover - cosmetic
-        return (f"TPS(n_centers={self.centers_.shape[0]}, "
-                f"regularization={self.regularization_:g})")
+        return f"TPS(n_centers={self.centers_.shape[0]}, regularization={self.regularization_:g})"

@@ -163,8 +163,14 @@ def loglinspace(a: float, b: float, n: int) -> np.ndarray:
     return np.exp(np.linspace(np.log(a), np.log(b), n))
 
 
-def sinkhorn(aff: np.ndarray, outlier_prior, n_iter: int = 10, outlier_prior_col=None,
-             row_mass: float = 1.0, col_mass: float = 1.0):
+def sinkhorn(
+    aff: np.ndarray,
+    outlier_prior,
+    n_iter: int = 10,
+    outlier_prior_col=None,
+    row_mass: float = 1.0,
+    col_mass: float = 1.0,
+):
     """Balance an affinity matrix with an unnormalised outlier row and column.
 
     Parameters
@@ -403,9 +409,13 @@ def tps_rpm(
             raise ValueError(f"{name} must be >= 1, got {v}")
     if int(polish_iter) < 0:
         raise ValueError(f"polish_iter must be >= 0, got {polish_iter}")
-    for name, v in (("rad_init", rad_init), ("rad_final", rad_final),
-                    ("reg_init", reg_init), ("reg_final", reg_final),
-                    ("outlier_prior", outlier_prior)):
+    for name, v in (
+        ("rad_init", rad_init),
+        ("rad_final", rad_final),
+        ("reg_init", reg_init),
+        ("reg_final", reg_final),
+        ("outlier_prior", outlier_prior),
+    ):
         if not (np.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be a positive number, got {v}")
     if kernel not in ("laplace", "gaussian"):
@@ -432,10 +442,16 @@ def tps_rpm(
 
     fit_f = TPSFitter(x)
     fit_g = TPSFitter(y) if bidirectional else None
-    rads = np.r_[np.full(coarse_iter, rad_init), np.repeat(loglinspace(rad_init, rad_final, n_iter), em_iter),
-                 np.full(polish_iter, rad_final)]
-    regs = np.r_[np.full(coarse_iter, reg_init), np.repeat(loglinspace(reg_init, reg_final, n_iter), em_iter),
-                 np.full(polish_iter, reg_final)]
+    rads = np.r_[
+        np.full(coarse_iter, rad_init),
+        np.repeat(loglinspace(rad_init, rad_final, n_iter), em_iter),
+        np.full(polish_iter, rad_final),
+    ]
+    regs = np.r_[
+        np.full(coarse_iter, reg_init),
+        np.repeat(loglinspace(reg_init, reg_final, n_iter), em_iter),
+        np.full(polish_iter, reg_final),
+    ]
 
     prior = pi_x[:, None] * pi_y[None, :]
     if balance_counts:
@@ -497,7 +513,8 @@ def tps_rpm(
         raise RegistrationError(
             f"TPS-RPM matched only {mass:.1f} of min(n, m) = {min(n, m)} points "
             f"(< min_matched_fraction={min_matched_fraction}); the clouds may show different "
-            "objects, be far apart, or rad_final/outlier_prior may be too small")
+            "objects, be far apart, or rad_final/outlier_prior may be too small"
+        )
 
     def _cost(tps, fitted, targets, w):
         sw = max(float(w.sum()), 1e-300)
@@ -506,17 +523,16 @@ def tps_rpm(
         return (res + lam * be) / sw, res / sw, be
 
     c_f, r_f, b_f = _cost(f, fx, xt, wf)
-    terms = {"residual_f": r_f, "bending_f": b_f,
-             "matched_fraction_source": frac_x, "matched_fraction_target": frac_y}
+    terms = {"residual_f": r_f, "bending_f": b_f, "matched_fraction_source": frac_x, "matched_fraction_target": frac_y}
     cost = c_f
     if bidirectional:
         c_g, r_g, b_g = _cost(g, gy, yt, wg)
         terms.update(residual_g=r_g, bending_g=b_g)
         cost = 0.5 * (c_f + c_g)
-    log.debug("tps_rpm: n=%d m=%d iterations=%d cost=%.3g matched=%.2f/%.2f", n, m, len(rads),
-              cost, frac_x, frac_y)
-    return TPSRPMResult(forward=f, backward=g, correspondence=corr, cost=float(cost),
-                        cost_terms=terms, n_iter=len(rads))
+    log.debug("tps_rpm: n=%d m=%d iterations=%d cost=%.3g matched=%.2f/%.2f", n, m, len(rads), cost, frac_x, frac_y)
+    return TPSRPMResult(
+        forward=f, backward=g, correspondence=corr, cost=float(cost), cost_terms=terms, n_iter=len(rads)
+    )
 
 
 def _is_default(name: str, value) -> bool:

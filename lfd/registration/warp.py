@@ -93,8 +93,7 @@ def _rotations(r, T):
             raise ValueError("rotations: quaternions must be finite and non-zero")
         return Rotation.from_quat(arr).as_matrix(), True
     if arr.shape != (T, 3, 3):
-        raise ValueError(f"rotations must have shape ({T}, 3, 3) or ({T}, 4) (quaternions x, y, z, w), "
-                         f"got {arr.shape}")
+        raise ValueError(f"rotations must have shape ({T}, 3, 3) or ({T}, 4) (quaternions x, y, z, w), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError("rotations contain NaN or infinite values")
     return arr, False
@@ -190,8 +189,9 @@ class WarpedTrajectory:
     jacobians: np.ndarray
 
 
-def warp_trajectory(tps, positions, rotations=None, forces=None, torques=None,
-                    method: str = "polar") -> WarpedTrajectory:
+def warp_trajectory(
+    tps, positions, rotations=None, forces=None, torques=None, method: str = "polar"
+) -> WarpedTrajectory:
     """Warp a force-augmented trajectory into the test scene (paper 001, Sec. V-B).
 
     ``q~_t = f(q_t)``, ``R~_t = orth(J R_t)``, ``u~_t = J u_t``,

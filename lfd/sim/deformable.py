@@ -43,6 +43,7 @@ from typing import Any, Callable
 import numpy as np
 
 from lfd.data import Demo, load_demo, save_demo
+
 # the task tables (defaults, ranges, stages) are plain data in lfd.sim.params (lfd.config reads them there)
 from lfd.sim.params import COMMON as _COMMON
 from lfd.sim.params import DEFAULTS, RANGES, STAGES  # noqa: F401
@@ -51,8 +52,23 @@ from lfd.sim.world import ControllerPlan, World, execute_plan
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DEFAULTS", "STAGES", "RANGES", "TASKS", "load_task_demo", "synthesize", "plot_demos", "run_episode", "make_world",
-           "teacher_plan", "scene_cloud", "split_params", "demo_seed", "ControllerPlan", "render_rgb"]
+__all__ = [
+    "DEFAULTS",
+    "STAGES",
+    "RANGES",
+    "TASKS",
+    "load_task_demo",
+    "synthesize",
+    "plot_demos",
+    "run_episode",
+    "make_world",
+    "teacher_plan",
+    "scene_cloud",
+    "split_params",
+    "demo_seed",
+    "ControllerPlan",
+    "render_rgb",
+]
 
 
 @dataclass(frozen=True)
@@ -74,23 +90,51 @@ def _task_spec(task: str) -> TaskSpec:
     if task == "rope":
         from lfd.sim import rope
 
-        return TaskSpec(rope.RopeWorld, rope.ROPE_DEFAULTS, rope.rope_teacher_plan, rope.ROPE_TEACHER_DEFAULTS,
-                        STAGES["rope"], "rope", RANGES["rope"])
+        return TaskSpec(
+            rope.RopeWorld,
+            rope.ROPE_DEFAULTS,
+            rope.rope_teacher_plan,
+            rope.ROPE_TEACHER_DEFAULTS,
+            STAGES["rope"],
+            "rope",
+            RANGES["rope"],
+        )
     if task == "whiteboard":
         from lfd.sim import whiteboard
 
-        return TaskSpec(whiteboard.WhiteboardWorld, whiteboard.BOARD_DEFAULTS, whiteboard.whiteboard_teacher_plan,
-                        whiteboard.BOARD_TEACHER_DEFAULTS, STAGES["whiteboard"], "whiteboard", RANGES["whiteboard"])
+        return TaskSpec(
+            whiteboard.WhiteboardWorld,
+            whiteboard.BOARD_DEFAULTS,
+            whiteboard.whiteboard_teacher_plan,
+            whiteboard.BOARD_TEACHER_DEFAULTS,
+            STAGES["whiteboard"],
+            "whiteboard",
+            RANGES["whiteboard"],
+        )
     if task == "towel":
         from lfd.sim import towel
 
-        return TaskSpec(towel.TowelWorld, towel.TOWEL_DEFAULTS, towel.towel_teacher_plan, towel.TOWEL_TEACHER_DEFAULTS,
-                        STAGES["towel"], "towel", RANGES["towel"])
+        return TaskSpec(
+            towel.TowelWorld,
+            towel.TOWEL_DEFAULTS,
+            towel.towel_teacher_plan,
+            towel.TOWEL_TEACHER_DEFAULTS,
+            STAGES["towel"],
+            "towel",
+            RANGES["towel"],
+        )
     if task == "pipe":
         from lfd.sim import pipe
 
-        return TaskSpec(pipe.PipeWorld, pipe.PIPE_DEFAULTS, pipe.pipe_teacher_plan, pipe.PIPE_TEACHER_DEFAULTS,
-                        STAGES["pipe"], "pipe", RANGES["pipe"])
+        return TaskSpec(
+            pipe.PipeWorld,
+            pipe.PIPE_DEFAULTS,
+            pipe.pipe_teacher_plan,
+            pipe.PIPE_TEACHER_DEFAULTS,
+            STAGES["pipe"],
+            "pipe",
+            RANGES["pipe"],
+        )
     raise KeyError(task)
 
 
@@ -189,8 +233,9 @@ def make_world(task: str, params: dict | None, seed: int, stage: str | None = No
     return spec.world(world_p, seed=seed)
 
 
-def teacher_plan(task: str, world: World, seed: int, params: dict | None = None,
-                 stage: str | None = None) -> ControllerPlan:
+def teacher_plan(
+    task: str, world: World, seed: int, params: dict | None = None, stage: str | None = None
+) -> ControllerPlan:
     """The scripted demonstrator's plan for ``world`` (privileged state)."""
     _, teacher_p, _ = split_params(task, params)
     _stage(task, stage)
@@ -207,8 +252,9 @@ def _record_every(world: World, common: dict) -> int:
     return max(1, int(round(common["record_dt_s"] / world.dt)))
 
 
-def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir: Path,
-               stage: str | None = None) -> list[Path]:
+def synthesize(
+    task: str, params: dict | None, seed: int, n_demos: int, out_dir: Path, stage: str | None = None
+) -> list[Path]:
     """Record ``n_demos`` scripted demonstrations of ``task`` into ``out_dir``.
 
     Demo ``k`` uses scene and teacher seed :func:`demo_seed` ``(seed, k)``, so
@@ -279,9 +325,11 @@ def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir:
             if joint:  # pass 1 of 2 (Sec. VII): the demonstrator moves the arms through the task
                 teach_ch, info, jlog = teacher_pass(world, plan, every, settle_after_s=common["settle_after_s"])
                 if info["unreachable"]:
-                    raise ValueError(f"{task}/{stage} demo {k} (seed {s}): the teacher's plan leaves the Pandas' "
-                                     f"workspace (IK misses it by {100 * info['max_fk_error_m']:.1f} cm); move the "
-                                     "arms' bases (the task's panda_* parameters) so the demonstration is reachable")
+                    raise ValueError(
+                        f"{task}/{stage} demo {k} (seed {s}): the teacher's plan leaves the Pandas' "
+                        f"workspace (IK misses it by {100 * info['max_fk_error_m']:.1f} cm); move the "
+                        "arms' bases (the task's panda_* parameters) so the demonstration is reachable"
+                    )
             else:
                 ch, info = execute_plan(world, plan, record_every=every, settle_after_s=common["settle_after_s"])
             after = world.metrics()
@@ -291,16 +339,20 @@ def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir:
             with make_world(task, params, s, stage) as world:
                 if hasattr(world, "park_for_plan"):
                     world.park_for_plan(plan.pos_m)
-                ch, rinfo = replay_joint_trajectory(world, t_log, th_log, thd_log, teach_ch["grip"],
-                                                    teach_ch["stage"], every)
+                ch, rinfo = replay_joint_trajectory(
+                    world, t_log, th_log, thd_log, teach_ch["grip"], teach_ch["stage"], every
+                )
                 replay_after = world.metrics()
-            replay_meta = {"recording": "teacher pass, then stiff joint replay (paper 001, Sec. VII)",
-                           "teacher_metrics_after": after, "metrics_after_replay": replay_after,
-                           "replay_kp_Nm_rad": REPLAY_KP.tolist(),
-                           "replay_max_joint_error_rad": rinfo["max_joint_error_rad"],
-                           **tracking_error(teach_ch, ch)}
-            ch["teacher_pos_m"] = teach_ch["pos_m"][:ch["pos_m"].shape[0]]
-            ch["teacher_force_N"] = teach_ch["force_N"][:ch["pos_m"].shape[0]]
+            replay_meta = {
+                "recording": "teacher pass, then stiff joint replay (paper 001, Sec. VII)",
+                "teacher_metrics_after": after,
+                "metrics_after_replay": replay_after,
+                "replay_kp_Nm_rad": REPLAY_KP.tolist(),
+                "replay_max_joint_error_rad": rinfo["max_joint_error_rad"],
+                **tracking_error(teach_ch, ch),
+            }
+            ch["teacher_pos_m"] = teach_ch["pos_m"][: ch["pos_m"].shape[0]]
+            ch["teacher_force_N"] = teach_ch["force_N"][: ch["pos_m"].shape[0]]
             after = replay_after
         ch["cloud_m"] = cloud
         meta = {
@@ -322,8 +374,15 @@ def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir:
         path = out_dir / f"demo_{k}.npz"
         save_demo(path, Demo(kind=spec.schema_kind, channels=ch, meta=meta))
         write_cloud_ply(out_dir / f"cloud_{k}.ply", cloud)
-        log.info("%s demo %d: %s -> %s (%.1f s wall, %.0f steps/s)", task, k, _fmt(before), _fmt(after),
-                 meta["wall_s"], info["steps_per_s"])
+        log.info(
+            "%s demo %d: %s -> %s (%.1f s wall, %.0f steps/s)",
+            task,
+            k,
+            _fmt(before),
+            _fmt(after),
+            meta["wall_s"],
+            info["steps_per_s"],
+        )
         paths.append(path)
     return paths
 
@@ -331,17 +390,28 @@ def synthesize(task: str, params: dict | None, seed: int, n_demos: int, out_dir:
 def _stage_names(task: str, stage: str) -> list[str]:
     if task == "towel" and stage == "fold":
         return ["reach", "fold", "release"]
-    return {"rope": ["reach", "tighten"], "whiteboard": ["reach", "erase"],
-            "towel": ["reach", "lift", "lay", "release"], "pipe": ["reach", "pull"]}.get(task, [stage])
+    return {
+        "rope": ["reach", "tighten"],
+        "whiteboard": ["reach", "erase"],
+        "towel": ["reach", "lift", "lay", "release"],
+        "pipe": ["reach", "pull"],
+    }.get(task, [stage])
 
 
 def _fmt(m: dict) -> str:
     return ", ".join(f"{k}={v:.4g}" for k, v in m.items())
 
 
-def run_episode(task: str, params: dict | None, seed: int, controller_plan: ControllerPlan | dict,
-                stage: str | None = None, return_recording: bool = False,
-                joint_space: bool | None = None, return_images: bool = False) -> dict[str, Any]:
+def run_episode(
+    task: str,
+    params: dict | None,
+    seed: int,
+    controller_plan: ControllerPlan | dict,
+    stage: str | None = None,
+    return_recording: bool = False,
+    joint_space: bool | None = None,
+    return_images: bool = False,
+) -> dict[str, Any]:
     """Execute a (learned) plan in scene ``seed`` and return the task metrics.
 
     The scene is rebuilt exactly as :func:`scene_cloud` / :func:`synthesize`
@@ -385,16 +455,21 @@ def run_episode(task: str, params: dict | None, seed: int, controller_plan: Cont
     lfd.sim.pybullet_util.SimulationDiverged
         If the simulation blows up (never returned as a metric).
     """
-    plan = controller_plan if isinstance(controller_plan, ControllerPlan) else ControllerPlan.from_dict(
-        dict(controller_plan))
+    plan = (
+        controller_plan
+        if isinstance(controller_plan, ControllerPlan)
+        else ControllerPlan.from_dict(dict(controller_plan))
+    )
     world_p, _, common = split_params(task, params)
     mode = {**_spec(task).world_defaults, **world_p}.get("mode", "floating")
     if joint_space is None:
         joint_space = mode == "panda"
     if joint_space:
         if mode != "panda":
-            raise ValueError(f"run_episode(joint_space=True) needs the Panda arms: set params mode: panda for task "
-                             f"{task!r} (got mode: {mode}; only tasks with a 'mode' parameter support it)")
+            raise ValueError(
+                f"run_episode(joint_space=True) needs the Panda arms: set params mode: panda for task "
+                f"{task!r} (got mode: {mode}; only tasks with a 'mode' parameter support it)"
+            )
         from lfd.sim.joint_execution import execute_joint_plan
     images = {}
     with make_world(task, params, seed, stage) as world:
@@ -433,15 +508,25 @@ def render_rgb(world: World, width: int = 400, height: int = 300) -> np.ndarray:
         cam = world.camera()
     else:  # the whiteboard: look down at the board centre
         cam = Camera(eye=(0.0, -1e-3, 1.0), target=(0.0, 0.0, 0.0), up=(0, 1, 0))
-    cam = Camera(eye=tuple(cam.eye), target=tuple(cam.target), up=tuple(cam.up), width=width, height=height,
-                 fov_deg=cam.fov_deg, near=cam.near, far=cam.far)
-    img = p.getCameraImage(width, height, cam.view(), cam.projection(), renderer=p.ER_TINY_RENDERER,
-                           physicsClientId=world.cid)
+    cam = Camera(
+        eye=tuple(cam.eye),
+        target=tuple(cam.target),
+        up=tuple(cam.up),
+        width=width,
+        height=height,
+        fov_deg=cam.fov_deg,
+        near=cam.near,
+        far=cam.far,
+    )
+    img = p.getCameraImage(
+        width, height, cam.view(), cam.projection(), renderer=p.ER_TINY_RENDERER, physicsClientId=world.cid
+    )
     return np.asarray(img[2], np.uint8).reshape(height, width, 4)[:, :, :3]
 
 
-def plan_from_demo(demo: Demo, Kp: float = 1500.0, damping_ratio: float = 1.0, mass_kg: float = 6.5,
-                   with_force: bool = False) -> ControllerPlan:
+def plan_from_demo(
+    demo: Demo, Kp: float = 1500.0, damping_ratio: float = 1.0, mass_kg: float = 6.5, with_force: bool = False
+) -> ControllerPlan:
     """A replay plan from a recorded demo (positions, optionally its forces) with constant gains.
 
     Useful as the "kinematic baseline" of the paper (high-gain PD on the
@@ -486,8 +571,14 @@ def plot_demos(paths, out_png) -> Path:
         for i, d in enumerate(ds):
             pos = d["pos_m"]
             for a in range(pos.shape[1]):
-                ax0.plot(pos[:, a, 0], pos[:, a, 1], color=colors[i % len(colors)], lw=1,
-                         ls="-" if a == 0 else "--", label=f"demo {d.meta.get('demo_index', i)}" if a == 0 else None)
+                ax0.plot(
+                    pos[:, a, 0],
+                    pos[:, a, 1],
+                    color=colors[i % len(colors)],
+                    lw=1,
+                    ls="-" if a == 0 else "--",
+                    label=f"demo {d.meta.get('demo_index', i)}" if a == 0 else None,
+                )
             f = np.linalg.norm(d["force_N"], axis=-1)
             for a in range(f.shape[1]):
                 ax1.plot(d.t, f[:, a], color=colors[i % len(colors)], lw=1, ls="-" if a == 0 else "--")

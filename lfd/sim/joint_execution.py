@@ -101,6 +101,7 @@ __all__ = [
     "panda_arms_of",
 ]
 
+
 class UnreachableTarget(ValueError):
     """A plan's target lies outside the arm's workspace (beyond ``tol_m`` of the best IK solution)."""
 
@@ -157,8 +158,11 @@ class _ScratchKinematics:
         self.ee = arms.EE_LINK
         self._saved = []
         for b in arms.ids:
-            js = [j for j in range(p.getNumJoints(b, physicsClientId=self.cid))
-                  if p.getJointInfo(b, j, physicsClientId=self.cid)[2] != p.JOINT_FIXED]
+            js = [
+                j
+                for j in range(p.getNumJoints(b, physicsClientId=self.cid))
+                if p.getJointInfo(b, j, physicsClientId=self.cid)[2] != p.JOINT_FIXED
+            ]
             st = p.getJointStates(b, js, physicsClientId=self.cid)
             self._saved.append((b, js, [s[0] for s in st], [s[1] for s in st]))
         self._arm_joints = list(arms.ARM_JOINTS)
@@ -200,11 +204,25 @@ def _third_difference(t: np.ndarray) -> sp.csr_matrix:
 # ------------------------------------------------------------------------------------------
 # IK trajectory optimisation
 # ------------------------------------------------------------------------------------------
-def joint_trajectory(arms: PandaArms, pos_m, quat_xyzw, t_s, q_start, *, tol_m: float = 0.02,
-                     rot_weight_m: float = 0.2, smooth_s: float = 0.015, lever_m: float = 0.5,
-                     damping_m: float = 0.01, max_iters: int = 100, limit_margin_rad: float = 0.2,
-                     limit_gain: float = 0.05, gn_iters: int = 3, return_info: bool = False,
-                     smoothed_tol_m: float | None | str = "tol"):
+def joint_trajectory(
+    arms: PandaArms,
+    pos_m,
+    quat_xyzw,
+    t_s,
+    q_start,
+    *,
+    tol_m: float = 0.02,
+    rot_weight_m: float = 0.2,
+    smooth_s: float = 0.015,
+    lever_m: float = 0.5,
+    damping_m: float = 0.01,
+    max_iters: int = 100,
+    limit_margin_rad: float = 0.2,
+    limit_gain: float = 0.05,
+    gn_iters: int = 3,
+    return_info: bool = False,
+    smoothed_tol_m: float | None | str = "tol",
+):
     """Joint trajectory reproducing an end-effector path within the joint limits (IK optimisation).
 
     Two passes per arm:
@@ -326,11 +344,14 @@ def joint_trajectory(arms: PandaArms, pos_m, quat_xyzw, t_s, q_start, *, tol_m: 
                 for it in range(max_iters):
                     e = residual(sh, k, t, q)
                     d_lo, d_hi = q - lo, hi - q
-                    g = (np.clip(limit_margin_rad - d_lo, 0, None) - np.clip(limit_margin_rad - d_hi, 0, None))
+                    g = np.clip(limit_margin_rad - d_lo, 0, None) - np.clip(limit_margin_rad - d_hi, 0, None)
                     g /= limit_margin_rad
                     # converged on the task; near a limit, take at least one null-space step first
-                    if np.linalg.norm(e[:3]) < 1e-5 and (n_rows == 3 or np.linalg.norm(e[3:]) < 1e-4) \
-                            and (it > 0 or not g.any()):
+                    if (
+                        np.linalg.norm(e[:3]) < 1e-5
+                        and (n_rows == 3 or np.linalg.norm(e[3:]) < 1e-4)
+                        and (it > 0 or not g.any())
+                    ):
                         break
                     J = arms.jacobian(k, q)[:n_rows]
                     A = W[:, None] * J
@@ -352,12 +373,15 @@ def joint_trajectory(arms: PandaArms, pos_m, quat_xyzw, t_s, q_start, *, tol_m: 
                     raise UnreachableTarget(
                         f"joint_trajectory: target of arm {k} at t={t_s[t]:.3f} s is unreachable: "
                         f"IK position error {err:.4f} m > tol_m={tol_m} m (target {np.round(pos_m[t, k], 4).tolist()} "
-                        f"m); move the target into the Panda's workspace (~0.85 m from its base) or raise tol_m", err)
+                        f"m); move the target into the Panda's workspace (~0.85 m from its base) or raise tol_m",
+                        err,
+                    )
                 theta[t, k] = q
 
             if smooth_s > 0 and T >= 4:
-                theta[:, k] = _smooth(arms, sh, k, theta[:, k], t_s, residual, W, n_rows,
-                                      lever_m * smooth_s**3, gn_iters, lo_c, hi_c)
+                theta[:, k] = _smooth(
+                    arms, sh, k, theta[:, k], t_s, residual, W, n_rows, lever_m * smooth_s**3, gn_iters, lo_c, hi_c
+                )
 
         fk_err = np.empty((T, arms.n_arms))
         rot_err = np.full((T, arms.n_arms), np.nan)
@@ -370,19 +394,33 @@ def joint_trajectory(arms: PandaArms, pos_m, quat_xyzw, t_s, q_start, *, tol_m: 
     worst = np.unravel_index(int(np.argmax(fk_err)), fk_err.shape)
     s_tol = tol_m if isinstance(smoothed_tol_m, str) and smoothed_tol_m == "tol" else smoothed_tol_m
     if s_tol is None and fk_err[worst] > tol_m:
-        log.warning("joint_trajectory: the smoothed trajectory of arm %d lags its target at t=%.3f s by %.4f m "
-                    "(the plan moves faster than the smoothing band there); executed as smoothed", worst[1],
-                    t_s[worst[0]], fk_err[worst])
+        log.warning(
+            "joint_trajectory: the smoothed trajectory of arm %d lags its target at t=%.3f s by %.4f m "
+            "(the plan moves faster than the smoothing band there); executed as smoothed",
+            worst[1],
+            t_s[worst[0]],
+            fk_err[worst],
+        )
     if s_tol is not None and fk_err[worst] > s_tol:
         raise UnreachableTarget(
             f"joint_trajectory: target of arm {worst[1]} at t={t_s[worst[0]]:.3f} s is unreachable after "
             f"smoothing: position error {fk_err[worst]:.4f} m > {s_tol} m; lower smooth_s or raise tol_m",
-            fk_err[worst])
-    log.info("joint_trajectory: %d steps x %d arms, max FK error %.2e m, %d IK iterations", T, arms.n_arms,
-             fk_err.max(), total_iters)
+            fk_err[worst],
+        )
+    log.info(
+        "joint_trajectory: %d steps x %d arms, max FK error %.2e m, %d IK iterations",
+        T,
+        arms.n_arms,
+        fk_err.max(),
+        total_iters,
+    )
     if return_info:
-        return theta, {"fk_error_m": fk_err, "max_fk_error_m": float(fk_err.max()), "rot_error_rad": rot_err,
-                       "ik_iters": int(total_iters)}
+        return theta, {
+            "fk_error_m": fk_err,
+            "max_fk_error_m": float(fk_err.max()),
+            "rot_error_rad": rot_err,
+            "ik_iters": int(total_iters),
+        }
     return theta
 
 
@@ -401,7 +439,7 @@ def _smooth(arms, sh, k, th, t_s, residual, W, n_rows, jerk_scale, gn_iters, lo_
             e = residual(sh, k, t, th[t])
             A = W[:, None] * arms.jacobian(k, th[t])[:n_rows]
             blocks.append(A.T @ A)
-            rhs[7 * t: 7 * t + 7] = A.T @ (W * e)
+            rhs[7 * t : 7 * t + 7] = A.T @ (W * e)
         H = sp.block_diag(blocks, format="csr") + S + L
         rhs -= S @ th.ravel()
         delta = spla.spsolve(H.tocsc(), rhs).reshape(T, 7)
@@ -468,8 +506,15 @@ def panda_arms_of(world: World) -> PandaArms:
     return arms
 
 
-def joint_plan(world: World, plan: ControllerPlan, kp_pd=DEFAULT_KP_PD, kv_pd=DEFAULT_KV_PD,
-               rot_kp: float = DEFAULT_ROT_KP, rot_kv: float = DEFAULT_ROT_KV, **ik_kw) -> JointPlan:
+def joint_plan(
+    world: World,
+    plan: ControllerPlan,
+    kp_pd=DEFAULT_KP_PD,
+    kv_pd=DEFAULT_KV_PD,
+    rot_kp: float = DEFAULT_ROT_KP,
+    rot_kv: float = DEFAULT_ROT_KV,
+    **ik_kw,
+) -> JointPlan:
     """Convert a task-space plan into a joint-space impedance plan for ``world``'s Panda arms.
 
     θ_t comes from :func:`joint_trajectory` started at the arms' current joint
@@ -529,15 +574,26 @@ def joint_plan(world: World, plan: ControllerPlan, kp_pd=DEFAULT_KP_PD, kv_pd=DE
     Kv_theta = np.empty((T, n, 7, 7))
     for k in range(n):
         Kp_theta[:, k], Kv_theta[:, k] = to_joint_space(Kp6[:, k], Kv6[:, k], J6[:, k], kp_pd, kv_pd)  # Sec. VI-D
-    return JointPlan(plan.t_s.copy(), theta, thetad, Kp_theta, Kv_theta, plan.force_N.copy(), plan.grip.copy(),
-                     plan.stage.copy(), info["fk_error_m"], J6[:, :, :3].copy())
+    return JointPlan(
+        plan.t_s.copy(),
+        theta,
+        thetad,
+        Kp_theta,
+        Kv_theta,
+        plan.force_N.copy(),
+        plan.grip.copy(),
+        plan.stage.copy(),
+        info["fk_error_m"],
+        J6[:, :, :3].copy(),
+    )
 
 
 # ------------------------------------------------------------------------------------------
 # execution
 # ------------------------------------------------------------------------------------------
-def _hold_pose(world: World, plan: ControllerPlan, record_every: int,
-               settle_after_s: float | None = None) -> dict[str, np.ndarray]:
+def _hold_pose(
+    world: World, plan: ControllerPlan, record_every: int, settle_after_s: float | None = None
+) -> dict[str, np.ndarray]:
     """Hold the arms' current joint angles (the Panda's default joint impedance) for the plan's duration
     and the post-plan hold ``settle_after_s`` (as :func:`execute_joint_plan`), recording both."""
     from lfd.sim.world import Recorder, settle_steps
@@ -579,10 +635,15 @@ def joint_step(world: World, arms: PandaArms, i: int, theta, thetad, force_N, Kp
         world.check()
 
 
-def execute_joint_plan(world: World, plan: ControllerPlan, record_every: int = 10,
-                       grip_default: int | None = None, jplan: JointPlan | None = None,
-                       settle_after_s: float | None = None,
-                       **kw) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+def execute_joint_plan(
+    world: World,
+    plan: ControllerPlan,
+    record_every: int = 10,
+    grip_default: int | None = None,
+    jplan: JointPlan | None = None,
+    settle_after_s: float | None = None,
+    **kw,
+) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     """Run ``plan`` on ``world``'s Panda arms by joint-space impedance (Sec. VI-D) and record it.
 
     Same contract as :func:`lfd.sim.world.execute_plan` (grasp on the rising
@@ -640,8 +701,7 @@ def execute_joint_plan(world: World, plan: ControllerPlan, record_every: int = 1
         # robot whose trajectory optimiser fails would; the episode's metrics are the scene's own
         log.warning("%s -- the arms hold their pose (plan refused)", exc)
         ch = _hold_pose(world, plan, record_every, settle_after_s)
-        return ch, {"steps": 0, "wall_s": 0.0, "steps_per_s": 0.0, "unreachable": 1.0,
-                    "max_fk_error_m": exc.error_m}
+        return ch, {"steps": 0, "wall_s": 0.0, "steps_per_s": 0.0, "unreachable": 1.0, "max_fk_error_m": exc.error_m}
     if jp.theta.shape[:2] != (plan.t_s.size, robot.n_arms):
         raise ValueError(f"jplan.theta has shape {jp.theta.shape}, expected ({plan.t_s.size}, {robot.n_arms}, 7)")
     from lfd.sim.world import Recorder, settle_steps
@@ -675,5 +735,12 @@ def execute_joint_plan(world: World, plan: ControllerPlan, record_every: int = 1
     wall = time.perf_counter() - t0
     ch = recorder.channels()
     total = n_steps + n_hold
-    return ch, {"steps": total, "plan_steps": n_steps, "hold_steps": n_hold, "wall_s": wall,
-                "steps_per_s": total / max(wall, 1e-9), "unreachable": 0.0, "max_fk_error_m": jp.max_fk_error_m}
+    return ch, {
+        "steps": total,
+        "plan_steps": n_steps,
+        "hold_steps": n_hold,
+        "wall_s": wall,
+        "steps_per_s": total / max(wall, 1e-9),
+        "unreachable": 0.0,
+        "max_fk_error_m": jp.max_fk_error_m,
+    }

@@ -12,13 +12,42 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["DEFAULTS", "RANGES", "STAGES", "COMMON", "WORLD_DEFAULTS", "TEACHER_DEFAULTS", "check_params", "check_ranges",
-           "critical_damping", "PANDA_CARTESIAN_MASS_KG", "PANDA_MAX_FORCE_N", "GRIP_SLIP_FORCE_N", "DEFAULT_KP_N_M",
-           "DEFAULT_KV_N_S_M", "ROBOT_DEFAULTS", "ROBOT_RANGES", "ROPE_DEFAULTS", "ROPE_RANGES", "ROPE_TEACHER_DEFAULTS",
-           "ROPE_TEACHER_RANGES", "BOARD_DEFAULTS", "BOARD_RANGES", "BOARD_TEACHER_DEFAULTS", "BOARD_TEACHER_RANGES",
-           "TOWEL_DEFAULTS", "TOWEL_RANGES", "TOWEL_TEACHER_DEFAULTS", "TOWEL_TEACHER_RANGES", "PIPE_DEFAULTS",
-           "PIPE_RANGES", "PIPE_TEACHER_DEFAULTS", "PIPE_HAND_SPAN_Y_M", "PIPE_HAND_CLEARANCE_M",
-           "PIPE_MIN_BASE_SEPARATION_M"]
+__all__ = [
+    "DEFAULTS",
+    "RANGES",
+    "STAGES",
+    "COMMON",
+    "WORLD_DEFAULTS",
+    "TEACHER_DEFAULTS",
+    "check_params",
+    "check_ranges",
+    "critical_damping",
+    "PANDA_CARTESIAN_MASS_KG",
+    "PANDA_MAX_FORCE_N",
+    "GRIP_SLIP_FORCE_N",
+    "DEFAULT_KP_N_M",
+    "DEFAULT_KV_N_S_M",
+    "ROBOT_DEFAULTS",
+    "ROBOT_RANGES",
+    "ROPE_DEFAULTS",
+    "ROPE_RANGES",
+    "ROPE_TEACHER_DEFAULTS",
+    "ROPE_TEACHER_RANGES",
+    "BOARD_DEFAULTS",
+    "BOARD_RANGES",
+    "BOARD_TEACHER_DEFAULTS",
+    "BOARD_TEACHER_RANGES",
+    "TOWEL_DEFAULTS",
+    "TOWEL_RANGES",
+    "TOWEL_TEACHER_DEFAULTS",
+    "TOWEL_TEACHER_RANGES",
+    "PIPE_DEFAULTS",
+    "PIPE_RANGES",
+    "PIPE_TEACHER_DEFAULTS",
+    "PIPE_HAND_SPAN_Y_M",
+    "PIPE_HAND_CLEARANCE_M",
+    "PIPE_MIN_BASE_SEPARATION_M",
+]
 
 
 # --------------------------------------------------------------- robot
@@ -320,10 +349,14 @@ TOWEL_RANGES: dict = {
 }
 
 #: Range of the teacher's parameters.
-TOWEL_TEACHER_RANGES: dict = {"stretch_force_N": (0.0, 50.0), "spread_Kp_N_m": (0.0, 1e4),
-                              "hem_rest_m": (0.0, 0.5),
-                              "taut_sag_fraction": (0.005, 0.5), "stretch_s": (0.05, 30.0),
-                              "stop_jitter": (0.0, 0.5)}
+TOWEL_TEACHER_RANGES: dict = {
+    "stretch_force_N": (0.0, 50.0),
+    "spread_Kp_N_m": (0.0, 1e4),
+    "hem_rest_m": (0.0, 0.5),
+    "taut_sag_fraction": (0.005, 0.5),
+    "stretch_s": (0.05, 30.0),
+    "stop_jitter": (0.0, 0.5),
+}
 
 #: Teacher parameters (see :func:`lfd.sim.towel.towel_straighten_plan` for each one's source).
 #: Straighten: grasp the two corners of the near long edge, lift them and pull the edge taut along
@@ -361,8 +394,12 @@ PIPE_DEFAULTS: dict = {
 }
 
 #: Physical range the pipe world models (the rope's, plus the pipe).
-PIPE_RANGES: dict = {**{k: v for k, v in ROPE_RANGES.items() if k != "knot_scale_m"}, "pipe_radius_m": (0.005, 0.2),
-                     "wrap_radius_m": (0.02, 0.5), "leg_angle_rad": (0.0, 1.2)}
+PIPE_RANGES: dict = {
+    **{k: v for k, v in ROPE_RANGES.items() if k != "knot_scale_m"},
+    "pipe_radius_m": (0.005, 0.2),
+    "wrap_radius_m": (0.02, 0.5),
+    "leg_angle_rad": (0.0, 1.2),
+}
 
 #: Span (m) of one Franka Hand (``panda_hand`` and both fingers, half open) along its finger axis, which
 #: points along the world's y with the fingers pointing down (:class:`lfd.sim.robot.PandaTaskSpace`'s
@@ -399,14 +436,26 @@ PIPE_TEACHER_DEFAULTS: dict = {**ROPE_TEACHER_DEFAULTS, "pull_distance_m": 0.35,
 #:   default settles more slowly: that is the method's, not the measurement's.
 COMMON: dict = {"record_dt_s": 0.01, "settle_after_s": 0.5}
 #: Stage names per task.
-STAGES: dict[str, tuple[str, ...]] = {"rope": ("tighten",), "whiteboard": ("erase",), "towel": ("straighten", "fold"),
-                                      "pipe": ("wrap",)}
+STAGES: dict[str, tuple[str, ...]] = {
+    "rope": ("tighten",),
+    "whiteboard": ("erase",),
+    "towel": ("straighten", "fold"),
+    "pipe": ("wrap",),
+}
 #: World parameters per task.
-WORLD_DEFAULTS: dict[str, dict] = {"rope": ROPE_DEFAULTS, "whiteboard": BOARD_DEFAULTS, "towel": TOWEL_DEFAULTS,
-                                   "pipe": PIPE_DEFAULTS}
+WORLD_DEFAULTS: dict[str, dict] = {
+    "rope": ROPE_DEFAULTS,
+    "whiteboard": BOARD_DEFAULTS,
+    "towel": TOWEL_DEFAULTS,
+    "pipe": PIPE_DEFAULTS,
+}
 #: Teacher parameters per task.
-TEACHER_DEFAULTS: dict[str, dict] = {"rope": ROPE_TEACHER_DEFAULTS, "whiteboard": BOARD_TEACHER_DEFAULTS,
-                                     "towel": TOWEL_TEACHER_DEFAULTS, "pipe": PIPE_TEACHER_DEFAULTS}
+TEACHER_DEFAULTS: dict[str, dict] = {
+    "rope": ROPE_TEACHER_DEFAULTS,
+    "whiteboard": BOARD_TEACHER_DEFAULTS,
+    "towel": TOWEL_TEACHER_DEFAULTS,
+    "pipe": PIPE_TEACHER_DEFAULTS,
+}
 #: Flat per-task parameter defaults (world + teacher + :data:`COMMON`).
 DEFAULTS: dict[str, dict] = {name: {**WORLD_DEFAULTS[name], **TEACHER_DEFAULTS[name], **COMMON} for name in STAGES}
 #: Physical ranges of each task's parameters (world and teacher): key -> (low, high), SI units.

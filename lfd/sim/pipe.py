@@ -65,14 +65,28 @@ from lfd.sim.pybullet_util import render_cloud
 from lfd.sim.rope import RopeWorld, resample_polyline, rope_teacher_plan
 from lfd.sim.world import demo_schema
 
-__all__ = ["PIPE_DEFAULTS", "PIPE_TEACHER_DEFAULTS", "PipeWorld", "pipe_teacher_plan", "pipe_metrics",
-           "PIPE_SCHEMA", "PIPE_RANGES"]
+__all__ = [
+    "PIPE_DEFAULTS",
+    "PIPE_TEACHER_DEFAULTS",
+    "PipeWorld",
+    "pipe_teacher_plan",
+    "pipe_metrics",
+    "PIPE_SCHEMA",
+    "PIPE_RANGES",
+]
 
 PIPE_SCHEMA = demo_schema("pipe", "(rope only)")
 
 
-def pipe_metrics(nodes: np.ndarray, axis_xz: np.ndarray, pipe_radius_m: float, rope_radius_m: float,
-                 tension_N: float = 0.0, n_bins: int = 36, contact_tol_m: float = 0.005) -> dict[str, float]:
+def pipe_metrics(
+    nodes: np.ndarray,
+    axis_xz: np.ndarray,
+    pipe_radius_m: float,
+    rope_radius_m: float,
+    tension_N: float = 0.0,
+    n_bins: int = 36,
+    contact_tol_m: float = 0.005,
+) -> dict[str, float]:
     """Wrap, slack and tension of a rope round a pipe along y through ``axis_xz`` (x, z).
 
     Seen along the pipe axis, the circumference is split into ``n_bins``
@@ -113,8 +127,9 @@ class PipeWorld(RopeWorld):
         prm, cid = self.params, self.cid
         rp, L = prm["pipe_radius_m"], prm["pipe_length_m"]
         col = p.createCollisionShape(p.GEOM_CYLINDER, radius=rp, height=L, physicsClientId=cid)
-        vis = p.createVisualShape(p.GEOM_CYLINDER, radius=rp, length=L, rgbaColor=[0.6, 0.6, 0.6, 1],
-                                  physicsClientId=cid)
+        vis = p.createVisualShape(
+            p.GEOM_CYLINDER, radius=rp, length=L, rgbaColor=[0.6, 0.6, 0.6, 1], physicsClientId=cid
+        )
         q = p.getQuaternionFromEuler([math.pi / 2, 0, 0])  # cylinder axis z -> y
         self.pipe = p.createMultiBody(0, col, vis, [0, 0, prm["pipe_height_m"]], q, physicsClientId=cid)
         p.changeDynamics(self.pipe, -1, lateralFriction=prm["friction"], physicsClientId=cid)
@@ -179,13 +194,16 @@ class PipeWorld(RopeWorld):
         ends = np.zeros((2, 3))
         for k, side in enumerate((rel[:, 1] < 0.0, rel[:, 1] >= 0.0)):
             if not np.any(side):
-                raise ValueError("the pipe world's cloud shows no rope on one side of the pipe: the legs must "
-                                 "lie on either side of it (leg_angle_rad > 0)")
+                raise ValueError(
+                    "the pipe world's cloud shows no rope on one side of the pipe: the legs must "
+                    "lie on either side of it (leg_angle_rad > 0)"
+                )
             i = np.flatnonzero(side)[int(np.argmax(np.linalg.norm(rel[side], axis=1)))]
             ends[k] = pts[i]
         start = np.asarray(start, float).reshape(2, 3)
-        if (np.linalg.norm(ends[0, :2] - start[0, :2]) + np.linalg.norm(ends[1, :2] - start[1, :2])
-                > np.linalg.norm(ends[0, :2] - start[1, :2]) + np.linalg.norm(ends[1, :2] - start[0, :2])):
+        if np.linalg.norm(ends[0, :2] - start[0, :2]) + np.linalg.norm(ends[1, :2] - start[1, :2]) > np.linalg.norm(
+            ends[0, :2] - start[1, :2]
+        ) + np.linalg.norm(ends[1, :2] - start[0, :2]):
             ends = ends[::-1]
         o = np.zeros((2, 3))
         for k in range(2):
@@ -210,9 +228,17 @@ class PipeWorld(RopeWorld):
             raise ValueError(
                 f"the pipe world's Pandas would stand {sep:.2f} m apart (< {PIPE_MIN_BASE_SEPARATION_M} m): their "
                 f"links would overlap; lay the legs further apart (leg_angle_rad, now {self.params['leg_angle_rad']}) "
-                "or use mode: floating")
-        info = {"ends_m": ends, "pull_dirs": o, "hand_travel_m": s, "setback_m": h, "reach_margin_m": margin,
-                "end_separation_m": float(abs(ends[1, 1] - ends[0, 1])), "base_separation_m": sep}
+                "or use mode: floating"
+            )
+        info = {
+            "ends_m": ends,
+            "pull_dirs": o,
+            "hand_travel_m": s,
+            "setback_m": h,
+            "reach_margin_m": margin,
+            "end_separation_m": float(abs(ends[1, 1] - ends[0, 1])),
+            "base_separation_m": sep,
+        }
         return bases, yaws, info
 
     def _initial_nodes(self):
@@ -234,8 +260,10 @@ class PipeWorld(RopeWorld):
         cur = np.linalg.norm(np.diff(core, axis=0), axis=1).sum()
         ext = (prm["length_m"] - cur) / 2
         if ext < 4 * self.L:
-            raise ValueError(f"pipe rope length_m={prm['length_m']} is too short for a wrap of radius {R:.3f} m "
-                             f"round a pipe at {h} m; use a longer rope or a lower pipe")
+            raise ValueError(
+                f"pipe rope length_m={prm['length_m']} is too short for a wrap of radius {R:.3f} m "
+                f"round a pipe at {h} m; use a longer rope or a lower pipe"
+            )
         a = float(prm["leg_angle_rad"])
         start = core[0] + ext * np.array([math.cos(a), -math.sin(a), 0.0])  # the first leg towards -y
         end = core[-1] + ext * np.array([math.cos(a), math.sin(a), 0.0])  # the last towards +y
@@ -245,7 +273,8 @@ class PipeWorld(RopeWorld):
                 f"pipe rope length_m={prm['length_m']} with leg_angle_rad={a} puts its ends "
                 f"{end[1] - start[1]:.3f} m apart, but two Franka Hands need {need:.3f} m "
                 f"({PIPE_HAND_SPAN_Y_M} m each along their finger axis plus {PIPE_HAND_CLEARANCE_M} m): use a "
-                "longer rope, a larger leg_angle_rad or mode: floating")
+                "longer rope, a larger leg_angle_rad or mode: floating"
+            )
         pts = np.vstack([start, core, end])
         nodes = resample_polyline(pts, self.L)
         nodes[:, 1] += smooth_noise_y(rng, len(nodes))
@@ -254,8 +283,10 @@ class PipeWorld(RopeWorld):
     def metrics(self) -> dict[str, float]:
         tension = float(np.mean(self._tension)) if self._tension else 0.0
         prm = self.params
-        return {**pipe_metrics(self.nodes(), np.array([0.0, prm["pipe_height_m"]]), prm["pipe_radius_m"], self.r,
-                               tension), **self.outcomes()}
+        return {
+            **pipe_metrics(self.nodes(), np.array([0.0, prm["pipe_height_m"]]), prm["pipe_radius_m"], self.r, tension),
+            **self.outcomes(),
+        }
 
 
 def smooth_noise_y(rng, n):

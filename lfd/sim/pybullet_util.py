@@ -43,8 +43,9 @@ __all__ = [
 from lfd.sim.errors import SimulationDiverged  # noqa: E402
 
 
-def connect(dt_s: float, solver_iterations: int, deformable: bool = False, gravity: float = -9.81,
-            substeps: int = 0) -> int:
+def connect(
+    dt_s: float, solver_iterations: int, deformable: bool = False, gravity: float = -9.81, substeps: int = 0
+) -> int:
     """Start a headless DIRECT physics client and set it up.
 
     Parameters
@@ -129,8 +130,9 @@ def min_jerk(t: np.ndarray, t0: float, t1: float, x0, x1) -> np.ndarray:
     return x0 + (x1 - x0) * h.reshape(h.shape + (1,) * x0.ndim)
 
 
-def smooth_noise(rng: np.random.Generator, t: np.ndarray, dims: int, amplitude: float, n_modes: int = 3,
-                 max_freq_hz: float = 0.6) -> np.ndarray:
+def smooth_noise(
+    rng: np.random.Generator, t: np.ndarray, dims: int, amplitude: float, n_modes: int = 3, max_freq_hz: float = 0.6
+) -> np.ndarray:
     """Band-limited random signal (sum of sinusoids), shape ``(len(t), dims)``.
 
     Used for the teacher's hand tremor / path wobble; ``amplitude`` is the
@@ -228,7 +230,9 @@ def render_cloud(cid: int, cam: Camera, object_ids: Iterable[int], voxel_m: floa
     """
     pc = _pointcloud_module()
     zbuf, seg = render_depth(cid, cam)
-    mask = pc.segment_by_mask(seg, list(object_ids))  # body id = seg & (2**24 - 1): PyBullet packs the link index above bit 24
+    mask = pc.segment_by_mask(
+        seg, list(object_ids)
+    )  # body id = seg & (2**24 - 1): PyBullet packs the link index above bit 24
     depth_m = pc.linearize_depth(zbuf, cam.near, cam.far)
     K = pc.intrinsics_from_fov(cam.width, cam.height, cam.fov_deg)
     ext = pc.view_matrix_to_extrinsic(np.asarray(cam.view(), float))

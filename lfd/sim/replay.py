@@ -60,8 +60,7 @@ from lfd.sim.world import ControllerPlan, Recorder, World
 
 log = logging.getLogger(__name__)
 
-__all__ = ["REPLAY_KP", "JointLog", "teacher_pass", "replay_joint_trajectory", "replay_damping",
-           "tracking_error"]
+__all__ = ["REPLAY_KP", "JointLog", "teacher_pass", "replay_joint_trajectory", "replay_damping", "tracking_error"]
 
 #: Stiff joint impedance of the Panda's internal position controller (libfranka examples'
 #: ``setJointImpedance``), N m/rad.
@@ -114,8 +113,9 @@ class _LoggingWorld:
         del self.world.post_step
 
 
-def teacher_pass(world: World, plan: ControllerPlan, record_every: int,
-                 settle_after_s: float | None = None) -> tuple[dict, dict, JointLog]:
+def teacher_pass(
+    world: World, plan: ControllerPlan, record_every: int, settle_after_s: float | None = None
+) -> tuple[dict, dict, JointLog]:
     """Run the demonstrator's plan on ``world``'s Pandas and log the joint trajectory it produced.
 
     Parameters
@@ -158,8 +158,9 @@ def replay_damping(world: World, kp=REPLAY_KP) -> np.ndarray:
     return out
 
 
-def replay_joint_trajectory(world: World, t_s, theta, thetad, grip, stage, record_every: int,
-                            kp=REPLAY_KP, kv=None) -> tuple[dict, dict]:
+def replay_joint_trajectory(
+    world: World, t_s, theta, thetad, grip, stage, record_every: int, kp=REPLAY_KP, kv=None
+) -> tuple[dict, dict]:
     """Track a logged joint trajectory with stiff joint position control and record the demo channels.
 
     Parameters
@@ -230,8 +231,12 @@ def replay_joint_trajectory(world: World, t_s, theta, thetad, grip, stage, recor
             recorder.sample(t_sim[i] - t_s[0], stage[i_hold[i]])
     world.check()
     wall = time.perf_counter() - t0
-    return recorder.channels(), {"steps": n_steps, "wall_s": wall, "steps_per_s": n_steps / max(wall, 1e-9),
-                                 "max_joint_error_rad": max_err}
+    return recorder.channels(), {
+        "steps": n_steps,
+        "wall_s": wall,
+        "steps_per_s": n_steps / max(wall, 1e-9),
+        "max_joint_error_rad": max_err,
+    }
 
 
 def tracking_error(teacher: dict, replay: dict) -> dict[str, float]:
@@ -244,4 +249,4 @@ def tracking_error(teacher: dict, replay: dict) -> dict[str, float]:
     b = np.asarray(replay["pos_m"], float)
     m = min(a.shape[0], b.shape[0])
     e = np.linalg.norm(a[:m] - b[:m], axis=-1)
-    return {"replay_pos_error_max_m": float(e.max()), "replay_pos_error_rms_m": float(np.sqrt(np.mean(e ** 2)))}
+    return {"replay_pos_error_max_m": float(e.max()), "replay_pos_error_rms_m": float(np.sqrt(np.mean(e**2)))}

@@ -123,16 +123,42 @@ import pybullet as p
 import pybullet_data
 
 from lfd.control import clip_torque, impedance_law, limit_norm, stable_pd_force, task_space_torque
-from lfd.sim.params import (DEFAULT_KP_N_M, DEFAULT_KV_N_S_M, GRIP_SLIP_FORCE_N,  # noqa: F401  (defined with the
-                            PANDA_CARTESIAN_MASS_KG, PANDA_MAX_FORCE_N, ROBOT_DEFAULTS,  # worlds' other parameters)
-                            ROBOT_RANGES, critical_damping)
+from lfd.sim.params import (
+    DEFAULT_KP_N_M,
+    DEFAULT_KV_N_S_M,
+    GRIP_SLIP_FORCE_N,  # noqa: F401  (defined with the
+    PANDA_CARTESIAN_MASS_KG,
+    PANDA_MAX_FORCE_N,
+    ROBOT_DEFAULTS,  # worlds' other parameters)
+    ROBOT_RANGES,
+    critical_damping,
+)
 from lfd.sim.pybullet_util import SimulationDiverged, as_gain_matrix, quat_error_rotvec
 
-__all__ = ["FloatingGrippers", "PandaArms", "PandaTaskSpace", "GRAVITY", "PANDA_CARTESIAN_MASS_KG",
-           "PANDA_MAX_FORCE_N", "GRIP_SLIP_FORCE_N", "SLIP_DISTANCE_M", "HAND_STROKE_M", "FINGER_PAD_M",
-           "FINGER_SPEED_M_S", "SEATING_S", "between_the_jaws", "DEFAULT_KP_N_M", "DEFAULT_KV_N_S_M",
-           "critical_damping", "panda_cartesian_inertia", "panda_force_limit", "Slip", "ROBOT_DEFAULTS",
-           "ROBOT_RANGES", "object_point"]
+__all__ = [
+    "FloatingGrippers",
+    "PandaArms",
+    "PandaTaskSpace",
+    "GRAVITY",
+    "PANDA_CARTESIAN_MASS_KG",
+    "PANDA_MAX_FORCE_N",
+    "GRIP_SLIP_FORCE_N",
+    "SLIP_DISTANCE_M",
+    "HAND_STROKE_M",
+    "FINGER_PAD_M",
+    "FINGER_SPEED_M_S",
+    "SEATING_S",
+    "between_the_jaws",
+    "DEFAULT_KP_N_M",
+    "DEFAULT_KV_N_S_M",
+    "critical_damping",
+    "panda_cartesian_inertia",
+    "panda_force_limit",
+    "Slip",
+    "ROBOT_DEFAULTS",
+    "ROBOT_RANGES",
+    "object_point",
+]
 
 GRAVITY = 9.81
 #: Distance (m) the grasped point may lag behind the fingers before it has slipped out (half a finger pad).
@@ -179,8 +205,9 @@ def panda_cartesian_inertia(cid: int, arm_id: int, q: np.ndarray, jac: np.ndarra
     return np.linalg.inv(J @ np.linalg.solve(M, J.T))
 
 
-def panda_force_limit(jac: np.ndarray, tau_max=(87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0), n_dirs: int = 4000,
-                      seed: int = 0) -> tuple[float, float]:
+def panda_force_limit(
+    jac: np.ndarray, tau_max=(87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0), n_dirs: int = 4000, seed: int = 0
+) -> tuple[float, float]:
     """``(worst, median)`` over directions of the largest end-effector force (N) with ``|Jᵀ f| <= τ_max``."""
     J = np.asarray(jac)[:3]
     d = np.random.default_rng(seed).normal(size=(n_dirs, 3))
@@ -214,12 +241,22 @@ def _attach(robot, arm: int, body: int, link: int, local_pos, max_force_N) -> _G
     R = np.asarray(p.getMatrixFromQuaternion(list(map(float, quat[arm])))).reshape(3, 3)
     off = R.T @ (object_point(robot.cid, body, link, local_pos) - pos[arm])
     hand_link = robot.EE_LINK if isinstance(robot, PandaArms) else -1
-    c = p.createConstraint(body, link, robot.ids[arm], hand_link, p.JOINT_POINT2POINT, [0, 0, 0], list(local_pos),
-                           off.tolist(), physicsClientId=robot.cid)
+    c = p.createConstraint(
+        body,
+        link,
+        robot.ids[arm],
+        hand_link,
+        p.JOINT_POINT2POINT,
+        [0, 0, 0],
+        list(local_pos),
+        off.tolist(),
+        physicsClientId=robot.cid,
+    )
     limit = robot.grip_limit if max_force_N is None else float(max_force_N)
     p.changeConstraint(c, maxForce=limit, physicsClientId=robot.cid)
-    return _Grasp(c, body, link, tuple(local_pos), pivot=tuple(off), seated=bool(np.linalg.norm(off) == 0.0),
-                  limit_N=limit)
+    return _Grasp(
+        c, body, link, tuple(local_pos), pivot=tuple(off), seated=bool(np.linalg.norm(off) == 0.0), limit_N=limit
+    )
 
 
 def _seat_grasps(robot) -> None:
@@ -305,10 +342,23 @@ class FloatingGrippers:
 
     dof = 3
 
-    def __init__(self, cid, start_pos, dt_s, mass_kg=PANDA_CARTESIAN_MASS_KG, half_extents_m=(0.02, 0.02, 0.02),
-                 collide=False, start_quat=None, friction=0.5, rot_omega_rad_s=30.0, max_speed_m_s=10.0,
-                 rgba=(0.2, 0.2, 0.8, 1), maximal: bool = False, max_force_N: float = PANDA_MAX_FORCE_N,
-                 grip_force_limit_N: float = GRIP_SLIP_FORCE_N):
+    def __init__(
+        self,
+        cid,
+        start_pos,
+        dt_s,
+        mass_kg=PANDA_CARTESIAN_MASS_KG,
+        half_extents_m=(0.02, 0.02, 0.02),
+        collide=False,
+        start_quat=None,
+        friction=0.5,
+        rot_omega_rad_s=30.0,
+        max_speed_m_s=10.0,
+        rgba=(0.2, 0.2, 0.8, 1),
+        maximal: bool = False,
+        max_force_N: float = PANDA_MAX_FORCE_N,
+        grip_force_limit_N: float = GRIP_SLIP_FORCE_N,
+    ):
         self.cid = cid
         self.dt = float(dt_s)
         self.mass = float(mass_kg)
@@ -328,10 +378,18 @@ class FloatingGrippers:
         vis = p.createVisualShape(p.GEOM_BOX, halfExtents=he.tolist(), rgbaColor=list(rgba), physicsClientId=cid)
         self.ids = []
         for k in range(self.n_arms):
-            b = p.createMultiBody(self.mass, col, vis, start_pos[k].tolist(), self.quat_des[k].tolist(),
-                                  useMaximalCoordinates=bool(maximal), physicsClientId=cid)
-            p.changeDynamics(b, -1, linearDamping=0.0, angularDamping=0.0, lateralFriction=friction,
-                             physicsClientId=cid)
+            b = p.createMultiBody(
+                self.mass,
+                col,
+                vis,
+                start_pos[k].tolist(),
+                self.quat_des[k].tolist(),
+                useMaximalCoordinates=bool(maximal),
+                physicsClientId=cid,
+            )
+            p.changeDynamics(
+                b, -1, linearDamping=0.0, angularDamping=0.0, lateralFriction=friction, physicsClientId=cid
+            )
             if not collide:
                 p.setCollisionFilterGroupMask(b, -1, 0, 0, physicsClientId=cid)
             self.ids.append(b)
@@ -415,8 +473,11 @@ class FloatingGrippers:
             if pos is None:
                 pos, quat = self.ee_pose()
             if _grasp_gap(self.cid, g, pos[k], quat[k]) > SLIP_DISTANCE_M:
-                f = float(np.linalg.norm(p.getConstraintState(g.cid, physicsClientId=self.cid)[:3])) \
-                    if self._multibody else self.grip_limit
+                f = (
+                    float(np.linalg.norm(p.getConstraintState(g.cid, physicsClientId=self.cid)[:3]))
+                    if self._multibody
+                    else self.grip_limit
+                )
                 self.slips.append(Slip(k, self.steps, max(f, 0.0)))
                 out.append(k)
         return out
@@ -480,7 +541,7 @@ class FloatingGrippers:
             raise SimulationDiverged(
                 f"floating gripper diverged (speed {bad:.3g} m/s > {self.max_speed} m/s or NaN) with dt={self.dt} s, "
                 f"gripper mass={self.mass} kg, max Kp={self._Kp_max:.4g} N/m, max Kv={self._Kv_max:.4g} N s/m "
-                f"(Kv*dt/m={self._Kv_max * self.dt / self.mass:.3g}, Kp*dt^2/m={self._Kp_max * self.dt ** 2 / self.mass:.3g}; "
+                f"(Kv*dt/m={self._Kv_max * self.dt / self.mass:.3g}, Kp*dt^2/m={self._Kp_max * self.dt**2 / self.mass:.3g}; "
                 "both must stay well below 1): lower the gains, lower dt_s or raise gripper_mass_kg"
             )
 
@@ -535,8 +596,14 @@ class PandaArms:
         path = pybullet_data.getDataPath() + "/franka_panda/panda.urdf"
         self.ids = []
         for k in range(self.n_arms):
-            b = p.loadURDF(path, bases[k].tolist(), p.getQuaternionFromEuler([0, 0, float(base_yaws[k])]),
-                           useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+            b = p.loadURDF(
+                path,
+                bases[k].tolist(),
+                p.getQuaternionFromEuler([0, 0, float(base_yaws[k])]),
+                useFixedBase=True,
+                flags=p.URDF_USE_INERTIA_FROM_FILE,
+                physicsClientId=cid,
+            )
             n_j = p.getNumJoints(b, physicsClientId=cid)
             for j in range(n_j):
                 p.changeDynamics(b, j, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
@@ -545,15 +612,18 @@ class PandaArms:
             for j in (9, 10):  # fingers: half open, held by position motors
                 p.resetJointState(b, j, 0.02, physicsClientId=cid)
                 p.setJointMotorControl2(b, j, p.POSITION_CONTROL, targetPosition=0.02, force=20, physicsClientId=cid)
-            p.setJointMotorControlArray(b, self.ARM_JOINTS, p.VELOCITY_CONTROL, forces=[0.0] * 7,
-                                        physicsClientId=cid)
+            p.setJointMotorControlArray(b, self.ARM_JOINTS, p.VELOCITY_CONTROL, forces=[0.0] * 7, physicsClientId=cid)
             self.ids.append(b)
         self.n_joints = p.getNumJoints(self.ids[0], physicsClientId=cid)
         for body in _soft_bodies(cid):  # a cloth is held by anchors, not by the pads (module docstring, *Contacts*)
             for k in range(self.n_arms):
                 self.set_hand_contacts(k, body, -1, False)
-        self._base_R = [np.asarray(p.getMatrixFromQuaternion(p.getBasePositionAndOrientation(
-            b, physicsClientId=cid)[1])).reshape(3, 3) for b in self.ids]
+        self._base_R = [
+            np.asarray(p.getMatrixFromQuaternion(p.getBasePositionAndOrientation(b, physicsClientId=cid)[1])).reshape(
+                3, 3
+            )
+            for b in self.ids
+        ]
         self.max_speed = float(max_speed_rad_s)
         self.grasps: list[_Grasp | None] = [None] * self.n_arms
         self.last_tau = np.zeros((self.n_arms, 7))
@@ -592,8 +662,7 @@ class PandaArms:
         b = self.ids[k]
         fingers = [p.getJointState(b, j, physicsClientId=self.cid)[0] for j in (9, 10)]
         qa = list(map(float, q)) + fingers
-        lin, ang = p.calculateJacobian(b, self.EE_LINK, [0, 0, 0], qa, [0.0] * 9, [0.0] * 9,
-                                       physicsClientId=self.cid)
+        lin, ang = p.calculateJacobian(b, self.EE_LINK, [0, 0, 0], qa, [0.0] * 9, [0.0] * 9, physicsClientId=self.cid)
         # calculateJacobian answers in the base frame (measured: a yawed base rotates its columns)
         R = self._base_R[k]
         return np.vstack([R @ np.asarray(lin)[:, :7], R @ np.asarray(ang)[:, :7]])
@@ -615,8 +684,9 @@ class PandaArms:
         b = self.ids[k]
         fingers = [p.getJointState(b, j, physicsClientId=self.cid)[0] for j in (9, 10)]
         qa = list(map(float, q)) + fingers
-        tau = p.calculateInverseDynamics(b, qa, list(map(float, qd)) + [0.0, 0.0],
-                                         list(map(float, qdd)) + [0.0, 0.0], physicsClientId=self.cid)
+        tau = p.calculateInverseDynamics(
+            b, qa, list(map(float, qd)) + [0.0, 0.0], list(map(float, qdd)) + [0.0, 0.0], physicsClientId=self.cid
+        )
         return np.asarray(tau[:7]) - self.gravity(k, q)
 
     def ee_wrench(self) -> tuple[np.ndarray, np.ndarray]:
@@ -666,9 +736,12 @@ class PandaArms:
         # the plain solver can return a wrist beyond the URDF's limits (e.g. joint 7 at 3.16 rad against its
         # 2.97 rad), which the joint-space planner then clips: solve again in the null space of the limits
         q_now, _ = self.joint_state()
-        kw.update(lowerLimits=lo + [0.0, 0.0], upperLimits=hi + [0.04, 0.04],  # + the two finger joints
-                  jointRanges=[h - l for l, h in zip(lo, hi)] + [0.04, 0.04],
-                  restPoses=list(map(float, q_now[k])) + [0.02, 0.02])
+        kw.update(
+            lowerLimits=lo + [0.0, 0.0],
+            upperLimits=hi + [0.04, 0.04],  # + the two finger joints
+            jointRanges=[h - l for l, h in zip(lo, hi)] + [0.04, 0.04],
+            restPoses=list(map(float, q_now[k])) + [0.02, 0.02],
+        )
         return np.asarray(p.calculateInverseKinematics(b, self.EE_LINK, *target, **kw)[:7])
 
     def grasp(self, arm: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0), max_force_N: float | None = None):
@@ -698,7 +771,8 @@ class PandaArms:
                         f"Panda arms {a} and {b} overlap: link {worst[3]} of arm {a} and link {worst[4]} of arm "
                         f"{b} are {100 * -worst[8]:.1f} cm inside each other, with bases "
                         f"{100 * float(np.linalg.norm(np.subtract(pa, pb)[:2])):.0f} cm apart; the arms collide, "
-                        "so place their bases farther apart (the world's Panda base placement)")
+                        "so place their bases farther apart (the world's Panda base placement)"
+                    )
 
     def set_hand_contacts(self, arm: int, body: int, link: int = -1, enabled: bool = True) -> None:
         """Enable or disable the contacts of arm ``arm``'s hand and fingers (:attr:`HAND_LINKS`) with
@@ -773,8 +847,9 @@ class PandaArms:
             self.last_tau = self.last_tau.copy()
             self.last_tau[k] = tau
             tau_g = tau + self.gravity(k, q[k])
-            p.setJointMotorControlArray(b, self.ARM_JOINTS, p.TORQUE_CONTROL, forces=tau_g.tolist(),
-                                        physicsClientId=self.cid)
+            p.setJointMotorControlArray(
+                b, self.ARM_JOINTS, p.TORQUE_CONTROL, forces=tau_g.tolist(), physicsClientId=self.cid
+            )
         _seat_grasps(self)
         if step_sim:
             p.stepSimulation(physicsClientId=self.cid)
@@ -829,8 +904,17 @@ class PandaTaskSpace:
 
     dof = 3
 
-    def __init__(self, cid, bases, base_yaws, start_pos, dt_s=1e-3, rot_stiffness_Nm_rad=30.0,
-                 null_stiffness_Nm_rad=5.0, joint_damping_Nms_rad=2.0):
+    def __init__(
+        self,
+        cid,
+        bases,
+        base_yaws,
+        start_pos,
+        dt_s=1e-3,
+        rot_stiffness_Nm_rad=30.0,
+        null_stiffness_Nm_rad=5.0,
+        joint_damping_Nms_rad=2.0,
+    ):
         self.arms = PandaArms(cid, bases, base_yaws, dt_s=dt_s)
         self.cid = cid
         self.dt = float(dt_s)

@@ -193,8 +193,9 @@ def _bezier(P0, P1, P2, P3, n=120):
     return (1 - s) ** 3 * P0 + 3 * (1 - s) ** 2 * s * P1 + 3 * (1 - s) * s**2 * P2 + s**3 * P3
 
 
-def _knot_polyline(a: float, bend: float, drop: float, scale_m: float, height_m: float,
-                   scale_y_m: float | None = None) -> np.ndarray:
+def _knot_polyline(
+    a: float, bend: float, drop: float, scale_m: float, height_m: float, scale_y_m: float | None = None
+) -> np.ndarray:
     """Knot with its two curved tails (no straight tails), nodes (n, 3).
 
     ``scale_m`` scales x (and y unless ``scale_y_m`` is given); the tails end
@@ -222,8 +223,14 @@ def _arc_length(pts: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum())
 
 
-def overhand_knot_curve(length_m: float, scale_m: float, height_m: float, rng: np.random.Generator | None = None,
-                        segment_m: float = 0.02, layout_length_m: float | None = None) -> np.ndarray:
+def overhand_knot_curve(
+    length_m: float,
+    scale_m: float,
+    height_m: float,
+    rng: np.random.Generator | None = None,
+    segment_m: float = 0.02,
+    layout_length_m: float | None = None,
+) -> np.ndarray:
     """Centre-line of a loose open overhand knot with straight tails, nodes (N+1, 3).
 
     The knot is centred near the origin, the tails run along +x (first node)
@@ -261,7 +268,8 @@ def overhand_knot_curve(length_m: float, scale_m: float, height_m: float, rng: n
     if ext < 2 * segment_m:
         raise ValueError(
             f"rope length_m={ref_L} is too short for a knot of knot_scale_m={scale_m} "
-            f"(the knot alone needs {_arc_length(pts0):.3f} m); use a longer rope or a smaller knot")
+            f"(the knot alone needs {_arc_length(pts0):.3f} m); use a longer rope or a smaller knot"
+        )
     sy = scale_m
     if abs(length_m - ref_L) > 1e-9:
         # solve arc(knot(sy)) + 2 ext = length_m for the knot's y scale (secant steps, ~1e-7 m)
@@ -277,7 +285,8 @@ def overhand_knot_curve(length_m: float, scale_m: float, height_m: float, rng: n
         if not (0.5 * scale_m <= sy <= 6.0 * scale_m) or abs(f1) > 1e-4:
             raise ValueError(
                 f"rope length_m={length_m} with the end layout of a {ref_L} m rope needs a knot "
-                f"{sy / scale_m:.2f}x as tall, outside [0.5, 6]: use a length closer to layout_length_m={ref_L} m")
+                f"{sy / scale_m:.2f}x as tall, outside [0.5, 6]: use a length closer to layout_length_m={ref_L} m"
+            )
     pts = knot(sy)
     pts[:, 1] += drop * (sy - scale_m)  # the ends stay where the layout rope has them
     pts = np.vstack([pts[0] + [ext, 0, 0], pts, pts[-1] - [ext, 0, 0]])
@@ -384,7 +393,7 @@ def loop_diameter(nodes: np.ndarray, rope_radius_m: float) -> tuple[float, int]:
     kc = _knot_of(cr)  # the crossings found once
     i0 = min(i for i, _ in kc)
     i1 = max(j for _, j in kc) + 1
-    loop = np.asarray(nodes, float)[i0:i1 + 1, :2]
+    loop = np.asarray(nodes, float)[i0 : i1 + 1, :2]
     d = 2 * rope_radius_m
     if loop.shape[0] < 4:
         return 0.0, len(cr)
@@ -452,9 +461,14 @@ class RopeWorld(World):
             nodes = self._initial_nodes()
         if nodes is None:
             if build_knot:
-                nodes = overhand_knot_curve(prm["length_m"], prm["knot_scale_m"] * self.rng.uniform(0.9, 1.1),
-                                            prm["knot_height_m"], self.rng, self.L,
-                                            layout_length_m=prm["layout_length_m"])
+                nodes = overhand_knot_curve(
+                    prm["length_m"],
+                    prm["knot_scale_m"] * self.rng.uniform(0.9, 1.1),
+                    prm["knot_height_m"],
+                    self.rng,
+                    self.L,
+                    layout_length_m=prm["layout_length_m"],
+                )
                 wob = smooth_noise(self.rng, np.linspace(0, 1, len(nodes)), 2, 0.003, max_freq_hz=2.0)
                 nodes[:, :2] += wob
                 yaw = self.rng.uniform(-0.15, 0.15)
@@ -477,8 +491,15 @@ class RopeWorld(World):
             self.robot = PandaTaskSpace(cid, bases, yaws, start, self.dt)
             self.robot.arms.grip_limit = float(prm["grip_force_limit_N"])
         else:
-            self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["gripper_mass_kg"], collide=False,
-                                          max_force_N=prm["max_force_N"], grip_force_limit_N=prm["grip_force_limit_N"])
+            self.robot = FloatingGrippers(
+                cid,
+                start,
+                self.dt,
+                mass_kg=prm["gripper_mass_kg"],
+                collide=False,
+                max_force_N=prm["max_force_N"],
+                grip_force_limit_N=prm["grip_force_limit_N"],
+            )
         self._tension: list[float] = []
         if prm["settle_s"] > 0:
             self.settle(prm["settle_s"])
@@ -556,8 +577,9 @@ class RopeWorld(World):
         pts = render_cloud(self.cid, cam, self.segments, voxel_m=None)
         ends = pts[[int(np.argmax(pts[:, 0])), int(np.argmin(pts[:, 0]))]]
         start = np.asarray(start, float).reshape(2, 3)
-        if (np.linalg.norm(ends[0, :2] - start[0, :2]) + np.linalg.norm(ends[1, :2] - start[1, :2])
-                > np.linalg.norm(ends[0, :2] - start[1, :2]) + np.linalg.norm(ends[1, :2] - start[0, :2])):
+        if np.linalg.norm(ends[0, :2] - start[0, :2]) + np.linalg.norm(ends[1, :2] - start[1, :2]) > np.linalg.norm(
+            ends[0, :2] - start[1, :2]
+        ) + np.linalg.norm(ends[1, :2] - start[0, :2]):
             ends = ends[::-1]
         o = np.zeros((2, 3))
         for k in range(2):
@@ -577,7 +599,8 @@ class RopeWorld(World):
             raise ValueError(
                 f"the {self.params['length_m']} m rope (seen as {length:.2f} m) needs the hands {span:.2f} m apart for "
                 f"a tight knot, {s:.2f} m of travel per hand: beyond two parked Pandas' reach "
-                f"({r_in}-{r_out} m about each base); use a shorter rope (length_m) or mode: floating")
+                f"({r_in}-{r_out} m about each base); use a shorter rope (length_m) or mode: floating"
+            )
         bases = np.zeros((2, 3))
         yaws = np.zeros(2)
         for k in range(2):
@@ -586,10 +609,24 @@ class RopeWorld(World):
                 n = -n  # the robot's side of the rope
             bases[k, :2] = (ends[k] + o[k] * s / 2.0 + n * h)[:2]
             yaws[k] = math.atan2(-n[1], -n[0])
-        info = {"rope_length_est_m": length, "tight_span_est_m": span, "hand_travel_m": s, "setback_m": h,
-                "reach_margin_m": margin, "ends_m": ends, "pull_dirs": o}
-        log.debug("rope: Pandas parked for a %.2f m rope (seen %.2f m): hands travel %.2f m, bases %.2f m from "
-                  "the paths, margin %.2f m", self.params["length_m"], length, s, h, margin)
+        info = {
+            "rope_length_est_m": length,
+            "tight_span_est_m": span,
+            "hand_travel_m": s,
+            "setback_m": h,
+            "reach_margin_m": margin,
+            "ends_m": ends,
+            "pull_dirs": o,
+        }
+        log.debug(
+            "rope: Pandas parked for a %.2f m rope (seen %.2f m): hands travel %.2f m, bases %.2f m from "
+            "the paths, margin %.2f m",
+            self.params["length_m"],
+            length,
+            s,
+            h,
+            margin,
+        )
         return bases, yaws, info
 
     # -- building ------------------------------------------------------------------------
@@ -608,21 +645,41 @@ class RopeWorld(World):
         n_seg = nodes.shape[0] - 1
         m = prm["line_density_kg_m"] * self.L
         col = p.createCollisionShape(p.GEOM_CAPSULE, radius=self.r, height=self.L - 2 * self.r, physicsClientId=cid)
-        vis = p.createVisualShape(p.GEOM_CAPSULE, radius=self.r, length=self.L - 2 * self.r,
-                                  rgbaColor=[0.85, 0.3, 0.1, 1], physicsClientId=cid)
+        vis = p.createVisualShape(
+            p.GEOM_CAPSULE,
+            radius=self.r,
+            length=self.L - 2 * self.r,
+            rgbaColor=[0.85, 0.3, 0.1, 1],
+            physicsClientId=cid,
+        )
         self.segments = []
         for i in range(n_seg):
             a, b = nodes[i], nodes[i + 1]
             ctr = (a + b) / 2
             q = _quat_z_to(b - a)
             sid = p.createMultiBody(m, col, vis, ctr.tolist(), q, useMaximalCoordinates=False, physicsClientId=cid)
-            p.changeDynamics(sid, -1, lateralFriction=prm["friction"], linearDamping=prm["lin_damping"],
-                             angularDamping=prm["ang_damping"], physicsClientId=cid)
+            p.changeDynamics(
+                sid,
+                -1,
+                lateralFriction=prm["friction"],
+                linearDamping=prm["lin_damping"],
+                angularDamping=prm["ang_damping"],
+                physicsClientId=cid,
+            )
             self.segments.append(sid)
         self.joints = []
         for i in range(n_seg - 1):
-            j = p.createConstraint(self.segments[i], -1, self.segments[i + 1], -1, p.JOINT_POINT2POINT, [0, 0, 0],
-                                   [0, 0, self.L / 2], [0, 0, -self.L / 2], physicsClientId=cid)
+            j = p.createConstraint(
+                self.segments[i],
+                -1,
+                self.segments[i + 1],
+                -1,
+                p.JOINT_POINT2POINT,
+                [0, 0, 0],
+                [0, 0, self.L / 2],
+                [0, 0, -self.L / 2],
+                physicsClientId=cid,
+            )
             p.changeConstraint(j, maxForce=prm["joint_max_force_N"], physicsClientId=cid)
             self.joints.append(j)
         for i in range(n_seg):
@@ -692,7 +749,8 @@ class RopeWorld(World):
             raise SimulationDiverged(
                 f"rope positions became NaN with dt={self.dt} s, segment mass={self.segment_mass * 1e3:.2f} g, "
                 f"joint_max_force_N={self.params['joint_max_force_N']}: a bug in the rope world (lower dt_s or "
-                "raise substeps)")
+                "raise substeps)"
+            )
         ratio = self.stretch_ratio()
         if ratio > self.params["max_stretch_ratio"]:
             raise SimulationDiverged(
@@ -700,7 +758,8 @@ class RopeWorld(World):
                 f"{self.params['max_stretch_ratio']}) with dt={self.dt} s, segment mass={self.segment_mass * 1e3:.2f} g, "
                 f"substeps={self.params['substeps']}, solver_iterations={self.params['solver_iterations']}, "
                 f"max gripper Kp={self.robot._Kp_max:.4g} N/m: the chain must hold every force the robot can apply "
-                "(grip limit grip_force_limit_N); this is a bug in the rope world: raise substeps or lower dt_s")
+                "(grip limit grip_force_limit_N); this is a bug in the rope world: raise substeps or lower dt_s"
+            )
 
     def metrics(self) -> dict[str, float]:
         tension = float(np.mean(self._tension)) if self._tension else 0.0
@@ -710,8 +769,13 @@ class RopeWorld(World):
         nd = self.nodes()
         ctr = (nd.min(0) + nd.max(0)) / 2
         h = self.params["camera_height_m"]
-        return Camera(eye=(ctr[0], ctr[1] - 1e-3, h), target=(ctr[0], ctr[1], 0.0), up=(0, 1, 0),
-                      width=self.params["image_width"], height=self.params["image_height"])
+        return Camera(
+            eye=(ctr[0], ctr[1] - 1e-3, h),
+            target=(ctr[0], ctr[1], 0.0),
+            up=(0, 1, 0),
+            width=self.params["image_width"],
+            height=self.params["image_height"],
+        )
 
     def cloud(self) -> np.ndarray:
         """Rendered top-down point cloud of the rope (table filtered out), (P, 3) m."""
@@ -734,8 +798,9 @@ def _quat_z_to(v) -> list[float]:
 # ------------------------------------------------------------------------------------------
 # teacher
 # ------------------------------------------------------------------------------------------
-def rope_teacher_plan(world: RopeWorld, seed: int, params: dict | None = None, sample_dt: float = 0.01
-                      ) -> ControllerPlan:
+def rope_teacher_plan(
+    world: RopeWorld, seed: int, params: dict | None = None, sample_dt: float = 0.01
+) -> ControllerPlan:
     """Scripted demonstrator for knot tightening (privileged rope state).
 
     Stage 0 (reach and grasp, position-driven): both grippers move on
@@ -790,16 +855,21 @@ def rope_teacher_plan(world: RopeWorld, seed: int, params: dict | None = None, s
         reach = min_jerk(t, 0.0, t_reach, start[k], grasp_pt[k])
         pull = min_jerk(t, t_reach + 0.1, t_reach + t_pull, grasp_pt[k], pull_end[k])
         pos[:, k] = np.where((t <= t_reach)[:, None], reach, pull)
-        pos[:, k] += smooth_noise(rng, t, 3, tp["noise_m"]) * np.clip(t / t_reach, 0, 1)[:, None] * (
-            1 - np.clip((t - t_reach + 0.3) / 0.3, 0, 1) * (t < t_reach + 0.3))[:, None]
+        pos[:, k] += (
+            smooth_noise(rng, t, 3, tp["noise_m"])
+            * np.clip(t / t_reach, 0, 1)[:, None]
+            * (1 - np.clip((t - t_reach + 0.3) / 0.3, 0, 1) * (t < t_reach + 0.3))[:, None]
+        )
     vel = np.gradient(pos, t, axis=0)
     s_pull = np.clip((t - t_reach - 0.1) / 0.5, 0.0, 1.0)  # ramp into the pull over 0.5 s
     kp = kp0 + (tp["pull_Kp_N_m"] - kp0) * s_pull
     # along the pull (the tail's horizontal direction d) the person holds no target: stiffness
     # pull_axis_Kp_N_m (0: a pure pull, the hands go until the knot jams); across it, pull_Kp_N_m
     dd = out_dir[:, :, None] * out_dir[:, None, :]  # (n, 3, 3) projector on the pull axis
-    Kp = (kp[:, None, None, None] * np.eye(3)[None, None]
-          + (s_pull * (tp["pull_axis_Kp_N_m"] - tp["pull_Kp_N_m"]))[:, None, None, None] * dd[None])
+    Kp = (
+        kp[:, None, None, None] * np.eye(3)[None, None]
+        + (s_pull * (tp["pull_axis_Kp_N_m"] - tp["pull_Kp_N_m"]))[:, None, None, None] * dd[None]
+    )
     # damping: the robot's default at the default stiffness, critical (for the hand's mass) below it
     kv = np.array([critical_damping(k, m) for k in kp]) * (world.params["default_Kv_N_s_m"] / critical_damping(kp0, m))
     Kv = kv[:, None, None, None] * np.eye(3)[None, None] * np.ones((1, n, 1, 1))
@@ -808,6 +878,19 @@ def rope_teacher_plan(world: RopeWorld, seed: int, params: dict | None = None, s
     grip = np.zeros((t.size, n), int)
     grip[t >= t_reach] = 1
     stage = (t >= t_reach).astype(int)
-    return ControllerPlan(t, pos, vel, force, Kp, Kv, grip, stage,
-                          meta={"teacher": "rope_tighten", "speed": speed, "pull_force_N": fmag.tolist(),
-                                "pull_distance_m": stop.tolist()})
+    return ControllerPlan(
+        t,
+        pos,
+        vel,
+        force,
+        Kp,
+        Kv,
+        grip,
+        stage,
+        meta={
+            "teacher": "rope_tighten",
+            "speed": speed,
+            "pull_force_N": fmag.tolist(),
+            "pull_distance_m": stop.tolist(),
+        },
+    )

@@ -148,6 +148,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import SimulationDiverged
+
 # the device's and media's parameters (plain dataclasses; lfd.config builds schemas from them)
 from .sculpt_params import MEDIA, ClayParams, CoupledClayParams, DeviceParams, MediumParams, ViscoelasticParams  # noqa: F401
 
@@ -205,7 +206,9 @@ class SculptWorld:
         self.device = device or DeviceParams()
         self.medium = medium or MediumParams()
         if not callable(getattr(self.medium, "reaction", None)):
-            raise TypeError(f"medium must be one of {sorted(MEDIA)} (a class with reaction()), got {type(self.medium).__name__}")
+            raise TypeError(
+                f"medium must be one of {sorted(MEDIA)} (a class with reaction()), got {type(self.medium).__name__}"
+            )
 
     # ------------------------------------------------------------------ medium
     def env_force(self, x_n: float, xd_n: float, xd_p: float, xdd_p: float = 0.0) -> tuple[float, float]:
@@ -271,7 +274,9 @@ class SculptWorld:
             xn += vn * dt
             xp += vp * dt
             ap_prev = ap
-            if not (abs(xn) < dev.x_max_m and abs(xp) < dev.x_max_m and abs(vn) < dev.v_max_m_s and abs(vp) < dev.v_max_m_s):
+            if not (
+                abs(xn) < dev.x_max_m and abs(xp) < dev.x_max_m and abs(vn) < dev.v_max_m_s and abs(vp) < dev.v_max_m_s
+            ):
                 raise SimulationDiverged(
                     f"{label} diverged at t = {t:.3f} s (step {k}): x = ({xn:.3g}, {xp:.3g}) m, "
                     f"xd = ({vn:.3g}, {vp:.3g}) m/s, applied force = ({fn:.3g}, {fp:.3g}) N; limits "
@@ -282,7 +287,9 @@ class SculptWorld:
         t = np.arange(n_steps) * dt
         return Trajectory(t=t, x=X, xd=V, xdd=A, f_applied=F, f_env=E)
 
-    def execute(self, t: np.ndarray, f_applied: np.ndarray, x0=(0.0, 0.0), v0=(0.0, 0.0), label="execution") -> Trajectory:
+    def execute(
+        self, t: np.ndarray, f_applied: np.ndarray, x0=(0.0, 0.0), v0=(0.0, 0.0), label="execution"
+    ) -> Trajectory:
         """Apply a force profile open loop and record the realised motion.
 
         Parameters

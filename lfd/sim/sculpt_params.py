@@ -164,7 +164,9 @@ class CoupledClayParams(MediumParams):
     def __post_init__(self):
         _check_medium(self, signed=("rake_deg",), positive=("delta", "v_0"))
         if not -60.0 <= self.rake_deg <= 60.0:
-            raise ValueError(f"CoupledClayParams.rake_deg must be a finite number in [-60, 60] degrees, got {self.rake_deg!r}")
+            raise ValueError(
+                f"CoupledClayParams.rake_deg must be a finite number in [-60, 60] degrees, got {self.rake_deg!r}"
+            )
 
     @property
     def thrust_ratio(self) -> float:

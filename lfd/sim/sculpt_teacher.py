@@ -134,7 +134,9 @@ class SculptTaskParams:
             raise ValueError("task.depths_m must list at least one depth")
         for k in ("insertion_speeds_m_s", "parallel_speeds_m_s"):
             if len(getattr(self, k)) != n:
-                raise ValueError(f"task.{k} has {len(getattr(self, k))} entries but task.depths_m has {n}; give one per demonstration")
+                raise ValueError(
+                    f"task.{k} has {len(getattr(self, k))} entries but task.depths_m has {n}; give one per demonstration"
+                )
         for k in ("depths_m", "insertion_speeds_m_s", "parallel_speeds_m_s"):
             for i, v in enumerate(getattr(self, k)):
                 if not (math.isfinite(v) and v > 0):
@@ -185,7 +187,9 @@ def plan_engraving(depth: float, v_ins: float, length: float, v_par: float, dwel
     return t, np.c_[xn, xp], np.c_[xdn, xdp], np.c_[xddn, xddp], phase
 
 
-def demonstrate(world: SculptWorld, plan, demonstrator: DemonstratorParams, rng: np.random.Generator, label: str = "demonstration") -> Trajectory:
+def demonstrate(
+    world: SculptWorld, plan, demonstrator: DemonstratorParams, rng: np.random.Generator, label: str = "demonstration"
+) -> Trajectory:
     """Let the human-like demonstrator track ``plan`` on the device.
 
     Parameters

@@ -159,9 +159,23 @@ from lfd.sim.world import ControllerPlan, World, check_params, check_ranges, dem
 
 log = logging.getLogger(__name__)
 
-__all__ = ["TOWEL_DEFAULTS", "TOWEL_TEACHER_DEFAULTS", "TowelWorld", "towel_teacher_plan", "towel_fold_plan",
-           "towel_straighten_plan", "towel_frame", "taut_edge_force", "near_edge_corners", "fold_error", "coverage_raster",
-           "grid_mesh", "TOWEL_SCHEMA", "TOWEL_RANGES", "TOWEL_TEACHER_RANGES"]
+__all__ = [
+    "TOWEL_DEFAULTS",
+    "TOWEL_TEACHER_DEFAULTS",
+    "TowelWorld",
+    "towel_teacher_plan",
+    "towel_fold_plan",
+    "towel_straighten_plan",
+    "towel_frame",
+    "taut_edge_force",
+    "near_edge_corners",
+    "fold_error",
+    "coverage_raster",
+    "grid_mesh",
+    "TOWEL_SCHEMA",
+    "TOWEL_RANGES",
+    "TOWEL_TEACHER_RANGES",
+]
 
 TOWEL_SCHEMA = demo_schema("towel", "(towel only)")
 
@@ -217,7 +231,7 @@ def coverage_raster(nodes: np.ndarray, tris: np.ndarray, area_m2: float, cell_m:
         s = (dx * v1[1] - dy * v1[0]) / den
         t = (v0[0] * dy - v0[1] * dx) / den
         inside = (s >= -1e-9) & (t >= -1e-9) & (s + t <= 1 + 1e-9)
-        grid[mn[1]:mx[1], mn[0]:mx[0]] |= inside
+        grid[mn[1] : mx[1], mn[0] : mx[0]] |= inside
     return float(grid.sum() * cell_m**2 / area_m2)
 
 
@@ -236,8 +250,9 @@ class TowelWorld(World):
     kind = "towel"
     check_every = 10
 
-    def __init__(self, params: dict | None = None, seed: int = 0, stage: str = "straighten",
-                 yaw_rad: float | None = None):
+    def __init__(
+        self, params: dict | None = None, seed: int = 0, stage: str = "straighten", yaw_rad: float | None = None
+    ):
         """Build and settle the scene of ``seed`` at ``stage``.
 
         ``yaw_rad`` (rad, in [-pi, pi]), if given, builds the seed's scene as if its seeded yaw were 0
@@ -248,12 +263,16 @@ class TowelWorld(World):
         self.params = prm = check_params(params, TOWEL_DEFAULTS, "towel world")
         check_ranges(prm, TOWEL_RANGES)
         if yaw_rad is not None and not (math.isfinite(float(yaw_rad)) and abs(float(yaw_rad)) <= math.pi):
-            raise ValueError(f"TowelWorld(yaw_rad={yaw_rad!r}): the towel's yaw must be a finite angle in "
-                             "[-pi, pi] rad (None: the seeded yaw)")
+            raise ValueError(
+                f"TowelWorld(yaw_rad={yaw_rad!r}): the towel's yaw must be a finite angle in "
+                "[-pi, pi] rad (None: the seeded yaw)"
+            )
         n_nodes = (round(prm["width_m"] / prm["spacing_m"]) + 1) * (round(prm["height_m"] / prm["spacing_m"]) + 1)
         if n_nodes > 8000:
-            raise ValueError(f"task.params.spacing_m={prm['spacing_m']} gives a {n_nodes}-node cloth (PyBullet's soft "
-                             "bodies need < 8000): use a coarser spacing_m")
+            raise ValueError(
+                f"task.params.spacing_m={prm['spacing_m']} gives a {n_nodes}-node cloth (PyBullet's soft "
+                "bodies need < 8000): use a coarser spacing_m"
+            )
         if prm["n_bumps_min"] > prm["n_bumps_max"]:
             raise ValueError(f"task.params.n_bumps_min={prm['n_bumps_min']} exceeds n_bumps_max={prm['n_bumps_max']}")
         if stage not in ("straighten", "fold"):
@@ -313,11 +332,23 @@ class TowelWorld(World):
                 base = [float(off[0]), float(off[1]), 0.005]
             orn = p.getQuaternionFromEuler([0, 0, yaw])
         self.towel = p.loadSoftBody(
-            obj, basePosition=base, baseOrientation=orn, scale=1.0, mass=self.mass, useNeoHookean=0,
-            useBendingSprings=1, useMassSpring=1, springElasticStiffness=self.k,
-            springDampingStiffness=prm["damping_stiffness"], springDampingAllDirections=0,
-            useSelfCollision=int(bool(prm["self_collision"])), frictionCoeff=prm["friction"], useFaceContact=1,
-            collisionMargin=prm["spacing_m"] / 5, physicsClientId=cid)
+            obj,
+            basePosition=base,
+            baseOrientation=orn,
+            scale=1.0,
+            mass=self.mass,
+            useNeoHookean=0,
+            useBendingSprings=1,
+            useMassSpring=1,
+            springElasticStiffness=self.k,
+            springDampingStiffness=prm["damping_stiffness"],
+            springDampingAllDirections=0,
+            useSelfCollision=int(bool(prm["self_collision"])),
+            frictionCoeff=prm["friction"],
+            useFaceContact=1,
+            collisionMargin=prm["spacing_m"] / 5,
+            physicsClientId=cid,
+        )
         p.changeVisualShape(self.towel, -1, rgbaColor=[0.2, 0.5, 0.9, 1], flags=0, physicsClientId=cid)
         self._check_node_order(V, base, orn)
         self.anchors: list[list[int]] = [[], []]
@@ -333,9 +364,17 @@ class TowelWorld(World):
         self._span_top = 0.0
         self._nodes_cache: tuple[int, np.ndarray] | None = None
         start = np.array([[-self.W / 2, -self.H / 2 - 0.1, 0.3], [self.W / 2, -self.H / 2 - 0.1, 0.3]])
-        self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["gripper_mass_kg"], collide=False,
-                                      maximal=False, half_extents_m=(0.015, 0.015, 0.015),
-                                      max_force_N=prm["max_force_N"], grip_force_limit_N=prm["grip_force_limit_N"])
+        self.robot = FloatingGrippers(
+            cid,
+            start,
+            self.dt,
+            mass_kg=prm["gripper_mass_kg"],
+            collide=False,
+            maximal=False,
+            half_extents_m=(0.015, 0.015, 0.015),
+            max_force_N=prm["max_force_N"],
+            grip_force_limit_N=prm["grip_force_limit_N"],
+        )
         self._ee_link = -1
         if prm["crumple"]:
             r = prm["bump_radius_m"]
@@ -357,8 +396,12 @@ class TowelWorld(World):
 
     #: Base shifts (towards the towel along +y, outwards along x per arm), m, the parked robot may
     #: drive by to reach its plan (:meth:`park_for_plan`), nearest first.
-    PARK_SHIFTS_M = tuple(sorted(((dy, dx) for dy in (0.0, 0.05, -0.05, 0.1, -0.1, 0.15, -0.15)
-                                  for dx in (0.0, -0.1, 0.1)), key=lambda s: (abs(s[0]) + abs(s[1]), -s[0], s[1])))
+    PARK_SHIFTS_M = tuple(
+        sorted(
+            ((dy, dx) for dy in (0.0, 0.05, -0.05, 0.1, -0.1, 0.15, -0.15) for dx in (0.0, -0.1, 0.1)),
+            key=lambda s: (abs(s[0]) + abs(s[1]), -s[0], s[1]),
+        )
+    )
 
     def _mount_pandas(self, shift_m=(0.0, 0.0)) -> None:
         """Replace the floating grippers (or the Pandas) by two Pandas parked in front of the towel,
@@ -374,8 +417,9 @@ class TowelWorld(World):
         dy, dx = float(shift_m[0]), float(shift_m[1])
         side = np.array([[-self.W / 2, 0.0], [self.W / 2, 0.0]])
         out = np.array([[-1.0, 0.0], [1.0, 0.0]])
-        bases = np.c_[c + side + out * (prm["panda_lateral_offset_m"] + dx) - [0.0, prm["panda_setback_m"] - dy],
-                      np.zeros(2)]  # x = c_x -+ (W/2 + offset + dx), y = c_y - (setback - dy)
+        bases = np.c_[
+            c + side + out * (prm["panda_lateral_offset_m"] + dx) - [0.0, prm["panda_setback_m"] - dy], np.zeros(2)
+        ]  # x = c_x -+ (W/2 + offset + dx), y = c_y - (setback - dy)
         start = np.c_[c + side - [0.0, self.H / 2 + 0.1], np.full(2, 0.3)]  # as the floating grippers' start
         self.robot = PandaTaskSpace(cid, bases, [math.pi / 2, math.pi / 2], start, self.dt)
         self.robot.arms.grip_limit = float(prm["grip_force_limit_N"])
@@ -410,10 +454,9 @@ class TowelWorld(World):
         best = None
         for dy, dx in self.PARK_SHIFTS_M:
             move = np.zeros((2, 3))
-            move[:, 1] = -(dy - cur[0])          # the bases move +dy: the path moves -dy in their frames
-            move[:, 0] = -(dx - cur[1]) * out    # the bases move outwards: the path moves inwards
-            _, info = joint_trajectory(arms, pos_m + move, quat, t, q0, tol_m=10.0, smooth_s=0.0,
-                                       return_info=True)
+            move[:, 1] = -(dy - cur[0])  # the bases move +dy: the path moves -dy in their frames
+            move[:, 0] = -(dx - cur[1]) * out  # the bases move outwards: the path moves inwards
+            _, info = joint_trajectory(arms, pos_m + move, quat, t, q0, tol_m=10.0, smooth_s=0.0, return_info=True)
             err = info["max_fk_error_m"]
             if best is None or err < best[0]:
                 best = (err, dy, dx)
@@ -422,8 +465,12 @@ class TowelWorld(World):
         err, dy, dx = best
         if (dy, dx) != tuple(cur):
             self._mount_pandas((dy, dx))
-            log.info("towel: arms parked %+.2f m towards the towel, %+.2f m outwards, for the plan (IK miss %.1f cm)",
-                     dy, dx, 100 * err)
+            log.info(
+                "towel: arms parked %+.2f m towards the towel, %+.2f m outwards, for the plan (IK miss %.1f cm)",
+                dy,
+                dx,
+                100 * err,
+            )
         return {"park_shift_y_m": float(dy), "park_shift_x_m": float(dx), "park_ik_error_m": float(err)}
 
     def _check_node_order(self, V, base, orn):
@@ -476,8 +523,10 @@ class TowelWorld(World):
 
         held, pulled = pinch(c0), pinch(c1)
         if np.intersect1d(held, pulled).size:
-            raise ValueError(f"the towel's corner pinches overlap (width_m={self.W} at spacing_m={self.rest_edge}): "
-                             "use a finer spacing_m, at least 4 mesh nodes along the width")
+            raise ValueError(
+                f"the towel's corner pinches overlap (width_m={self.W} at spacing_m={self.rest_edge}): "
+                "use a finer spacing_m, at least 4 mesh nodes along the width"
+            )
         free = np.setdiff1d(np.arange(n), np.r_[held, pulled])
         # reduced coordinates: the free nodes' (x, y) and the pulled pinch's rigid (x, y); the held pinch is fixed
         m = 2 * free.size
@@ -518,14 +567,17 @@ class TowelWorld(World):
         d = np.linalg.norm(nd - pos[arm], axis=1)
         k = int(np.argmin(d))
         if d[k] > self.PINCH_RADIUS_M:
-            log.info("towel: gripper %d closed %.1f cm from the nearest cloth node (pinch radius %.0f cm): "
-                     "missed grasp", arm, 100 * d[k], 100 * self.PINCH_RADIUS_M)
+            log.info(
+                "towel: gripper %d closed %.1f cm from the nearest cloth node (pinch radius %.0f cm): missed grasp",
+                arm,
+                100 * d[k],
+                100 * self.PINCH_RADIUS_M,
+            )
             return False
         rest_d = np.linalg.norm(self.rest_nodes - self.rest_nodes[k], axis=1)
         nodes = np.nonzero(rest_d <= 1.01 * self.rest_edge)[0]
         for j in nodes:
-            a = p.createSoftBodyAnchor(self.towel, int(j), self.robot.ids[arm], self._ee_link,
-                                       physicsClientId=self.cid)
+            a = p.createSoftBodyAnchor(self.towel, int(j), self.robot.ids[arm], self._ee_link, physicsClientId=self.cid)
             self.anchors[arm].append(a)
         self.pinched[arm] = nodes
         self._pinch_centre[arm] = k
@@ -598,8 +650,13 @@ class TowelWorld(World):
                 f = float(np.linalg.norm(self._pinch_felt[arm]))
                 if f > limit:
                     self.robot.slips.append(Slip(arm, int(self.robot.steps), f))
-                    log.info("towel: the cloth slipped out of gripper %d at t=%.3f s under %.1f N (grip limit "
-                             "%.0f N)", arm, self.robot.steps * self.dt, f, limit)
+                    log.info(
+                        "towel: the cloth slipped out of gripper %d at t=%.3f s under %.1f N (grip limit %.0f N)",
+                        arm,
+                        self.robot.steps * self.dt,
+                        f,
+                        limit,
+                    )
                     self.release(arm)
         super().handle_slips()
 
@@ -629,10 +686,12 @@ class TowelWorld(World):
 
     def _advice(self, what: str) -> str:
         m_node = self.mass / self.nodes().shape[0]
-        return (f"{what} with dt={self.dt} s, spring k={self.k:.4g} N/m, node mass={m_node * 1e3:.3g} g "
-                f"(k*dt^2/m={self.k * self.dt ** 2 / m_node:.3g}, must stay <= ~0.85), max gripper "
-                f"Kp={self.robot._Kp_max:.4g} N/m: lower stiffness_factor or dt_s, raise areal_density_kg_m2, "
-                "or lower the gripper gains/forces")
+        return (
+            f"{what} with dt={self.dt} s, spring k={self.k:.4g} N/m, node mass={m_node * 1e3:.3g} g "
+            f"(k*dt^2/m={self.k * self.dt**2 / m_node:.3g}, must stay <= ~0.85), max gripper "
+            f"Kp={self.robot._Kp_max:.4g} N/m: lower stiffness_factor or dt_s, raise areal_density_kg_m2, "
+            "or lower the gripper gains/forces"
+        )
 
     def metrics(self) -> dict[str, float]:
         """Task metrics of the current state (see the module docstring).
@@ -657,8 +716,13 @@ class TowelWorld(World):
     def camera(self) -> Camera:
         nd = self.nodes()
         ctr = (nd.min(0) + nd.max(0)) / 2
-        return Camera(eye=(ctr[0], ctr[1] - 1e-3, 1.2), target=(ctr[0], ctr[1], 0.0), up=(0, 1, 0),
-                      width=self.params["image_width"], height=self.params["image_height"])
+        return Camera(
+            eye=(ctr[0], ctr[1] - 1e-3, 1.2),
+            target=(ctr[0], ctr[1], 0.0),
+            up=(0, 1, 0),
+            width=self.params["image_width"],
+            height=self.params["image_height"],
+        )
 
     def cloud(self) -> np.ndarray:
         """Rendered top-down point cloud of the towel (floor filtered out), (P, 3) m."""
@@ -688,16 +752,18 @@ def _damping(Kp: np.ndarray, m: float, world: TowelWorld) -> np.ndarray:
     return Kv
 
 
-def towel_teacher_plan(world: TowelWorld, seed: int, params: dict | None = None,
-                       sample_dt: float = 0.01) -> ControllerPlan:
+def towel_teacher_plan(
+    world: TowelWorld, seed: int, params: dict | None = None, sample_dt: float = 0.01
+) -> ControllerPlan:
     """Scripted demonstrator for the world's stage (``straighten`` or ``fold``)."""
     if world.stage == "fold":
         return towel_fold_plan(world, seed, params, sample_dt)
     return towel_straighten_plan(world, seed, params, sample_dt)
 
 
-def towel_fold_plan(world: TowelWorld, seed: int, params: dict | None = None,
-                    sample_dt: float = 0.01) -> ControllerPlan:
+def towel_fold_plan(
+    world: TowelWorld, seed: int, params: dict | None = None, sample_dt: float = 0.01
+) -> ControllerPlan:
     """Scripted folding demonstrator (stage 2): fold the near long edge onto the far one.
 
     Stage 0 (reach, position-driven): the two corners of row 0. Stage 1 (fold):
@@ -742,8 +808,17 @@ def towel_fold_plan(world: TowelWorld, seed: int, params: dict | None = None,
     force[:, 1] = (fmag[1] * ramp)[:, None] * ax
     grip = ((t >= tr) & (t < tr + tf)).astype(int)[:, None] * np.ones((1, 2), int)
     stage = np.searchsorted(np.array([tr, tr + tf]), t, side="right")
-    return ControllerPlan(t, pos, vel, force, Kp, Kv, grip, stage,
-                          meta={"teacher": "towel_fold", "speed": sp, "stretch_force_N": fmag.tolist()})
+    return ControllerPlan(
+        t,
+        pos,
+        vel,
+        force,
+        Kp,
+        Kv,
+        grip,
+        stage,
+        meta={"teacher": "towel_fold", "speed": sp, "stretch_force_N": fmag.tolist()},
+    )
 
 
 def towel_frame(world: TowelWorld) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
@@ -765,8 +840,10 @@ def towel_frame(world: TowelWorld) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
     v[2] = 0.0
     n = float(np.linalg.norm(v))
     if not n > 1e-6:
-        raise ValueError("towel_frame: the towel's long edges have no horizontal direction (its corners "
-                         "coincide in the top view): the scene is not a towel a person can straighten")
+        raise ValueError(
+            "towel_frame: the towel's long edges have no horizontal direction (its corners "
+            "coincide in the top view): the scene is not a towel a person can straighten"
+        )
     ex = v / n
     ey = np.array([-ex[1], ex[0], 0.0])
     origin = np.r_[nd[:, :2].mean(0), 0.0]
@@ -788,13 +865,15 @@ def taut_edge_force(weight_N: float, sag_fraction: float) -> float:
     membrane stress down to the corners), so the pull errs towards taut.
     """
     if not (weight_N > 0 and 0 < sag_fraction < 1):
-        raise ValueError(f"taut_edge_force: weight_N must be > 0 and sag_fraction in (0, 1), got {weight_N}, "
-                         f"{sag_fraction}")
+        raise ValueError(
+            f"taut_edge_force: weight_N must be > 0 and sag_fraction in (0, 1), got {weight_N}, {sag_fraction}"
+        )
     return float(weight_N / (8.0 * sag_fraction))
 
 
-def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = None,
-                          sample_dt: float = 0.01) -> ControllerPlan:
+def towel_straighten_plan(
+    world: TowelWorld, seed: int, params: dict | None = None, sample_dt: float = 0.01
+) -> ControllerPlan:
     """Scripted straightening demonstrator (stage 1 of the towel task), in the towel's frame.
 
     A person facing the crumpled towel from the robot's side. Everything is expressed in the towel's
@@ -880,8 +959,11 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     pos = np.empty((t.size, 2, 3))
     for k in range(2):
         a = min_jerk(t, 0, tr, start[k], corners[k] + [0, 0, 0.005])
-        b = np.where((t <= t_s0)[:, None], min_jerk(t, tr + 0.05, t_s0, corners[k] + [0, 0, 0.005], up[k]),
-                     min_jerk(t, t_s0, t_s1, up[k], lift[k]))
+        b = np.where(
+            (t <= t_s0)[:, None],
+            min_jerk(t, tr + 0.05, t_s0, corners[k] + [0, 0, 0.005], up[k]),
+            min_jerk(t, t_s0, t_s1, up[k], lift[k]),
+        )
         # lay as a person does: the towel hangs from the held edge with its lower edge on the table;
         # draw the edge along lay_dir by about its hanging length while lowering it to lay_height_m,
         # so the cloth keeps hanging straight down from the hands and is laid on the table where it
@@ -893,7 +975,7 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
         pos[:, k] += wobble * ((t > tr + 0.2) & (t < t_lay + ty))[:, None]
     vel = np.gradient(pos, t, axis=0)
     m = world.robot.mass
-    held = (t < t_lay + ty)
+    held = t < t_lay + ty
     soft = np.clip((t - t_s0) / 0.1, 0, 1) * held  # compliant along the edge from the stretch on
     push = np.clip((t - t_s0) / t_str, 0, 1) * held  # the pull builds up over the stretch
     # stiffness along the edge drops (force-driven); the other axes stay stiff
@@ -912,13 +994,31 @@ def towel_straighten_plan(world: TowelWorld, seed: int, params: dict | None = No
     force[:, 1] = (fmag[1] * push)[:, None] * ax
     grip = ((t >= tr) & (t < tr + tl + ty)).astype(int)[:, None] * np.ones((1, 2), int)
     stage = np.searchsorted(np.array([tr, tr + tl, tr + tl + ty]), t, side="right")
-    return ControllerPlan(t, pos, vel, force, Kp, Kv, grip, stage,
-                          meta={"teacher": "towel_straighten", "speed": sp, "stretch_force_N": fmag.tolist(),
-                                "towel_weight_N": weight, "towel_yaw_rad": yaw, "edge_axis": ax.tolist(),
-                                "edge_stiffness_N_m": k_edge, "edge_damping_N_s_m": kv_edge,
-                                "target_span_m": 2 * half,
-                                "lay_stop": stop, "grasp_nodes": [int(i) for i in grasp_idx],
-                                "grasp_points_m": corners.tolist(), "heap_centroid_m": nd.mean(0).tolist()})
+    return ControllerPlan(
+        t,
+        pos,
+        vel,
+        force,
+        Kp,
+        Kv,
+        grip,
+        stage,
+        meta={
+            "teacher": "towel_straighten",
+            "speed": sp,
+            "stretch_force_N": fmag.tolist(),
+            "towel_weight_N": weight,
+            "towel_yaw_rad": yaw,
+            "edge_axis": ax.tolist(),
+            "edge_stiffness_N_m": k_edge,
+            "edge_damping_N_s_m": kv_edge,
+            "target_span_m": 2 * half,
+            "lay_stop": stop,
+            "grasp_nodes": [int(i) for i in grasp_idx],
+            "grasp_points_m": corners.tolist(),
+            "heap_centroid_m": nd.mean(0).tolist(),
+        },
+    )
 
 
 def near_edge_corners(world: TowelWorld) -> tuple[int, int]:

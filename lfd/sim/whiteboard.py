@@ -67,14 +67,25 @@ from lfd.sim.pybullet_util import SimulationDiverged, connect, min_jerk, smooth_
 from lfd.sim.robot import GRAVITY, FloatingGrippers, PandaArms, PandaTaskSpace, _Grasp, critical_damping
 from lfd.sim.world import ControllerPlan, World, check_params, check_ranges, demo_schema
 
-__all__ = ["BOARD_DEFAULTS", "BOARD_TEACHER_DEFAULTS", "WhiteboardWorld", "EraserArm", "whiteboard_teacher_plan",
-           "erased_fraction", "make_ink", "BOARD_SCHEMA", "BOARD_RANGES", "BOARD_TEACHER_RANGES"]
+__all__ = [
+    "BOARD_DEFAULTS",
+    "BOARD_TEACHER_DEFAULTS",
+    "WhiteboardWorld",
+    "EraserArm",
+    "whiteboard_teacher_plan",
+    "erased_fraction",
+    "make_ink",
+    "BOARD_SCHEMA",
+    "BOARD_RANGES",
+    "BOARD_TEACHER_RANGES",
+]
 
 BOARD_SCHEMA = demo_schema("whiteboard", "(ink marks)")
 
 
-def make_ink(rng: np.random.Generator, region_m, cell_m: float, width_m: float, n_strokes: int) -> tuple[
-        np.ndarray, np.ndarray]:
+def make_ink(
+    rng: np.random.Generator, region_m, cell_m: float, width_m: float, n_strokes: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Seeded ink grid: ``(ink (ny, nx) in [0,1], cell centres (ny, nx, 2) m)`` over ``region_m``."""
     wx, wy = region_m
     nx, ny = int(round(wx / cell_m)), int(round(wy / cell_m))
@@ -154,12 +165,14 @@ class WhiteboardWorld(World):
         self.cid = cid = connect(self.dt, prm["solver_iterations"])
         bx, by = prm["board_size_m"]
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=[bx / 2, by / 2, 0.01], physicsClientId=cid)
-        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[bx / 2, by / 2, 0.01], rgbaColor=[1, 1, 1, 1],
-                                  physicsClientId=cid)
+        vis = p.createVisualShape(
+            p.GEOM_BOX, halfExtents=[bx / 2, by / 2, 0.01], rgbaColor=[1, 1, 1, 1], physicsClientId=cid
+        )
         self.board = p.createMultiBody(0, col, vis, [0, 0, -0.01], physicsClientId=cid)
         p.changeDynamics(self.board, -1, lateralFriction=prm["friction"], physicsClientId=cid)
-        self.ink, self.cells = make_ink(self.rng, prm["ink_region_m"], prm["ink_cell_m"], prm["stroke_width_m"],
-                                        prm["n_strokes"])
+        self.ink, self.cells = make_ink(
+            self.rng, prm["ink_region_m"], prm["ink_cell_m"], prm["stroke_width_m"], prm["n_strokes"]
+        )
         off = self.rng.uniform(-0.03, 0.03, 2)
         self.cells = self.cells + off
         self.ink0 = self.ink.copy()
@@ -168,27 +181,47 @@ class WhiteboardWorld(World):
         self.area = ex * ey
         start = np.array([[-bx / 2 + 0.08, -by / 2 + 0.1, 0.08]])
         if prm["mode"] == "panda":
-            self.robot = EraserArm(cid, [0.0, -by / 2 - 0.35, 0.0], math.pi / 2, start[0], self.dt,
-                                   payload_kg=prm["eraser_mass_kg"])
+            self.robot = EraserArm(
+                cid, [0.0, -by / 2 - 0.35, 0.0], math.pi / 2, start[0], self.dt, payload_kg=prm["eraser_mass_kg"]
+            )
             pos, quat = self.robot.ee_pose()
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=self.eraser_half.tolist(), physicsClientId=cid)
-            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=self.eraser_half.tolist(), rgbaColor=[0.1, 0.1, 0.1, 1],
-                                      physicsClientId=cid)
-            self.eraser = p.createMultiBody(prm["eraser_mass_kg"], col, vis, pos[0].tolist(), quat[0].tolist(),
-                                            physicsClientId=cid)
+            vis = p.createVisualShape(
+                p.GEOM_BOX, halfExtents=self.eraser_half.tolist(), rgbaColor=[0.1, 0.1, 0.1, 1], physicsClientId=cid
+            )
+            self.eraser = p.createMultiBody(
+                prm["eraser_mass_kg"], col, vis, pos[0].tolist(), quat[0].tolist(), physicsClientId=cid
+            )
             p.changeDynamics(self.eraser, -1, lateralFriction=prm["friction"], physicsClientId=cid)
-            hold = p.createConstraint(self.robot.ids[0], PandaArms.EE_LINK, self.eraser, -1, p.JOINT_FIXED,
-                                      [0, 0, 0], [0, 0, 0], [0, 0, 0], physicsClientId=cid)
+            hold = p.createConstraint(
+                self.robot.ids[0],
+                PandaArms.EE_LINK,
+                self.eraser,
+                -1,
+                p.JOINT_FIXED,
+                [0, 0, 0],
+                [0, 0, 0],
+                [0, 0, 0],
+                physicsClientId=cid,
+            )
             p.changeConstraint(hold, maxForce=prm["grip_force_limit_N"], physicsClientId=cid)
             # the eraser sits in the fingers (their pads inside its box): that contact is the hold
             self.robot.arms.set_hand_contacts(0, self.eraser, -1, False)
             self.robot.arms.grip_limit = float(prm["grip_force_limit_N"])
             self.robot.arms.grasps[0] = _Grasp(hold, self.eraser, -1)
         else:
-            self.robot = FloatingGrippers(cid, start, self.dt, mass_kg=prm["eraser_mass_kg"] + prm["gripper_mass_kg"],
-                                          half_extents_m=self.eraser_half, collide=True, friction=prm["friction"],
-                                          rgba=(0.1, 0.1, 0.1, 1), max_force_N=prm["max_force_N"],
-                                          grip_force_limit_N=prm["grip_force_limit_N"])
+            self.robot = FloatingGrippers(
+                cid,
+                start,
+                self.dt,
+                mass_kg=prm["eraser_mass_kg"] + prm["gripper_mass_kg"],
+                half_extents_m=self.eraser_half,
+                collide=True,
+                friction=prm["friction"],
+                rgba=(0.1, 0.1, 0.1, 1),
+                max_force_N=prm["max_force_N"],
+                grip_force_limit_N=prm["grip_force_limit_N"],
+            )
             self.eraser = self.robot.ids[0]
             self.robot.hold_anchors(0)  # held in the palm for the whole episode: force-checked
         self._last_xy = start[0, :2].copy()
@@ -235,7 +268,8 @@ class WhiteboardWorld(World):
             raise SimulationDiverged(
                 f"eraser went through the board (z={x[2]:.3f} m) with dt={self.dt} s, eraser mass="
                 f"{self.params['eraser_mass_kg']} kg, max Kp={self.robot._Kp_max:.4g} N/m: lower the pressing force "
-                "or the vertical gain, or lower dt_s")
+                "or the vertical gain, or lower dt_s"
+            )
 
     def metrics(self) -> dict[str, float]:
         return {
@@ -257,8 +291,9 @@ class WhiteboardWorld(World):
         return xy.min(0), xy.max(0)
 
 
-def whiteboard_teacher_plan(world: WhiteboardWorld, seed: int, params: dict | None = None,
-                            sample_dt: float = 0.01) -> ControllerPlan:
+def whiteboard_teacher_plan(
+    world: WhiteboardWorld, seed: int, params: dict | None = None, sample_dt: float = 0.01
+) -> ControllerPlan:
     """Scripted eraser demonstrator: one wiping pattern for every board, as a person wipes.
 
     The pattern is the same on every board and in every demo: boustrophedon
@@ -333,7 +368,21 @@ def whiteboard_teacher_plan(world: WhiteboardWorld, seed: int, params: dict | No
     force[:, 0, 2] = -fpress * ramp
     grip = np.ones((t.size, 1), int)
     stage = (t >= t_erase0).astype(int)
-    return ControllerPlan(t, pos[:, None], vel[:, None], force, Kp, Kv, grip, stage,
-                          meta={"teacher": "whiteboard_erase", "speed_m_s": speed, "press_force_N": fpress,
-                                "n_passes": int(n_pass), "pass_y_m": [float(y) for y in ys],
-                                "pass_x_m": [float(x_a), float(x_b)]})
+    return ControllerPlan(
+        t,
+        pos[:, None],
+        vel[:, None],
+        force,
+        Kp,
+        Kv,
+        grip,
+        stage,
+        meta={
+            "teacher": "whiteboard_erase",
+            "speed_m_s": speed,
+            "press_force_N": fpress,
+            "n_passes": int(n_pass),
+            "pass_y_m": [float(y) for y in ys],
+            "pass_x_m": [float(x_a), float(x_b)],
+        },
+    )

@@ -31,8 +31,16 @@ from lfd.sim.pybullet_util import disconnect
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ControllerPlan", "World", "Recorder", "execute_plan", "settle_steps", "demo_schema", "check_params",
-           "check_ranges"]
+__all__ = [
+    "ControllerPlan",
+    "World",
+    "Recorder",
+    "execute_plan",
+    "settle_steps",
+    "demo_schema",
+    "check_params",
+    "check_ranges",
+]
 
 
 def demo_schema(kind: str, description: str = "") -> Schema:
@@ -64,9 +72,11 @@ def demo_schema(kind: str, description: str = "") -> Schema:
                 ChannelSpec("torque_Nm", (None, 3), "N m", "end-effector torques"),
                 ChannelSpec("stage", (), "-", "stage index", dtype="int"),
             ),
-            optional=(ChannelSpec("grip", (None,), "-", "gripper closed (1) or open (0)", dtype="int"),
-                      ChannelSpec("teacher_pos_m", (None, 3), "m", "end-effector positions of the teacher pass"),
-                      ChannelSpec("teacher_force_N", (None, 3), "N", "end-effector forces of the teacher pass")),
+            optional=(
+                ChannelSpec("grip", (None,), "-", "gripper closed (1) or open (0)", dtype="int"),
+                ChannelSpec("teacher_pos_m", (None, 3), "m", "end-effector positions of the teacher pass"),
+                ChannelSpec("teacher_force_N", (None, 3), "N", "end-effector forces of the teacher pass"),
+            ),
             static=(ChannelSpec("cloud_m", (None, 3), "m", f"initial {kind} point cloud {description}".strip()),),
         )
     )
@@ -116,9 +126,15 @@ class World:
 
             R = np.asarray(p.getMatrixFromQuaternion(list(map(float, quat[arm])))).reshape(3, 3)
             o = 100 * off @ R
-            log.info("%s: gripper %d closed with the grasp point off by %.1f cm across the pads, %.1f cm along "
-                     "the closing axis, %.1f cm along the approach: not between the fingers, missed", self.kind, arm,
-                     o[0], o[1], o[2])
+            log.info(
+                "%s: gripper %d closed with the grasp point off by %.1f cm across the pads, %.1f cm along "
+                "the closing axis, %.1f cm along the approach: not between the fingers, missed",
+                self.kind,
+                arm,
+                o[0],
+                o[1],
+                o[2],
+            )
             return False
         self.robot.grasp(arm, *tgt)
         return True
@@ -133,8 +149,12 @@ class World:
             self.missed_grasps: list[tuple[int, int]] = []
         step = int(getattr(self.robot, "steps", 0))
         self.missed_grasps.append((int(arm), step))
-        log.info("%s: gripper %d closed at t=%.3f s (from the plan's start) with nothing to grasp: a missed grasp",
-                 self.kind, arm, (step - self.plan_start_step) * self.dt)
+        log.info(
+            "%s: gripper %d closed at t=%.3f s (from the plan's start) with nothing to grasp: a missed grasp",
+            self.kind,
+            arm,
+            (step - self.plan_start_step) * self.dt,
+        )
 
     def release(self, arm: int) -> None:
         """Open gripper ``arm``."""
@@ -144,9 +164,15 @@ class World:
         """Release every grasp whose object slipped out of the fingers (a physical outcome, recorded)."""
         for arm in self.robot.slipped_arms():
             s = self.robot.slips[-1]
-            log.info("%s: the object slipped out of gripper %d at t=%.3f s (from the plan's start) under %.1f N "
-                     "(grip limit %.0f N)", self.kind, arm, (s.step - self.plan_start_step) * self.dt, s.force_N,
-                     self.robot.grip_limit)
+            log.info(
+                "%s: the object slipped out of gripper %d at t=%.3f s (from the plan's start) under %.1f N "
+                "(grip limit %.0f N)",
+                self.kind,
+                arm,
+                (s.step - self.plan_start_step) * self.dt,
+                s.force_N,
+                self.robot.grip_limit,
+            )
             self.release(arm)
 
     def outcomes(self) -> dict[str, float]:
@@ -163,10 +189,13 @@ class World:
         slips = list(getattr(r, "slips", []))
         steps = max(int(getattr(r, "steps", 0)), 1)
         sat = np.asarray(getattr(r, "saturated_steps", [0]), float)
-        return {"slipped": float(bool(slips)), "slip_force_N": max([s.force_N for s in slips], default=0.0),
-                "slip_time_s": (slips[0].step - self.plan_start_step) * self.dt if slips else -1.0,
-                "missed_grasp": float(len(self.__dict__.get("missed_grasps", []))),
-                "stall_fraction": float(sat.max() / steps) if sat.size else 0.0}
+        return {
+            "slipped": float(bool(slips)),
+            "slip_force_N": max([s.force_N for s in slips], default=0.0),
+            "slip_time_s": (slips[0].step - self.plan_start_step) * self.dt if slips else -1.0,
+            "missed_grasp": float(len(self.__dict__.get("missed_grasps", []))),
+            "stall_fraction": float(sat.max() / steps) if sat.size else 0.0,
+        }
 
     def post_step(self, step: int) -> None:
         """Called after every physics step (task-specific physics: ink wear, ...)."""
@@ -281,9 +310,13 @@ def settle_steps(world: World, settle_after_s: float | None) -> int:
     return int(round(s / world.dt))
 
 
-def execute_plan(world: World, plan: ControllerPlan, record_every: int = 10,
-                 grip_default: int | None = None, settle_after_s: float | None = None
-                 ) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+def execute_plan(
+    world: World,
+    plan: ControllerPlan,
+    record_every: int = 10,
+    grip_default: int | None = None,
+    settle_after_s: float | None = None,
+) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     """Run ``plan`` on ``world``, hold its last setpoint for ``settle_after_s``, and record the channels.
 
     After the plan's last sample the robot holds that sample's setpoint (its position with zero
@@ -339,5 +372,10 @@ def execute_plan(world: World, plan: ControllerPlan, record_every: int = 10,
     wall = time.perf_counter() - t0
     ch = recorder.channels()
     total = n_steps + n_hold
-    return ch, {"steps": total, "plan_steps": n_steps, "hold_steps": n_hold, "wall_s": wall,
-                "steps_per_s": total / max(wall, 1e-9)}
+    return ch, {
+        "steps": total,
+        "plan_steps": n_steps,
+        "hold_steps": n_hold,
+        "wall_s": wall,
+        "steps_per_s": total / max(wall, 1e-9),
+    }

@@ -79,8 +79,14 @@ def synth_deformable(cfg: DictConfig, c: LfdConfig) -> list[Path]:
     params = OmegaConf.to_container(cfg.task.params, resolve=True)
     stage = c.task.stage or _stages(c.task.name)[0]
     out_dir = stage_demo_dir(cfg.paths.demos_dir, stage)
-    log.info("synthesising %d %s demonstrations (seed %d, stage %s) into %s", c.task.n_demos, c.task.name, c.seed,
-             stage, out_dir)
+    log.info(
+        "synthesising %d %s demonstrations (seed %d, stage %s) into %s",
+        c.task.n_demos,
+        c.task.name,
+        c.seed,
+        stage,
+        out_dir,
+    )
     paths = synthesize(c.task.name, params, c.seed, c.task.n_demos, out_dir, stage=stage)
     fig = plot_demos(paths, out_dir / "demos.png")
     log.info("wrote %d demos and %s", len(paths), fig)
@@ -102,28 +108,56 @@ def warp_stage(cfg: DictConfig, c: LfdConfig) -> list[Path]:
     out_dir = Path(cfg.paths.warped_dir)
     voxel = c.study.voxel_m
     outs = []
-    for stage in ([c.task.stage] if c.task.stage else _stages(task)):
+    for stage in [c.task.stage] if c.task.stage else _stages(task):
         files = demo_files(cfg.paths.demos_dir, stage, c.task.n_demos)
         missing = [str(f) for f in files if not f.exists()]
         if missing:
-            raise FileNotFoundError(f"demo file(s) {missing} missing: run `python -m lfd synth task={task} "
-                                    f"task.stage={stage} seed={c.seed}` first")
+            raise FileNotFoundError(
+                f"demo file(s) {missing} missing: run `python -m lfd synth task={task} "
+                f"task.stage={stage} seed={c.seed}` first"
+            )
         demos = [load_task_demo(f, task) for f in files]
-        made_with = {"task": task, "stage": stage, "seed": c.seed,
-                     "params": OmegaConf.to_container(cfg.task.params, resolve=True)}
+        made_with = {
+            "task": task,
+            "stage": stage,
+            "seed": c.seed,
+            "params": OmegaConf.to_container(cfg.task.params, resolve=True),
+        }
         remake = f"python -m lfd synth task={task} task.stage={stage} seed={c.seed} budget={c.budget.name}"
         for f, d in zip(files, demos):
             check_made_by(f, {k: d.meta.get(k) for k in made_with}, made_with, remake)
         cloud = scene_cloud(task, params, ss, stage=stage)
-        log.info("%s/%s scene %s seed %d: registering %d demos to a %d-point test cloud", task, stage,
-                 scene_label(scene), c.seed, len(demos), len(cloud))
+        log.info(
+            "%s/%s scene %s seed %d: registering %d demos to a %d-point test cloud",
+            task,
+            stage,
+            scene_label(scene),
+            c.seed,
+            len(demos),
+            len(cloud),
+        )
         w = warp_to_scene(demos, cloud, registration=_registration(cfg), voxel_m=voxel)
         path = out_dir / f"{stage}.npz"
-        save_arrays(path, w.to_arrays(), {"task": task, "stage": stage, "scene": scene, "seed": c.seed,
-                                          "scene_seed": ss, "demos": [str(f) for f in files],
-                                          "costs": w.warped.costs.tolist(), "order": w.warped.order.tolist()})
-        log.info("wrote %s (registration costs %s, reference demo %d)", path, np.round(w.warped.costs, 8).tolist(),
-                 int(w.warped.order[0]))
+        save_arrays(
+            path,
+            w.to_arrays(),
+            {
+                "task": task,
+                "stage": stage,
+                "scene": scene,
+                "seed": c.seed,
+                "scene_seed": ss,
+                "demos": [str(f) for f in files],
+                "costs": w.warped.costs.tolist(),
+                "order": w.warped.order.tolist(),
+            },
+        )
+        log.info(
+            "wrote %s (registration costs %s, reference demo %d)",
+            path,
+            np.round(w.warped.costs, 8).tolist(),
+            int(w.warped.order[0]),
+        )
         outs.append(path)
     return outs
 
@@ -136,8 +170,9 @@ def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
 
     task = c.study.task or c.task.name
     if task != c.task.name:
-        raise ValueError(f"study={c.study.name} is a {c.study.task} study but task={c.task.name}; "
-                         f"use task={c.study.task}")
+        raise ValueError(
+            f"study={c.study.name} is a {c.study.task} study but task={c.task.name}; use task={c.study.task}"
+        )
     settings = _settings(cfg)
     scene = parse_scene(c.scene)
     params = _task_params(cfg, scene)
@@ -149,14 +184,17 @@ def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
     h = config_hash(cfg)
     if c.share_from:
         return _copy_cell(cfg, c, Path(c.share_from), cell, label, h, info)
-    with tracking.cell_run(c.tracking, c.study.experiment, c.study.name, label, flatten(cfg), h,
-                           parent_run_id=info.get("parent_run_id")) as ml:
+    with tracking.cell_run(
+        c.tracking, c.study.experiment, c.study.name, label, flatten(cfg), h, parent_run_id=info.get("parent_run_id")
+    ) as ml:
         rows, arrays = [], {}
         for i, stage in enumerate(stages):
             wpath = Path(cfg.paths.warped_dir) / f"{stage}.npz"
             if not wpath.exists():
-                raise FileNotFoundError(f"{wpath} is missing: run `python -m lfd warp task={task} "
-                                        f"scene='{scene_label(scene)}' seed={c.seed}` first")
+                raise FileNotFoundError(
+                    f"{wpath} is missing: run `python -m lfd warp task={task} "
+                    f"scene='{scene_label(scene)}' seed={c.seed}` first"
+                )
             a, _ = load_arrays(wpath, required=("t_s", "q_m", "u_N", "grip", "stage"))
             warp = WarpResult.from_arrays(a)
             if c.method.name == "teacher":  # the ceiling row: the privileged teacher on the test scene
@@ -169,35 +207,58 @@ def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
             except SimulationDiverged as exc:
                 # a world that blows up is a bug in the world, never a table entry (slips and stalls,
                 # the physical outcomes of too much force, are recorded in the metrics)
-                raise SimulationDiverged(f"{task}/{stage} cell {label}: {exc} -- the simulation, not the method, "
-                                         "failed; fix the world (lfd/sim) before tabulating this study") from exc
+                raise SimulationDiverged(
+                    f"{task}/{stage} cell {label}: {exc} -- the simulation, not the method, "
+                    "failed; fix the world (lfd/sim) before tabulating this study"
+                ) from exc
             row.update({k: float(v) for k, v in res.items() if np.isscalar(v)})
             if "images" in res:
                 from ..plots.deformable import plot_before_after, save_figure
 
-                save_figure(plot_before_after(res["images"]["before"], res["images"]["after"],
-                                              title=f"{task}/{stage} {label}"), cell / f"{stage}_before_after.png")
+                save_figure(
+                    plot_before_after(res["images"]["before"], res["images"]["after"], title=f"{task}/{stage} {label}"),
+                    cell / f"{stage}_before_after.png",
+                )
             rows.append(row)
             T = plan.t_s.size
             kp = np.einsum("tii->ti", imp.Kp) if imp is not None else np.einsum("tnii->tni", plan.Kp).reshape(T, -1)
             kv = np.einsum("tii->ti", imp.Kv) if imp is not None else np.einsum("tnii->tni", plan.Kv).reshape(T, -1)
-            arrays.update({f"{stage}.t_s": imp.t if imp is not None else plan.t_s, f"{stage}.Kp": kp, f"{stage}.Kv": kv, f"{stage}.stage": plan.stage,
-                           f"{stage}.plan_Kp": np.einsum("tnii->tni", plan.Kp), f"{stage}.pos_m": plan.pos_m,
-                           f"{stage}.force_N": plan.force_N})
+            arrays.update(
+                {
+                    f"{stage}.t_s": imp.t if imp is not None else plan.t_s,
+                    f"{stage}.Kp": kp,
+                    f"{stage}.Kv": kv,
+                    f"{stage}.stage": plan.stage,
+                    f"{stage}.plan_Kp": np.einsum("tnii->tni", plan.Kp),
+                    f"{stage}.pos_m": plan.pos_m,
+                    f"{stage}.force_N": plan.force_N,
+                }
+            )
             if ml is not None:
                 ml.log_metric("stages_done", i + 1, step=i + 1)
         df = pd.DataFrame(rows)
         atomic_write_text(cell / "results.csv", df.to_csv(index=False, float_format="%.8g"))
-        save_arrays(cell / "plan.npz", arrays, {"method": c.method.variant, "scene": scene, "seed": c.seed,
-                                                "settings": settings.to_dict()})
+        save_arrays(
+            cell / "plan.npz",
+            arrays,
+            {"method": c.method.variant, "scene": scene, "seed": c.seed, "settings": settings.to_dict()},
+        )
         metrics = {}
         for r in rows:
             for k, v in r.items():
                 if isinstance(v, float) and np.isfinite(v):
                     metrics[f"{r['stage']}.{k}"] = v
             metrics[f"{r['stage']}.diverged"] = float(r["status"] != "ok")
-        _record_cell(ml, cell, {"metrics": metrics, "config_hash": h, "cell_identity": cell_identity(cfg),
-                                "status": [r["status"] for r in rows]})
+        _record_cell(
+            ml,
+            cell,
+            {
+                "metrics": metrics,
+                "config_hash": h,
+                "cell_identity": cell_identity(cfg),
+                "status": [r["status"] for r in rows],
+            },
+        )
     log.info("%s:\n%s", label, df.drop(columns=["message"]).to_string())
     return cell / "metrics.json"
 
@@ -221,20 +282,25 @@ def _copy_cell(cfg: DictConfig, c: LfdConfig, src: Path, cell: Path, label: str,
 
     meta_path = src / "metrics.json"
     if not meta_path.exists():
-        raise FileNotFoundError(f"share_from={src}: {meta_path} is missing; the shared cell must be computed first "
-                                f"(Snakemake's execute_shared_{c.task.name} job does)")
+        raise FileNotFoundError(
+            f"share_from={src}: {meta_path} is missing; the shared cell must be computed first "
+            f"(Snakemake's execute_shared_{c.task.name} job does)"
+        )
     meta = json.loads(meta_path.read_text())
     want = cell_identity(cfg)
     if meta.get("cell_identity") != want:
-        raise ValueError(f"share_from={src} holds a cell of another configuration (identity "
-                         f"{meta.get('cell_identity')}, this cell's {want}); it was not copied. Remake it, or run "
-                         f"this cell on its own (without share_from)")
+        raise ValueError(
+            f"share_from={src} holds a cell of another configuration (identity "
+            f"{meta.get('cell_identity')}, this cell's {want}); it was not copied. Remake it, or run "
+            f"this cell on its own (without share_from)"
+        )
     files = sorted(f for f in src.iterdir() if f.is_file() and not f.name.startswith(".") and f.name != "metrics.json")
     for f in files:
         with atomic_path(cell / f.name) as tmp:
             shutil.copyfile(f, tmp)
-    with tracking.cell_run(c.tracking, c.study.experiment, c.study.name, label, flatten(cfg), h,
-                           parent_run_id=info.get("parent_run_id")) as ml:
+    with tracking.cell_run(
+        c.tracking, c.study.experiment, c.study.name, label, flatten(cfg), h, parent_run_id=info.get("parent_run_id")
+    ) as ml:
         if ml is not None:
             ml.set_tag("lfd.computed_in", str(src))
         _record_cell(ml, cell, {**meta, "config_hash": h, "computed_in": str(src)})

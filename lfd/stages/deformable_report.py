@@ -22,6 +22,7 @@ from .. import tracking
 from ..config import CONF_DIR, LfdConfig
 from ..data import atomic_path, atomic_write_text
 from ..experiments import deformable_report as report
+
 # the report's helpers, importable from here as before
 from ..experiments.deformable_report import UNDEFINED, _extent_m, _fmt, _max_span_m, _metric_stats, _swept_keys  # noqa: F401
 from ..paths import cell_dir, path_for, scene_label
@@ -83,11 +84,14 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
 
     study_dir = Path(cfg.paths.study_dir)
     cs = load_claimset(c.study.name)
-    rep = report.study_report(c.study, study_files(cfg), partial=c.aggregate_partial, claims=list(cs.claims),
-                              similar=cs.similar)
+    rep = report.study_report(
+        c.study, study_files(cfg), partial=c.aggregate_partial, claims=list(cs.claims), similar=cs.similar
+    )
     summary, metrics = rep.summary, rep.metrics
-    _write(study_dir / "all_cells.csv", rep.all_cells.drop(columns=["message"], errors="ignore").to_csv(
-        index=False, float_format="%.8g"))
+    _write(
+        study_dir / "all_cells.csv",
+        rep.all_cells.drop(columns=["message"], errors="ignore").to_csv(index=False, float_format="%.8g"),
+    )
     _write(study_dir / "summary.csv", summary.to_csv(index=False, float_format="%.6g"))
     name = c.study.table or "table"
     files = [study_dir / "summary.csv"]
@@ -115,7 +119,9 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
                 for stage, key, *_ in metrics:
                     v = rd[f"{stage}.{key}.mean"]
                     if np.isfinite(v):
-                        mets[re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"{stage}.{key}.{rd['scene']}.{rd['variant']}")] = float(v)
+                        mets[re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"{stage}.{key}.{rd['scene']}.{rd['variant']}")] = (
+                            float(v)
+                        )
             ml.log_metrics(mets)
             for f in files:
                 ml.log_artifact(str(f), artifact_path="files")

@@ -43,7 +43,7 @@ def report(cfg: DictConfig, c: LfdConfig) -> Path:
         "Browse every run: `make mlflow-ui` (it prints each study's cells view and table links, then serves the store).",
     ]
     bench = res / "benchmarks"
-    for study in (c.budget.studies if c.budget.studies is not None else c.studies):
+    for study in c.budget.studies if c.budget.studies is not None else c.studies:
         node = OmegaConf.load(CONF_DIR / "study" / f"{study}.yaml")
         sdir = res / study
         name = node.get("table", "") or ("table1" if study == "sculpt_table1" else "table")
@@ -53,16 +53,30 @@ def report(cfg: DictConfig, c: LfdConfig) -> Path:
             lines += [f"_not run yet: {md} is missing_"]
             continue
         body = md.read_text().splitlines()
-        body = [("#" + ln if ln.startswith("#") and not ln.startswith("# ") else ln) for ln in body if not ln.startswith("# ")]
+        body = [
+            ("#" + ln if ln.startswith("#") and not ln.startswith("# ") else ln)
+            for ln in body
+            if not ln.startswith("# ")
+        ]
         lines += body
         figs = sorted(sdir.glob("*.png"))
         seed0 = sorted(sdir.glob("*seed=0/*.png"))
         if figs or seed0:
-            lines += ["", "Figures: " + ", ".join(f"[{f.name if f.parent == sdir else f.parent.name + '/' + f.name}]({f.relative_to(res)})" for f in figs + seed0[:3])]
+            lines += [
+                "",
+                "Figures: "
+                + ", ".join(
+                    f"[{f.name if f.parent == sdir else f.parent.name + '/' + f.name}]({f.relative_to(res)})"
+                    for f in figs + seed0[:3]
+                ),
+            ]
         cells = sorted(sdir.glob("*/metrics.json"))
         hashes = sorted({json.loads(p.read_text()).get("config_hash", "?") for p in cells})
         wt = _wall_time(bench, study)
-        lines += ["", f"Cells: {len(cells)}; wall time of their jobs (sum of Snakemake benchmarks): {wt:.0f} s; cell config hashes: {', '.join(hashes[:6])}{' …' if len(hashes) > 6 else ''}."]
+        lines += [
+            "",
+            f"Cells: {len(cells)}; wall time of their jobs (sum of Snakemake benchmarks): {wt:.0f} s; cell config hashes: {', '.join(hashes[:6])}{' …' if len(hashes) > 6 else ''}.",
+        ]
     out = res / "REPORT.md"
     atomic_write_text(out, "\n".join(lines) + "\n")
     log.info("wrote %s", out)

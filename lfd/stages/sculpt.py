@@ -50,27 +50,35 @@ def synth_sculpt(cfg: DictConfig, c: LfdConfig) -> list[Path]:
         parallel_length_m=t.parallel_length_m,
     )
     log.info("synthesising %d sculpting demonstrations (seed %d, medium %s)", task.n_demos, c.seed, c.sim.medium.name)
-    demos = synthesize_demos(world, task, DemonstratorParams(**vars(t.demonstrator)), SensorParams(**vars(t.sensors)), c.seed)
+    demos = synthesize_demos(
+        world, task, DemonstratorParams(**vars(t.demonstrator)), SensorParams(**vars(t.sensors)), c.seed
+    )
     out = demo_paths(cfg.paths.demos_dir, task.n_demos)
     for d, p in zip(demos, out):
         d.meta["config_hash"] = config_hash(cfg, ("task", "sim", "seed"))
         save_demo(p, d)
         log.info("wrote %s (%d samples, depth %.1f mm)", p, d.n_samples, 1e3 * d.meta["depth_m"])
-    save_figure(plot_demos(demos, title=f"Sculpting demonstrations in {c.sim.medium.name} (seed {c.seed})"), Path(cfg.paths.demos_dir) / "demos.png")
+    save_figure(
+        plot_demos(demos, title=f"Sculpting demonstrations in {c.sim.medium.name} (seed {c.seed})"),
+        Path(cfg.paths.demos_dir) / "demos.png",
+    )
     return out
 
 
 def _remake(c: LfdConfig, stage: str) -> str:
     """The command that makes a sculpting ``stage``'s product for this run's config."""
     medium = c.sim.medium.name
-    return (f"python -m lfd {stage} task={c.task.name} seed={c.seed} budget={c.budget.name}"
-            + (f" sim/medium={medium}" if medium != "clay" else ""))
+    return f"python -m lfd {stage} task={c.task.name} seed={c.seed} budget={c.budget.name}" + (
+        f" sim/medium={medium}" if medium != "clay" else ""
+    )
 
 
 def check_aligned(cfg: DictConfig, c: LfdConfig, meta: dict) -> None:
     """Refuse aligned demos (``meta`` of ``paths.aligned``) made by another task, sim, seed or DTW config."""
     want = config_hash(cfg, ("task", "sim", "seed", "align"))
-    check_made_by(cfg.paths.aligned, {"config_hash": meta.get("config_hash")}, {"config_hash": want}, _remake(c, "align"))
+    check_made_by(
+        cfg.paths.aligned, {"config_hash": meta.get("config_hash")}, {"config_hash": want}, _remake(c, "align")
+    )
 
 
 def align(cfg: DictConfig, c: LfdConfig) -> Path:
@@ -99,10 +107,18 @@ def align(cfg: DictConfig, c: LfdConfig) -> Path:
         n_samples=c.align.n_samples,
     )
     arrays = {"t_s": res.t, **{k: v for k, v in res.channels.items()}, "dtw_cost": np.asarray(res.costs, float)}
-    meta = {"reference": ref, "n_demos": n, "features": list(c.align.features), "config_hash": config_hash(cfg, ("task", "sim", "seed", "align"))}
+    meta = {
+        "reference": ref,
+        "n_demos": n,
+        "features": list(c.align.features),
+        "config_hash": config_hash(cfg, ("task", "sim", "seed", "align")),
+    }
     out = Path(cfg.paths.aligned)
     save_arrays(out, arrays, meta)
-    save_figure(plot_aligned(res.t, res.channels, title=f"Aligned demonstrations (seed {c.seed}, reference Demo{ref + 1})"), out.with_name("aligned.png"))
+    save_figure(
+        plot_aligned(res.t, res.channels, title=f"Aligned demonstrations (seed {c.seed}, reference Demo{ref + 1})"),
+        out.with_name("aligned.png"),
+    )
     log.info("wrote %s (%d samples per demo)", out, res.t.shape[0])
     return out
 
@@ -128,26 +144,49 @@ def table1(cfg: DictConfig, c: LfdConfig) -> Path:
     cell_dir = Path(cfg.paths.cell_dir)
     csv = cell_dir / "table1.csv"
     atomic_write_text(csv, res.mse.to_csv(float_format="%.6g"))
-    md = ["# Table I: mean square force estimation error [N^2]", "", f"Method {c.method.name}, seed {c.seed}.", "", res.mse.to_markdown(floatfmt=".4g")]
+    md = [
+        "# Table I: mean square force estimation error [N^2]",
+        "",
+        f"Method {c.method.name}, seed {c.seed}.",
+        "",
+        res.mse.to_markdown(floatfmt=".4g"),
+    ]
     paper = _paper_table(c)
     if paper is not None:
         md += ["", "Paper 000, Table I:", "", paper.to_markdown(floatfmt=".4g")]
     atomic_write_text(cell_dir / "table1.md", "\n".join(md) + "\n")
     fig = save_figure(
-        plot_force_estimation(arrays["t_s"], res.targets, res.predictions, title=f"Force estimation by {c.method.name.upper()} on training data (seed {c.seed})"),
+        plot_force_estimation(
+            arrays["t_s"],
+            res.targets,
+            res.predictions,
+            title=f"Force estimation by {c.method.name.upper()} on training data (seed {c.seed})",
+        ),
         cell_dir / "fig3.png",
     )
     metrics = {f"mse_{d}_{col}": float(res.mse.loc[d, col]) for d in res.mse.index for col in res.mse.columns}
     h = config_hash(cfg)
-    atomic_write_text(cell_dir / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h}, indent=2, sort_keys=True))
-    _log_cell(cfg, c, cell=cell_dir.name, metrics=metrics, tables={"table1": res.mse.reset_index()}, files=[csv, cell_dir / "table1.md", fig], h=h)
+    atomic_write_text(
+        cell_dir / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h}, indent=2, sort_keys=True)
+    )
+    _log_cell(
+        cfg,
+        c,
+        cell=cell_dir.name,
+        metrics=metrics,
+        tables={"table1": res.mse.reset_index()},
+        files=[csv, cell_dir / "table1.md", fig],
+        h=h,
+    )
     log.info("Table I (seed %d):\n%s", c.seed, res.mse.to_string(float_format=lambda v: f"{v:.4g}"))
     return csv
 
 
 def _log_cell(cfg, c, cell, metrics, tables, files, h):
     info = tracking.read_init(cfg.paths.tracking_init, c.study.name) if c.tracking.enabled else {}
-    with tracking.cell_run(c.tracking, c.study.experiment, c.study.name, cell, flatten(cfg), h, parent_run_id=info.get("parent_run_id")) as ml:
+    with tracking.cell_run(
+        c.tracking, c.study.experiment, c.study.name, cell, flatten(cfg), h, parent_run_id=info.get("parent_run_id")
+    ) as ml:
         if ml is None:
             return
         ml.log_metrics(metrics)
@@ -174,12 +213,18 @@ def aggregate_table1(cfg: DictConfig, c: LfdConfig) -> Path:
     summary = pd.DataFrame({"mean": g.mean(), "sd": g.std(ddof=1).fillna(0.0), "n_seeds": g.count()}).reset_index()
     paper = _paper_table(c)
     if paper is not None:
-        summary["paper"] = [paper.loc[r.direction, r.demo] if r.demo in paper.columns else np.nan for r in summary.itertuples()]
+        summary["paper"] = [
+            paper.loc[r.direction, r.demo] if r.demo in paper.columns else np.nan for r in summary.itertuples()
+        ]
         summary["ratio_to_paper"] = summary["mean"] / summary["paper"]
     out_dir = Path(cfg.paths.study_dir)
     csv = out_dir / "table1.csv"
     atomic_write_text(csv, summary.to_csv(index=False, float_format="%.6g"))
-    lines = ["# Table I: mean square force estimation error [N^2]", "", f"Mean ± sd over seeds {list(c.study.seeds)} (LR on the DTW-aligned training demos)."]
+    lines = [
+        "# Table I: mean square force estimation error [N^2]",
+        "",
+        f"Mean ± sd over seeds {list(c.study.seeds)} (LR on the DTW-aligned training demos).",
+    ]
     for method in c.study.methods:
         s = summary[summary.method == method]
         cols = list(dict.fromkeys(s.demo))

@@ -22,13 +22,21 @@ from omegaconf import DictConfig
 from .. import tracking
 from ..config import LfdConfig, parse_variant
 from ..data import atomic_path, atomic_write_text, load_arrays
+
 # the path functions live in lfd.paths (the rules call them too); importable here as before
 from ..paths import aggregate_aligned_paths, cell_dir, path_for, study_cell_dirs, study_media  # noqa: F401
 from .sculpt_generalize import variant_label, variant_token
 
 log = logging.getLogger(__name__)
 
-__all__ = ["aggregate_generalize", "aggregate_media", "path_for", "study_media", "aggregate_aligned_paths", "study_cell_dirs"]
+__all__ = [
+    "aggregate_generalize",
+    "aggregate_media",
+    "path_for",
+    "study_media",
+    "aggregate_aligned_paths",
+    "study_cell_dirs",
+]
 
 
 # ------------------------------------------------------------------ aggregate
@@ -41,11 +49,17 @@ def _load_cells(cfg: DictConfig, c: LfdConfig) -> tuple[pd.DataFrame, pd.DataFra
         p = d / "errors.csv"
         if not p.exists():
             med = f" sim/medium={m}" if m != str(cfg.sim.medium.name) or c.study.media else ""
-            raise FileNotFoundError(f"{p} is missing: run `python -m lfd generalize study={c.study.name}{med} {' '.join(parse_variant(v))} seed={s}` first")
+            raise FileNotFoundError(
+                f"{p} is missing: run `python -m lfd generalize study={c.study.name}{med} {' '.join(parse_variant(v))} seed={s}` first"
+            )
         frames.append(pd.read_csv(p).assign(medium=m, variant=v, seed=s))
         t = d / "train_mse.csv"
         if t.exists():
-            mses.append(pd.read_csv(t).melt(id_vars="direction", var_name="demo", value_name="mse_N2").assign(medium=m, variant=v, seed=s))
+            mses.append(
+                pd.read_csv(t)
+                .melt(id_vars="direction", var_name="demo", value_name="mse_N2")
+                .assign(medium=m, variant=v, seed=s)
+            )
     df = pd.concat(frames, ignore_index=True)
     for col in ("dev_n", "dev_p", "plan_n_max_mm"):
         if col not in df:
@@ -61,9 +75,15 @@ def _summarize(df: pd.DataFrame, outcome) -> pd.DataFrame:
     df["success"] = [task_success(r.status, r.dev_n, r.dev_p, outcome) for r in df.itertuples()]
     g = df.groupby(["medium", "variant", "scale_n", "scale_p"], sort=False)
     summary = g.agg(
-        E_n_mean=("E_n", "mean"), E_n_sd=("E_n", "std"), E_p_mean=("E_p", "mean"), E_p_sd=("E_p", "std"),
-        dev_n_median=("dev_n", "median"), dev_p_median=("dev_p", "median"),
-        n_ok=("status", lambda s: int((s == "ok").sum())), n_success=("success", "sum"), n_seeds=("status", "size"),
+        E_n_mean=("E_n", "mean"),
+        E_n_sd=("E_n", "std"),
+        E_p_mean=("E_p", "mean"),
+        E_p_sd=("E_p", "std"),
+        dev_n_median=("dev_n", "median"),
+        dev_p_median=("dev_p", "median"),
+        n_ok=("status", lambda s: int((s == "ok").sum())),
+        n_success=("success", "sum"),
+        n_seeds=("status", "size"),
     ).reset_index()
     summary["n_success"] = summary["n_success"].astype(int)
     summary["label"] = summary.variant.map(variant_label)
@@ -102,9 +122,18 @@ def _judge_claims(df: pd.DataFrame, claimset, media: list[str]) -> pd.DataFrame:
             for m in media:
                 cells = df[(df.medium == m) & np.isclose(df.scale_n, sn) & np.isclose(df.scale_p, sp)]
                 held, ours = judge_claim(claim, cells, claimset)
-                rows.append({"claim": claim["text"], "kind": claim["kind"], "metric": claim.get("metric", "task outcome"),
-                             "plan": f"scale_n={sn:g}, scale_p={sp:g}", "paper": _paper_of(claim), "medium": m,
-                             "ours": ours, "held": held_label(held)})
+                rows.append(
+                    {
+                        "claim": claim["text"],
+                        "kind": claim["kind"],
+                        "metric": claim.get("metric", "task outcome"),
+                        "plan": f"scale_n={sn:g}, scale_p={sp:g}",
+                        "paper": _paper_of(claim),
+                        "medium": m,
+                        "ours": ours,
+                        "held": held_label(held),
+                    }
+                )
     return pd.DataFrame(rows)
 
 
@@ -152,8 +181,12 @@ def _execution_figure(cfg, medium: str, variants, s0: int, plan_index: int, alig
             continue
         sn, sp = arrs["scales"][plan_index]
         x_plan = arrs["x_ref_m"] * np.array([sn, sp])
-        plan = Plan(t=arrs["t_s"], x=x_plan, xd=np.zeros_like(x_plan), xdd=np.zeros_like(x_plan), scale_n=sn, scale_p=sp)
-        execs[variant_label(v)] = Execution(plan=plan, f_pred=arrs["f_pred_N"][plan_index], x_hat=arrs["x_hat_m"][plan_index], E_n=np.nan, E_p=np.nan)
+        plan = Plan(
+            t=arrs["t_s"], x=x_plan, xd=np.zeros_like(x_plan), xdd=np.zeros_like(x_plan), scale_n=sn, scale_p=sp
+        )
+        execs[variant_label(v)] = Execution(
+            plan=plan, f_pred=arrs["f_pred_N"][plan_index], x_hat=arrs["x_hat_m"][plan_index], E_n=np.nan, E_p=np.nan
+        )
     if plan is None:
         return None
     aligned, _ = load_arrays(Path(aligned_path), required=("t_s", "f_N"))
@@ -192,14 +225,22 @@ def aggregate_generalize(cfg: DictConfig, c: LfdConfig) -> Path:
     single = len(c.study.scales_n) * len(c.study.scales_p) == 1
     files = [study_dir / "summary.csv"]
     tol = claimset.outcome
-    outcome_note = (f"*task done*: seeds whose execution did not diverge and stayed within {100 * tol.depth_tol:g} % of the plan's depth "
-                    f"and {100 * tol.parallel_tol:g} % of its parallel length at every sample (`conf/{CLAIMS_FILE}`).")
+    outcome_note = (
+        f"*task done*: seeds whose execution did not diverge and stayed within {100 * tol.depth_tol:g} % of the plan's depth "
+        f"and {100 * tol.parallel_tol:g} % of its parallel length at every sample (`conf/{CLAIMS_FILE}`)."
+    )
     main_fig = None
     if single:
-        atomic_write_text(study_dir / f"{name}.csv", summary[["label", "variant", "E_n_mean", "E_n_sd", "E_p_mean", "E_p_sd", "n_ok", "n_success", "n_seeds"]].to_csv(index=False, float_format="%.6g"))
+        atomic_write_text(
+            study_dir / f"{name}.csv",
+            summary[
+                ["label", "variant", "E_n_mean", "E_n_sd", "E_p_mean", "E_p_sd", "n_ok", "n_success", "n_seeds"]
+            ].to_csv(index=False, float_format="%.6g"),
+        )
         lines += [
             f"Total square tracking error [m^2] over the plan (scale_n = {c.study.scales_n[0]:g}, scale_p = {c.study.scales_p[0]:g}), "
-            f"mean ± sd over seeds {list(c.study.seeds)}; hyper-parameters chosen by leave-one-demo-out CV on the training demos; " + outcome_note,
+            f"mean ± sd over seeds {list(c.study.seeds)}; hyper-parameters chosen by leave-one-demo-out CV on the training demos; "
+            + outcome_note,
             "",
             "## Ours",
             "",
@@ -210,8 +251,15 @@ def aggregate_generalize(cfg: DictConfig, c: LfdConfig) -> Path:
             ptab = pd.DataFrame({k: v for k, v in paper.items()}, index=["E_n", "E_p"])
             lines += ["", "## Paper", "", ptab.rename_axis("error").to_markdown(floatfmt=".4g")]
         files += [study_dir / f"{name}.csv"]
-        fig = _execution_figure(cfg, media[0], c.study.variants, int(c.study.seeds[0]), 0, aggregate_aligned_paths(cfg)[0],
-                                f"{c.study.paper}: {c.study.name} (seed {c.study.seeds[0]})")
+        fig = _execution_figure(
+            cfg,
+            media[0],
+            c.study.variants,
+            int(c.study.seeds[0]),
+            0,
+            aggregate_aligned_paths(cfg)[0],
+            f"{c.study.paper}: {c.study.name} (seed {c.study.seeds[0]})",
+        )
         if fig is not None:
             main_fig = save_figure(fig, study_dir / f"{name}_fig.png")
             files.append(main_fig)
@@ -222,25 +270,59 @@ def aggregate_generalize(cfg: DictConfig, c: LfdConfig) -> Path:
         for e in ("E_n", "E_p"):
             piv = summary.pivot_table(index="scale_n", columns="label", values=f"{e}_mean", aggfunc="mean")
             lines += ["", f"## {e}, averaged over scale_p", "", piv.to_markdown(floatfmt=".3g")]
-            files.append(save_figure(plot_sweep_heatmaps(summary, f"{e}_mean", title=f"{c.study.name}: mean {e} over seeds"), study_dir / f"heatmap_{e}.png"))
-        best = summary.loc[summary.groupby(["scale_n", "scale_p"])["E_n_mean"].idxmin()] if summary["E_n_mean"].notna().any() else summary.iloc[:0]
+            files.append(
+                save_figure(
+                    plot_sweep_heatmaps(summary, f"{e}_mean", title=f"{c.study.name}: mean {e} over seeds"),
+                    study_dir / f"heatmap_{e}.png",
+                )
+            )
+        best = (
+            summary.loc[summary.groupby(["scale_n", "scale_p"])["E_n_mean"].idxmin()]
+            if summary["E_n_mean"].notna().any()
+            else summary.iloc[:0]
+        )
         wins = best.label.value_counts()
-        lines += ["", "## Lowest E_n per plan (count of grid points)", "", wins.rename("plans won").to_frame().to_markdown()]
+        lines += [
+            "",
+            "## Lowest E_n per plan (count of grid points)",
+            "",
+            wins.rename("plans won").to_frame().to_markdown(),
+        ]
         done = summary.pivot_table(index="scale_n", columns="label", values="n_success", aggfunc="sum")
-        lines += ["", f"## Task done, seeds summed over scale_p (of {len(c.study.seeds) * len(c.study.scales_p)})", "", outcome_note, "", done.to_markdown()]
+        lines += [
+            "",
+            f"## Task done, seeds summed over scale_p (of {len(c.study.seeds) * len(c.study.scales_p)})",
+            "",
+            outcome_note,
+            "",
+            done.to_markdown(),
+        ]
         main_fig = study_dir / "heatmap_E_n.png"
     claims = _judge_claims(df, claimset, media) if single else pd.DataFrame()
     if len(claims):
         claims = claims.drop(columns="medium")
         atomic_write_text(study_dir / "claims.csv", claims.to_csv(index=False))
-        lines += ["", "## Claims of the paper", "", claims[["claim", "kind", "metric", "paper", "ours", "held"]].to_markdown(index=False)]
+        lines += [
+            "",
+            "## Claims of the paper",
+            "",
+            claims[["claim", "kind", "metric", "paper", "ours", "held"]].to_markdown(index=False),
+        ]
         files.append(study_dir / "claims.csv")
     gw = _gwdl_table(df)
     if len(gw):
         gw = gw.drop(columns="medium")
         atomic_write_text(study_dir / "gwdl_range.csv", gw.to_csv(index=False, float_format="%.4g"))
-        lines += ["", "## GWDL: the plan against the average demonstrated plan s_av (eq. 10, 12), mean over seeds", "", gw.to_markdown(index=False, floatfmt=".3g")]
-        log.info("GWDL: plan range against s_av's range (mean over seeds):\n%s", gw.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
+        lines += [
+            "",
+            "## GWDL: the plan against the average demonstrated plan s_av (eq. 10, 12), mean over seeds",
+            "",
+            gw.to_markdown(index=False, floatfmt=".3g"),
+        ]
+        log.info(
+            "GWDL: plan range against s_av's range (mean over seeds):\n%s",
+            gw.to_string(index=False, float_format=lambda v: f"{v:.3g}"),
+        )
         files.append(study_dir / "gwdl_range.csv")
     atomic_write_text(study_dir / f"{name}.md", "\n".join(lines) + "\n")
     files.append(study_dir / f"{name}.md")
@@ -248,7 +330,16 @@ def aggregate_generalize(cfg: DictConfig, c: LfdConfig) -> Path:
     _copy_figure(main_fig, study_dir / "figure.png")
     if c.tracking.enabled:
         with tracking.study_parent_run(c.tracking, cfg.paths.tracking_init, c.study.name) as ml:
-            ml.log_metrics({re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"{e}_mean.{r.label}.sn{r.scale_n:g}.sp{r.scale_p:g}"): float(getattr(r, f"{e}_mean")) for r in summary.itertuples() for e in ("E_n", "E_p") if np.isfinite(getattr(r, f"{e}_mean"))})
+            ml.log_metrics(
+                {
+                    re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"{e}_mean.{r.label}.sn{r.scale_n:g}.sp{r.scale_p:g}"): float(
+                        getattr(r, f"{e}_mean")
+                    )
+                    for r in summary.itertuples()
+                    for e in ("E_n", "E_p")
+                    if np.isfinite(getattr(r, f"{e}_mean"))
+                }
+            )
             for f in files:
                 ml.log_artifact(str(f), artifact_path="files")
     if len(claims):
@@ -264,7 +355,9 @@ def _media_tables(c: LfdConfig) -> dict[str, tuple[float, float]]:
     grid = set(itertools.product(map(float, c.study.scales_n), map(float, c.study.scales_p)))
     for k, plan in tables.items():
         if not any(np.allclose(plan, g) for g in grid):
-            raise ValueError(f"config key study.params.tables.{k} = {list(plan)} is not a plan of the study's grid {sorted(grid)}")
+            raise ValueError(
+                f"config key study.params.tables.{k} = {list(plan)} is not a plan of the study's grid {sorted(grid)}"
+            )
     if not tables:
         tables = {f"plan sn{sn:g} sp{sp:g}": (sn, sp) for sn, sp in sorted(grid)}
     return tables
@@ -292,32 +385,59 @@ def aggregate_media(cfg: DictConfig, c: LfdConfig) -> Path:
     params = c.study.params or {}
     tol = claimset.outcome
     seeds = list(c.study.seeds)
-    lines = [f"# {c.study.paper}: {c.study.name}", "",
-             f"Media {media} (conf/sim/medium/), seeds {seeds} each; every medium has its own demonstrations, "
-             "DTW alignment, CV-chosen policies and executions. Errors are total square tracking errors [m^2], mean ± sd over seeds; "
-             f"*task done*: seeds whose execution did not diverge and stayed within {100 * tol.depth_tol:g} % of the plan's depth and "
-             f"{100 * tol.parallel_tol:g} % of its parallel length at every sample (`conf/{CLAIMS_FILE}`)."]
+    lines = [
+        f"# {c.study.paper}: {c.study.name}",
+        "",
+        f"Media {media} (conf/sim/medium/), seeds {seeds} each; every medium has its own demonstrations, "
+        "DTW alignment, CV-chosen policies and executions. Errors are total square tracking errors [m^2], mean ± sd over seeds; "
+        f"*task done*: seeds whose execution did not diverge and stayed within {100 * tol.depth_tol:g} % of the plan's depth and "
+        f"{100 * tol.parallel_tol:g} % of its parallel length at every sample (`conf/{CLAIMS_FILE}`).",
+    ]
     # claims: one column per medium
     long = _judge_claims(df, claimset, media)
     if len(long):
-        wide = long.pivot_table(index=["claim", "kind", "metric", "plan", "paper"], columns="medium", values="held", aggfunc="first", sort=False)
+        wide = long.pivot_table(
+            index=["claim", "kind", "metric", "plan", "paper"],
+            columns="medium",
+            values="held",
+            aggfunc="first",
+            sort=False,
+        )
         wide = wide[[m for m in media if m in wide.columns]].reset_index()
         wide.columns.name = None
         atomic_write_text(study_dir / "claims.csv", wide.to_csv(index=False))
-        atomic_write_text(study_dir / "claims.md", "\n".join([
-            f"# Claims of paper 000 per medium ({c.study.name})", "",
-            f"Seeds {seeds} per medium; orderings on mean errors, \"≈\" within {100 * claimset.similar.rtol:g} % or "
-            f"{claimset.similar.z:g} standard errors of the seeds' spread, fails/succeeds on the task outcome of a majority of seeds "
-            f"(diverged, or beyond {100 * tol.depth_tol:g} % of the plan's depth / {100 * tol.parallel_tol:g} % of its length); "
-            "the numbers behind each verdict are in `claims_detail.csv` and `sculpt_media.md`.", "",
-            wide.drop(columns=["metric", "plan"]).to_markdown(index=False)]) + "\n")
+        atomic_write_text(
+            study_dir / "claims.md",
+            "\n".join(
+                [
+                    f"# Claims of paper 000 per medium ({c.study.name})",
+                    "",
+                    f'Seeds {seeds} per medium; orderings on mean errors, "≈" within {100 * claimset.similar.rtol:g} % or '
+                    f"{claimset.similar.z:g} standard errors of the seeds' spread, fails/succeeds on the task outcome of a majority of seeds "
+                    f"(diverged, or beyond {100 * tol.depth_tol:g} % of the plan's depth / {100 * tol.parallel_tol:g} % of its length); "
+                    "the numbers behind each verdict are in `claims_detail.csv` and `sculpt_media.md`.",
+                    "",
+                    wide.drop(columns=["metric", "plan"]).to_markdown(index=False),
+                ]
+            )
+            + "\n",
+        )
         files.append(study_dir / "claims.md")
         atomic_write_text(study_dir / "claims_detail.csv", long.to_csv(index=False))
         files += [study_dir / "claims.csv", study_dir / "claims_detail.csv"]
-        lines += ["", "## Claims of the paper, per medium", "", wide.drop(columns=["metric", "plan"]).to_markdown(index=False),
-                  "", "What we measured (`claims_detail.csv`):", "",
-                  long[["claim", "medium", "ours"]].to_markdown(index=False)]
-        log.info("claims per medium:\n%s", wide[["claim", *[m for m in media if m in wide.columns]]].to_string(index=False))
+        lines += [
+            "",
+            "## Claims of the paper, per medium",
+            "",
+            wide.drop(columns=["metric", "plan"]).to_markdown(index=False),
+            "",
+            "What we measured (`claims_detail.csv`):",
+            "",
+            long[["claim", "medium", "ours"]].to_markdown(index=False),
+        ]
+        log.info(
+            "claims per medium:\n%s", wide[["claim", *[m for m in media if m in wide.columns]]].to_string(index=False)
+        )
     else:
         atomic_write_text(study_dir / "claims.csv", "claim,kind,metric,plan,paper\n")
         files.append(study_dir / "claims.csv")
@@ -331,13 +451,21 @@ def aggregate_media(cfg: DictConfig, c: LfdConfig) -> Path:
         lr = t1[t1.variant == "method=lr"]
         if len(lr):
             lines += ["", "## Table I: LR's mean square force error on the training demos [N^2]", ""]
-            tab = pd.DataFrame(index=[f"{m}: {d}" for m in media for d in ("normal", "parallel")], columns=list(dict.fromkeys(lr.demo)), dtype=object)
+            tab = pd.DataFrame(
+                index=[f"{m}: {d}" for m in media for d in ("normal", "parallel")],
+                columns=list(dict.fromkeys(lr.demo)),
+                dtype=object,
+            )
             for r in lr.itertuples():
                 tab.loc[f"{r.medium}: {r.direction}", r.demo] = f"{r.mean:.4g} ± {r.sd:.2g}"
             lines += [tab.rename_axis("medium: direction").to_markdown()]
             p1 = params.get("paper_table1")
             if p1:
-                ptab = pd.DataFrame([p1["normal"], p1["parallel"]], index=["normal", "parallel"], columns=[f"Demo{k + 1}" for k in range(len(p1["normal"]))])
+                ptab = pd.DataFrame(
+                    [p1["normal"], p1["parallel"]],
+                    index=["normal", "parallel"],
+                    columns=[f"Demo{k + 1}" for k in range(len(p1["normal"]))],
+                )
                 lines += ["", "Paper 000, Table I:", "", ptab.rename_axis("direction").to_markdown(floatfmt=".4g")]
     # Tables II, III: per medium
     paper = params.get("paper") or {}
@@ -365,21 +493,51 @@ def aggregate_media(cfg: DictConfig, c: LfdConfig) -> Path:
     if len(gw):
         atomic_write_text(study_dir / "gwdl_range.csv", gw.to_csv(index=False, float_format="%.4g"))
         files.append(study_dir / "gwdl_range.csv")
-        lines += ["", "## GWDL: the plan against the average demonstrated plan s_av (eq. 10, 12), mean over seeds", "", gw.to_markdown(index=False, floatfmt=".3g")]
-        log.info("GWDL: plan range against s_av's range (mean over seeds):\n%s", gw.to_string(index=False, float_format=lambda v: f"{v:.3g}"))
-    fig = save_figure(plot_media_errors(summary, tables, media, title=f"{c.study.name}: tracking errors per medium (mean ± sd over seeds {seeds})"),
-                      study_dir / "figure.png")
+        lines += [
+            "",
+            "## GWDL: the plan against the average demonstrated plan s_av (eq. 10, 12), mean over seeds",
+            "",
+            gw.to_markdown(index=False, floatfmt=".3g"),
+        ]
+        log.info(
+            "GWDL: plan range against s_av's range (mean over seeds):\n%s",
+            gw.to_string(index=False, float_format=lambda v: f"{v:.3g}"),
+        )
+    fig = save_figure(
+        plot_media_errors(
+            summary, tables, media, title=f"{c.study.name}: tracking errors per medium (mean ± sd over seeds {seeds})"
+        ),
+        study_dir / "figure.png",
+    )
     files.append(fig)
     md = study_dir / f"{c.study.table or c.study.name}.md"
     atomic_write_text(md, "\n".join(lines) + "\n")
-    atomic_write_text(study_dir / "tables.md", "\n".join([f"# {c.study.paper}: {c.study.name}, tables", "", lines[2], *lines[t_start:]]) + "\n")
+    atomic_write_text(
+        study_dir / "tables.md",
+        "\n".join([f"# {c.study.paper}: {c.study.name}, tables", "", lines[2], *lines[t_start:]]) + "\n",
+    )
     files += [md, study_dir / "tables.md"]
     if c.tracking.enabled:
         with tracking.study_parent_run(c.tracking, cfg.paths.tracking_init, c.study.name) as ml:
-            ml.log_metrics({re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"{e}_mean.{r.medium}.{r.label}.sn{r.scale_n:g}.sp{r.scale_p:g}"): float(getattr(r, f"{e}_mean"))
-                            for r in summary.itertuples() for e in ("E_n", "E_p") if np.isfinite(getattr(r, f"{e}_mean"))})
+            ml.log_metrics(
+                {
+                    re.sub(
+                        r"[^0-9A-Za-z_\-. /]", "_", f"{e}_mean.{r.medium}.{r.label}.sn{r.scale_n:g}.sp{r.scale_p:g}"
+                    ): float(getattr(r, f"{e}_mean"))
+                    for r in summary.itertuples()
+                    for e in ("E_n", "E_p")
+                    if np.isfinite(getattr(r, f"{e}_mean"))
+                }
+            )
             if len(long):
-                ml.log_metrics({re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"claims_held.{m}"): float((long[long.medium == m].held == "held").sum()) for m in media})
+                ml.log_metrics(
+                    {
+                        re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"claims_held.{m}"): float(
+                            (long[long.medium == m].held == "held").sum()
+                        )
+                        for m in media
+                    }
+                )
             for f in files:
                 ml.log_artifact(str(f), artifact_path="files")
     log.info("wrote %s", md)

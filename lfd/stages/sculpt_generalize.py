@@ -62,13 +62,30 @@ def fit_policy_stage(cfg: DictConfig, c: LfdConfig) -> Path:
     channels = {k: arrays[k] for k in CHANNELS}
     params = OmegaConf.to_container(cfg.method.params, resolve=True)
     grid = OmegaConf.to_container(cfg.method.cv_grid, resolve=True)
-    log.info("fitting %s on %d aligned demos (seed %d), CV grid %s", c.method.variant, channels["x_m"].shape[0], c.seed, grid or "none")
+    log.info(
+        "fitting %s on %d aligned demos (seed %d), CV grid %s",
+        c.method.variant,
+        channels["x_m"].shape[0],
+        c.seed,
+        grid or "none",
+    )
     pol = fit_policy(c.method.name, params, grid, channels)
     out_dir = Path(cfg.paths.policy_dir)
-    cv = pd.concat([t.assign(direction=d) for d, t in pol.cv_tables.items() if len(t)], ignore_index=True) if any(len(t) for t in pol.cv_tables.values()) else pd.DataFrame()
+    cv = (
+        pd.concat([t.assign(direction=d) for d, t in pol.cv_tables.items() if len(t)], ignore_index=True)
+        if any(len(t) for t in pol.cv_tables.values())
+        else pd.DataFrame()
+    )
     atomic_write_text(out_dir / "cv.csv", cv.to_csv(index=False))
     chosen = {d: {k: _jsonable(v) for k, v in p.items()} for d, p in pol.params.items()}
-    atomic_write_text(out_dir / "chosen.json", json.dumps({"variant": c.method.variant, "seed": c.seed, "chosen": chosen, "reference": meta.get("reference")}, indent=2, sort_keys=True))
+    atomic_write_text(
+        out_dir / "chosen.json",
+        json.dumps(
+            {"variant": c.method.variant, "seed": c.seed, "chosen": chosen, "reference": meta.get("reference")},
+            indent=2,
+            sort_keys=True,
+        ),
+    )
     with atomic_path(out_dir / "policy.pkl") as tmp:
         with open(tmp, "wb") as fh:
             pickle.dump(pol, fh, protocol=pickle.HIGHEST_PROTOCOL)
@@ -114,26 +131,58 @@ def generalize(cfg: DictConfig, c: LfdConfig) -> Path:
     cell = Path(cfg.paths.cell_dir)
     info = tracking.read_init(cfg.paths.tracking_init, c.study.name) if c.tracking.enabled else {}
     params = flatten(cfg)
-    params.update({f"chosen.{d}.{k}": v for d, p in chosen["chosen"].items() for k, v in p.items() if k in (cfg.method.cv_grid or {})})
+    params.update(
+        {
+            f"chosen.{d}.{k}": v
+            for d, p in chosen["chosen"].items()
+            for k, v in p.items()
+            if k in (cfg.method.cv_grid or {})
+        }
+    )
     # the cell's name is its directory's (medium=<name>,method=...,seed=<n> in a study over media)
-    with tracking.cell_run(c.tracking, c.study.experiment, c.study.name, cell.name, params, h, parent_run_id=info.get("parent_run_id")) as ml:
+    with tracking.cell_run(
+        c.tracking, c.study.experiment, c.study.name, cell.name, params, h, parent_run_id=info.get("parent_run_id")
+    ) as ml:
         rows, xs, fs = [], [], []
         for i, (sn, sp) in enumerate(tqdm(grid, desc=f"{c.study.name} {cell.name}", disable=None, unit="plan")):
             plan = make_plan(ref_demo["t_s"], ref_demo["x_m"], sn, sp, dt, c.task.sensors.filter_cutoff_Hz)
             diag = gwdl_range(pol, plan)  # how far the plan leaves GWDL's s_av (GWDL only)
             try:
                 ex = execute_plan(world, pol, plan, label=f"{c.method.variant} on plan scale_n={sn:g}, scale_p={sp:g}")
-                rows.append({"scale_n": sn, "scale_p": sp, "E_n": ex.E_n, "E_p": ex.E_p, "status": "ok",
-                             "dev_n": ex.dev_n, "dev_p": ex.dev_p, "x_hat_n_end_mm": 1e3 * ex.x_hat[-1, 0],
-                             "x_hat_p_end_mm": 1e3 * ex.x_hat[-1, 1], **diag})
+                rows.append(
+                    {
+                        "scale_n": sn,
+                        "scale_p": sp,
+                        "E_n": ex.E_n,
+                        "E_p": ex.E_p,
+                        "status": "ok",
+                        "dev_n": ex.dev_n,
+                        "dev_p": ex.dev_p,
+                        "x_hat_n_end_mm": 1e3 * ex.x_hat[-1, 0],
+                        "x_hat_p_end_mm": 1e3 * ex.x_hat[-1, 1],
+                        **diag,
+                    }
+                )
                 xs.append(ex.x_hat)
                 fs.append(ex.f_pred)
             except (SimulationDiverged, FloatingPointError) as exc:
                 # a policy whose forces blow up the device failed the task: that is a
                 # result, recorded as such (never as a number)
                 log.warning("%s", exc)
-                rows.append({"scale_n": sn, "scale_p": sp, "E_n": np.nan, "E_p": np.nan, "status": "diverged",
-                             "dev_n": np.nan, "dev_p": np.nan, "x_hat_n_end_mm": np.nan, "x_hat_p_end_mm": np.nan, **diag})
+                rows.append(
+                    {
+                        "scale_n": sn,
+                        "scale_p": sp,
+                        "E_n": np.nan,
+                        "E_p": np.nan,
+                        "status": "diverged",
+                        "dev_n": np.nan,
+                        "dev_p": np.nan,
+                        "x_hat_n_end_mm": np.nan,
+                        "x_hat_p_end_mm": np.nan,
+                        **diag,
+                    }
+                )
                 xs.append(np.zeros_like(plan.x))
                 fs.append(np.zeros_like(plan.x))
             if ml is not None and len(grid) > 1:
@@ -145,7 +194,13 @@ def generalize(cfg: DictConfig, c: LfdConfig) -> Path:
         atomic_write_text(cell / "errors.csv", df.to_csv(index=False, float_format="%.8g"))
         save_arrays(
             cell / "executions.npz",
-            {"t_s": ref_demo["t_s"], "x_ref_m": ref_demo["x_m"], "x_hat_m": np.stack(xs), "f_pred_N": np.stack(fs), "scales": np.array(grid, float)},
+            {
+                "t_s": ref_demo["t_s"],
+                "x_ref_m": ref_demo["x_m"],
+                "x_hat_m": np.stack(xs),
+                "f_pred_N": np.stack(fs),
+                "scales": np.array(grid, float),
+            },
             {"variant": c.method.variant, "seed": c.seed, "status": list(df.status)},
         )
         ok = df[df.status == "ok"]
@@ -167,7 +222,9 @@ def generalize(cfg: DictConfig, c: LfdConfig) -> Path:
             ml.log_artifact(str(Path(cfg.paths.policy_dir) / "chosen.json"), artifact_path="files")
             _log_execution_figure(ml, c, cell.name, grid, df, xs, fs, ref_demo, dt)
         # written last: its presence marks the cell as finished
-        atomic_write_text(cell / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h}, indent=2, sort_keys=True))
+        atomic_write_text(
+            cell / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h}, indent=2, sort_keys=True)
+        )
     log.info("errors of %s seed %d:\n%s", c.method.variant, c.seed, df.to_string())
     return cell / "errors.csv"
 
@@ -184,7 +241,10 @@ def _log_execution_figure(ml, c, name, grid, df, xs, fs, ref_demo, dt) -> None:
         return
     sn, sp = grid[k]
     plan = make_plan(ref_demo["t_s"], ref_demo["x_m"], sn, sp, dt, c.task.sensors.filter_cutoff_Hz)
-    fig = plot_generalization(plan, {variant_label(c.method.variant): SimpleNamespace(f_pred=fs[k], x_hat=xs[k])},
-                              title=f"{c.study.name} {name}: plan scale_n={sn:g}, scale_p={sp:g}")
+    fig = plot_generalization(
+        plan,
+        {variant_label(c.method.variant): SimpleNamespace(f_pred=fs[k], x_hat=xs[k])},
+        title=f"{c.study.name} {name}: plan scale_n={sn:g}, scale_p={sp:g}",
+    )
     ml.log_figure(fig, "figures/execution.png")
     plt.close(fig)

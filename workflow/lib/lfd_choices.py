@@ -56,8 +56,9 @@ def _split(override: str) -> tuple[str, str] | None:
     return (m["key"], m["value"]) if m else None
 
 
-def derived_choices(conf_dir: str | Path, base_choices: dict, base_overrides: list[str], extra: list[str],
-                    config_name: str = "config") -> dict | None:
+def derived_choices(
+    conf_dir: str | Path, base_choices: dict, base_overrides: list[str], extra: list[str], config_name: str = "config"
+) -> dict | None:
     """Choices of composing ``base_overrides + extra``, from those of ``base_overrides``.
 
     Parameters

@@ -160,7 +160,7 @@ class ImportGraph:
                 pkg = m.name.split(".") if m.is_package else m.name.split(".")[:-1]
                 if node.level - 1 > len(pkg) - 1:
                     raise ValueError(f"{m.path}:{node.lineno}: relative import beyond the top-level package")
-                pkg = pkg[:len(pkg) - (node.level - 1)]
+                pkg = pkg[: len(pkg) - (node.level - 1)]
                 base = ".".join([*pkg, node.module] if node.module else pkg)
             else:
                 base = node.module or ""
@@ -209,7 +209,9 @@ class ImportGraph:
             self._defs[key] = (self.imports_in(node, m), names - {name})
         return self._defs[key]
 
-    def closure(self, start: set[str], skip_lazy=lambda importer, target: False, partial: set[str] = frozenset()) -> set[str]:
+    def closure(
+        self, start: set[str], skip_lazy=lambda importer, target: False, partial: set[str] = frozenset()
+    ) -> set[str]:
         """Every module reached from ``start``, each as a whole (its module-level and lazy
         imports), leaving out the lazy imports for which ``skip_lazy(importer, target)`` holds.
         The ``partial`` modules are in the result without their imports, unless a module of the

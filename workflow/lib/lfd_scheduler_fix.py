@@ -96,8 +96,11 @@ def install_scheduler_fix(version: str | None = None) -> bool:
     if version is None:
         from snakemake import __version__ as version
     if _version(version) not in TESTED:
-        _log.warning("lfd: Snakemake %s is not one the scheduler timer fix was tested on (%s); running it unpatched",
-                     version, ", ".join(f"{a}.{b}.x" for a, b in sorted(TESTED)))
+        _log.warning(
+            "lfd: Snakemake %s is not one the scheduler timer fix was tested on (%s); running it unpatched",
+            version,
+            ", ".join(f"{a}.{b}.x" for a, b in sorted(TESTED)),
+        )
         return False
     try:
         from snakemake.scheduling.job_scheduler import JobScheduler

@@ -87,8 +87,10 @@ def install(workflow) -> None:
     JobScheduler.exit_gracefully = exit_gracefully
 
     def before_scheduling(signum) -> None:
-        _say(f"{signal.Signals(signum).name} while Snakemake read the workflow and built its DAG: "
-             "stopped, no job had started")
+        _say(
+            f"{signal.Signals(signum).name} while Snakemake read the workflow and built its DAG: "
+            "stopped, no job had started"
+        )
         # os._exit, not SystemExit: Snakemake evaluates input functions and resources under
         # `except BaseException` and the DAG takes the error for a rule that does not apply (a dry
         # run SIGINTed in its DAG build then ended with status 0). Remove this run's locks first.

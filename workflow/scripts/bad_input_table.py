@@ -48,7 +48,9 @@ def table() -> str:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--check", action="store_true", help=f"exit 1 if {DOC.relative_to(REPO)} does not show today's messages")
+    ap.add_argument(
+        "--check", action="store_true", help=f"exit 1 if {DOC.relative_to(REPO)} does not show today's messages"
+    )
     args = ap.parse_args(argv)
     text = table()
     if args.check:

@@ -81,8 +81,15 @@ def compare_table(ref: pd.DataFrame, new: pd.DataFrame, tol: float = 1.0) -> dic
                 sd = max(float(a[sc]) if not math.isnan(a[sc]) else 0.0, float(b[sc]) if not math.isnan(b[sc]) else 0.0)
                 ratio = abs(ma - mb) / sd if sd > 0 else math.inf
             if worst is None or ratio > worst["ratio"]:
-                worst = {"row": idx, "metric": metric, "ref": ma, "new": mb, "ratio": ratio,
-                         "sd_ref": float(a[sc]), "sd_new": float(b[sc])}
+                worst = {
+                    "row": idx,
+                    "metric": metric,
+                    "ref": ma,
+                    "new": mb,
+                    "ratio": ratio,
+                    "sd_ref": float(a[sc]),
+                    "sd_new": float(b[sc]),
+                }
             if ratio > tol:
                 outside.append((idx, metric, ma, mb, ratio))
     other = [c for c in r.columns if c not in spread_cols and pd.api.types.is_numeric_dtype(r[c]) and c in n.columns]
@@ -95,8 +102,15 @@ def compare_table(ref: pd.DataFrame, new: pd.DataFrame, tol: float = 1.0) -> dic
         bad = ~both_nan & ~(d <= 1e-9 * np.maximum(np.abs(x), np.abs(y)))
         if bad.any():
             differing.append((c, int(bad.sum()), float(np.nanmax(np.where(bad, d, np.nan)))))
-    return {"cells": cells, "identical": identical, "worst": worst, "outside": outside, "missing": missing,
-            "extra": extra, "differing_without_spread": differing}
+    return {
+        "cells": cells,
+        "identical": identical,
+        "worst": worst,
+        "outside": outside,
+        "missing": missing,
+        "extra": extra,
+        "differing_without_spread": differing,
+    }
 
 
 def _fmt_row(idx) -> str:
@@ -135,8 +149,10 @@ def main(argv=None) -> int:
             print(f"| {study} | 0 | 0 | (no metric with a spread) | | | | | {verdict} |")
         else:
             sd = max(w["sd_ref"], w["sd_new"])
-            print(f"| {study} | {res['cells']} | {res['identical']} | {_fmt_row(w['row'])}: {w['metric']} | {w['ref']:.4g} | "
-                  f"{w['new']:.4g} | {sd:.3g} | {w['ratio']:.2f} | {verdict} |")
+            print(
+                f"| {study} | {res['cells']} | {res['identical']} | {_fmt_row(w['row'])}: {w['metric']} | {w['ref']:.4g} | "
+                f"{w['new']:.4g} | {sd:.3g} | {w['ratio']:.2f} | {verdict} |"
+            )
             if worst_all is None or w["ratio"] > worst_all[1]["ratio"]:
                 worst_all = (study, w)
         for idx, metric, ma, mb, ratio in res["outside"]:
@@ -150,12 +166,16 @@ def main(argv=None) -> int:
         print(f"\nstudies only in {a.results}: {', '.join(extra)}")
     if worst_all:
         s, w = worst_all
-        print(f"\nworst cell: {s} / {_fmt_row(w['row'])} / {w['metric']}: {w['ref']:.4g} -> {w['new']:.4g} "
-              f"({w['ratio']:.2f} seed sd)")
+        print(
+            f"\nworst cell: {s} / {_fmt_row(w['row'])} / {w['metric']}: {w['ref']:.4g} -> {w['new']:.4g} "
+            f"({w['ratio']:.2f} seed sd)"
+        )
     if compared == 0:
         ok = False
-    print(f"\n{'every study agrees within the seeds spread' if ok else 'NOT every study agrees'} "
-          f"({compared} of {len(ref)} studies compared)")
+    print(
+        f"\n{'every study agrees within the seeds spread' if ok else 'NOT every study agrees'} "
+        f"({compared} of {len(ref)} studies compared)"
+    )
     return 0 if ok else 1
 
 

@@ -43,10 +43,20 @@ def _compose(task: str, study: str, seed: int, results_dir: str):
 
     register_configs()
     GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=os.environ.get("LFD_CONF_DIR", str(CONF_DIR)), version_base="1.3",
-                               job_name="gain_chain"):
-        return compose(config_name="config", overrides=[f"task={task}", f"study={study}", "method=ours",
-                                                       f"seed={seed}", f"results_dir={results_dir}", "tracking=off"])
+    with initialize_config_dir(
+        config_dir=os.environ.get("LFD_CONF_DIR", str(CONF_DIR)), version_base="1.3", job_name="gain_chain"
+    ):
+        return compose(
+            config_name="config",
+            overrides=[
+                f"task={task}",
+                f"study={study}",
+                "method=ours",
+                f"seed={seed}",
+                f"results_dir={results_dir}",
+                "tracking=off",
+            ],
+        )
 
 
 def _value(v: str):
@@ -76,8 +86,13 @@ def main(argv=None) -> int:
 
     import lfd.sim.deformable as sd
     from lfd.experiments.deformable import scene_seed
-    from lfd.experiments.gain_chain import (DTW_VARIANTS, chain_for_seed, chain_table, plot_warped_ends,
-                                            warp_end_diagnostics)
+    from lfd.experiments.gain_chain import (
+        DTW_VARIANTS,
+        chain_for_seed,
+        chain_table,
+        plot_warped_ends,
+        warp_end_diagnostics,
+    )
     from lfd.paths import parse_scene, scene_label
 
     task, stage = args.task, STAGE[args.task]
@@ -96,8 +111,11 @@ def main(argv=None) -> int:
         files = [ddir / f"demo_{k}.npz" for k in range(int(cfg.task.n_demos))]
         missing = [str(f) for f in files if not f.exists()]
         if missing:
-            print(f"gain_chain: demo file(s) {missing} missing: run `python -m lfd synth task={task} "
-                  f"task.stage={stage} seed={seed} results_dir={args.results_dir}` first", file=sys.stderr)
+            print(
+                f"gain_chain: demo file(s) {missing} missing: run `python -m lfd synth task={task} "
+                f"task.stage={stage} seed={seed} results_dir={args.results_dir}` first",
+                file=sys.stderr,
+            )
             return 2
         demos = [sd.load_task_demo(f, task) for f in files]
         t0 = time.perf_counter()
@@ -105,21 +123,36 @@ def main(argv=None) -> int:
             cloud = world.cloud()
             ends = world.nodes()[[0, -1]] if task in ("rope", "pipe") else None
         t1 = time.perf_counter()
-        r = chain_for_seed(demos, cloud, task, registration=reg, voxel_m=args.voxel_m if args.voxel_m is not None else cfg.study.voxel_m, sigma_s=sigma,
-                           dtw_variants=DTW_VARIANTS if args.dtw else {})
+        r = chain_for_seed(
+            demos,
+            cloud,
+            task,
+            registration=reg,
+            voxel_m=args.voxel_m if args.voxel_m is not None else cfg.study.voxel_m,
+            sigma_s=sigma,
+            dtw_variants=DTW_VARIANTS if args.dtw else {},
+        )
         r.info["test_ends"] = ends
         results[seed] = r
-        timings.append(f"seed {seed}: test scene {t1 - t0:.0f} s, registration + warp + DTW "
-                       f"{r.info['warp_and_align_s']:.0f} s")
+        timings.append(
+            f"seed {seed}: test scene {t1 - t0:.0f} s, registration + warp + DTW {r.info['warp_and_align_s']:.0f} s"
+        )
         if args.figure and seed == args.seeds[0]:
             from lfd.plots.deformable import save_figure
 
-            fig = plot_warped_ends(r, task, test_ends=ends, title=f"{task} {scene_label(scene)}, seed {seed}: the "
-                                   "demos warped into the test scene, and each demo's position vs force")
+            fig = plot_warped_ends(
+                r,
+                task,
+                test_ends=ends,
+                title=f"{task} {scene_label(scene)}, seed {seed}: the "
+                "demos warped into the test scene, and each demo's position vs force",
+            )
             save_figure(fig, Path(args.figure))
             print(f"wrote {args.figure}")
-    head = (f"{task}/{stage}, test scene {scene_label(scene)}, seeds {args.seeds}; cells: K̂ arm 0 / arm 1 "
-            "[N/m] ± jackknife se; pos sd along the pull; force sd")
+    head = (
+        f"{task}/{stage}, test scene {scene_label(scene)}, seeds {args.seeds}; cells: K̂ arm 0 / arm 1 "
+        "[N/m] ± jackknife se; pos sd along the pull; force sd"
+    )
     print(f"\n{head} (raw per-step covariances)\n")
     print(chain_table(results))
     if args.windowed:
@@ -140,8 +173,13 @@ def main(argv=None) -> int:
     print("\nforce-driven windows of the plan's input (per arm: steps, mean outward force):")
     for seed, r in results.items():
         dt = float(np.median(np.diff(r.arrays["aligned_t"])))
-        print(f"  seed {seed}: " + ", ".join(f"arm {a} {s.n_steps} steps = {s.n_steps * dt:.2f} s, ū {s.u_mean_N:.1f} N"
-                                           for a, s in enumerate(r.steps["aligned"])))
+        print(
+            f"  seed {seed}: "
+            + ", ".join(
+                f"arm {a} {s.n_steps} steps = {s.n_steps * dt:.2f} s, ū {s.u_mean_N:.1f} N"
+                for a, s in enumerate(r.steps["aligned"])
+            )
+        )
     print("\n" + "; ".join(timings))
     return 0
 

@@ -102,10 +102,17 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--results", default="results", help="results directory holding mlflow.db (default: results)")
     ap.add_argument("--no-browser", action="store_true", help="skip the Chromium screenshots")
-    ap.add_argument("--page", action="append", metavar="STUDY",
-                    help="open only these studies' pages in the browser (repeatable; default: every study)")
-    ap.add_argument("--publish", action="store_true",
-                    help="first write each study's page (description, saved view 'cells'; tags only) into the store")
+    ap.add_argument(
+        "--page",
+        action="append",
+        metavar="STUDY",
+        help="open only these studies' pages in the browser (repeatable; default: every study)",
+    )
+    ap.add_argument(
+        "--publish",
+        action="store_true",
+        help="first write each study's page (description, saved view 'cells'; tags only) into the store",
+    )
     args = ap.parse_args(argv)
     res = Path(args.results).resolve()
     db = res / "mlflow.db"
@@ -215,8 +222,9 @@ def _home_check(chromium: str, base: str, shots: Path, exps: list[dict]) -> tupl
     return not problems, ok if not problems else "; ".join(problems)
 
 
-def _page_check(chromium: str, base: str, exp: dict, cells: list[dict], study_run_id: str | None,
-                shots: Path) -> tuple[bool, str]:
+def _page_check(
+    chromium: str, base: str, exp: dict, cells: list[dict], study_run_id: str | None, shots: Path
+) -> tuple[bool, str]:
     """Open the study's pages as a person would: its cells view, its table, a cell's figure."""
     name = exp["name"]
     shot = shots / f"{name}.png"
@@ -226,10 +234,12 @@ def _page_check(chromium: str, base: str, exp: dict, cells: list[dict], study_ru
     text = _text(dom)
     tags = _tags(exp)
     view = json.loads(json.loads(tags.get(f"mlflow.sharedViewState.{CELLS_VIEW}", "{}")).get("state", "{}"))
-    metrics = [c[len("metrics.`"):-1] for c in view.get("selectedColumns", []) if c.startswith("metrics.`")]
+    metrics = [c[len("metrics.`") : -1] for c in view.get("selectedColumns", []) if c.startswith("metrics.`")]
     if not view:
-        return False, (f"no saved view '{CELLS_VIEW}' on the experiment: the store was logged before the pages existed; "
-                       "write them with --publish (make mlflow-check MLFLOW_CHECK_ARGS=--publish)")
+        return False, (
+            f"no saved view '{CELLS_VIEW}' on the experiment: the store was logged before the pages existed; "
+            "write them with --publish (make mlflow-check MLFLOW_CHECK_ARGS=--publish)"
+        )
     problems = []
     if not shot.exists() or shot.stat().st_size < 10_000:
         problems.append("no screenshot")
@@ -273,8 +283,11 @@ def _page_check(chromium: str, base: str, exp: dict, cells: list[dict], study_ru
     table = re.search(r"files/([^)\s?]+\.md)", note)
     if study_run_id and heading and table:
         heading = re.sub(r"[*`]", "", heading)
-        tdom, ttext = _shot_and_text(chromium, study_table_url(exp["experiment_id"], study_run_id, table.group(1), base),
-                                     shots / f"{name}_table.png")
+        tdom, ttext = _shot_and_text(
+            chromium,
+            study_table_url(exp["experiment_id"], study_run_id, table.group(1), base),
+            shots / f"{name}_table.png",
+        )
         body = [ln for ln in note.splitlines() if ln.startswith("|") and not re.match(r"^\|[\s:|-]+\|$", ln)]
         cell = next((c.strip() for c in (body[1].strip("|").split("|") if len(body) > 1 else [])[1:] if c.strip()), "")
         if heading not in ttext or 'role="cell"' not in tdom or re.sub(r"[*`]", "", cell) not in ttext:
@@ -300,12 +313,21 @@ def _page_check(chromium: str, base: str, exp: dict, cells: list[dict], study_ru
     return not problems, msg
 
 
-def _store_checks(base: str, res: Path, exps: list[dict], cells_of: dict[str, list[dict]]) -> list[tuple[str, bool, str]]:
+def _store_checks(
+    base: str, res: Path, exps: list[dict], cells_of: dict[str, list[dict]]
+) -> list[tuple[str, bool, str]]:
     """(name, ok, detail) of the checks on the store itself."""
     out = []
     empty = [e["name"] for e in exps if e["name"] != "Default" and not cells_of.get(e["name"])]
-    out.append(("every listed study has run", not empty, f"experiments without a cell run: {empty}" if empty
-                else f"{sum(1 for e in exps if e['name'] != 'Default')} experiments, each with its cells"))
+    out.append(
+        (
+            "every listed study has run",
+            not empty,
+            f"experiments without a cell run: {empty}"
+            if empty
+            else f"{sum(1 for e in exps if e['name'] != 'Default')} experiments, each with its cells",
+        )
+    )
     deleted, orphans = 0, []
     for e in exps:
         deleted += len(_search_view(base, e["experiment_id"], "DELETED_ONLY"))
@@ -313,9 +335,14 @@ def _store_checks(base: str, res: Path, exps: list[dict], cells_of: dict[str, li
         folder = res / "mlartifacts" / e["name"]
         if folder.is_dir():
             orphans += [f"{e['name']}/{d.name}" for d in folder.iterdir() if d.is_dir() and d.name not in live]
-    out.append(("reruns leave nothing behind", not deleted and not orphans,
-                f"{deleted} runs in the deleted stage, {len(orphans)} artifact folders without a run"
-                + (f" ({', '.join(orphans[:3])})" if orphans else "")))
+    out.append(
+        (
+            "reruns leave nothing behind",
+            not deleted and not orphans,
+            f"{deleted} runs in the deleted stage, {len(orphans)} artifact folders without a run"
+            + (f" ({', '.join(orphans[:3])})" if orphans else ""),
+        )
+    )
     bare, plain = [], []
     for name, cells in cells_of.items():
         for r in cells:
@@ -324,9 +351,16 @@ def _store_checks(base: str, res: Path, exps: list[dict], cells_of: dict[str, li
             if not _tags(r).get("mlflow.note.content"):
                 plain.append(f"{name}/{r['info']['run_name']}")
     n = sum(len(c) for c in cells_of.values())
-    out.append(("every cell run has a figure and a description", not bare and not plain,
-                f"{n} cell runs; without a figure: {bare[:4]}{' …' if len(bare) > 4 else ''} ({len(bare)}), "
-                f"without a description: {len(plain)}" if bare or plain else f"{n} cell runs, each with both"))
+    out.append(
+        (
+            "every cell run has a figure and a description",
+            not bare and not plain,
+            f"{n} cell runs; without a figure: {bare[:4]}{' …' if len(bare) > 4 else ''} ({len(bare)}), "
+            f"without a description: {len(plain)}"
+            if bare or plain
+            else f"{n} cell runs, each with both",
+        )
+    )
     return out
 
 
@@ -373,8 +407,10 @@ def _check(base: str, res: Path, chromium: str | None, pages_of: list[str] | Non
         print("pages (as a person opens them):")
         print(f"  {'home':22s} {'page shows' if ok else 'PAGE LACKS'}: {msg}")
         print("\n".join(pages))
-        print(f"screenshots: {shots}/home.png, <study>.png (cells view), <study>_table.png, <study>_cell.png; "
-              f"browse: make mlflow-ui (prints {ui_url('http://127.0.0.1:5000')} and each study's links)")
+        print(
+            f"screenshots: {shots}/home.png, <study>.png (cells view), <study>_table.png, <study>_cell.png; "
+            f"browse: make mlflow-ui (prints {ui_url('http://127.0.0.1:5000')} and each study's links)"
+        )
     return 1 if bad else 0
 
 

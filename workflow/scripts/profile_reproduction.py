@@ -73,8 +73,19 @@ from pathlib import Path, PurePosixPath
 
 REPO = Path(__file__).resolve().parents[2]
 DEFORMABLE_TASKS = ("rope", "pipe", "whiteboard", "towel")
-STAGE_ORDER = ("init-tracking", "synth", "warp", "align", "fit", "execute", "table1", "generalize", "cell",
-               "aggregate", "report")
+STAGE_ORDER = (
+    "init-tracking",
+    "synth",
+    "warp",
+    "align",
+    "fit",
+    "execute",
+    "table1",
+    "generalize",
+    "cell",
+    "aggregate",
+    "report",
+)
 COMMAND = {"fit": "fit-policy"}  # stage -> `python -m lfd` command (default: the stage's name)
 
 # What each command imports beyond lfd.cli + lfd.config + hydra when it runs (lfd/cli.py's
@@ -89,8 +100,13 @@ IMPORTS: dict[tuple[str, str], list[str]] = {
     ("align", "sculpt"): ["lfd.stages.sculpt", "lfd.align", "lfd.plots.sculpt"],
     ("table1", "sculpt"): ["lfd.stages.sculpt", "lfd.experiments.sculpt", "lfd.plots.sculpt", "mlflow"],
     ("fit", "sculpt"): ["lfd.stages.sculpt_generalize", "lfd.experiments.sculpt_generalize"],
-    ("generalize", "sculpt"): ["lfd.stages.sculpt_generalize", "lfd.experiments.sculpt_generalize",
-                               "lfd.stages.sculpt", "lfd.sim.sculpt", "mlflow"],
+    ("generalize", "sculpt"): [
+        "lfd.stages.sculpt_generalize",
+        "lfd.experiments.sculpt_generalize",
+        "lfd.stages.sculpt",
+        "lfd.sim.sculpt",
+        "mlflow",
+    ],
     ("aggregate", "sculpt"): ["lfd.stages.sculpt_aggregate", "lfd.stages.sculpt", "lfd.plots.sculpt", "mlflow"],
     ("init-tracking", "workflow"): ["lfd.stages.tracking_init", "mlflow"],
     ("report", "workflow"): ["lfd.stages.report", "mlflow"],
@@ -123,6 +139,7 @@ class Job:
 
 
 # ----------------------------------------------------------------------------- reading
+
 
 def study_tasks(conf_dir: Path = REPO / "conf") -> dict[str, str]:
     """``{study: task}`` from ``conf/study/*.yaml`` (the top-level ``task:`` key)."""
@@ -225,7 +242,8 @@ def collect(results: Path, tasks: dict[str, str] | None = None) -> list[Job]:
         raise ProfileError(
             f"no benchmark files under {bdir}/ (looked for **/*.tsv). Snakemake writes one per job "
             f"(each rule's `benchmark:`) when it runs the workflow: run `make reproduce` (or `snakemake -c2 ...`) "
-            f"first, or point --results at a results directory of a finished run.")
+            f"first, or point --results at a results directory of a finished run."
+        )
     tasks = study_tasks() if tasks is None else tasks
     jobs = []
     for f in files:
@@ -241,6 +259,7 @@ def collect(results: Path, tasks: dict[str, str] | None = None) -> list[Job]:
 
 
 # ----------------------------------------------------------------------------- measuring
+
 
 @dataclass
 class Overhead:
@@ -284,8 +303,9 @@ def _override(key: tuple[str, str], jobs: list[Job]) -> list[str]:
     return [f"study={j.study}"]
 
 
-def measure_overhead(jobs: list[Job], repeats: int = 3, python: str = sys.executable,
-                     cwd: Path = REPO, log=print) -> dict[tuple[str, str], Overhead]:
+def measure_overhead(
+    jobs: list[Job], repeats: int = 3, python: str = sys.executable, cwd: Path = REPO, log=print
+) -> dict[tuple[str, str], Overhead]:
     """Measure the per-job overhead of every (stage, family) that occurs in ``jobs``."""
     keys = sorted({j.key for j in jobs if j.key in IMPORTS}, key=lambda k: (STAGE_ORDER.index(k[0]), k[1]))
     base = _median_run([python, "-c", "import " + ", ".join(BASE_IMPORTS)], repeats, cwd)
@@ -304,8 +324,10 @@ def measure_overhead(jobs: list[Job], repeats: int = 3, python: str = sys.execut
         imp = imports_cache[mods]
         iw, ic = max(0.0, imp[0] - base[0]), max(0.0, imp[1] - base[1])
         out[key] = Overhead(cfg[0] + iw, cfg[1] + ic, cfg[0], cfg[1], iw, ic, " ".join(cmd[1:]), comp[0], comp[1])
-        log(f"  measured {' '.join(cmd[2:])}: {cfg[0]:.2f} s wall / {cfg[1]:.2f} s CPU; "
-            f"+ imports of {', '.join(IMPORTS[key])}: {iw:.2f} s / {ic:.2f} s")
+        log(
+            f"  measured {' '.join(cmd[2:])}: {cfg[0]:.2f} s wall / {cfg[1]:.2f} s CPU; "
+            f"+ imports of {', '.join(IMPORTS[key])}: {iw:.2f} s / {ic:.2f} s"
+        )
     return out
 
 
@@ -334,6 +356,7 @@ def measure_compose(python: str = sys.executable, cwd: Path = REPO) -> tuple[flo
 
 
 # ----------------------------------------------------------------------------- summarising
+
 
 @dataclass
 class Row:
@@ -384,12 +407,20 @@ def _row(label, js: list[Job], overhead) -> Row:
     ow = sum(_overhead_of(j, overhead).wall_s for j in js)
     # CPU share: only over the jobs whose CPU time Snakemake measured
     oc = sum(_overhead_of(j, overhead).cpu_s for j in cpu_known)
-    return Row(tuple(label), len(js), sum(j.wall_s for j in js), sum(j.cpu_s for j in cpu_known),
-               len(js) - len(cpu_known), ow, oc)
+    return Row(
+        tuple(label),
+        len(js),
+        sum(j.wall_s for j in js),
+        sum(j.cpu_s for j in cpu_known),
+        len(js) - len(cpu_known),
+        ow,
+        oc,
+    )
 
 
 def critical_path(jobs: list[Job], cores: int) -> dict:
     """Lower bound of the wall time on ``cores`` cores (see the module docstring's approximation)."""
+
     def longest(pred) -> tuple[float, str | None]:
         js = [j for j in jobs if pred(j)]
         if not js:
@@ -402,12 +433,16 @@ def critical_path(jobs: list[Job], cores: int) -> dict:
         sj = [j for j in jobs if j.study == study]
         task, family = sj[0].task, sj[0].family
         if family == "deformable":
-            steps = [("synth", lambda j: j.study == f"shared:{task}" and j.stage == "synth"),
-                     ("warp", lambda j: j.study == f"shared:{task}" and j.stage == "warp"),
-                     ("execute", lambda j: j.study == study and j.stage == "execute")]
+            steps = [
+                ("synth", lambda j: j.study == f"shared:{task}" and j.stage == "synth"),
+                ("warp", lambda j: j.study == f"shared:{task}" and j.stage == "warp"),
+                ("execute", lambda j: j.study == study and j.stage == "execute"),
+            ]
         elif family == "sculpt":
-            steps = [("synth", lambda j: j.study == "shared:sculpt" and j.stage == "synth"),
-                     ("align", lambda j: j.study == "shared:sculpt" and j.stage == "align")]
+            steps = [
+                ("synth", lambda j: j.study == "shared:sculpt" and j.stage == "synth"),
+                ("align", lambda j: j.study == "shared:sculpt" and j.stage == "align"),
+            ]
             if study != "sculpt_table1":
                 steps.append(("fit", lambda j: j.study == "shared:sculpt" and j.stage == "fit"))
             steps.append(("cell", lambda j: j.study == study and j.stage in ("table1", "generalize")))
@@ -421,12 +456,20 @@ def critical_path(jobs: list[Job], cores: int) -> dict:
     total_wall = sum(j.wall_s for j in jobs)
     longest_study = max(chains, key=lambda s: chains[s]["total_s"]) if chains else None
     chain_s = (chains[longest_study]["total_s"] if longest_study else 0.0) + report_s
-    return {"cores": cores, "cpu_bound_s": total_cpu / cores, "wall_sum_per_core_s": total_wall / cores,
-            "chain_s": chain_s, "chain_study": longest_study, "report_s": report_s, "chains": chains,
-            "bound_s": max(total_cpu / cores, chain_s)}
+    return {
+        "cores": cores,
+        "cpu_bound_s": total_cpu / cores,
+        "wall_sum_per_core_s": total_wall / cores,
+        "chain_s": chain_s,
+        "chain_study": longest_study,
+        "report_s": report_s,
+        "chains": chains,
+        "bound_s": max(total_cpu / cores, chain_s),
+    }
 
 
 # ----------------------------------------------------------------------------- output
+
 
 def _hms(s: float) -> str:
     if math.isnan(s):
@@ -445,7 +488,11 @@ def table(header: list[str], rows: list[list[str]], right: set[int] | None = Non
     w = [max(len(str(x)) for x in col) for col in zip(header, *rows)]
 
     def line(cells):
-        return "| " + " | ".join(str(c).rjust(w[i]) if i in right else str(c).ljust(w[i]) for i, c in enumerate(cells)) + " |"
+        return (
+            "| "
+            + " | ".join(str(c).rjust(w[i]) if i in right else str(c).ljust(w[i]) for i, c in enumerate(cells))
+            + " |"
+        )
 
     sep = "|" + "|".join(("-" * (w[i] + 1) + ":") if i in right else ("-" * (w[i] + 2)) for i in range(len(w))) + "|"
     return "\n".join([line(header), sep, *(line(r) for r in rows)])
@@ -453,8 +500,15 @@ def table(header: list[str], rows: list[list[str]], right: set[int] | None = Non
 
 def _cells(r: Row) -> list[str]:
     cpu = f"{r.cpu_s:.1f}" + (f" ({r.n_cpu_na} NA)" if r.n_cpu_na else "")
-    return [str(r.n), f"{r.wall_s:.1f}", cpu, f"{r.cpu_s / r.wall_s:.2f}" if r.wall_s > 0 else "NA",
-            f"{r.overhead_cpu_s:.1f}", _pct(r.share_cpu), _pct(r.share_wall)]
+    return [
+        str(r.n),
+        f"{r.wall_s:.1f}",
+        cpu,
+        f"{r.cpu_s / r.wall_s:.2f}" if r.wall_s > 0 else "NA",
+        f"{r.overhead_cpu_s:.1f}",
+        _pct(r.share_cpu),
+        _pct(r.share_wall),
+    ]
 
 
 COLS = ["jobs", "wall s", "CPU s", "CPU/wall", "overhead CPU s", "overhead/CPU", "overhead/wall"]
@@ -465,49 +519,83 @@ def render(jobs: list[Job], overhead, cp: dict, results: Path, measured: bool) -
     t0 = datetime.fromtimestamp(min(j.mtime for j in jobs)).strftime("%Y-%m-%d %H:%M")
     t1 = datetime.fromtimestamp(max(j.mtime for j in jobs)).strftime("%Y-%m-%d %H:%M")
     out.append(f"# Profile of the reproduction: {results}/benchmarks\n")
-    out.append(f"{len(jobs)} benchmark files, written {t0} .. {t1} (a directory that holds several runs "
-               f"mixes their times). Times are Snakemake's `s` (wall) and `cpu_time` per job; "
-               f"`shared:<task>` are the demos, warps, alignments and policies that a task's studies share.\n")
+    out.append(
+        f"{len(jobs)} benchmark files, written {t0} .. {t1} (a directory that holds several runs "
+        f"mixes their times). Times are Snakemake's `s` (wall) and `cpu_time` per job; "
+        f"`shared:<task>` are the demos, warps, alignments and policies that a task's studies share.\n"
+    )
     out.append("## Per-job overhead\n")
     if isinstance(overhead, Overhead):
-        out.append(f"Not measured (--no-measure): assumed {overhead.wall_s:g} s wall and {overhead.cpu_s:g} s CPU per job.\n")
+        out.append(
+            f"Not measured (--no-measure): assumed {overhead.wall_s:g} s wall and {overhead.cpu_s:g} s CPU per job.\n"
+        )
     else:
-        rows = [[f"{k[0]} ({k[1]})", "python " + o.command, f"{o.cfg_wall_s:.2f} / {o.cfg_cpu_s:.2f}",
-                 f"{o.import_wall_s:.2f} / {o.import_cpu_s:.2f}", f"{o.wall_s:.2f} / {o.cpu_s:.2f}"]
-                for k, o in overhead.items()]
-        out.append("Measured now (median of repeated runs; wall / CPU s): `--cfg job` = interpreter, Hydra, config "
-                   "composition without work; imports = the command's stage modules beyond lfd.cli + hydra. "
-                   "MLflow logging and file I/O count as work.\n")
+        rows = [
+            [
+                f"{k[0]} ({k[1]})",
+                "python " + o.command,
+                f"{o.cfg_wall_s:.2f} / {o.cfg_cpu_s:.2f}",
+                f"{o.import_wall_s:.2f} / {o.import_cpu_s:.2f}",
+                f"{o.wall_s:.2f} / {o.cpu_s:.2f}",
+            ]
+            for k, o in overhead.items()
+        ]
+        out.append(
+            "Measured now (median of repeated runs; wall / CPU s): `--cfg job` = interpreter, Hydra, config "
+            "composition without work; imports = the command's stage modules beyond lfd.cli + hydra. "
+            "MLflow logging and file I/O count as work.\n"
+        )
         out.append(table(["stage", "command", "--cfg job", "+ imports", "overhead/job"], rows, right={2, 3, 4}) + "\n")
     out.append("## Per study and stage\n")
-    out.append(table(["study", "stage", *COLS], [[*r.label, *_cells(r)] for r in summarize(jobs, overhead, ("study", "stage"))],
-                     right=set(range(2, 2 + len(COLS)))) + "\n")
+    out.append(
+        table(
+            ["study", "stage", *COLS],
+            [[*r.label, *_cells(r)] for r in summarize(jobs, overhead, ("study", "stage"))],
+            right=set(range(2, 2 + len(COLS))),
+        )
+        + "\n"
+    )
     out.append("## Per study\n")
     out.append(table(["study", *COLS], [[*r.label, *_cells(r)] for r in summarize(jobs, overhead, ("study",))]) + "\n")
     out.append("## Per stage\n")
     out.append(table(["stage", *COLS], [[*r.label, *_cells(r)] for r in summarize(jobs, overhead, ("stage",))]) + "\n")
     out.append(f"## Critical path on {cp['cores']} cores\n")
-    out.append("Approximation: per study, the longest job of each stage of its chain (deformable: synth -> warp -> "
-               "execute -> aggregate; sculpting: synth -> align -> [fit ->] cell -> aggregate), then + report. "
-               "Each stage's longest job may come from a different seed or scene, so the chain is slightly over-estimated.\n")
+    out.append(
+        "Approximation: per study, the longest job of each stage of its chain (deformable: synth -> warp -> "
+        "execute -> aggregate; sculpting: synth -> align -> [fit ->] cell -> aggregate), then + report. "
+        "Each stage's longest job may come from a different seed or scene, so the chain is slightly over-estimated.\n"
+    )
     rows = []
     for s, c in sorted(cp["chains"].items(), key=lambda kv: -kv[1]["total_s"]):
-        rows.append([s, " -> ".join(f"{n} {w:.0f}" if path else f"{n} (none)" for n, w, path in c["parts"]), f"{c['total_s']:.1f}"])
+        rows.append(
+            [
+                s,
+                " -> ".join(f"{n} {w:.0f}" if path else f"{n} (none)" for n, w, path in c["parts"]),
+                f"{c['total_s']:.1f}",
+            ]
+        )
     out.append(table(["study", "chain (longest job per stage, s)", "chain s"], rows, right={2}) + "\n")
     out.append(f"- total CPU / {cp['cores']} cores: {cp['cpu_bound_s']:.0f} s ({_hms(cp['cpu_bound_s'])})")
-    out.append(f"- longest chain: {cp['chain_s']:.0f} s ({_hms(cp['chain_s'])}; {cp['chain_study']}"
-               + (f" + report {cp['report_s']:.0f} s" if cp["report_s"] else "") + ")")
+    out.append(
+        f"- longest chain: {cp['chain_s']:.0f} s ({_hms(cp['chain_s'])}; {cp['chain_study']}"
+        + (f" + report {cp['report_s']:.0f} s" if cp["report_s"] else "")
+        + ")"
+    )
     out.append(f"- lower bound of the wall time = max of the two: {cp['bound_s']:.0f} s ({_hms(cp['bound_s'])})")
-    out.append(f"- for reference, sum of job wall times / {cp['cores']} cores: {cp['wall_sum_per_core_s']:.0f} s "
-               f"({_hms(cp['wall_sum_per_core_s'])}); Snakemake's DAG build and scheduling come on top\n")
+    out.append(
+        f"- for reference, sum of job wall times / {cp['cores']} cores: {cp['wall_sum_per_core_s']:.0f} s "
+        f"({_hms(cp['wall_sum_per_core_s'])}); Snakemake's DAG build and scheduling come on top\n"
+    )
     tot = _row(("total",), jobs, overhead)
     out.append("## Totals\n")
     out.append(f"- jobs: {tot.n}" + (f" ({tot.n_cpu_na} without a CPU time)" if tot.n_cpu_na else ""))
     out.append(f"- wall time, sum over jobs: {tot.wall_s:.0f} s ({_hms(tot.wall_s)})")
     out.append(f"- CPU time, sum over jobs: {tot.cpu_s:.0f} s ({_hms(tot.cpu_s)})")
     how = "measured" if measured else "assumed"
-    out.append(f"- fixed per-job overhead ({how}): {tot.overhead_cpu_s:.0f} s CPU = {_pct(tot.share_cpu)} of CPU time; "
-               f"{tot.overhead_wall_s:.0f} s wall = {_pct(tot.share_wall)} of wall time")
+    out.append(
+        f"- fixed per-job overhead ({how}): {tot.overhead_cpu_s:.0f} s CPU = {_pct(tot.share_cpu)} of CPU time; "
+        f"{tot.overhead_wall_s:.0f} s wall = {_pct(tot.share_wall)} of wall time"
+    )
     return "\n".join(out) + "\n"
 
 
@@ -534,8 +622,11 @@ def snakemake_own_cpu(log: Path) -> float | None:
 
 def latest_run_log(results: Path) -> Path | None:
     """The newest finished Snakemake log of the workflow that wrote ``results`` (``../.snakemake/log``)."""
-    logs = sorted((Path(results).resolve().parent / ".snakemake" / "log").glob("*.snakemake.log"),
-                  key=lambda p: p.stat().st_mtime, reverse=True)
+    logs = sorted(
+        (Path(results).resolve().parent / ".snakemake" / "log").glob("*.snakemake.log"),
+        key=lambda p: p.stat().st_mtime,
+        reverse=True,
+    )
     return next((p for p in logs if snakemake_elapsed(p) is not None), None)
 
 
@@ -545,22 +636,27 @@ def _as_workflow(j: Job) -> Job:
     return replace(j, task="workflow")
 
 
-def summary(jobs: list[Job], overhead, cp: dict, elapsed_s: float | None, log: Path | None,
-            scheduler_cpu_s: float | None = None) -> str:
+def summary(
+    jobs: list[Job], overhead, cp: dict, elapsed_s: float | None, log: Path | None, scheduler_cpu_s: float | None = None
+) -> str:
     """A short markdown summary for the README: the run's Elapsed time, CPU, overhead, per study."""
     tot = _row(("total",), jobs, overhead)
     out = ["| the run | |", "| --- | --- |"]
     if elapsed_s is not None:
         out.append(f"| Snakemake's `Elapsed time` | {_hms(elapsed_s)} ({log.name if log else 'log'}) |")
-    out += [f"| jobs | {tot.n} |",
-            f"| CPU time, summed over jobs | {_hms(tot.cpu_s)} |",
-            f"| fixed per-job overhead | {_pct(tot.share_cpu)} of the CPU time |",
-            f"| lower bound on {cp['cores']} cores (CPU / cores, longest chain) | {_hms(cp['bound_s'])} |"]
+    out += [
+        f"| jobs | {tot.n} |",
+        f"| CPU time, summed over jobs | {_hms(tot.cpu_s)} |",
+        f"| fixed per-job overhead | {_pct(tot.share_cpu)} of the CPU time |",
+        f"| lower bound on {cp['cores']} cores (CPU / cores, longest chain) | {_hms(cp['bound_s'])} |",
+    ]
     if scheduler_cpu_s is not None:
         out.append(f"| CPU time of Snakemake's own process (the scheduler) | {_hms(scheduler_cpu_s)} |")
     out.append("")
-    rows = [[str(r.label[0] or "workflow"), str(r.n), f"{r.cpu_s / 60:.1f}", _pct(r.share_cpu)]
-            for r in summarize([j if j.task else _as_workflow(j) for j in jobs], overhead, ("task",))]
+    rows = [
+        [str(r.label[0] or "workflow"), str(r.n), f"{r.cpu_s / 60:.1f}", _pct(r.share_cpu)]
+        for r in summarize([j if j.task else _as_workflow(j) for j in jobs], overhead, ("task",))
+    ]
     out.append(table(["task (its demos, warps, policies and every study of it)", "jobs", "CPU min", "overhead"], rows))
     return "\n".join(out) + "\n"
 
@@ -569,15 +665,28 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--results", default="results", help="results directory holding benchmarks/ (default: results)")
     ap.add_argument("--out", help="also write the profile (markdown) to this file")
-    ap.add_argument("--summary-out", help="also write a short summary (markdown; the README's run-time table) to this file")
-    ap.add_argument("--snakemake-log", help="Snakemake log of the run, for its Elapsed time (default: the newest "
-                    "finished one in ../.snakemake/log next to --results)")
+    ap.add_argument(
+        "--summary-out", help="also write a short summary (markdown; the README's run-time table) to this file"
+    )
+    ap.add_argument(
+        "--snakemake-log",
+        help="Snakemake log of the run, for its Elapsed time (default: the newest "
+        "finished one in ../.snakemake/log next to --results)",
+    )
     ap.add_argument("--cores", type=int, default=2, help="cores for the critical-path bound (default: 2)")
-    ap.add_argument("--repeats", type=int, default=3, help="runs per overhead measurement; the median counts (default: 3)")
+    ap.add_argument(
+        "--repeats", type=int, default=3, help="runs per overhead measurement; the median counts (default: 3)"
+    )
     ap.add_argument("--no-measure", action="store_true", help="do not measure the overhead; assume --overhead-s")
-    ap.add_argument("--overhead-s", type=float, default=None, help="assumed per-job overhead, s (wall and CPU), with --no-measure")
-    ap.add_argument("--compose-s", type=float, default=0.5,
-                    help="assumed cost of each further cell of a batch job (one config composition), s, with --no-measure")
+    ap.add_argument(
+        "--overhead-s", type=float, default=None, help="assumed per-job overhead, s (wall and CPU), with --no-measure"
+    )
+    ap.add_argument(
+        "--compose-s",
+        type=float,
+        default=0.5,
+        help="assumed cost of each further cell of a batch job (one config composition), s, with --no-measure",
+    )
     args = ap.parse_args(argv)
     if args.cores < 1 or args.repeats < 1:
         ap.error("--cores and --repeats must be >= 1")
@@ -587,7 +696,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         jobs = collect(results)
         if args.no_measure:
-            overhead = Overhead(args.overhead_s, args.overhead_s, compose_wall_s=args.compose_s, compose_cpu_s=args.compose_s)
+            overhead = Overhead(
+                args.overhead_s, args.overhead_s, compose_wall_s=args.compose_s, compose_cpu_s=args.compose_s
+            )
         else:
             print(f"measuring the per-job overhead ({args.repeats} runs each, {sys.executable}) ...", file=sys.stderr)
             overhead = measure_overhead(jobs, args.repeats, log=lambda m: print(m, file=sys.stderr))
@@ -604,7 +715,10 @@ def main(argv: list[str] | None = None) -> int:
     if own is not None:
         text += f"- CPU time of Snakemake's own process (the scheduler, beside the jobs): {own:.0f} s ({_hms(own)})\n"
     print(text, end="")
-    for dest, body in ((args.out, text), (args.summary_out, summary(jobs, overhead, cp, elapsed, log, own) if args.summary_out else None)):
+    for dest, body in (
+        (args.out, text),
+        (args.summary_out, summary(jobs, overhead, cp, elapsed, log, own) if args.summary_out else None),
+    ):
         if dest:
             Path(dest).parent.mkdir(parents=True, exist_ok=True)
             tmp = Path(dest).with_name(Path(dest).name + ".tmp")

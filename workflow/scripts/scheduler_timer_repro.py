@@ -22,14 +22,26 @@ LIB = Path(__file__).resolve().parents[1] / "lib"
 def run(n_jobs: int, cores: int, sleep: float, fix: bool) -> tuple[int, float, float]:
     """(peak threads, CPU s of the snakemake process, wall s)."""
     with tempfile.TemporaryDirectory() as tmp:
-        head = (f'import sys\nsys.path.insert(0, "{LIB}")\nimport lfd_scheduler_fix\n'
-                "assert lfd_scheduler_fix.install_scheduler_fix()\n") if fix else ""
+        head = (
+            (
+                f'import sys\nsys.path.insert(0, "{LIB}")\nimport lfd_scheduler_fix\n'
+                "assert lfd_scheduler_fix.install_scheduler_fix()\n"
+            )
+            if fix
+            else ""
+        )
         Path(tmp, "Snakefile").write_text(
             head + f'rule all:\n    input: expand("out/{{i}}", i=range({n_jobs}))\n\n'
-            f'rule one:\n    output: "out/{{i}}"\n    shell: "sleep {sleep}; touch {{output}}"\n')
+            f'rule one:\n    output: "out/{{i}}"\n    shell: "sleep {sleep}; touch {{output}}"\n'
+        )
         t0 = time.monotonic()
-        proc = subprocess.Popen([sys.executable, "-m", "snakemake", f"-c{cores}", "-q", "all"], cwd=tmp,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "snakemake", f"-c{cores}", "-q", "all"],
+            cwd=tmp,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         peak, cpu = 0, 0.0
         tick = 100.0  # os.sysconf("SC_CLK_TCK") on Linux
         while proc.poll() is None:
@@ -54,8 +66,10 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     import snakemake
 
-    print(f"snakemake {snakemake.__version__}, Python {sys.version.split()[0]}, {a.jobs} jobs of sleep {a.sleep} s "
-          f"on {a.cores} cores")
+    print(
+        f"snakemake {snakemake.__version__}, Python {sys.version.split()[0]}, {a.jobs} jobs of sleep {a.sleep} s "
+        f"on {a.cores} cores"
+    )
     print("| run | peak threads | CPU of snakemake's process (s) | wall (s) |\n| --- | --- | --- | --- |")
     for fix in (False, True):
         peak, cpu, wall = run(a.jobs, a.cores, a.sleep, fix)

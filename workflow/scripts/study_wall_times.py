@@ -60,15 +60,14 @@ def table(logs: list[Path]) -> str:
         if info is None or not info["studies"]:
             continue
         per.setdefault(", ".join(sorted(info["studies"])), []).append(info)
-    lines = ["| study | Snakemake runs | jobs | wall time (Elapsed time, summed) |",
-             "| --- | --- | --- | --- |"]
+    lines = ["| study | Snakemake runs | jobs | wall time (Elapsed time, summed) |", "| --- | --- | --- | --- |"]
     total, jobs = timedelta(), 0
     for name, runs in per.items():
         done = [i for i, r in enumerate(runs) if r["total"] and r["done"] == r["total"]]
         if done:  # the last complete run and the incomplete runs right before it (which it completed)
             end = done[-1]
             start = max([i + 1 for i in done[:-1]] or [0])
-            chain, note = runs[start:end + 1], ""
+            chain, note = runs[start : end + 1], ""
         else:
             chain, note = runs, " (incomplete)"
         el = sum((r["elapsed"] for r in chain), timedelta())

@@ -150,9 +150,7 @@ def update(page: Path, missing: list[str]) -> tuple[str, str, int]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--check", action="store_true", help="exit 1 if a page is not up to date")
-    ap.add_argument(
-        "pages", nargs="*", type=Path, help="pages to update (default: README.md and docs/*.md)"
-    )
+    ap.add_argument("pages", nargs="*", type=Path, help="pages to update (default: README.md and docs/*.md)")
     args = ap.parse_args(argv)
     pages = [p.resolve() for p in args.pages] or targets()
     missing: list[str] = []
