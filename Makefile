@@ -30,6 +30,8 @@ ci-workflow: setup
 	$(RUN) snakemake --workflow-profile workflow/profiles/ci $(SNAKEMAKE_ARGS)
 
 lint: setup
+	$(RUN) ruff check .
+	$(RUN) ruff format --check .
 	$(RUN) snakemake --lint
 
 # prints the model-training URL and each study's cells view and table, then serves the store on port 5000

@@ -27,7 +27,7 @@ import time
 import numpy as np
 
 from lfd.sim import deformable
-from lfd.sim.joint_execution import joint_plan, joint_trajectory, execute_joint_plan
+from lfd.sim.joint_execution import execute_joint_plan, joint_plan, joint_trajectory
 from lfd.sim.world import execute_plan
 
 

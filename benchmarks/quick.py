@@ -47,6 +47,7 @@ REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
 import sim_worlds  # noqa: E402  (benchmarks/sim_worlds.py: run_case)
+
 from lfd.sim import deformable  # noqa: E402
 from lfd.sim.world import execute_plan  # noqa: E402
 
@@ -234,7 +235,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("ratios = current / reference: steps/s < 1 or seconds > 1 means slower; CPU s is the steadier under load")
     hdr = (
-        f"{'case':<11}{'steps':>7}{'steps/s':>9}{'wall s':>8}{'CPU s':>7}{'ref steps/s':>12}{'ref wall s':>11}{'ref CPU s':>10}"
+        f"{'case':<11}{'steps':>7}{'steps/s':>9}{'wall s':>8}{'CPU s':>7}"
+        f"{'ref steps/s':>12}{'ref wall s':>11}{'ref CPU s':>10}"
         f"{'steps/s ratio':>14}{'wall ratio':>11}{'CPU ratio':>10}  what"
     )
     print(hdr)
@@ -252,7 +254,8 @@ def main(argv: list[str] | None = None) -> int:
         if rr and rr.get("steps") != r["steps"]:
             refcols += f"  (reference ran {rr.get('steps')} steps)"
         print(
-            f"{name:<11}{r['steps']:>7}{r['steps_per_s']:>9.0f}{r['wall_s']:>8.2f}{r['cpu_s']:>7.2f}{refcols}  {r['what']}"
+            f"{name:<11}{r['steps']:>7}{r['steps_per_s']:>9.0f}{r['wall_s']:>8.2f}{r['cpu_s']:>7.2f}{refcols}  "
+            f"{r['what']}"
         )
     print(f"total {total:.1f} s wall" + (f" (reference {ref['total_wall_s']} s)" if ref and not args.only else ""))
     if args.record:

@@ -638,7 +638,10 @@ def main(argv=None):
     cases = make_cases(variants)
     tps_rpm(cases[0].src, cases[0].tgt, **kwargs)  # warm-up
     rows = []
-    hdr = f"{'case':38s} {'n':>4s} {'m':>4s} {'err mean':>8s} {'err max':>8s} {'surf':>7s} {'J frob':>7s} {'J tan':>6s} {'J nor':>6s} {'wall s':>7s} {'cpu s':>6s}"
+    hdr = (
+        f"{'case':38s} {'n':>4s} {'m':>4s} {'err mean':>8s} {'err max':>8s} {'surf':>7s} "
+        f"{'J frob':>7s} {'J tan':>6s} {'J nor':>6s} {'wall s':>7s} {'cpu s':>6s}"
+    )
     print(hdr)
     print("-" * len(hdr))
     for case in cases:
@@ -646,7 +649,8 @@ def main(argv=None):
         rows.append(r)
         print(
             f"{r['case']:38s} {len(case.src):4d} {len(case.tgt):4d} {r['err_mean_mm']:8.3f} {r['err_max_mm']:8.2f} "
-            f"{r['surf_mm']:7.3f} {r['J_frob']:7.3f} {r['J_tan']:6.3f} {r['J_nor']:6.3f} {r['time_s']:7.3f} {r['cpu_s']:6.3f}",
+            f"{r['surf_mm']:7.3f} {r['J_frob']:7.3f} {r['J_tan']:6.3f} {r['J_nor']:6.3f} {r['time_s']:7.3f} "
+            f"{r['cpu_s']:6.3f}",
             flush=True,
         )
 
@@ -664,7 +668,8 @@ def main(argv=None):
     jn = np.mean([r["J_nor"] for r in rows])
     print(f"\nJacobian rel. error over all cases: tangent {jt:.3f}, normal {jn:.3f} (reference RJ-bij: 0.197 / 0.286)")
     print(
-        f"Force-direction error over all cases: mean over the axes {np.mean([r['force_axes_deg'] for r in rows]):.2f} deg "
+        "Force-direction error over all cases: mean over the axes "
+        f"{np.mean([r['force_axes_deg'] for r in rows]):.2f} deg "
         f"(reference RJ-bij: 10.1 deg), along the object normal {np.mean([r['force_nor_deg'] for r in rows]):.2f} deg"
     )
 
@@ -672,7 +677,8 @@ def main(argv=None):
         preset_table(cases, rows)
 
     print(
-        f"\nGoals (issue 19), {'defaults' if not kwargs else json.dumps(kwargs)}: every group's mean err <= {ERR_TOL:g} x the reference's, the 20 % outlier groups "
+        f"\nGoals (issue 19), {'defaults' if not kwargs else json.dumps(kwargs)}: every group's mean err <= "
+        f"{ERR_TOL:g} x the reference's, the 20 % outlier groups "
         f"<= reference / {OUTLIER_FACTOR:g}, cpu time <= {TIME_TOL:g} x the reference's (notes Table D):"
     )
     n_unmet = 0

@@ -34,9 +34,8 @@ import numpy as np
 import pybullet as p
 
 from lfd.sim.joint_execution import joint_trajectory
-from lfd.sim.params import ROPE_TIGHT_KNOT_TAKEUP_DIAMETERS
+from lfd.sim.params import ROPE_TIGHT_KNOT_TAKEUP_DIAMETERS, critical_damping
 from lfd.sim.pybullet_util import min_jerk
-from lfd.sim.robot import critical_damping
 from lfd.sim.rope import RopeWorld
 
 

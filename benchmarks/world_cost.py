@@ -64,8 +64,8 @@ import time
 import numpy as np
 import pybullet as p
 
+from lfd.sim.errors import SimulationDiverged
 from lfd.sim.params import BOARD_RANGES, PIPE_RANGES, ROPE_RANGES, TOWEL_RANGES, check_ranges
-from lfd.sim.pybullet_util import SimulationDiverged
 
 ROPE_LEN_M = 1.6
 

@@ -310,7 +310,8 @@ def _judge_outcome(claim, cells, tol) -> tuple[bool | None, str]:
             else ""
         )
         parts.append(
-            f"{tok} failed {n_fail}/{n} ({direction}: diverged {div}, depth beyond {100 * tol.depth_tol:.0f} % {off_n}, "
+            f"{tok} failed {n_fail}/{n} ({direction}: diverged {div}, depth beyond {100 * tol.depth_tol:.0f} % "
+            f"{off_n}, "
             f"parallel beyond {100 * tol.parallel_tol:.0f} % {off_p}{dev})"
         )
     return held, "; ".join(parts)

@@ -14,6 +14,7 @@ import logging
 import os
 import signal
 import sys
+from pathlib import Path
 from typing import Callable
 
 log = logging.getLogger("lfd")
@@ -249,7 +250,8 @@ BATCH_USAGE = """usage: python -m lfd batch <stage> --cell '<overrides>' [--cell
 
 Runs <stage> once per --cell, in this one process: each cell's config is composed from
 conf/ with the common overrides followed by the cell's own (space-separated, each written as
-Hydra receives it after the shell, quotes kept: --cell "method=ours scene='length_m=1.3'"), as `python -m lfd <stage> <overrides> <cell overrides>` composes it, and the
+Hydra receives it after the shell, quotes kept: --cell "method=ours scene='length_m=1.3'"), as `python -m lfd <stage>
+<overrides> <cell overrides>` composes it, and the
 interpreter start, the imports and the MLflow set-up are paid once. The workflow batches the
 cells of one study and seed this way. A failing cell is reported and the others still run;
 the exit status is 1 if any cell failed. Snakemake deletes the outputs of a failed job, so each

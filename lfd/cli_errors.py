@@ -181,7 +181,7 @@ def translate(exc: Exception, overrides: list[str], conf_dir, stage: str = "<sta
             rest = [o for o in overrides if _split(o)[0] != key]
             try:
                 level, keys = _valid_keys(compose(rest), key)
-            except Exception:  # the other overrides fail too: list nothing rather than guess
+            except Exception:  # noqa: BLE001 - the other overrides fail too: list nothing rather than guess
                 level, keys = "", []
         leaf = key[len(level) + 1 :] if level else key
         choices = keys + ([g for g in groups if "/" not in g] if not level else [])

@@ -25,14 +25,9 @@ from omegaconf import MISSING, DictConfig, OmegaConf
 from .paths import (
     DEFAULT_MEDIUM,
     KNOWN_METHODS,
-    METHOD_OPTIONS,
-    cell_medium,
-    medium_dir,
-    parse_scene,  # noqa: F401
+    parse_scene,
     parse_variant,
     register_resolvers,
-    scene_label,
-    scene_override,
 )
 
 __all__ = [

@@ -448,7 +448,8 @@ def load_arrays(
             data = {k: z[k] for k in z.files}
     except (zipfile.BadZipFile, OSError, ValueError, EOFError, KeyError) as exc:
         raise DemoFileError(
-            f"{path} is corrupted or truncated ({type(exc).__name__}: {exc}); delete it and re-run the stage that writes it"
+            f"{path} is corrupted or truncated ({type(exc).__name__}: {exc}); delete it and re-run the stage that "
+            "writes it"
         ) from exc
     meta = json.loads(str(data.pop("__meta__", "{}")))
     missing = [k for k in required if k not in data]

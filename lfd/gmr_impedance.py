@@ -203,7 +203,8 @@ class GMRImpedance(BaseEstimator):
         Largest ``K`` tried when ``n_components`` is None (>= 1).
     selection : {"lodo", "bic"}, default "lodo"
         ``"lodo"``: leave-one-demonstration-out, the larger of the one-standard-error choices
-        by the held-out positions' log-likelihood and by their squared distance from the mean path; ``"bic"``: the smallest BIC of the mixture on all demos (see
+        by the held-out positions' log-likelihood and by their squared distance from the mean path; ``"bic"``: the
+        smallest BIC of the mixture on all demos (see
         the module docstring).
     K_min : float, default 0.0
         Stiffness of the least precise direction, N/m (>= 0). 0 is the floor ``ours`` has too

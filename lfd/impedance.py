@@ -44,7 +44,7 @@ from scipy.optimize import nnls
 
 # the control law and the joint-space conversion on plain arrays live in lfd.control
 from .control.gains import to_joint_space as _joint_gains
-from .control.laws import impedance_law, joint_torque  # noqa: F401  (joint_torque: importable here as before)
+from .control.laws import impedance_law, joint_torque
 
 __all__ = [
     "ImpedancePlan",

@@ -66,7 +66,7 @@ def _identity(stage: str, cfg, target: Path) -> dict:
     for key in INPUT_PATHS:
         try:
             p = OmegaConf.select(cfg, f"paths.{key}")
-        except Exception:  # an interpolation this task does not define (scene for sculpt)
+        except Exception:  # noqa: BLE001 - an interpolation this task does not define (scene for sculpt)
             continue
         p = Path(str(p)) if p is not None else None
         if p is None or p == target or target in p.parents or p in target.parents:

@@ -157,7 +157,7 @@ def study_urls(backend_uri: str, base: str = "http://127.0.0.1:5000") -> list[tu
     """
     from mlflow import MlflowClient
 
-    from .tracking import _study_markdown, study_page_url, study_table_url
+    from .tracking import study_page_url, study_table_url
 
     client = MlflowClient(backend_uri)
     out = []

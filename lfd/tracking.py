@@ -532,7 +532,9 @@ def main_metrics(cell_keys, study_keys=(), limit: int = 12) -> list[str]:
     limit : int
         At most this many, in sorted order.
 
-    >>> main_metrics(["E_n", "E_p", "dev_n", "train_mse_normal_Demo1"], ["E_n_mean.LR.sn0.8.sp1", "E_p_mean.LR.sn0.8.sp1"])
+    >>> main_metrics(
+    ...     ["E_n", "E_p", "dev_n", "train_mse_normal_Demo1"], ["E_n_mean.LR.sn0.8.sp1", "E_p_mean.LR.sn0.8.sp1"]
+    ... )
     ['E_n', 'E_p']
     >>> main_metrics(["tighten.tension_N", "tighten.initial_tension_N", "tighten.wall_s"])
     ['tighten.tension_N']
@@ -671,9 +673,13 @@ def study_description(
     table is. Then the links (the cells view, :func:`study_page_url`; the table,
     :func:`study_table_url`), the units (:func:`units_note`) and the tables ``md``.
 
-    >>> d = study_description("s", "1", "abc", 2, ["E_n"], "# 000 Table II: s\\n\\n| a |\\n|---|\\n| 1 |", ["table2.md"])
-    >>> d.splitlines()[0]
-    '000 Table II: s. 2 cells, one run each; the view cells lists them with method, scene, seed and E_n (m^2) as columns; the study table is on the run s: study table (Artifacts, files/table2.md).'
+    >>> md = "# 000 Table II: s\\n\\n| a |\\n|---|\\n| 1 |"
+    >>> first = study_description("s", "1", "abc", 2, ["E_n"], md, ["table2.md"]).splitlines()[0]
+    >>> for part in first.split("; "):
+    ...     print(part)
+    000 Table II: s. 2 cells, one run each
+    the view cells lists them with method, scene, seed and E_n (m^2) as columns
+    the study table is on the run s: study table (Artifacts, files/table2.md).
     """
     heading = next((ln.lstrip("#").strip() for ln in md.splitlines() if ln.startswith("# ")), "") or study
     shown = ", ".join(f"{m} ({metric_unit(m)[0]})" if metric_unit(m) else m for m in metrics[:4])

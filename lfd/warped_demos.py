@@ -138,7 +138,8 @@ def warp_and_align(
         force = _get(demo, force_key)
         if pos.shape != force.shape or pos.shape[-1] != 3 or pos.shape[0] != t.shape[0]:
             raise ValueError(
-                f"demo {k}: {pos_key} {pos.shape}, {force_key} {force.shape} and t_s {t.shape} do not match (T, [n_arms,] 3)"
+                f"demo {k}: {pos_key} {pos.shape}, {force_key} {force.shape} and t_s {t.shape} do not match (T, "
+                "[n_arms,] 3)"
             )
         res = tps_rpm(_get(demo, cloud_key), test_cloud, **(registration or {}))
         arms = pos.reshape(t.shape[0], -1, 3)

@@ -210,7 +210,8 @@ CASES = [
     Case(
         "a typo in a key: `task.dept=0.01`",
         lambda t: _compose_validate("task.dept=0.01"),
-        "unknown key 'task.dept': 'task' has demonstrator, depths_m, insertion_speeds_m_s, name, parallel_length_m, parallel_speeds_m_s, sensors; did you mean task.depths_m?",
+        "unknown key 'task.dept': 'task' has demonstrator, depths_m, insertion_speeds_m_s, name, parallel_length_m, "
+        "parallel_speeds_m_s, sensors; did you mean task.depths_m?",
     ),
     Case(
         "a typo in a task parameter: `task=rope task.params.lenght_m=1.6`",
@@ -259,7 +260,8 @@ CASES = [
     Case(
         "rope length typed in centimetres: `python -m lfd synth task=rope task.params.length_m=160`",
         lambda t: _compose_validate("task=rope", "task.params.length_m=160"),
-        "task.params.length_m=160.0 is outside the range this world models, [1, 3] (160 looks like centimetres: use 1.6 m)",
+        "task.params.length_m=160.0 is outside the range this world models, [1, 3] (160 looks like centimetres: use "
+        "1.6 m)",
     ),
     Case(
         "an absurd rope length: `task=rope task.params.length_m=1e9`",
@@ -274,7 +276,8 @@ CASES = [
     Case(
         "board size typed in millimetres: `task=whiteboard task.params.board_size_m=[700,500]`",
         lambda t: _compose_validate("task=whiteboard", "task.params.board_size_m=[700,500]"),
-        "task.params.board_size_m[0]=700.0 is outside the range this world models, [0.2, 2] (700 looks like millimetres: use 0.7 m)",
+        "task.params.board_size_m[0]=700.0 is outside the range this world models, [0.2, 2] (700 looks like "
+        "millimetres: use 0.7 m)",
     ),
     Case(
         "an eraser pressed with 500 N: `task=whiteboard task.params.press_force_N=500`",

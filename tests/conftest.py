@@ -19,7 +19,9 @@ def _no_leaked_tracking_uri():
         os.environ["MLFLOW_TRACKING_URI"] = _USER_TRACKING_URI
 
 
-_IMPORT_RECORDER = '''"""Records, at the exit of a python -m lfd process, the lfd modules it loaded (tests/conftest.py)."""
+_IMPORT_RECORDER = '''"""Records, at the exit of a python -m lfd process, the lfd modules it loaded.
+
+Written by tests/conftest.py."""
 import atexit
 import json
 import os

@@ -1,7 +1,6 @@
 """Every wrong input of the bad-input table (docs/bad_input.md) gives its message."""
 
 import pytest
-
 from bad_input_cases import CASES
 
 

@@ -125,7 +125,7 @@ def test_sculpt_config_schemas_agree_with_the_simulator_dataclasses(pair):
     import dataclasses
 
     from lfd import config
-    from lfd.sim.sculpt import DeviceParams, MediumParams
+    from lfd.sim.sculpt_params import DeviceParams, MediumParams
     from lfd.sim.sculpt_teacher import DemonstratorParams, SensorParams
 
     cfg_cls, sim_cls = {
@@ -153,8 +153,9 @@ def test_sculpt_config_schemas_agree_with_the_simulator_dataclasses(pair):
 # ---------------------------------------------------------------- python -m lfd batch
 def _capture(monkeypatch):
     """Replace every stage by one that records the config it is given."""
-    import lfd.cli as cli
     from omegaconf import OmegaConf
+
+    import lfd.cli as cli
 
     seen = []
 

@@ -22,10 +22,11 @@ CONF = REPO / "conf"
 sys.path.insert(0, str(REPO / "workflow" / "lib"))
 
 from lfd_choices import derived_choices  # noqa: E402
-from lfd_compose import Composer, compose_container  # noqa: E402
 
 from lfd.config import register_configs  # noqa: E402
 from lfd.paths import cell_dir, parse_variant, template  # noqa: E402
+
+from lfd_compose import Composer, compose_container  # noqa: E402
 
 
 def _hydra_choices(overrides):

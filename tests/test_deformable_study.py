@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from lfd.config import parse_scene, scene_label, scene_override
-from lfd.experiments.deformable import METHODS, LearnerSettings, WarpResult, controller_plan, fit_plan, scene_seed
+from lfd.experiments.deformable import METHODS, WarpResult, controller_plan, fit_plan, scene_seed
+from lfd.paths import parse_scene, scene_label, scene_override
+from lfd.settings import LearnerSettings
 from lfd.warped_demos import WarpedDemos
 
 
@@ -31,7 +32,7 @@ def _warp(D=5, T=200, n_arms=2, seed=0):
 def test_settings_defaults_are_the_papers_on_the_robots_scale():
     """Paper 001, Sec. VII: wp = 0.1, wv = 10, sigma = 1 s; K0p, K0v "on the same order as the default PD
     gains" (Sec. VI-B): the robot's default stiffness and damping (critical for the hand's mass)."""
-    from lfd.sim.robot import DEFAULT_KP_N_M, DEFAULT_KV_N_S_M, PANDA_CARTESIAN_MASS_KG
+    from lfd.sim.params import DEFAULT_KP_N_M, DEFAULT_KV_N_S_M, PANDA_CARTESIAN_MASS_KG
 
     s = LearnerSettings()
     assert (s.wp, s.wv, s.sigma) == (0.1, 10.0, 1.0)
@@ -177,7 +178,7 @@ def test_whiteboard_warp_and_execute(tmp_path):
 
 
 def test_max_gripper_span_is_the_largest_distance():
-    from lfd.stages.deformable_report import _max_span_m
+    from lfd.experiments.deformable_report import _max_span_m
 
     t = np.linspace(0.0, 1.0, 11)
     pos = np.zeros((t.size, 2, 3))
@@ -187,7 +188,7 @@ def test_max_gripper_span_is_the_largest_distance():
 
 
 def test_cloud_extent_along_the_principal_axis():
-    from lfd.stages.deformable_report import _extent_m
+    from lfd.experiments.deformable_report import _extent_m
 
     rng = np.random.default_rng(0)
     u = np.linspace(-0.6, 0.6, 200)  # a 1.2 m line at 30 degrees, with 5 mm of noise across it
@@ -198,7 +199,8 @@ def test_cloud_extent_along_the_principal_axis():
 
 
 def test_sweep_labels_name_the_swept_values_and_the_papers_defaults():
-    from lfd.stages.deformable_report import _swept_keys, _variant_label
+    from lfd.experiments.deformable_report import _swept_keys
+    from lfd.stages.deformable_report import _variant_label
 
     variants = ["method=ours,wp=0.01,wv=1.0", "method=ours"]
     swept = _swept_keys(variants)
@@ -211,7 +213,7 @@ def test_sweep_labels_name_the_swept_values_and_the_papers_defaults():
 
 
 def test_a_lost_knot_is_counted_not_averaged():
-    from lfd.stages.deformable_report import _fmt
+    from lfd.experiments.deformable_report import _fmt
 
     # 4 of 5 seeds finished; 1 of those has no knot left (loop diameter inf); the mean is of the other 3
     assert (
@@ -224,7 +226,7 @@ def test_a_lost_knot_is_counted_not_averaged():
 def test_metric_stats_count_infinite_values_and_refuse_nan():
     import pandas as pd
 
-    from lfd.stages.deformable_report import _metric_stats
+    from lfd.experiments.deformable_report import _metric_stats
 
     mean, sd, n_undef = _metric_stats(pd.Series([0.01, 0.02, np.inf]), ["a", "b", "c"], "tighten.loop_diameter_m")
     assert (mean, n_undef) == (pytest.approx(0.015), 1) and sd == pytest.approx(np.std([0.01, 0.02], ddof=1))

@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lfd.experiments.deformable import LearnerSettings, WarpResult, controller_plan, fit_plan
+from lfd.experiments.deformable import WarpResult, controller_plan, fit_plan
+from lfd.settings import LearnerSettings
 from lfd.warped_demos import WarpedDemos
 
 

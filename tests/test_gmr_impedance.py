@@ -291,7 +291,8 @@ def test_too_many_components_for_the_samples_raise(demos):
 # ---------------------------------------------------------------- wiring into the deformable studies
 def test_gmr_controller_plan_on_warped_demos():
     """The gmr branch: the GMR mean path and force, per-arm gains within [K_min, default Kp], critical damping."""
-    from lfd.experiments.deformable import LearnerSettings, WarpResult, controller_plan
+    from lfd.experiments.deformable import WarpResult, controller_plan
+    from lfd.settings import LearnerSettings
     from lfd.warped_demos import WarpedDemos
 
     rng = np.random.default_rng(0)
@@ -321,7 +322,7 @@ def test_gmr_settings_compose_from_conf():
     from hydra.core.global_hydra import GlobalHydra
 
     from lfd.config import CONF_DIR, register_configs
-    from lfd.experiments.deformable import LearnerSettings
+    from lfd.settings import LearnerSettings
 
     register_configs()
     GlobalHydra.instance().clear()

@@ -15,14 +15,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lfd.impedance import (
-    ImpedancePlan,
-    fit_gains,
-    fit_variable_impedance,
-    joint_torque,
-    to_joint_space,
-    windowed_covariance,
-)
+from lfd.control.laws import joint_torque
+from lfd.impedance import ImpedancePlan, fit_gains, fit_variable_impedance, to_joint_space, windowed_covariance
 
 WEAK = dict(wp=1e-6, wv=1e-6)  # a prior too weak to matter against the data
 

@@ -15,7 +15,8 @@ import pybullet as p
 import pybullet_data
 import pytest
 
-from lfd.impedance import joint_torque
+from lfd.control.laws import joint_torque
+from lfd.control.plan import ControllerPlan
 from lfd.sim.joint_execution import (
     DEFAULT_KP_PD,
     DEFAULT_KV_PD,
@@ -28,7 +29,7 @@ from lfd.sim.joint_execution import (
 )
 from lfd.sim.pybullet_util import connect, min_jerk
 from lfd.sim.robot import PandaArms, PandaTaskSpace
-from lfd.sim.world import ControllerPlan, World
+from lfd.sim.world import World
 
 DT_PLAN = 0.01
 BASES = [[0.5, -0.6, 0.0], [-0.5, -0.6, 0.0]]

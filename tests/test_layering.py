@@ -78,7 +78,8 @@ def test_the_worlds_use_the_parameter_tables_the_config_is_built_from():
     """lfd.sim.params is the one list: each world module re-exports its dicts, and the task
     table lfd.sim.deformable uses is made of the same world and teacher defaults, in order."""
     from lfd.sim import params, pipe, robot, rope, sculpt, sculpt_params, towel, whiteboard, world
-    from lfd.sim.deformable import DEFAULTS, RANGES, STAGES, TASKS
+    from lfd.sim.deformable import TASKS
+    from lfd.sim.params import DEFAULTS, RANGES, STAGES
 
     assert rope.ROPE_DEFAULTS is params.ROPE_DEFAULTS and towel.TOWEL_TEACHER_DEFAULTS is params.TOWEL_TEACHER_DEFAULTS
     assert whiteboard.BOARD_TEACHER_RANGES is params.BOARD_TEACHER_RANGES and pipe.PIPE_RANGES is params.PIPE_RANGES

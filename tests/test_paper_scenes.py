@@ -10,14 +10,16 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
 from lfd.sim.rope import RopeWorld, crossings_xy, overhand_knot_curve
 
 DEMO_L = 1.3
+
+
+#: the paper study of each deformable task
+PAPER_STUDY = dict(rope="rope_tighten", pipe="rope_pipe", towel="towel_flatten", whiteboard="whiteboard_erase")
 
 
 def _loop_length(nodes):
@@ -61,7 +63,8 @@ def test_camera_sees_the_whole_rope(length):
 
 
 def test_whiteboard_teacher_follows_one_pattern():
-    from lfd.sim.whiteboard import BOARD_TEACHER_DEFAULTS, WhiteboardWorld, whiteboard_teacher_plan
+    from lfd.sim.params import BOARD_TEACHER_DEFAULTS
+    from lfd.sim.whiteboard import WhiteboardWorld, whiteboard_teacher_plan
 
     passes, rel = [], []
     for seed in range(5):
@@ -103,7 +106,7 @@ def test_studies_default_to_the_pandas():
                 "config",
                 overrides=[
                     f"task={task}",
-                    f"study={dict(rope='rope_tighten', pipe='rope_pipe', towel='towel_flatten', whiteboard='whiteboard_erase')[task]}",
+                    f"study={PAPER_STUDY[task]}",
                     "method=ours",
                 ],
             )
@@ -162,8 +165,8 @@ def test_a_slip_on_the_pandas_is_recorded_and_released():
 def test_an_unreachable_plan_is_refused_and_the_arms_hold():
     """A plan whose target lies beyond the arms' workspace cannot be planned in joint space: the robot
     refuses it and holds its pose (a physical outcome reported as ``unreachable``, not a crash)."""
+    from lfd.control.plan import ControllerPlan
     from lfd.sim.joint_execution import execute_joint_plan
-    from lfd.sim.world import ControllerPlan
 
     with RopeWorld({"mode": "panda", "settle_s": 0.0}, seed=0) as w:
         start, _ = w.robot.ee_pose()

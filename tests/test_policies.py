@@ -13,7 +13,6 @@ from sklearn.utils.estimator_checks import check_estimator
 
 from lfd.policies import GWDL, LR, LWPR, LWR
 
-
 # ---------------------------------------------------------------- scikit-learn
 
 

@@ -15,9 +15,9 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from lfd.control.plan import ControllerPlan
 from lfd.sim.replay import replay_joint_trajectory, teacher_pass, tracking_error
 from lfd.sim.rope import RopeWorld
-from lfd.sim.world import ControllerPlan
 
 PARAMS = {"mode": "panda", "length_m": 1.0, "settle_s": 0.2}
 

@@ -21,11 +21,12 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from lfd.sim.params import COMMON, DEFAULT_KP_N_M, DEFAULT_KV_N_S_M
+from lfd.control.plan import ControllerPlan
+from lfd.sim.params import COMMON, DEFAULT_KP_N_M, DEFAULT_KV_N_S_M, GRIP_SLIP_FORCE_N
 from lfd.sim.pybullet_util import min_jerk
-from lfd.sim.robot import GRIP_SLIP_FORCE_N, SLIP_DISTANCE_M, PandaArms
+from lfd.sim.robot import PandaArms
 from lfd.sim.rope import RopeWorld
-from lfd.sim.world import ControllerPlan, execute_plan
+from lfd.sim.world import execute_plan
 
 #: the fingers' contact margin: the URDF's finger contact stiffness gives ~1 mm under the press below
 CONTACT_MARGIN_M = 0.002
@@ -66,7 +67,8 @@ def test_panda_fingertips_pressed_below_the_table_stay_on_its_top():
         tip, _ = r.ee_pose()
         links = {c[3] for c in cps}
     assert links and links <= set(PandaArms.HAND_LINKS), links  # the fingers (not the arm) stand on the table
-    # pressed (after landing, t >= 1 s), with about 1500 N/m x 4 cm = 60 N: on the top surface, up to the contact's compliance
+    # pressed (after landing, t >= 1 s), with about 1500 N/m x 4 cm = 60 N: on the top surface, up to the contact's
+    # compliance
     assert lowest["pressed"] >= -CONTACT_MARGIN_M, f"a finger {1e3 * -lowest['pressed']:.1f} mm into the table"
     # landing at ~0.3 m/s, the soft contact (30 kN/m under the arm's 6.5 kg) gives way by about
     # v sqrt(m / k) = 4 mm before it stops the hand; never through the table (3.8 cm without contacts)

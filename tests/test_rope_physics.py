@@ -13,15 +13,8 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from lfd.sim.robot import (
-    GRIP_SLIP_FORCE_N,
-    PANDA_CARTESIAN_MASS_KG,
-    PANDA_MAX_FORCE_N,
-    FloatingGrippers,
-    PandaTaskSpace,
-    panda_cartesian_inertia,
-    panda_force_limit,
-)
+from lfd.sim.params import GRIP_SLIP_FORCE_N, PANDA_CARTESIAN_MASS_KG, PANDA_MAX_FORCE_N
+from lfd.sim.robot import FloatingGrippers, PandaTaskSpace, panda_cartesian_inertia, panda_force_limit
 from lfd.sim.rope import RopeWorld
 
 

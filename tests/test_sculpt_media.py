@@ -10,9 +10,11 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from lfd.claims import ClaimSet, OutcomeTolerance, SimilarTolerance, judge_claim, load_claims, task_success
-from lfd.config import CONF_DIR, DEFAULT_MEDIUM, MEDIUM_SCHEMAS, register_configs, validate
+from lfd.config import CONF_DIR, MEDIUM_SCHEMAS, register_configs, validate
 from lfd.experiments.sculpt_generalize import plan_deviation
-from lfd.sim.sculpt import MEDIA, CoupledClayParams, MediumParams, SculptWorld, ViscoelasticParams
+from lfd.paths import DEFAULT_MEDIUM
+from lfd.sim.sculpt import SculptWorld
+from lfd.sim.sculpt_params import MEDIA, CoupledClayParams, MediumParams, ViscoelasticParams
 
 CLAIMS = CONF_DIR / "claims" / "sculpt.yaml"
 
@@ -283,7 +285,7 @@ def test_bad_claims_are_refused_naming_the_claim(tmp_path):
 
 # ----------------------------------------------------- the aggregate's inputs
 def test_aggregate_reads_the_aligned_demos_of_the_studys_first_seed():
-    from lfd.stages.sculpt_aggregate import aggregate_aligned_paths, study_cell_dirs
+    from lfd.paths import aggregate_aligned_paths, study_cell_dirs
 
     cfg = _compose("task=sculpt", "study=sculpt_interp", "study.seeds=[3,4]")
     assert aggregate_aligned_paths(cfg) == ["results/aligned/sculpt/seed=3/aligned.npz"]

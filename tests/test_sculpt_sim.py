@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from lfd.sim.sculpt import DeviceParams, MediumParams, SculptWorld, SimulationDiverged
+from lfd.sim.errors import SimulationDiverged
+from lfd.sim.sculpt import SculptWorld
+from lfd.sim.sculpt_params import DeviceParams, MediumParams
 from lfd.sim.sculpt_teacher import (
     DemonstratorParams,
     SculptTaskParams,

@@ -104,8 +104,9 @@ def _lfd(*args, check=True):
 
 
 def test_a_shared_cell_is_copied_checked_and_tracked_in_each_study(tmp_path):
-    from lfd import tracking
     from mlflow import MlflowClient
+
+    from lfd import tracking
 
     res = tmp_path / "res"
     common = [f"results_dir={res}", "budget=ci", "task=whiteboard", "seed=0", "task.n_demos=2"]

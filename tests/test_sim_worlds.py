@@ -13,11 +13,13 @@ import pytest
 
 pytest.importorskip("pybullet")
 
+from lfd.control.plan import ControllerPlan
 from lfd.data import load_demo  # noqa: E402
 from lfd.sim import deformable  # noqa: E402
-from lfd.sim.pybullet_util import SimulationDiverged, segment_polyline_distance  # noqa: E402
+from lfd.sim.errors import SimulationDiverged
+from lfd.sim.pybullet_util import segment_polyline_distance
 from lfd.sim.rope import RopeWorld, knot_crossings, loop_diameter, overhand_knot_curve, rope_metrics, rope_teacher_plan  # noqa: E402
-from lfd.sim.world import ControllerPlan, execute_plan  # noqa: E402
+from lfd.sim.world import execute_plan
 
 
 def _truncate(plan: ControllerPlan, t_end: float) -> ControllerPlan:

@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_workflow import _copy_repo
 
 from lfd.mlflow_server import get_json, loopback_server
-from test_workflow import _copy_repo
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "workflow/scripts/slurm_sandbox.sh"

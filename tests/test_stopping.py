@@ -12,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from test_workflow import _copy_repo, _mlflow_runs
 
 REPO = Path(__file__).resolve().parents[1]

@@ -19,10 +19,11 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from lfd.control.plan import ControllerPlan
 from lfd.sim.params import GRIP_SLIP_FORCE_N
 from lfd.sim.pybullet_util import min_jerk
 from lfd.sim.towel import TowelWorld
-from lfd.sim.world import ControllerPlan, execute_plan
+from lfd.sim.world import execute_plan
 
 SMALL = {"width_m": 0.36, "height_m": 0.24, "crumple": False, "mode": "panda"}
 

@@ -1,6 +1,5 @@
 """MLflow conventions of lfd.tracking on a throw-away sqlite store (no server, no browser)."""
 
-from pathlib import Path
 from types import SimpleNamespace
 
 import pytest

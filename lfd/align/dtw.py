@@ -52,14 +52,14 @@ def _dtw_kernel(a, bT, w):  # pragma: no cover - compiled
     off = np.empty(N + 1, np.int64)
     off[0] = 0
     for i in range(N):
-        l = i - w
-        if l < 0:
-            l = 0
+        j0 = i - w
+        if j0 < 0:
+            j0 = 0
         h = i + w
         if h > M - 1:
             h = M - 1
-        lo[i] = l
-        off[i + 1] = off[i] + (h - l + 1)
+        lo[i] = j0
+        off[i + 1] = off[i] + (h - j0 + 1)
     dirs = np.empty(off[N], np.int8)
 
     # Cumulative-cost rows with a one-cell guard on the left: P[j + 1] holds
@@ -69,23 +69,23 @@ def _dtw_kernel(a, bT, w):  # pragma: no cover - compiled
     row = np.empty(M)
     P[0] = 0.0  # virtual C(-1, -1) = 0 so that row 0 needs no special case
     for i in range(N):
-        l = lo[i]
+        j0 = lo[i]
         width = off[i + 1] - off[i]
-        h = l + width - 1
+        h = j0 + width - 1
         # Loops run over 0..width-1 on views: indices the compiler knows are
         # non-negative need no wrap-around check, so the cost loop vectorises.
-        rv = row[l : h + 1]
+        rv = row[j0 : h + 1]
         for jj in range(width):
             rv[jj] = 0.0
         for k in range(D):
             aik = a[i, k]
-            bv = bT[k, l : h + 1]
+            bv = bT[k, j0 : h + 1]
             for jj in range(width):
                 d = aik - bv[jj]
                 rv[jj] += d * d
         # recurrence; `left` carries C(i, j-1) in a register
-        pv = P[l : h + 2]  # pv[jj] = C(i-1, l+jj-1), pv[jj+1] = C(i-1, l+jj)
-        cv = C[l + 1 : h + 2]
+        pv = P[j0 : h + 2]  # pv[jj] = C(i-1, j0+jj-1), pv[jj+1] = C(i-1, j0+jj)
+        cv = C[j0 + 1 : h + 2]
         dv = dirs[off[i] : off[i + 1]]
         left = inf
         for jj in range(width):
@@ -104,7 +104,7 @@ def _dtw_kernel(a, bT, w):  # pragma: no cover - compiled
             cv[jj] = left
             dv[jj] = dr
         # cells just outside the band must read as infinite in the next row
-        C[l] = inf
+        C[j0] = inf
         if h + 2 <= M:
             C[h + 2] = inf
         P[0] = inf  # drop the virtual start after row 0

@@ -68,7 +68,7 @@ import numpy as np
 
 from ..data import Demo
 from ..impedance import ImpedancePlan, fit_variable_impedance
-from ..settings import LearnerSettings  # noqa: F401  (defined in a light module: config validation imports it)
+from ..settings import LearnerSettings
 from ..warped_demos import WarpedDemos, warp_and_align
 
 log = logging.getLogger(__name__)
@@ -410,7 +410,7 @@ def controller_plan(warp: WarpResult, method: str, settings: LearnerSettings, im
     impedance : ImpedancePlan
         The fitted model (its mean trajectory is shared by all methods).
     """
-    from ..sim.world import ControllerPlan
+    from lfd.control.plan import ControllerPlan
 
     if method not in METHODS + BASELINES:
         raise ValueError(f"unknown deformable method {method!r}; known: {list(METHODS + BASELINES)}")

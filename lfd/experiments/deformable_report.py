@@ -71,7 +71,7 @@ class StudyReport:
 
 
 def _stages(task: str) -> tuple[str, ...]:
-    from ..sim.deformable import STAGES
+    from lfd.sim.params import STAGES
 
     return STAGES[task]
 

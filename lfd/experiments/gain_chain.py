@@ -98,7 +98,10 @@ def _sign_text(khat, prior: bool = True) -> str:
             "< 0 on every seed and arm: further out, more force; the data lower the gain "
             "(to 0 as in Fig. 5 where w K̂ outweighs the prior)"
         )
-    mixed = f"mixed ({int((k > 0).sum())} of {k.size} seed-arms > 0): the data neither add nor remove stiffness on the whole"
+    mixed = (
+        f"mixed ({int((k > 0).sum())} of {k.size} seed-arms > 0): "
+        "the data neither add nor remove stiffness on the whole"
+    )
     return mixed + ("; the prior's share (1 - w) K0p remains" if prior else "")
 
 
@@ -741,7 +744,8 @@ def plot_warped_ends(result: ChainResult, task: str, title: str = "", test_ends=
 
     Left: top-down view of the test cloud, every demo's warped end-effector paths (one colour per
     demo), its warped grasp point (circle) and the window-mean warped position (square), the test
-    scene's ends (black crosses), and each demo's own grasp point in its own scene (triangle). Right, one panel per arm: each demo's window-mean position
+    scene's ends (black crosses), and each demo's own grasp point in its own scene (triangle). Right, one panel per
+    arm: each demo's window-mean position
     along the pull (relative to the demos' mean) against its window-mean outward force, in its own
     scene (world frame), warped (no DTW) and warped + DTW, with the slope ``-K̂`` of each step.
 
@@ -829,7 +833,8 @@ def _axis_gain(kp_diag: np.ndarray, axis: np.ndarray) -> np.ndarray:
 def gains_table(study, files, stage: str | None = None) -> str | None:
     """Markdown table "Learned gains in the force-driven window" of a rope study's cells.
 
-    Per scene and method variant that learns its gains (``ours*``, ``gmr``), averaged over the seeds whose cell ran (and over the
+    Per scene and method variant that learns its gains (``ours*``, ``gmr``), averaged over the seeds whose cell ran
+    (and over the
     arms): the plan's pull-axis position gain ``n^T Kp n`` (the learned, clipped gains of
     ``plan.npz``, ``<stage>.Kp``, diagonal per axis) averaged over the force-driven window, its
     fraction of the prior ``K0p`` (the cell's settings), and the data's own gain
@@ -858,7 +863,7 @@ def gains_table(study, files, stage: str | None = None) -> str | None:
     if task not in PULL_STAGE:
         return None
     if stage is None:
-        from ..sim.deformable import STAGES
+        from lfd.sim.params import STAGES
 
         stage = (study.stages or STAGES[task])[0]
     ps = PULL_STAGE[task]

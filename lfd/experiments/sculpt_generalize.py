@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+
 from .sculpt import DIRECTIONS, fit_kwargs, make_policy, policy_inputs, stack_training_data
 
 log = logging.getLogger(__name__)

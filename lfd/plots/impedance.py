@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import numpy as np
-
 import matplotlib.pyplot as plt  # lfd.plots (imported first) selects Agg
+import numpy as np
 from matplotlib.figure import Figure
 
 from lfd.impedance import ImpedancePlan

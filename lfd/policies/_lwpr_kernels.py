@@ -434,8 +434,8 @@ def _update_distance_metric(
         for i in range(n_in):
             for j in range(i, n_in):
                 acc = 0.0
-                for l in range(i + 1):  # D = M^T M, M upper triangular
-                    acc += mats[k, _M, l, i] * mats[k, _M, l, j]
+                for r in range(i + 1):  # D = M^T M, M upper triangular
+                    acc += mats[k, _M, r, i] * mats[k, _M, r, j]
                 mats[k, _D, i, j] = acc
                 mats[k, _D, j, i] = acc
 

@@ -11,9 +11,6 @@ numpy/scipy only (open3d, lazily, for point-cloud I/O and voxel filtering).
   voxel down-sampling, ``.ply`` I/O.
 """
 
-from .tps import TPS, TPSFitter, tps_kernel
-from .tps_rpm import PRESETS, RegistrationError, TPSRPMResult, loglinspace, sinkhorn, tps_rpm
-from .warp import WarpedTrajectory, orthonormalize, warp_forces, warp_poses, warp_trajectory
 from . import pointcloud
 from .pointcloud import (
     CameraIntrinsics,
@@ -28,6 +25,9 @@ from .pointcloud import (
     voxel_downsample,
     write_ply,
 )
+from .tps import TPS, TPSFitter, tps_kernel
+from .tps_rpm import PRESETS, RegistrationError, TPSRPMResult, loglinspace, sinkhorn, tps_rpm
+from .warp import WarpedTrajectory, orthonormalize, warp_forces, warp_poses, warp_trajectory
 
 __all__ = [
     "TPS",

@@ -42,13 +42,14 @@ from typing import Any, Callable
 
 import numpy as np
 
+from lfd.control.plan import ControllerPlan
 from lfd.data import Demo, load_demo, save_demo
 
 # the task tables (defaults, ranges, stages) are plain data in lfd.sim.params (lfd.config reads them there)
 from lfd.sim.params import COMMON as _COMMON
-from lfd.sim.params import DEFAULTS, RANGES, STAGES  # noqa: F401
+from lfd.sim.params import DEFAULTS, RANGES, STAGES
 from lfd.sim.pybullet_util import write_cloud_ply
-from lfd.sim.world import ControllerPlan, World, execute_plan
+from lfd.sim.world import World, execute_plan
 
 log = logging.getLogger(__name__)
 
@@ -189,7 +190,7 @@ def split_params(task: str, params: dict | None) -> tuple[dict, dict, dict]:
     unknown = sorted(set(params) - set(DEFAULTS[task]))
     if unknown:
         raise ValueError(f"unknown {task} parameter(s) {unknown}; known: {sorted(DEFAULTS[task])}")
-    from lfd.sim.world import check_ranges
+    from lfd.sim.params import check_ranges
 
     check_ranges({**DEFAULTS[task], **params}, RANGES[task])
     world = {k: v for k, v in params.items() if k in spec.world_defaults}

@@ -78,9 +78,10 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from lfd.control import to_joint_space
+from lfd.control.plan import ControllerPlan
 from lfd.sim.pybullet_util import quat_error_rotvec
 from lfd.sim.robot import PandaArms
-from lfd.sim.world import ControllerPlan, World
+from lfd.sim.world import World
 
 log = logging.getLogger(__name__)
 

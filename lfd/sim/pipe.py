@@ -60,7 +60,7 @@ import math
 import numpy as np
 import pybullet as p
 
-from lfd.sim.params import PIPE_DEFAULTS, PIPE_RANGES, PIPE_TEACHER_DEFAULTS  # noqa: F401
+from lfd.sim.params import PIPE_DEFAULTS, PIPE_RANGES, PIPE_TEACHER_DEFAULTS
 from lfd.sim.pybullet_util import render_cloud
 from lfd.sim.rope import RopeWorld, resample_polyline, rope_teacher_plan
 from lfd.sim.world import demo_schema
@@ -301,7 +301,7 @@ def pipe_teacher_plan(world: PipeWorld, seed: int, params: dict | None = None, s
     Same structure as :func:`lfd.sim.rope.rope_teacher_plan` (stage 0 reach,
     stage 1 pull), with the pipe task's shorter pull distance.
     """
-    from lfd.sim.world import check_params
+    from lfd.sim.params import check_params
 
     tp = check_params(params, PIPE_TEACHER_DEFAULTS, "pipe teacher")
     return rope_teacher_plan(world, seed, tp, sample_dt)

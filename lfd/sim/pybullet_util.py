@@ -20,8 +20,6 @@ from typing import Iterable
 import numpy as np
 import pybullet as p
 
-from lfd.control.gains import as_gain_matrix  # noqa: F401  (gain broadcasting, on plain arrays)
-
 log = logging.getLogger(__name__)
 
 __all__ = [

@@ -55,8 +55,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet as p
 
+from lfd.control.plan import ControllerPlan
 from lfd.sim.joint_execution import execute_joint_plan, joint_step, panda_arms_of
-from lfd.sim.world import ControllerPlan, Recorder, World
+from lfd.sim.world import Recorder, World
 
 log = logging.getLogger(__name__)
 

@@ -50,7 +50,8 @@ Drive: the impedance force is integrated as stable PD (Tan, Liu and Turk,
 evaluated at the predicted next state, which for a point mass gives
 ``F = (I + Kv dt / m)⁻¹ [Kp (x_des - x - dt v) + Kv (v_des - v)] + u``, stable
 at any gain and time step (explicit PD on a light body is not: its spectral
-radius exceeds 1 once ``Kv dt / m > 2``, see ``tests/test_rope_physics.py``). With the arm's mass ``Kv dt / m`` is below 0.05 for every gain
+radius exceeds 1 once ``Kv dt / m > 2``, see ``tests/test_rope_physics.py``). With the arm's mass ``Kv dt / m`` is
+below 0.05 for every gain
 of the studies, so the correction is a few percent.
 
 End-effector force/torque sensing follows the paper (Sec. VII: the PR2 computed
@@ -123,17 +124,19 @@ import pybullet as p
 import pybullet_data
 
 from lfd.control import clip_torque, impedance_law, limit_norm, stable_pd_force, task_space_torque
+from lfd.control.gains import as_gain_matrix
+from lfd.sim.errors import SimulationDiverged
 from lfd.sim.params import (
     DEFAULT_KP_N_M,
     DEFAULT_KV_N_S_M,
-    GRIP_SLIP_FORCE_N,  # noqa: F401  (defined with the
+    GRIP_SLIP_FORCE_N,
     PANDA_CARTESIAN_MASS_KG,
     PANDA_MAX_FORCE_N,
     ROBOT_DEFAULTS,  # worlds' other parameters)
     ROBOT_RANGES,
     critical_damping,
 )
-from lfd.sim.pybullet_util import SimulationDiverged, as_gain_matrix, quat_error_rotvec
+from lfd.sim.pybullet_util import quat_error_rotvec
 
 __all__ = [
     "FloatingGrippers",
@@ -541,7 +544,8 @@ class FloatingGrippers:
             raise SimulationDiverged(
                 f"floating gripper diverged (speed {bad:.3g} m/s > {self.max_speed} m/s or NaN) with dt={self.dt} s, "
                 f"gripper mass={self.mass} kg, max Kp={self._Kp_max:.4g} N/m, max Kv={self._Kv_max:.4g} N s/m "
-                f"(Kv*dt/m={self._Kv_max * self.dt / self.mass:.3g}, Kp*dt^2/m={self._Kp_max * self.dt**2 / self.mass:.3g}; "
+                f"(Kv*dt/m={self._Kv_max * self.dt / self.mass:.3g}, "
+                f"Kp*dt^2/m={self._Kp_max * self.dt**2 / self.mass:.3g}; "
                 "both must stay well below 1): lower the gains, lower dt_s or raise gripper_mass_kg"
             )
 
@@ -739,7 +743,7 @@ class PandaArms:
         kw.update(
             lowerLimits=lo + [0.0, 0.0],
             upperLimits=hi + [0.04, 0.04],  # + the two finger joints
-            jointRanges=[h - l for l, h in zip(lo, hi)] + [0.04, 0.04],
+            jointRanges=[high - low for low, high in zip(lo, hi)] + [0.04, 0.04],
             restPoses=list(map(float, q_now[k])) + [0.02, 0.02],
         )
         return np.asarray(p.calculateInverseKinematics(b, self.EE_LINK, *target, **kw)[:7])

@@ -120,10 +120,19 @@ import math
 import numpy as np
 import pybullet as p
 
-from lfd.sim.params import ROPE_DEFAULTS, ROPE_RANGES, ROPE_TEACHER_DEFAULTS, ROPE_TEACHER_RANGES  # noqa: F401
-from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk, render_cloud, smooth_noise
-from lfd.sim.robot import FloatingGrippers, critical_damping
-from lfd.sim.world import ControllerPlan, World, check_ranges, demo_schema
+from lfd.control.plan import ControllerPlan
+from lfd.sim.errors import SimulationDiverged
+from lfd.sim.params import (
+    ROPE_DEFAULTS,
+    ROPE_RANGES,
+    ROPE_TEACHER_DEFAULTS,
+    ROPE_TEACHER_RANGES,
+    check_ranges,
+    critical_damping,
+)
+from lfd.sim.pybullet_util import Camera, connect, min_jerk, render_cloud, smooth_noise
+from lfd.sim.robot import FloatingGrippers
+from lfd.sim.world import World, demo_schema
 
 log = logging.getLogger(__name__)
 
@@ -438,10 +447,10 @@ class RopeWorld(World):
     ranges = ROPE_RANGES
 
     def __init__(self, params: dict | None = None, seed: int = 0, build_knot: bool = True, nodes=None):
-        from lfd.sim.world import check_params
+        from lfd.sim.params import check_params
 
         self.params = prm = check_params(params, self.defaults, f"{self.kind} world")
-        check_ranges(prm, self.ranges, f"task.params")
+        check_ranges(prm, self.ranges, "task.params")
         if prm["mode"] not in ("floating", "panda"):
             raise ValueError(f"rope mode must be 'floating' or 'panda', got {prm['mode']!r}")
         self.seed = int(seed)
@@ -755,7 +764,8 @@ class RopeWorld(World):
         if ratio > self.params["max_stretch_ratio"]:
             raise SimulationDiverged(
                 f"rope chain stretched to {ratio:.2f}x its segment length (> max_stretch_ratio="
-                f"{self.params['max_stretch_ratio']}) with dt={self.dt} s, segment mass={self.segment_mass * 1e3:.2f} g, "
+                f"{self.params['max_stretch_ratio']}) with dt={self.dt} s, segment "
+                f"mass={self.segment_mass * 1e3:.2f} g, "
                 f"substeps={self.params['substeps']}, solver_iterations={self.params['solver_iterations']}, "
                 f"max gripper Kp={self.robot._Kp_max:.4g} N/m: the chain must hold every force the robot can apply "
                 "(grip limit grip_force_limit_N); this is a bug in the rope world: raise substeps or lower dt_s"
@@ -821,7 +831,7 @@ def rope_teacher_plan(
     where the pull aims (``stop_jitter``) and a hand wobble vary with ``seed``,
     as a person's do.
     """
-    from lfd.sim.world import check_params
+    from lfd.sim.params import check_params
 
     tp = check_params(params, ROPE_TEACHER_DEFAULTS, "rope teacher")
     rng = np.random.default_rng(10_000 + int(seed))

@@ -150,7 +150,7 @@ import numpy as np
 from .errors import SimulationDiverged
 
 # the device's and media's parameters (plain dataclasses; lfd.config builds schemas from them)
-from .sculpt_params import MEDIA, ClayParams, CoupledClayParams, DeviceParams, MediumParams, ViscoelasticParams  # noqa: F401
+from .sculpt_params import MEDIA, ClayParams, CoupledClayParams, DeviceParams, MediumParams, ViscoelasticParams
 
 __all__ = [
     "DeviceParams",

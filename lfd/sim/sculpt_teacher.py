@@ -135,7 +135,8 @@ class SculptTaskParams:
         for k in ("insertion_speeds_m_s", "parallel_speeds_m_s"):
             if len(getattr(self, k)) != n:
                 raise ValueError(
-                    f"task.{k} has {len(getattr(self, k))} entries but task.depths_m has {n}; give one per demonstration"
+                    f"task.{k} has {len(getattr(self, k))} entries but task.depths_m has {n}; give one per "
+                    "demonstration"
                 )
         for k in ("depths_m", "insertion_speeds_m_s", "parallel_speeds_m_s"):
             for i, v in enumerate(getattr(self, k)):

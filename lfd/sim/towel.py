@@ -78,7 +78,8 @@ Model (reference notes ``pybullet_deformables.md``, Sec. 2b and 4)
   0.18-0.23 m, which the per-step IK missed by 2.1-2.4 cm; and the warped
   mean trajectories jump at 1.2-2 m/s in places, which the smoothed joint
   trajectory follows with a lag of up to 11 cm (no longer a refusal, see
-  :func:`lfd.sim.joint_execution.joint_trajectory`, ``smoothed_tol_m``). A pinch anchors the cloth nodes to the fingertip-centre link. Measured
+  :func:`lfd.sim.joint_execution.joint_trajectory`, ``smoothed_tol_m``). A pinch anchors the cloth nodes to the
+  fingertip-centre link. Measured
   here: anchors to that link hold and ``removeConstraint`` releases them in
   the deformable world (the reference notes found anchors to multibody links
   failing only in the default world). The hands and fingers do not collide
@@ -152,10 +153,20 @@ import numpy as np
 import pybullet as p
 import pybullet_data
 
-from lfd.sim.params import TOWEL_DEFAULTS, TOWEL_RANGES, TOWEL_TEACHER_DEFAULTS, TOWEL_TEACHER_RANGES  # noqa: F401
-from lfd.sim.pybullet_util import Camera, SimulationDiverged, connect, min_jerk, render_cloud, smooth_noise
-from lfd.sim.robot import GRAVITY, FloatingGrippers, critical_damping
-from lfd.sim.world import ControllerPlan, World, check_params, check_ranges, demo_schema
+from lfd.control.plan import ControllerPlan
+from lfd.sim.errors import SimulationDiverged
+from lfd.sim.params import (
+    TOWEL_DEFAULTS,
+    TOWEL_RANGES,
+    TOWEL_TEACHER_DEFAULTS,
+    TOWEL_TEACHER_RANGES,
+    check_params,
+    check_ranges,
+    critical_damping,
+)
+from lfd.sim.pybullet_util import Camera, connect, min_jerk, render_cloud, smooth_noise
+from lfd.sim.robot import GRAVITY, FloatingGrippers
+from lfd.sim.world import World, demo_schema
 
 log = logging.getLogger(__name__)
 

@@ -62,10 +62,20 @@ import math
 import numpy as np
 import pybullet as p
 
-from lfd.sim.params import BOARD_DEFAULTS, BOARD_RANGES, BOARD_TEACHER_DEFAULTS, BOARD_TEACHER_RANGES  # noqa: F401
-from lfd.sim.pybullet_util import SimulationDiverged, connect, min_jerk, smooth_noise
-from lfd.sim.robot import GRAVITY, FloatingGrippers, PandaArms, PandaTaskSpace, _Grasp, critical_damping
-from lfd.sim.world import ControllerPlan, World, check_params, check_ranges, demo_schema
+from lfd.control.plan import ControllerPlan
+from lfd.sim.errors import SimulationDiverged
+from lfd.sim.params import (
+    BOARD_DEFAULTS,
+    BOARD_RANGES,
+    BOARD_TEACHER_DEFAULTS,
+    BOARD_TEACHER_RANGES,
+    check_params,
+    check_ranges,
+    critical_damping,
+)
+from lfd.sim.pybullet_util import connect, min_jerk, smooth_noise
+from lfd.sim.robot import GRAVITY, FloatingGrippers, PandaArms, PandaTaskSpace, _Grasp
+from lfd.sim.world import World, demo_schema
 
 __all__ = [
     "BOARD_DEFAULTS",

@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from lfd.control.plan import ControllerPlan  # noqa: F401  (the plan a world executes, on plain arrays)
+from lfd.control.plan import ControllerPlan
 from lfd.data import ChannelSpec, Schema, register_schema
-from lfd.sim.params import check_params, check_ranges  # noqa: F401  (pure checks, shared with lfd.config)
+from lfd.sim.params import check_params, check_ranges
 from lfd.sim.pybullet_util import disconnect
 
 log = logging.getLogger(__name__)
@@ -224,7 +224,7 @@ class World:
 
     def hold_gains(self) -> tuple[float, float]:
         """Gains used to hold the grippers still while the scene settles (the robot's defaults)."""
-        from lfd.sim.robot import DEFAULT_KP_N_M, critical_damping
+        from lfd.sim.params import DEFAULT_KP_N_M, critical_damping
 
         m = getattr(self.robot, "mass", 1.0)
         return DEFAULT_KP_N_M, critical_damping(DEFAULT_KP_N_M, m)
@@ -242,7 +242,7 @@ class World:
     def __del__(self):  # pragma: no cover - best effort
         try:
             self.close()
-        except Exception:
+        except Exception:  # noqa: BLE001 - a finaliser must not raise
             pass
 
 

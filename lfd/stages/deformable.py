@@ -28,9 +28,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from .. import tracking
 from ..config import LfdConfig, cell_identity, config_hash, flatten
-from ..provenance import check_made_by
-from ..paths import parse_scene, scene_label
 from ..data import atomic_write_text, load_arrays, save_arrays
+from ..paths import parse_scene, scene_label
+from ..provenance import check_made_by
 from ..sim.errors import SimulationDiverged
 
 log = logging.getLogger(__name__)
@@ -39,7 +39,7 @@ __all__ = ["synth_deformable", "warp_stage", "execute_stage", "stage_demo_dir", 
 
 
 def _stages(task: str) -> tuple[str, ...]:
-    from ..sim.deformable import STAGES
+    from lfd.sim.params import STAGES
 
     return STAGES[task]
 
@@ -61,7 +61,7 @@ def _task_params(cfg: DictConfig, scene: dict | None = None) -> dict:
 
 
 def _settings(cfg: DictConfig):
-    from ..experiments.deformable import LearnerSettings
+    from lfd.settings import LearnerSettings
 
     return LearnerSettings.from_dict(OmegaConf.to_container(cfg.method.params, resolve=True))
 
@@ -213,7 +213,9 @@ def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
                 ) from exc
             row.update({k: float(v) for k, v in res.items() if np.isscalar(v)})
             if "images" in res:
-                from ..plots.deformable import plot_before_after, save_figure
+                from lfd.plots.sculpt import save_figure
+
+                from ..plots.deformable import plot_before_after
 
                 save_figure(
                     plot_before_after(res["images"]["before"], res["images"]["after"], title=f"{task}/{stage} {label}"),

@@ -24,7 +24,6 @@ from ..data import atomic_path, atomic_write_text
 from ..experiments import deformable_report as report
 
 # the report's helpers, importable from here as before
-from ..experiments.deformable_report import UNDEFINED, _extent_m, _fmt, _max_span_m, _metric_stats, _swept_keys  # noqa: F401
 from ..paths import cell_dir, path_for, scene_label
 
 log = logging.getLogger(__name__)
@@ -80,7 +79,9 @@ def study_files(cfg: DictConfig) -> report.StudyFiles:
 
 def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
     """Study table (mean ± sd over seeds), paper numbers, claims, figures."""
-    from ..plots.deformable import placeholder, save_figure
+    from lfd.plots.sculpt import save_figure
+
+    from ..plots.deformable import placeholder
 
     study_dir = Path(cfg.paths.study_dir)
     cs = load_claimset(c.study.name)

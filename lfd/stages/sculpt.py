@@ -31,7 +31,9 @@ def demo_paths(demos_dir: str | Path, n_demos: int) -> list[Path]:
 
 def sculpt_world(c: LfdConfig):
     """The sculpting world of a config: the device and the medium chosen by ``sim/medium``."""
-    from ..sim.sculpt import DeviceParams, SculptWorld
+    from lfd.sim.sculpt_params import DeviceParams
+
+    from ..sim.sculpt import SculptWorld
 
     return SculptWorld(DeviceParams(**vars(c.sim.device)), c.sim.medium.to_params())
 

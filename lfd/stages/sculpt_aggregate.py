@@ -19,12 +19,14 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
 
+from lfd.paths import parse_variant
+
 from .. import tracking
-from ..config import LfdConfig, parse_variant
+from ..config import LfdConfig
 from ..data import atomic_path, atomic_write_text, load_arrays
 
 # the path functions live in lfd.paths (the rules call them too); importable here as before
-from ..paths import aggregate_aligned_paths, cell_dir, path_for, study_cell_dirs, study_media  # noqa: F401
+from ..paths import aggregate_aligned_paths, cell_dir, path_for, study_cell_dirs, study_media
 from .sculpt_generalize import variant_label, variant_token
 
 log = logging.getLogger(__name__)
@@ -50,7 +52,8 @@ def _load_cells(cfg: DictConfig, c: LfdConfig) -> tuple[pd.DataFrame, pd.DataFra
         if not p.exists():
             med = f" sim/medium={m}" if m != str(cfg.sim.medium.name) or c.study.media else ""
             raise FileNotFoundError(
-                f"{p} is missing: run `python -m lfd generalize study={c.study.name}{med} {' '.join(parse_variant(v))} seed={s}` first"
+                f"{p} is missing: run `python -m lfd generalize study={c.study.name}{med} "
+                f"{' '.join(parse_variant(v))} seed={s}` first"
             )
         frames.append(pd.read_csv(p).assign(medium=m, variant=v, seed=s))
         t = d / "train_mse.csv"
@@ -226,7 +229,8 @@ def aggregate_generalize(cfg: DictConfig, c: LfdConfig) -> Path:
     files = [study_dir / "summary.csv"]
     tol = claimset.outcome
     outcome_note = (
-        f"*task done*: seeds whose execution did not diverge and stayed within {100 * tol.depth_tol:g} % of the plan's depth "
+        f"*task done*: seeds whose execution did not diverge and stayed within {100 * tol.depth_tol:g} % of the "
+        "plan's depth "
         f"and {100 * tol.parallel_tol:g} % of its parallel length at every sample (`conf/{CLAIMS_FILE}`)."
     )
     main_fig = None
@@ -238,9 +242,10 @@ def aggregate_generalize(cfg: DictConfig, c: LfdConfig) -> Path:
             ].to_csv(index=False, float_format="%.6g"),
         )
         lines += [
-            f"Total square tracking error [m^2] over the plan (scale_n = {c.study.scales_n[0]:g}, scale_p = {c.study.scales_p[0]:g}), "
-            f"mean ± sd over seeds {list(c.study.seeds)}; hyper-parameters chosen by leave-one-demo-out CV on the training demos; "
-            + outcome_note,
+            f"Total square tracking error [m^2] over the plan (scale_n = {c.study.scales_n[0]:g}, scale_p = "
+            f"{c.study.scales_p[0]:g}), "
+            f"mean ± sd over seeds {list(c.study.seeds)}; hyper-parameters chosen by leave-one-demo-out CV on the "
+            "training demos; " + outcome_note,
             "",
             "## Ours",
             "",
@@ -265,7 +270,8 @@ def aggregate_generalize(cfg: DictConfig, c: LfdConfig) -> Path:
             files.append(main_fig)
     else:
         lines += [
-            f"Sweep over scale_n ∈ {list(c.study.scales_n)} × scale_p ∈ {list(c.study.scales_p)}; mean over seeds {list(c.study.seeds)} [m^2].",
+            f"Sweep over scale_n ∈ {list(c.study.scales_n)} × scale_p ∈ {list(c.study.scales_p)}; mean over seeds "
+            f"{list(c.study.seeds)} [m^2].",
         ]
         for e in ("E_n", "E_p"):
             piv = summary.pivot_table(index="scale_n", columns="label", values=f"{e}_mean", aggfunc="mean")
@@ -389,8 +395,10 @@ def aggregate_media(cfg: DictConfig, c: LfdConfig) -> Path:
         f"# {c.study.paper}: {c.study.name}",
         "",
         f"Media {media} (conf/sim/medium/), seeds {seeds} each; every medium has its own demonstrations, "
-        "DTW alignment, CV-chosen policies and executions. Errors are total square tracking errors [m^2], mean ± sd over seeds; "
-        f"*task done*: seeds whose execution did not diverge and stayed within {100 * tol.depth_tol:g} % of the plan's depth and "
+        "DTW alignment, CV-chosen policies and executions. Errors are total square tracking errors [m^2], mean ± sd "
+        "over seeds; "
+        f"*task done*: seeds whose execution did not diverge and stayed within {100 * tol.depth_tol:g} % of the "
+        "plan's depth and "
         f"{100 * tol.parallel_tol:g} % of its parallel length at every sample (`conf/{CLAIMS_FILE}`).",
     ]
     # claims: one column per medium
@@ -412,9 +420,12 @@ def aggregate_media(cfg: DictConfig, c: LfdConfig) -> Path:
                 [
                     f"# Claims of paper 000 per medium ({c.study.name})",
                     "",
-                    f'Seeds {seeds} per medium; orderings on mean errors, "≈" within {100 * claimset.similar.rtol:g} % or '
-                    f"{claimset.similar.z:g} standard errors of the seeds' spread, fails/succeeds on the task outcome of a majority of seeds "
-                    f"(diverged, or beyond {100 * tol.depth_tol:g} % of the plan's depth / {100 * tol.parallel_tol:g} % of its length); "
+                    f'Seeds {seeds} per medium; orderings on mean errors, "≈" within {100 * claimset.similar.rtol:g} '
+                    "% or "
+                    f"{claimset.similar.z:g} standard errors of the seeds' spread, fails/succeeds on the task "
+                    "outcome of a majority of seeds "
+                    f"(diverged, or beyond {100 * tol.depth_tol:g} % of the plan's depth / "
+                    f"{100 * tol.parallel_tol:g} % of its length); "
                     "the numbers behind each verdict are in `claims_detail.csv` and `sculpt_media.md`.",
                     "",
                     wide.drop(columns=["metric", "plan"]).to_markdown(index=False),

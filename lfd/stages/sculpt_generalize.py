@@ -21,7 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm.auto import tqdm
 
 from .. import tracking
-from ..claims import evaluate_claim  # noqa: F401  (moved to lfd.claims; kept importable here)
+from ..claims import evaluate_claim
 from ..config import LfdConfig, config_hash, flatten
 from ..data import atomic_path, atomic_write_text, load_arrays, load_demo, save_arrays
 from ..sim.errors import SimulationDiverged

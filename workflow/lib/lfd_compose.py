@@ -87,7 +87,7 @@ def _compose_one(args):
     conf_dir, overrides = args
     try:
         return compose_config(conf_dir, overrides), None
-    except Exception as exc:  # reported by the in-process composition, which raises it again
+    except Exception as exc:  # noqa: BLE001 - reported by the in-process composition, which raises it again
         return None, repr(exc)
 
 
@@ -126,7 +126,7 @@ class Composer:
             return self._load(self._file(overrides).read_bytes())
         except FileNotFoundError:
             return None
-        except Exception:  # a damaged entry: compose afresh
+        except Exception:  # noqa: BLE001 - a damaged entry: compose afresh
             return None
 
     def _store(self, overrides: tuple[str, ...], data: bytes) -> None:
@@ -171,7 +171,7 @@ class Composer:
         try:
             with multiprocessing.get_context("fork").Pool(n, initializer=_default_signals) as pool:
                 results = pool.map(_compose_one, [(str(self.conf), list(ov)) for ov in todo], chunksize=1)
-        except Exception:  # no worker processes here: compose one by one in get()
+        except Exception:  # noqa: BLE001 - no worker processes here: compose one by one in get()
             return
         for ov, (data, _err) in zip(todo, results):
             if data is not None:

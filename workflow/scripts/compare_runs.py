@@ -150,7 +150,8 @@ def main(argv=None) -> int:
         else:
             sd = max(w["sd_ref"], w["sd_new"])
             print(
-                f"| {study} | {res['cells']} | {res['identical']} | {_fmt_row(w['row'])}: {w['metric']} | {w['ref']:.4g} | "
+                f"| {study} | {res['cells']} | {res['identical']} | {_fmt_row(w['row'])}: {w['metric']} | "
+                f"{w['ref']:.4g} | "
                 f"{w['new']:.4g} | {sd:.3g} | {w['ratio']:.2f} | {verdict} |"
             )
             if worst_all is None or w["ratio"] > worst_all[1]["ratio"]:

@@ -138,7 +138,7 @@ def main(argv=None) -> int:
             f"seed {seed}: test scene {t1 - t0:.0f} s, registration + warp + DTW {r.info['warp_and_align_s']:.0f} s"
         )
         if args.figure and seed == args.seeds[0]:
-            from lfd.plots.deformable import save_figure
+            from lfd.plots.sculpt import save_figure
 
             fig = plot_warped_ends(
                 r,

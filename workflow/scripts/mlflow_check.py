@@ -47,7 +47,8 @@ from html.parser import HTMLParser
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
-from lfd.mlflow_server import get_json as _get, headless_chromium_flags, loopback_server  # noqa: E402
+from lfd.mlflow_server import get_json as _get  # noqa: E402
+from lfd.mlflow_server import headless_chromium_flags, loopback_server
 from lfd.tracking import CELLS_VIEW, study_page_url, study_table_url, ui_url  # noqa: E402
 
 SHOTS = "mlflow_check"  # screenshots under results/<SHOTS>/
@@ -301,7 +302,8 @@ def _page_check(
     # the known cell's figure, on its run's page
     figs = [f for f in _all_artifacts(base, known["info"]["run_id"]) if f.endswith(".png")]
     if figs:
-        run_url = f"{base}/#/experiments/{exp['experiment_id']}/runs/{known['info']['run_id']}/artifacts/{figs[0]}?{ui_url().split('?')[1]}"
+        run_page = f"{base}/#/experiments/{exp['experiment_id']}/runs/{known['info']['run_id']}"
+        run_url = f"{run_page}/artifacts/{figs[0]}?{ui_url().split('?')[1]}"
         fdom, _ = _shot_and_text(chromium, run_url, shots / f"{name}_cell.png")
         if "<img" not in fdom or Path(figs[0]).name not in fdom:
             problems.append(f"the figure {figs[0]} of cell {known['info']['run_name']} is not shown on its page")

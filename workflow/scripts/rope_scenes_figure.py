@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from lfd.experiments.deformable import scene_seed
-from lfd.plots.deformable import plot_rope_scenes, save_figure
+from lfd.plots.deformable import plot_rope_scenes
+from lfd.plots.sculpt import save_figure
 from lfd.sim.rope import RopeWorld
 
 
