@@ -40,10 +40,31 @@ STAGES: dict[str, str] = {
     "batch": "run one stage on several cells in one process: batch <stage> --cell '<overrides>' ... [overrides]",
 }
 
+
+def _choices() -> str:
+    """The tasks (lfd/tasks/ and the sculpting device), methods and studies a user can choose."""
+    import textwrap
+
+    from .config import CONF_DIR
+    from .paths import method_names
+    from .tasks import task_names
+
+    rows = [
+        ("Tasks (task=)", ("sculpt", *task_names())),
+        ("Methods (method=)", method_names()),
+        ("Studies (study=)", tuple(sorted(p.stem for p in (CONF_DIR / "study").glob("*.yaml")))),
+    ]
+    return "\n".join(
+        textwrap.fill(", ".join(names), 100, initial_indent=f"{head}: ", subsequent_indent="  ") for head, names in rows
+    )
+
+
 USAGE = """usage: python -m lfd <stage> [key=value ...] [hydra options]
 
 Stages:
 {stages}
+
+{choices}
 
 Examples:
   python -m lfd synth task=sculpt seed=1
@@ -113,19 +134,23 @@ def _synth(cfg, c):
 
 
 def _aggregate(cfg, c):
-    if c.study.name == "sculpt_table1":
+    """The aggregate stage of the study's kind (:data:`lfd.config.STUDY_KINDS`)."""
+    from .config import STUDY_KINDS
+
+    kind = STUDY_KINDS[c.study.kind].aggregate
+    if kind == "lfd.stages.sculpt:aggregate_table1":
         from .stages.sculpt import aggregate_table1
 
         return aggregate_table1(cfg, c)
-    if c.study.task:
+    if kind == "lfd.stages.deformable_report:aggregate_deformable":
         from .stages.deformable_report import aggregate_deformable
 
         return aggregate_deformable(cfg, c)
-    if c.study.variants:
+    if kind == "lfd.stages.sculpt_aggregate:aggregate_generalize":
         from .stages.sculpt_aggregate import aggregate_generalize
 
         return aggregate_generalize(cfg, c)
-    raise StageError(f"study={c.study.name} has no aggregate step")
+    raise StageError(f"study={c.study.name} (kind {c.study.kind}) has no aggregate step")
 
 
 def _discard_run_dir(cfg) -> None:
@@ -226,9 +251,10 @@ def output_of(stage: str, cfg, c) -> "Path":
     if stage == "synth":
         if c.task.name == "sculpt":
             return Path(p.demos_dir)
-        from .sim.params import STAGES
+        from .tasks import get_task
 
-        return Path(p.demos_dir) / (c.task.stage or STAGES[c.task.name][0])  # lfd.stages.deformable.stage_demo_dir
+        # as lfd.stages.deformable.stage_demo_dir
+        return Path(p.demos_dir) / (c.task.stage or get_task(c.task.name).stages[0])
     if stage == "align":
         return Path(p.aligned).parent
     if stage == "fit-policy":
@@ -421,7 +447,7 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m lfd`` and the ``lfd`` script."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help", "help"):
-        print(USAGE.format(stages="\n".join(f"  {k:<14} {v}" for k, v in STAGES.items())))
+        print(USAGE.format(stages="\n".join(f"  {k:<14} {v}" for k, v in STAGES.items()), choices=_choices()))
         return 0
     from .jobcontrol import install_stop_handlers, restore_handlers
 

@@ -15,20 +15,23 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 from typing import Any, Optional
 
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, OmegaConf
 
-# the path templates' resolvers and scene parsing live in the light lfd.paths (re-exported here)
 from .paths import (
     DEFAULT_MEDIUM,
-    KNOWN_METHODS,
+    method_names,
     parse_scene,
     parse_variant,
     register_resolvers,
 )
+
+# the path templates' resolvers and scene parsing live in the light lfd.paths (re-exported here)
+from .tasks import task_names
 
 __all__ = [
     "LfdConfig",
@@ -241,7 +244,7 @@ class MethodConfig:
     cv_grid: dict[str, list[Any]] = field(default_factory=dict)
 
     def __post_init__(self):
-        known = set(KNOWN_METHODS)
+        known = set(method_names())
         if self.name != MISSING and self.name not in known:
             raise ValueError(f"config key method.name is {self.name!r}; known methods: {sorted(known)}")
         if self.name in ("ours", "force_default_gains", "kinematic", "gmr"):
@@ -254,9 +257,70 @@ class MethodConfig:
 
 
 # -------------------------------------------------------------------- study
+class StudyKind(StrEnum):
+    """What a study is, which decides its rules, cell names, aggregation and report (:data:`STUDY_KINDS`).
+
+    Members are lower case, as written in ``conf/study/*.yaml`` (``kind: deformable``).
+    """
+
+    table1 = "table1"  #: paper 000 Table I: the force policies' error on the training demos
+    generalize = "generalize"  #: paper 000 Tables II-III: policies executed on new plans (``variants``)
+    media = "media"  #: the generalisation studies repeated per sculpting medium (``media``)
+    deformable = "deformable"  #: paper 001: a deformable-object task's test scenes (``task``, ``scenes``)
+
+
+@dataclass(frozen=True)
+class StudyKindSpec:
+    """How the workflow and the stages treat one :class:`StudyKind`.
+
+    Parameters
+    ----------
+    aggregate : str
+        ``"module:function"`` of the study's ``python -m lfd aggregate`` stage.
+    cell_dir : str
+        The ``paths`` template of a cell's directory (``conf/config.yaml``).
+    table : str
+        Stem of the study's Markdown table when ``study.table`` is empty (``results/<study>/<table>.md``).
+    requires : tuple of str
+        Study fields that must be set for this kind.
+    excludes : tuple of str
+        Study fields that must be empty for this kind.
+    """
+
+    aggregate: str
+    cell_dir: str
+    table: str
+    requires: tuple[str, ...]
+    excludes: tuple[str, ...] = ()
+
+
+#: The one dispatch table of study kinds: rules (workflow/rules/common.smk, sculpt.smk,
+#: deformable.smk), cell paths (:func:`lfd.paths.cell_dir`), aggregation (``lfd.cli``) and the
+#: report (:mod:`lfd.stages.report`) read it.
+STUDY_KINDS: dict[StudyKind, StudyKindSpec] = {
+    StudyKind.table1: StudyKindSpec(
+        "lfd.stages.sculpt:aggregate_table1", "cell_dir", "table1", ("methods",), ("task", "variants", "media")
+    ),
+    StudyKind.generalize: StudyKindSpec(
+        "lfd.stages.sculpt_aggregate:aggregate_generalize", "cell_dir", "table", ("variants",), ("task", "media")
+    ),
+    StudyKind.media: StudyKindSpec(
+        "lfd.stages.sculpt_aggregate:aggregate_generalize", "cell_dir", "table", ("variants", "media"), ("task",)
+    ),
+    StudyKind.deformable: StudyKindSpec(
+        "lfd.stages.deformable_report:aggregate_deformable",
+        "scene_cell_dir",
+        "table",
+        ("task", "scenes", "variants"),
+        ("media",),
+    ),
+}
+
+
 @dataclass
 class StudyConfig:
     name: str = MISSING
+    kind: StudyKind = MISSING  # see StudyKind and STUDY_KINDS
     paper: str = ""
     experiment: str = MISSING  # MLflow experiment name
     seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])
@@ -278,6 +342,8 @@ class StudyConfig:
     media: list[str] = field(default_factory=list)
 
     def __post_init__(self):
+        if self.kind != MISSING:
+            self._check_kind()
         for i, m in enumerate(self.media):
             if not (CONF_DIR / "sim" / "medium" / f"{m}.yaml").exists():
                 known = sorted(p.stem for p in (CONF_DIR / "sim" / "medium").glob("*.yaml"))
@@ -296,6 +362,19 @@ class StudyConfig:
         for s in self.seeds:
             if not isinstance(s, int) or s < 0:
                 raise ValueError(f"config key study.seeds must hold integers >= 0, got {s!r}")
+
+    def _check_kind(self):
+        """The fields the study's kind needs are set, those it has none of are empty (:data:`STUDY_KINDS`)."""
+        spec = STUDY_KINDS[StudyKind(self.kind)]
+        for key in spec.requires:
+            if not getattr(self, key):
+                raise ValueError(f"config key study.{key} must be set for a study of kind {self.kind} ({self.name})")
+        for key in spec.excludes:
+            if getattr(self, key):
+                raise ValueError(
+                    f"config key study.{key} is set, but a study of kind {self.kind} has none ({self.name}): "
+                    f"remove it or set study.kind to the kind it means ({', '.join(k.value for k in StudyKind)})"
+                )
 
 
 # ----------------------------------------------------------------- tracking
@@ -352,17 +431,18 @@ class LfdConfig:
 def _deformable_task_schema(task: str) -> type:
     """A structured config for a PyBullet task, generated from its defaults.
 
-    Field types come from ``lfd.sim.params.DEFAULTS[task]`` (so a size given
+    Field types come from the task's spec (:func:`lfd.tasks.get_task`; so a size given
     as a string fails, naming the key) and ranges are checked in
     ``__post_init__``: a parameter whose default is positive must stay > 0, one
     whose default is 0 must stay >= 0.
     """
     import dataclasses
 
-    from .sim.params import DEFAULTS, RANGES, STAGES  # plain data: no simulator, no pybullet
+    from .tasks import get_task  # plain data: no simulator, no pybullet
 
-    defaults = DEFAULTS[task]
-    ranges = RANGES[task]
+    spec = get_task(task)
+    defaults = spec.defaults
+    ranges = spec.ranges
 
     def _ftype(v):
         if isinstance(v, bool):
@@ -401,7 +481,7 @@ def _deformable_task_schema(task: str) -> type:
                     _positive(key, x, allow_zero=True)
 
     params_cls = dataclasses.make_dataclass(f"{task.capitalize()}Params", fields, namespace={"__post_init__": _post})
-    stages = STAGES[task]
+    stages = spec.stages
 
     def _task_post(self):
         if self.n_demos < 1:
@@ -422,7 +502,7 @@ def _deformable_task_schema(task: str) -> type:
 
 
 TASK_SCHEMAS: dict[str, type] = {"sculpt": SculptTaskConfig}
-for _t in ("rope", "towel", "whiteboard", "pipe"):
+for _t in task_names():  # every task of lfd/tasks/
     TASK_SCHEMAS[_t] = _deformable_task_schema(_t)
 SIM_SCHEMAS: dict[str, type] = {"sculpt": SculptSimConfig}
 

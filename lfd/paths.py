@@ -23,8 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 
 __all__ = [
     "DEFAULT_MEDIUM",
-    "KNOWN_METHODS",
-    "METHOD_OPTIONS",
+    "method_names",
     "parse_scene",
     "scene_label",
     "scene_override",
@@ -96,10 +95,13 @@ def scene_label(scene: Any) -> str:
 
 
 # ---------------------------------------------------------------- variants
-#: Force-policy methods of paper 000 and the execution methods of paper 001.
-KNOWN_METHODS = ("lr", "lwr", "lwpr", "gwdl", "ours", "force_default_gains", "kinematic", "teacher", "gmr")
-#: Method group files (``conf/method/<file>.yaml``) that are variants of a known method.
-METHOD_OPTIONS = ("ours_paper_prior", "ours_pfactor", "ours_fullcov")
+def method_names(conf_dir: str | Path | None = None) -> tuple[str, ...]:
+    """The methods a variant may name: the files of the config group ``conf/method/`` (force
+    policies of paper 000, execution methods of paper 001 and their options such as
+    ``ours_pfactor``), in name order. Adding a method is adding its file there (docs/development.md)."""
+    if conf_dir is None:
+        from .config import CONF_DIR as conf_dir
+    return tuple(sorted(p.stem for p in (Path(conf_dir) / "method").glob("*.yaml")))
 
 
 def parse_variant(variant: str) -> list[str]:
@@ -109,7 +111,7 @@ def parse_variant(variant: str) -> list[str]:
     kv = [p.split("=", 1) for p in parts]
     if not kv or kv[0][0] != "method" or any(len(p) != 2 for p in kv):
         raise ValueError(f"config key study.variants: {variant!r} is not of the form 'method=<name>[,key=value...]'")
-    known = set(KNOWN_METHODS) | set(METHOD_OPTIONS)
+    known = set(method_names())
     if kv[0][1] not in known:
         raise ValueError(
             f"config key study.variants: unknown method {kv[0][1]!r} in {variant!r}; known: {sorted(known)}"
@@ -290,7 +292,7 @@ def cell_dir(
 ) -> Path | str:
     """Directory of one cell of ``cfg``'s study; unset parts are ``cfg``'s own.
 
-    A deformable-object study (``study.task`` set) names a cell by its test scene, method
+    A deformable-object study (``study.kind: deformable``) names a cell by its test scene, method
     variant and seed (``paths.scene_cell_dir``: ``length_m=1.6,method=ours,seed=0``); a
     sculpting study by its medium (in a study over media or another medium than the default),
     variant and seed (``paths.cell_dir``: ``medium=viscoelastic,method=gwdl,order=3,seed=0``).
@@ -314,7 +316,11 @@ def cell_dir(
         values["seed"] = seed
     if medium is not None:
         values["sim.medium.name"] = medium
-    deformable = bool(OmegaConf.select(cfg, "study.task", default=""))
+    from .config import STUDY_KINDS, StudyKind
+
+    kind = OmegaConf.select(cfg, "study.kind", default=None)
+    key = STUDY_KINDS[StudyKind(str(kind))].cell_dir if kind else "cell_dir"
+    deformable = key == "scene_cell_dir"
     if scene is not None:
         if not deformable:
             raise ValueError(
@@ -322,7 +328,7 @@ def cell_dir(
                 "have no test scene"
             )
         values["scene"] = scene_label(scene)
-    s = template(cfg, "scene_cell_dir" if deformable else "cell_dir", **values)
+    s = template(cfg, key, **values)
     return s if as_template else Path(s)
 
 

@@ -74,22 +74,26 @@ with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
     assert not _heavy(mods), _heavy(mods)
 
 
-def test_the_worlds_use_the_parameter_tables_the_config_is_built_from():
-    """lfd.sim.params is the one list: each world module re-exports its dicts, and the task
-    table lfd.sim.deformable uses is made of the same world and teacher defaults, in order."""
-    from lfd.sim import params, pipe, robot, rope, sculpt, sculpt_params, towel, whiteboard, world
-    from lfd.sim.deformable import TASKS
-    from lfd.sim.params import DEFAULTS, RANGES, STAGES
+def test_each_task_is_declared_once_in_its_spec():
+    """A task's spec (lfd/tasks/<task>.py) is the one list of its parameters and stages: the world it
+    loads uses the same tables, and the config schema lfd.config builds has exactly its keys."""
+    import dataclasses
 
-    assert rope.ROPE_DEFAULTS is params.ROPE_DEFAULTS and towel.TOWEL_TEACHER_DEFAULTS is params.TOWEL_TEACHER_DEFAULTS
-    assert whiteboard.BOARD_TEACHER_RANGES is params.BOARD_TEACHER_RANGES and pipe.PIPE_RANGES is params.PIPE_RANGES
-    assert robot.ROBOT_DEFAULTS is params.ROBOT_DEFAULTS and robot.critical_damping is params.critical_damping
-    assert world.check_ranges is params.check_ranges and sculpt.MEDIA is sculpt_params.MEDIA
-    assert (DEFAULTS, RANGES, STAGES) == (params.DEFAULTS, params.RANGES, params.STAGES)
-    for name, spec in TASKS.items():
-        flat = {**spec.world_defaults, **spec.teacher_defaults, **params.COMMON}
-        assert list(flat.items()) == list(params.DEFAULTS[name].items()), name
-        assert spec.stages == params.STAGES[name] and spec.ranges == params.RANGES[name]
+    from lfd.config import TASK_SCHEMAS
+    from lfd.sim.params import COMMON
+    from lfd.tasks import registry
+
+    specs = registry()
+    assert set(specs) == {p.stem for p in (REPO / "conf" / "task").glob("*.yaml")} - {"sculpt"}
+    for name, spec in specs.items():
+        world = spec.world
+        assert world.kind == spec.schema_kind, name
+        assert getattr(world, "defaults", spec.world_defaults) is spec.world_defaults, name
+        assert callable(spec.teacher), name
+        assert list(spec.defaults) == [*spec.world_defaults, *spec.teacher_defaults, *COMMON], name
+        params_cls = {f.name: f for f in dataclasses.fields(TASK_SCHEMAS[name])}["params"].default_factory
+        assert [f.name for f in dataclasses.fields(params_cls)] == list(spec.defaults), name
+        assert set(spec.ranges) <= set(spec.defaults), name
 
 
 def test_the_controllers_are_plain_arrays():

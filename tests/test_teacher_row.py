@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lfd.experiments.deformable import METHOD_LABELS, scene_seed, teacher_test_plan
-from lfd.paths import KNOWN_METHODS, parse_variant
+from lfd.paths import method_names, parse_variant
 from lfd.sim.deformable import make_world, teacher_plan
 
 PARAMS = {"mode": "floating"}
@@ -26,6 +26,6 @@ def test_teacher_row_is_the_teacher_on_the_test_scene():
 
 
 def test_teacher_is_a_known_method_with_a_label():
-    assert "teacher" in KNOWN_METHODS
+    assert "teacher" in method_names()
     assert parse_variant("method=teacher") == ["method=teacher"]
     assert "ceiling" in METHOD_LABELS["teacher"]

@@ -7,6 +7,7 @@ defaults:
   - _self_
 
 name: rope_gain_prior
+kind: deformable
 paper: "beyond 001 (prior scale)"
 experiment: rope_gain_prior
 task: rope

@@ -6,6 +6,7 @@ defaults:
   - _self_
 
 name: rope_length_sweep
+kind: deformable
 paper: "beyond 001 Table I"
 experiment: rope_length_sweep
 task: rope

@@ -4,6 +4,7 @@ defaults:
   - _self_
 
 name: rope_pipe
+kind: deformable
 paper: "001 Fig. 6"
 experiment: rope_pipe
 task: pipe

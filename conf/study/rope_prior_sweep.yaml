@@ -4,6 +4,7 @@ defaults:
   - _self_
 
 name: rope_prior_sweep
+kind: deformable
 paper: "beyond 001 (wp, wv)"
 experiment: rope_prior_sweep
 task: rope

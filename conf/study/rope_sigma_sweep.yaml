@@ -4,6 +4,7 @@ defaults:
   - _self_
 
 name: rope_sigma_sweep
+kind: deformable
 paper: "beyond 001 (sigma)"
 experiment: rope_sigma_sweep
 task: rope

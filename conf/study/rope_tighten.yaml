@@ -4,6 +4,7 @@ defaults:
   - _self_
 
 name: rope_tighten
+kind: deformable
 paper: "001 Table I"
 experiment: rope_tighten
 task: rope

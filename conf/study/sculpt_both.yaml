@@ -5,6 +5,7 @@ defaults:
   - _self_
 
 name: sculpt_both
+kind: generalize
 paper: "000 Fig. 6"
 experiment: sculpt_both
 seeds: [0, 1, 2, 3, 4]

@@ -4,6 +4,7 @@ defaults:
   - _self_
 
 name: sculpt_extrap
+kind: generalize
 paper: "000 Table III, Fig. 5"
 experiment: sculpt_extrap
 seeds: [0, 1, 2, 3, 4]

@@ -5,6 +5,7 @@ defaults:
   - _self_
 
 name: sculpt_interp
+kind: generalize
 paper: "000 Table II, Fig. 4"
 experiment: sculpt_interp
 seeds: [0, 1, 2, 3, 4]

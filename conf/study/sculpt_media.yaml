@@ -9,6 +9,7 @@ defaults:
   - _self_
 
 name: sculpt_media
+kind: media
 paper: "000 Tables I-III, per medium"
 experiment: sculpt_media
 seeds: [0, 1, 2, 3, 4]

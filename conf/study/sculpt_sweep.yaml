@@ -4,6 +4,7 @@ defaults:
   - _self_
 
 name: sculpt_sweep
+kind: generalize
 paper: "beyond 000"
 experiment: sculpt_sweep
 seeds: [0, 1, 2, 3, 4]

@@ -5,6 +5,7 @@ defaults:
   - _self_
 
 name: sculpt_table1
+kind: table1
 paper: "000 Table I, Fig. 3"
 experiment: sculpt_table1
 seeds: [0, 1, 2, 3, 4]

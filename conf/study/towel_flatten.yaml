@@ -6,6 +6,7 @@ defaults:
   - _self_
 
 name: towel_flatten
+kind: deformable
 paper: "001 Sec. VII (towels)"
 experiment: towel_flatten
 task: towel

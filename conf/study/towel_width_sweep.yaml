@@ -4,6 +4,7 @@ defaults:
   - _self_
 
 name: towel_width_sweep
+kind: deformable
 paper: "beyond 001 (towels)"
 experiment: towel_width_sweep
 task: towel

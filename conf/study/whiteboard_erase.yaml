@@ -4,6 +4,7 @@ defaults:
   - _self_
 
 name: whiteboard_erase
+kind: deformable
 paper: "001 Sec. VII (whiteboard)"
 experiment: whiteboard_erase
 task: whiteboard

@@ -7,6 +7,7 @@ defaults:
   - _self_
 
 name: whiteboard_gain_prior
+kind: deformable
 paper: "beyond 001 (prior scale)"
 experiment: whiteboard_gain_prior
 task: whiteboard

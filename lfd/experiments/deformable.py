@@ -69,6 +69,7 @@ import numpy as np
 from ..data import Demo
 from ..impedance import ImpedancePlan, fit_variable_impedance
 from ..settings import LearnerSettings
+from ..tasks import registry
 from ..warped_demos import WarpedDemos, warp_and_align
 
 log = logging.getLogger(__name__)
@@ -101,29 +102,12 @@ METHOD_LABELS = {
     "teacher": "teacher on the test scene (privileged; the ceiling)",
 }
 
-#: Headline metric(s) per task and stage, the first the one the study's figure plots: (stage, metric key,
+#: Headline metric(s) per task and stage, from each task's spec (:mod:`lfd.tasks`), the first the one the
+#: study's figure plots: (stage, metric key,
 #: table label, unit scale, unit,
 #: True = lower is better / False = higher is better / None = context, no direction).
-PRIMARY_METRICS: dict[str, list[tuple[str, str, str, float, str, bool]]] = {
-    "rope": [
-        ("tighten", "loop_diameter_m", "final loop diameter", 100.0, "cm", True),
-        ("tighten", "tension_N", "rope tension", 1.0, "N", None),
-    ],
-    "pipe": [
-        ("wrap", "on_pipe", "stays on the pipe", 1.0, "fraction of seeds", False),
-        ("wrap", "slack_m", "slack", 100.0, "cm", True),
-        ("wrap", "contact_fraction", "contact with the pipe", 1.0, "-", False),
-        ("wrap", "tension_N", "rope tension", 1.0, "N", None),
-    ],
-    "towel": [
-        ("straighten", "coverage", "coverage after stage 1", 1.0, "-", False),
-        ("straighten", "straightened", "straightened at the end of the stretch (held-corner span / W)", 1.0, "-", None),
-        ("fold", "fold_error_m", "fold error after stage 2", 100.0, "cm", True),
-    ],
-    "whiteboard": [
-        ("erase", "erased_fraction", "erased fraction", 1.0, "-", False),
-        ("erase", "mean_normal_force_N", "eraser's normal force (mean while wiping)", 1.0, "N", None),
-    ],
+PRIMARY_METRICS: dict[str, list[tuple[str, str, str, float, str, bool | None]]] = {
+    name: [m.as_tuple() for m in spec.metrics] for name, spec in registry().items()
 }
 
 

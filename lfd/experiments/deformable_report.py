@@ -71,9 +71,9 @@ class StudyReport:
 
 
 def _stages(task: str) -> tuple[str, ...]:
-    from lfd.sim.params import STAGES
+    from lfd.tasks import get_task
 
-    return STAGES[task]
+    return get_task(task).stages
 
 
 def _fmt(m: float, sd: float, scale: float, n_ok: int, n: int, n_undef: int = 0, undef: str = "undefined") -> str:

@@ -863,9 +863,9 @@ def gains_table(study, files, stage: str | None = None) -> str | None:
     if task not in PULL_STAGE:
         return None
     if stage is None:
-        from lfd.sim.params import STAGES
+        from lfd.tasks import get_task
 
-        stage = (study.stages or STAGES[task])[0]
+        stage = (study.stages or get_task(task).stages)[0]
     ps = PULL_STAGE[task]
     rows = []
     for sc in study.scenes:

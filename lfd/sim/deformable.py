@@ -15,9 +15,9 @@ task            stages           world / teacher
 ``pipe``        ``wrap``         :mod:`lfd.sim.pipe` (rope around a fixed pipe, pulled taut)
 ==============  ===============  ============================================================
 
-``DEFAULTS[task]`` holds every world and teacher parameter of a task (flat,
-SI units; see the task modules for their meaning) plus ``record_dt_s``, the
-sampling period of the recorded demos.
+Each task's spec (:mod:`lfd.tasks`, ``TaskSpec.defaults``) holds every world and
+teacher parameter of a task (flat, SI units; see the task modules for their meaning)
+plus ``record_dt_s``, the sampling period of the recorded demos.
 
 Robot modes (``mode``): ``"panda"`` (7-DOF Franka Pandas under joint torque
 control: two arms for the rope, pipe and towel, one holding the eraser on the
@@ -36,27 +36,21 @@ import logging
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from lfd.control.plan import ControllerPlan
 from lfd.data import Demo, load_demo, save_demo
-
-# the task tables (defaults, ranges, stages) are plain data in lfd.sim.params (lfd.config reads them there)
 from lfd.sim.params import COMMON as _COMMON
-from lfd.sim.params import DEFAULTS, RANGES, STAGES
 from lfd.sim.pybullet_util import write_cloud_ply
 from lfd.sim.world import World, execute_plan
+from lfd.tasks import TaskSpec, get_task, registry
 
 log = logging.getLogger(__name__)
 
 __all__ = [
-    "DEFAULTS",
-    "STAGES",
-    "RANGES",
     "TASKS",
     "load_task_demo",
     "synthesize",
@@ -67,113 +61,25 @@ __all__ = [
     "scene_cloud",
     "split_params",
     "demo_seed",
-    "ControllerPlan",
     "render_rgb",
 ]
 
 
-@dataclass(frozen=True)
-class TaskSpec:
-    """How to build a task's world and teacher."""
-
-    world: Callable[..., World]
-    world_defaults: dict
-    teacher: Callable[..., ControllerPlan]
-    teacher_defaults: dict
-    stages: tuple[str, ...]
-    schema_kind: str
-    ranges: dict = None  # physical ranges of world and teacher parameters: key -> (low, high)
-
-
-def _task_spec(task: str) -> TaskSpec:
-    """World and teacher of one task; imports that task's world module only, so a job of one
-    task neither loads nor depends on another task's world (its Snakemake rule's code inputs)."""
-    if task == "rope":
-        from lfd.sim import rope
-
-        return TaskSpec(
-            rope.RopeWorld,
-            rope.ROPE_DEFAULTS,
-            rope.rope_teacher_plan,
-            rope.ROPE_TEACHER_DEFAULTS,
-            STAGES["rope"],
-            "rope",
-            RANGES["rope"],
-        )
-    if task == "whiteboard":
-        from lfd.sim import whiteboard
-
-        return TaskSpec(
-            whiteboard.WhiteboardWorld,
-            whiteboard.BOARD_DEFAULTS,
-            whiteboard.whiteboard_teacher_plan,
-            whiteboard.BOARD_TEACHER_DEFAULTS,
-            STAGES["whiteboard"],
-            "whiteboard",
-            RANGES["whiteboard"],
-        )
-    if task == "towel":
-        from lfd.sim import towel
-
-        return TaskSpec(
-            towel.TowelWorld,
-            towel.TOWEL_DEFAULTS,
-            towel.towel_teacher_plan,
-            towel.TOWEL_TEACHER_DEFAULTS,
-            STAGES["towel"],
-            "towel",
-            RANGES["towel"],
-        )
-    if task == "pipe":
-        from lfd.sim import pipe
-
-        return TaskSpec(
-            pipe.PipeWorld,
-            pipe.PIPE_DEFAULTS,
-            pipe.pipe_teacher_plan,
-            pipe.PIPE_TEACHER_DEFAULTS,
-            STAGES["pipe"],
-            "pipe",
-            RANGES["pipe"],
-        )
-    raise KeyError(task)
-
-
-class _Tasks(Mapping):
-    """``task -> TaskSpec`` of the tasks of :data:`STAGES`, each built (its world imported) on first use."""
-
-    def __init__(self) -> None:
-        self._specs: dict[str, TaskSpec] = {}
-
-    def __getitem__(self, task: str) -> TaskSpec:
-        if task not in STAGES:
-            raise KeyError(task)
-        if task not in self._specs:
-            self._specs[task] = _task_spec(task)
-        return self._specs[task]
-
-    def __iter__(self):
-        return iter(STAGES)
-
-    def __len__(self) -> int:
-        return len(STAGES)
-
-
-TASKS: Mapping[str, TaskSpec] = _Tasks()
+#: ``task -> TaskSpec`` of every deformable task (:func:`lfd.tasks.registry`); a spec imports its
+#: world only when :attr:`~lfd.tasks.TaskSpec.world` is first used, so a job of one task neither
+#: loads nor depends on another task's world (its Snakemake rule's code inputs).
+TASKS: Mapping[str, TaskSpec] = registry()
 
 
 def _spec(task: str) -> TaskSpec:
-    try:
-        return TASKS[task]
-    except KeyError:
-        raise ValueError(f"unknown task {task!r}; known tasks: {sorted(TASKS)}") from None
+    return get_task(task)
 
 
 def load_task_demo(path: str | Path, task: str) -> Demo:
     """The demonstration of a deformable ``task`` in ``path`` (:func:`lfd.data.load_demo` with
     ``kind=task``), after importing the task's world module, which registers its demo schema:
     :data:`TASKS` imports a world only when its task is first used."""
-    _spec(task)
+    _spec(task).world  # imports the world module, which registers the demo schema
     return load_demo(path, kind=task)
 
 
@@ -183,16 +89,16 @@ def split_params(task: str, params: dict | None) -> tuple[dict, dict, dict]:
     Raises
     ------
     ValueError
-        On a key that is not in ``DEFAULTS[task]``; the message names it.
+        On a key that is not one of the task's parameters; the message names it.
     """
     spec = _spec(task)
     params = _plain(params)
-    unknown = sorted(set(params) - set(DEFAULTS[task]))
+    unknown = sorted(set(params) - set(spec.defaults))
     if unknown:
-        raise ValueError(f"unknown {task} parameter(s) {unknown}; known: {sorted(DEFAULTS[task])}")
+        raise ValueError(f"unknown {task} parameter(s) {unknown}; known: {sorted(spec.defaults)}")
     from lfd.sim.params import check_ranges
 
-    check_ranges({**DEFAULTS[task], **params}, RANGES[task])
+    check_ranges({**spec.defaults, **params}, spec.ranges)
     world = {k: v for k, v in params.items() if k in spec.world_defaults}
     teacher = {k: v for k, v in params.items() if k in spec.teacher_defaults}
     common = dict(_COMMON)
@@ -280,7 +186,7 @@ def synthesize(
     task : str
         ``"rope"``, ``"whiteboard"``, ``"towel"`` or ``"pipe"``.
     params : dict
-        Overrides of ``DEFAULTS[task]``; unknown keys raise ``ValueError``.
+        Overrides of the task's defaults (``TaskSpec.defaults``); unknown keys raise ``ValueError``.
     seed : int
         Master seed.
     n_demos : int
@@ -363,7 +269,7 @@ def synthesize(
             "seed": int(seed),
             "demo_index": k,
             "demo_seed": s,
-            "params": _plain({**DEFAULTS[task], **_plain(params)}),
+            "params": _plain({**spec.defaults, **_plain(params)}),
             "metrics_before": before,
             "metrics_after": after,
             "teacher": plan.meta,

@@ -3,9 +3,9 @@
 Every world and teacher parameter of the deformable-object tasks (flat, SI units; see the task
 modules :mod:`lfd.sim.rope`, :mod:`lfd.sim.towel`, :mod:`lfd.sim.whiteboard`, :mod:`lfd.sim.pipe`
 and :mod:`lfd.sim.robot` for what they mean), the ranges of the physics each world models and the
-checks of both. The world modules re-export their names from here; :mod:`lfd.config` builds the
-``task`` schemas from :data:`DEFAULTS` and :data:`RANGES` without importing a simulator (this
-module imports only :mod:`math`).
+checks of both. Each task's spec (:mod:`lfd.tasks`) gathers its tables; :mod:`lfd.config` builds
+the ``task`` schemas from the specs without importing a simulator (this module imports only
+:mod:`math`).
 """
 
 from __future__ import annotations
@@ -13,12 +13,7 @@ from __future__ import annotations
 import math
 
 __all__ = [
-    "DEFAULTS",
-    "RANGES",
-    "STAGES",
     "COMMON",
-    "WORLD_DEFAULTS",
-    "TEACHER_DEFAULTS",
     "check_params",
     "check_ranges",
     "critical_damping",
@@ -435,33 +430,3 @@ PIPE_TEACHER_DEFAULTS: dict = {**ROPE_TEACHER_DEFAULTS, "pull_distance_m": 0.35,
 #:   world gives a dropped rope to come to rest (``settle_s``). A plan whose gains are lower than the
 #:   default settles more slowly: that is the method's, not the measurement's.
 COMMON: dict = {"record_dt_s": 0.01, "settle_after_s": 0.5}
-#: Stage names per task.
-STAGES: dict[str, tuple[str, ...]] = {
-    "rope": ("tighten",),
-    "whiteboard": ("erase",),
-    "towel": ("straighten", "fold"),
-    "pipe": ("wrap",),
-}
-#: World parameters per task.
-WORLD_DEFAULTS: dict[str, dict] = {
-    "rope": ROPE_DEFAULTS,
-    "whiteboard": BOARD_DEFAULTS,
-    "towel": TOWEL_DEFAULTS,
-    "pipe": PIPE_DEFAULTS,
-}
-#: Teacher parameters per task.
-TEACHER_DEFAULTS: dict[str, dict] = {
-    "rope": ROPE_TEACHER_DEFAULTS,
-    "whiteboard": BOARD_TEACHER_DEFAULTS,
-    "towel": TOWEL_TEACHER_DEFAULTS,
-    "pipe": PIPE_TEACHER_DEFAULTS,
-}
-#: Flat per-task parameter defaults (world + teacher + :data:`COMMON`).
-DEFAULTS: dict[str, dict] = {name: {**WORLD_DEFAULTS[name], **TEACHER_DEFAULTS[name], **COMMON} for name in STAGES}
-#: Physical ranges of each task's parameters (world and teacher): key -> (low, high), SI units.
-RANGES: dict[str, dict] = {
-    "rope": {**ROPE_RANGES, **ROPE_TEACHER_RANGES},
-    "whiteboard": {**BOARD_RANGES, **BOARD_TEACHER_RANGES},
-    "towel": {**TOWEL_RANGES, **TOWEL_TEACHER_RANGES},
-    "pipe": {**PIPE_RANGES, **ROPE_TEACHER_RANGES},
-}

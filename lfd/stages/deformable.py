@@ -39,9 +39,9 @@ __all__ = ["synth_deformable", "warp_stage", "execute_stage", "stage_demo_dir", 
 
 
 def _stages(task: str) -> tuple[str, ...]:
-    from lfd.sim.params import STAGES
+    from lfd.tasks import get_task
 
-    return STAGES[task]
+    return get_task(task).stages
 
 
 def stage_demo_dir(demos_dir: str | Path, stage: str) -> Path:

@@ -15,7 +15,7 @@ import pandas as pd
 from omegaconf import DictConfig, OmegaConf
 
 from .. import tracking
-from ..config import CONF_DIR, LfdConfig, config_hash
+from ..config import CONF_DIR, STUDY_KINDS, LfdConfig, StudyKind, config_hash
 from ..data import atomic_write_text
 
 log = logging.getLogger(__name__)
@@ -47,7 +47,7 @@ def report(cfg: DictConfig, c: LfdConfig) -> Path:
     for study in c.budget.studies if c.budget.studies is not None else c.studies:
         node = OmegaConf.load(CONF_DIR / "study" / f"{study}.yaml")
         sdir = res / study
-        name = node.get("table", "") or ("table1" if study == "sculpt_table1" else "table")
+        name = node.get("table", "") or STUDY_KINDS[StudyKind(node.kind)].table
         md = sdir / f"{name}.md"
         lines += ["", f"## {study} ({node.get('paper', '')})", ""]
         if not md.exists():

@@ -17,9 +17,11 @@ The closure of one job is
   the imports inside the function, and those of the module's functions and classes it refers to
   by name (transitively). Every other module reached counts as a whole (all its functions'
   imports), so what a stage might import is listed, not only what one run did;
+- the task registry :mod:`lfd.tasks` finds its modules at run time: the package counts with every
+  module in it (:data:`REGISTRY_PACKAGES`);
 - for a job of one task, the lazy (function-level) imports of another task's world module
-  (``lfd/sim/<task>.py``) are left out: ``lfd.sim.deformable`` imports the world of the task it
-  builds, and a whiteboard job does not depend on the towel's world.
+  (``lfd/sim/<task>.py``) are left out: a task's spec (``lfd/tasks/<task>.py``) imports its world
+  only in its loaders, and a whiteboard job does not depend on the towel's world.
 
 Everything is parsed once per process (one DAG build). ``tests/test_code_inputs.py`` checks the
 result against the modules each stage actually imports when run.
@@ -55,6 +57,9 @@ JOBS: dict[str, tuple[str, str]] = {
 #: the stage dispatch.
 CLI_MODULES = ("lfd.__main__", "lfd.cli")
 STAGES_PACKAGE = "lfd.stages"
+#: Packages whose modules are found at run time (:func:`lfd.tasks.registry`), not by an import
+#: statement: importing the package counts as importing each of its modules.
+REGISTRY_PACKAGES = ("lfd.tasks",)
 
 
 def _bodies(st: ast.AST) -> list[list[ast.stmt]]:
@@ -124,6 +129,8 @@ class ImportGraph:
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
                 m.defs[node.name] = node
         self._collect(tree.body, m, in_function=False)
+        if name in REGISTRY_PACKAGES:  # registry() imports every module of the package by name
+            m.lazy |= {f"{name}.{f.stem}" for f in p.parent.glob("*.py") if not f.stem.startswith("_")}
         return m
 
     def _collect(self, body: list[ast.stmt], m: _Module, in_function: bool) -> None:

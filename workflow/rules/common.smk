@@ -137,8 +137,14 @@ def variant_choices(variant, study=None):
     return group_choices(["task=sculpt", *variant_overrides(variant)] + ([f"study={study}"] if study else []))
 
 
+def studies_of_kind(*kinds):
+    """The studies of this run whose study.kind is one of ``kinds`` (lfd.config.StudyKind; the
+    one dispatch table is lfd.config.STUDY_KINDS)."""
+    return [n for n, c in STUDIES.items() if str(c.study.kind) in kinds]
+
+
 def generalization_studies():
-    return [n for n, c in STUDIES.items() if c.study.variants and not c.study.task]
+    return studies_of_kind("generalize", "media")
 
 
 # --- generalisation studies (used by sculpt.smk; GEN_CELL is defined there)
@@ -189,7 +195,7 @@ def aggregate_aligned(wc):
 
 
 # --- deformable-object studies (used by deformable.smk)
-DEF_STUDIES = [n for n, c in STUDIES.items() if c.study.task]
+DEF_STUDIES = studies_of_kind("deformable")
 DEF_TASKS = sorted({str(STUDIES[n].study.task) for n in DEF_STUDIES})
 prefetch_configs([[f"task={t}"] for t in DEF_TASKS])
 TASK_CFG = {t: hydra_compose([f"task={t}"]) for t in DEF_TASKS}
@@ -203,9 +209,9 @@ WARP_VOXEL = {
 
 
 def task_stages(task):
-    from lfd.sim.params import STAGES  # plain data (lfd.sim.deformable re-exports it)
+    from lfd.tasks import get_task  # the task's spec: plain data, no simulator
 
-    return list(STAGES[task])
+    return list(get_task(task).stages)
 
 
 def def_demos_dir(task):

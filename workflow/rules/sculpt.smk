@@ -1,6 +1,7 @@
 # Sculpting studies of paper 000. Table I: python -m lfd table1 study=sculpt_table1 method=lr seed=<seed>
 
-T1 = STUDIES.get("sculpt_table1") or hydra_compose(["study=sculpt_table1"])
+T1 = STUDIES[studies_of_kind("table1")[0]] if studies_of_kind("table1") else hydra_compose(["study=sculpt_table1"])
+T1_NAME = str(T1.study.name)
 T1_CELL = path_template(T1, "cell_dir", seed="{seed}", **{"method.variant": "{variant}"})
 T1_DIR = path_template(T1, "study_dir")
 # the cells of the study's methods, named as the stages name them (lfd.paths)
@@ -24,11 +25,11 @@ rule table1_cell:
     conda:
         "../envs/lfd.yaml"
     log:
-        f"{RESULTS}/logs/sculpt_table1/{{variant}},seed={{seed}}.log",
+        f"{RESULTS}/logs/{T1_NAME}/{{variant}},seed={{seed}}.log",
     benchmark:
-        f"{RESULTS}/benchmarks/sculpt_table1/{{variant}},seed={{seed}}.tsv"
+        f"{RESULTS}/benchmarks/{T1_NAME}/{{variant}},seed={{seed}}.tsv"
     params:
-        ov=lambda wc: overrides("task=sculpt", "study=sculpt_table1", *variant_overrides(wc.variant), f"seed={wc.seed}"),
+        ov=lambda wc: overrides("task=sculpt", f"study={T1_NAME}", *variant_overrides(wc.variant), f"seed={wc.seed}"),
     threads: 1
     resources:
         mem_mb=2000,
@@ -43,16 +44,16 @@ rule table1_aggregate:
         conf=conf_files(T1, "study"),
         code=stage_code("aggregate-table1", "sculpt"),
     output:
-        table=report(f"{T1_DIR}/table1.csv", caption="../report/table1.rst", category="Sculpting (paper 000)", subcategory="sculpt_table1"),
+        table=report(f"{T1_DIR}/table1.csv", caption="../report/table1.rst", category="Sculpting (paper 000)", subcategory=T1_NAME),
         md=f"{T1_DIR}/table1.md",
     conda:
         "../envs/lfd.yaml"
     log:
-        f"{RESULTS}/logs/sculpt_table1/aggregate.log",
+        f"{RESULTS}/logs/{T1_NAME}/aggregate.log",
     benchmark:
-        f"{RESULTS}/benchmarks/sculpt_table1/aggregate.tsv"
+        f"{RESULTS}/benchmarks/{T1_NAME}/aggregate.tsv"
     params:
-        ov=overrides("task=sculpt", "study=sculpt_table1"),
+        ov=overrides("task=sculpt", f"study={T1_NAME}"),
     resources:
         mem_mb=1000,
         runtime=10,
@@ -60,7 +61,7 @@ rule table1_aggregate:
         "python -m lfd aggregate {params.ov} > {log} 2>&1"
 
 
-STUDY_TARGETS["sculpt_table1"] = lambda cfg: [f"{T1_DIR}/table1.csv", f"{T1_DIR}/table1.md"]
+STUDY_TARGETS[T1_NAME] = lambda cfg: [f"{T1_DIR}/table1.csv", f"{T1_DIR}/table1.md"]
 
 
 # Generalisation studies (Tables II-III, Fig. 6, the sweep): one fitted policy
@@ -111,7 +112,7 @@ rule fit_policy:
 
 
 # studies over media (study.media) have their own rules below
-MEDIA_STUDIES = [n for n in GEN_STUDIES if STUDIES[n].study.media]
+MEDIA_STUDIES = [n for n in GEN_STUDIES if str(STUDIES[n].study.kind) == "media"]
 PLAIN_GEN_STUDIES = [n for n in GEN_STUDIES if n not in MEDIA_STUDIES]
 
 

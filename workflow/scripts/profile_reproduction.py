@@ -72,7 +72,8 @@ from datetime import datetime
 from pathlib import Path, PurePosixPath
 
 REPO = Path(__file__).resolve().parents[2]
-DEFORMABLE_TASKS = ("rope", "pipe", "whiteboard", "towel")
+#: the deformable tasks: the modules of lfd/tasks/ (lfd.tasks.registry), read without importing lfd
+DEFORMABLE_TASKS = tuple(sorted(p.stem for p in (REPO / "lfd" / "tasks").glob("[!_]*.py")))
 STAGE_ORDER = (
     "init-tracking",
     "synth",
