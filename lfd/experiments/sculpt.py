@@ -81,7 +81,8 @@ def stack_training_data(channels: dict[str, np.ndarray], direction: str):
 
 
 def make_policy(name: str, params: dict[str, Any] | None = None):
-    """Instantiate a force policy by method name (``lr``, ``lwr``, ``lwpr``, ``gwdl``).
+    """Instantiate a force policy by method name (``lr``, ``lwr``, ``lwpr``, ``gwdl``): the estimator
+    class of :mod:`lfd.policies` (its ``__all__``) whose lower-cased name is ``name``.
 
     ``params`` are the config's ``method.params``: the estimator's parameters, except that
     the config's ``seed`` (the project's one name for randomness) is scikit-learn's
@@ -89,12 +90,10 @@ def make_policy(name: str, params: dict[str, Any] | None = None):
     """
     from .. import policies
 
-    registry = {"lr": "LR", "lwr": "LWR", "lwpr": "LWPR", "gwdl": "GWDL"}
+    registry = {cls_name.lower(): getattr(policies, cls_name) for cls_name in policies.__all__}
     if name not in registry:
         raise ValueError(f"unknown method {name!r}; choose one of {sorted(registry)} (config group method/)")
-    cls = getattr(policies, registry[name], None)
-    if cls is None:
-        raise ValueError(f"method {name!r} is not available in this version of lfd.policies")
+    cls = registry[name]
     kw = dict(params or {})
     if "seed" in kw:
         if "random_state" in kw:

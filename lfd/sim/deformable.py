@@ -295,14 +295,7 @@ def synthesize(
 
 
 def _stage_names(task: str, stage: str) -> list[str]:
-    if task == "towel" and stage == "fold":
-        return ["reach", "fold", "release"]
-    return {
-        "rope": ["reach", "tighten"],
-        "whiteboard": ["reach", "erase"],
-        "towel": ["reach", "lift", "lay", "release"],
-        "pipe": ["reach", "pull"],
-    }.get(task, [stage])
+    return _spec(task).phase_names(stage)
 
 
 def _fmt(m: dict) -> str:

@@ -32,6 +32,7 @@ from ..data import atomic_write_text, load_arrays, save_arrays
 from ..paths import parse_scene, scene_label
 from ..provenance import check_made_by
 from ..sim.errors import SimulationDiverged
+from ..tasks import task_names
 
 log = logging.getLogger(__name__)
 
@@ -100,8 +101,8 @@ def warp_stage(cfg: DictConfig, c: LfdConfig) -> list[Path]:
     from ..sim.deformable import load_task_demo, scene_cloud
 
     task = c.task.name
-    if task not in ("rope", "pipe", "towel", "whiteboard"):
-        raise ValueError(f"warp needs a deformable task (rope, pipe, towel, whiteboard), got task={task}")
+    if task not in task_names():
+        raise ValueError(f"warp needs a deformable task ({', '.join(task_names())}), got task={task}")
     scene = parse_scene(c.scene)
     params = _task_params(cfg, scene)
     ss = scene_seed(c.seed)

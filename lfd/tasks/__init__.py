@@ -79,6 +79,9 @@ class TaskSpec:
         function; called on first use, so that only a job of this task imports its world.
     schema_kind : str
         The demo schema the world registers (:func:`lfd.sim.world.demo_schema`); the task's name by default.
+    phases : dict
+        ``stage -> phase names`` of the teacher's plan, in order (a demo's ``phase`` channel indexes
+        them); a stage missing here has one phase, named after it.
     """
 
     name: str
@@ -90,6 +93,7 @@ class TaskSpec:
     world_loader: Callable[[], Any] = field(repr=False, compare=False)
     teacher_loader: Callable[[], Callable[..., Any]] = field(repr=False, compare=False)
     schema_kind: str = ""
+    phases: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def __post_init__(self):
         if not self.stages:
@@ -100,6 +104,9 @@ class TaskSpec:
         for m in self.metrics:
             if m.stage not in self.stages:
                 raise ValueError(f"task {self.name!r}: metric {m.key!r} of unknown stage {m.stage!r}")
+        for st in self.phases:
+            if st not in self.stages:
+                raise ValueError(f"task {self.name!r}: phases of unknown stage {st!r}")
         if not self.schema_kind:
             object.__setattr__(self, "schema_kind", self.name)
 
@@ -107,6 +114,10 @@ class TaskSpec:
     def defaults(self) -> dict[str, Any]:
         """Flat defaults of every ``task.params`` key: world, teacher and :data:`COMMON`."""
         return {**self.world_defaults, **self.teacher_defaults, **COMMON}
+
+    def phase_names(self, stage: str) -> list[str]:
+        """The phases of ``stage``'s plan, in order."""
+        return list(self.phases.get(stage, (stage,)))
 
     @property
     def world(self) -> Any:

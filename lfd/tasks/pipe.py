@@ -32,6 +32,7 @@ SPEC = TaskSpec(
     world_defaults=PIPE_DEFAULTS,
     teacher_defaults=PIPE_TEACHER_DEFAULTS,
     ranges={**PIPE_RANGES, **ROPE_TEACHER_RANGES},
+    phases={"wrap": ("reach", "pull")},
     world_loader=_world,
     teacher_loader=_teacher,
 )

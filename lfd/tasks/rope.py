@@ -30,6 +30,7 @@ SPEC = TaskSpec(
     world_defaults=ROPE_DEFAULTS,
     teacher_defaults=ROPE_TEACHER_DEFAULTS,
     ranges={**ROPE_RANGES, **ROPE_TEACHER_RANGES},
+    phases={"tighten": ("reach", "tighten")},
     world_loader=_world,
     teacher_loader=_teacher,
 )

@@ -38,6 +38,7 @@ SPEC = TaskSpec(
     world_defaults=TOWEL_DEFAULTS,
     teacher_defaults=TOWEL_TEACHER_DEFAULTS,
     ranges={**TOWEL_RANGES, **TOWEL_TEACHER_RANGES},
+    phases={"straighten": ("reach", "lift", "lay", "release"), "fold": ("reach", "fold", "release")},
     world_loader=_world,
     teacher_loader=_teacher,
 )

@@ -30,6 +30,7 @@ SPEC = TaskSpec(
     world_defaults=BOARD_DEFAULTS,
     teacher_defaults=BOARD_TEACHER_DEFAULTS,
     ranges={**BOARD_RANGES, **BOARD_TEACHER_RANGES},
+    phases={"erase": ("reach", "erase")},
     world_loader=_world,
     teacher_loader=_teacher,
 )
