@@ -31,6 +31,7 @@ from .paths import (
 )
 
 # the path templates' resolvers and scene parsing live in the light lfd.paths (re-exported here)
+from .sim import sculpt_params as _sculpt_params
 from .tasks import task_names
 
 __all__ = [
@@ -110,48 +111,10 @@ def _schema_from_params(params_cls: type, key: str) -> type:
 
 
 # --------------------------------------------------------------------- task
-# DemonstratorConfig and SensorConfig repeat lfd.sim.sculpt_teacher's DemonstratorParams and
-# SensorParams by hand: deriving them would import scipy.signal (seconds) into every job that
-# composes a config. tests/test_config_cli.py checks that fields, defaults and ranges agree.
-@dataclass
-class DemonstratorConfig:
-    reaction_delay_s: float = 0.12
-    kp_N_m: float = 2000.0
-    kd_Ns_m: float = 400.0
-    ki_N_ms: float = 2000.0
-    motor_noise_N: float = 0.02
-    motor_noise_rel: float = 0.02
-    motor_noise_cutoff_Hz: float = 8.0
-    speed_jitter: float = 0.05
-    depth_jitter: float = 0.02
-    dwell_s: float = 0.4
-
-    def __post_init__(self):
-        for k in (
-            "reaction_delay_s",
-            "ki_N_ms",
-            "motor_noise_N",
-            "motor_noise_rel",
-            "speed_jitter",
-            "depth_jitter",
-            "dwell_s",
-        ):
-            _positive(f"task.demonstrator.{k}", getattr(self, k), allow_zero=True)
-        for k in ("kp_N_m", "kd_Ns_m", "motor_noise_cutoff_Hz"):
-            _positive(f"task.demonstrator.{k}", getattr(self, k))
-
-
-@dataclass
-class SensorConfig:
-    encoder_resolution_m: float = 1e-6
-    force_noise_N: float = 0.01
-    force_resolution_N: float = 1e-3
-    filter_cutoff_Hz: float = 20.0
-
-    def __post_init__(self):
-        for k in ("encoder_resolution_m", "force_noise_N", "force_resolution_N"):
-            _positive(f"task.sensors.{k}", getattr(self, k), allow_zero=True)
-        _positive("task.sensors.filter_cutoff_Hz", self.filter_cutoff_Hz)
+# the demonstrator's and the sensors' fields, defaults and checks are those of lfd.sim.sculpt_params
+# (plain dataclasses, no simulator imported)
+DemonstratorConfig = _schema_from_params(_sculpt_params.DemonstratorParams, "task.demonstrator")
+SensorConfig = _schema_from_params(_sculpt_params.SensorParams, "task.sensors")
 
 
 @dataclass

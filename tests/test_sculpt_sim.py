@@ -7,11 +7,9 @@ import pytest
 
 from lfd.sim.errors import SimulationDiverged
 from lfd.sim.sculpt import SculptWorld
-from lfd.sim.sculpt_params import DeviceParams, MediumParams
+from lfd.sim.sculpt_params import DemonstratorParams, DeviceParams, MediumParams, SensorParams
 from lfd.sim.sculpt_teacher import (
-    DemonstratorParams,
     SculptTaskParams,
-    SensorParams,
     estimate_derivatives,
     min_jerk,
     synthesize_demos,

@@ -12,7 +12,16 @@ import math
 import re
 from dataclasses import dataclass, fields
 
-__all__ = ["DeviceParams", "MediumParams", "ClayParams", "ViscoelasticParams", "CoupledClayParams", "MEDIA"]
+__all__ = [
+    "DeviceParams",
+    "MediumParams",
+    "ClayParams",
+    "ViscoelasticParams",
+    "CoupledClayParams",
+    "MEDIA",
+    "DemonstratorParams",
+    "SensorParams",
+]
 
 
 @dataclass(frozen=True)
@@ -184,3 +193,46 @@ class CoupledClayParams(MediumParams):
 
 #: The media of the Hydra group ``sim/medium`` (file name -> parameter class).
 MEDIA = {"clay": MediumParams, "viscoelastic": ViscoelasticParams, "coupled_clay": CoupledClayParams}
+
+
+@dataclass(frozen=True)
+class DemonstratorParams:
+    """The human demonstrator of the sculpting demos (:mod:`lfd.sim.sculpt_teacher`). Units in the names."""
+
+    reaction_delay_s: float = 0.12
+    kp_N_m: float = 2000.0
+    kd_Ns_m: float = 400.0
+    ki_N_ms: float = 2000.0
+    motor_noise_N: float = 0.02
+    motor_noise_rel: float = 0.02
+    motor_noise_cutoff_Hz: float = 8.0
+    speed_jitter: float = 0.05
+    depth_jitter: float = 0.02
+    dwell_s: float = 0.4
+
+    def __post_init__(self):
+        for k in ("reaction_delay_s", "motor_noise_N", "motor_noise_rel", "speed_jitter", "depth_jitter", "dwell_s"):
+            if not (math.isfinite(getattr(self, k)) and getattr(self, k) >= 0):
+                raise ValueError(f"demonstrator.{k} must be a finite number >= 0, got {getattr(self, k)!r}")
+        if not (math.isfinite(self.ki_N_ms) and self.ki_N_ms >= 0):
+            raise ValueError(f"demonstrator.ki_N_ms must be a finite number >= 0, got {self.ki_N_ms!r}")
+        for k in ("kp_N_m", "kd_Ns_m", "motor_noise_cutoff_Hz"):
+            if not (math.isfinite(getattr(self, k)) and getattr(self, k) > 0):
+                raise ValueError(f"demonstrator.{k} must be a finite number > 0, got {getattr(self, k)!r}")
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """The device's sensors (:mod:`lfd.sim.sculpt_teacher`). Units in the names."""
+
+    encoder_resolution_m: float = 1e-6
+    force_noise_N: float = 0.01
+    force_resolution_N: float = 1e-3
+    filter_cutoff_Hz: float = 20.0
+
+    def __post_init__(self):
+        for k in ("encoder_resolution_m", "force_noise_N", "force_resolution_N"):
+            if not (math.isfinite(getattr(self, k)) and getattr(self, k) >= 0):
+                raise ValueError(f"sensors.{k} must be a finite number >= 0, got {getattr(self, k)!r}")
+        if not (math.isfinite(self.filter_cutoff_Hz) and self.filter_cutoff_Hz > 0):
+            raise ValueError(f"sensors.filter_cutoff_Hz must be a finite number > 0, got {self.filter_cutoff_Hz!r}")

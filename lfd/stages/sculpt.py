@@ -41,7 +41,8 @@ def sculpt_world(c: LfdConfig):
 def synth_sculpt(cfg: DictConfig, c: LfdConfig) -> list[Path]:
     """Record the sculpting demonstrations of one seed (+ a Fig. 2b look-alike)."""
     from ..plots.sculpt import plot_demos, save_figure
-    from ..sim.sculpt_teacher import DemonstratorParams, SculptTaskParams, SensorParams, synthesize_demos
+    from ..sim.sculpt_params import DemonstratorParams, SensorParams
+    from ..sim.sculpt_teacher import SculptTaskParams, synthesize_demos
 
     t = c.task
     world = sculpt_world(c)
