@@ -1,4 +1,4 @@
-"""The scenes and execution of paper 001's studies (issue #16): physical facts, not method results.
+"""The scenes and execution of paper 001's studies: physical facts, not method results.
 
 * Longer test ropes keep the demo rope's end layout and carry their extra length in the knot's
   loop, so tightening needs the arms to move further apart (paper 001, Sec. VII); the camera sees

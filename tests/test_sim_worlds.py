@@ -1,4 +1,4 @@
-"""Tests of the PyBullet worlds (issue 6): build, stability, teachers, metrics, clouds, seeds.
+"""Tests of the PyBullet worlds: build, stability, teachers, metrics, clouds, seeds.
 
 Long full-size episodes are marked ``slow``; CI runs short versions.
 """
@@ -179,7 +179,7 @@ def test_rope_seeds_differ_and_reproduce():
             n = min(len(firsts[a]), len(firsts[b]))  # exact-chord building may drop the last segment
             assert np.abs(firsts[a][:n] - firsts[b][:n]).max() > 1e-3
     # 1.3 m of 2 cm segments; exact-chord building cuts the knot's sharp bends and can drop up to two
-    # segments (<= 3 % of the length; a known limitation, see the issue notes)
+    # segments (<= 3 % of the length; a known limitation)
     assert all(64 <= len(f) <= 66 for f in firsts)
     with RopeWorld({"settle_s": 0.0}, seed=3) as w:
         assert np.array_equal(w.nodes(), firsts[3])
@@ -355,15 +355,14 @@ def small_towel_run():
 
 def test_towel_crumpled_and_teacher_runs_every_stage(small_towel_run):
     r = small_towel_run
-    # the corner-visible crumple (issue 16) leaves the towel less crumpled than the former balled
-    # heap: crumpled means coverage < 0.8 (tests/test_towel_scenes.py)
+    # the corner-visible crumple: crumpled means coverage < 0.8 (tests/test_towel_scenes.py)
     assert r["before"]["coverage"] < 0.8
     assert set(np.unique(r["ch"]["stage"])) == {0, 1, 2, 3}
 
 
 @pytest.mark.xfail(
     strict=False,
-    reason="issue 16: on the 36 x 24 cm CI towel the teacher's lay leaves the "
+    reason="on the 36 x 24 cm CI towel the teacher's lay leaves the "
     "corner-visible crumple less covered (measured 0.74 -> 0.67 on seed 0); the paper-size demos "
     "gain (test_towel_paper_size_five_demos)",
 )
@@ -401,8 +400,8 @@ def test_towel_paper_size_five_demos(tmp_path):
     ds = [load_demo(x, kind="towel") for x in paths]
     before = np.array([d.meta["metrics_before"]["coverage"] for d in ds])
     after = np.array([d.meta["metrics_after"]["coverage"] for d in ds])
-    # from the corner-visible crumple (coverage ~0.72) the teacher gains less than from the former
-    # balled heap (~0.3); measured on seed 0: every demo gains, by 0.04-0.14 (mean 0.72 -> 0.79)
+    # from the corner-visible crumple (coverage ~0.72) every demo gains (seed 0: by 0.04-0.14, mean
+    # 0.72 -> 0.79; docs/worlds.md, "Towel: how its choices were found")
     assert np.all(after > before) and np.mean(after) > np.mean(before) + 0.05
     assert len({round(b, 6) for b in before}) == 5  # seeded crumples differ
 

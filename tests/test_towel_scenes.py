@@ -1,4 +1,4 @@
-"""Towel scenes a person would straighten by their corners (issue 16, item 3).
+"""Towel scenes a person would straighten by their corners.
 
 The crumpled towel (:mod:`lfd.sim.towel`: laid onto a few low seeded bumps, yaw within +-30 deg of
 facing the robot) must show its four corners in the top-down cloud, be crumpled but not balled,
@@ -67,7 +67,7 @@ def test_four_corners_are_seen_on_top(size, seed):
 @pytest.mark.parametrize("seed", range(5))
 def test_crumpled_not_balled(seed):
     """Crumpled: coverage < 0.8 (a fifth of the towel or more lies in ridges and fold-overs).
-    Not balled: coverage > 0.5 (the former drop from 0.5 m onto a sphere balled it to ~0.3), and the
+    Not balled: coverage > 0.5 (dropped from 0.5 m onto a sphere, the towel balls to ~0.3), and the
     corners stay spread -- the closest two at least H/2 apart, the farthest two at least 0.75 W (a
     heap a person balled would gather its corners within a few cm of each other)."""
     s = _scene("68x42", seed)
@@ -89,7 +89,7 @@ def _heap_frame(cloud: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 #: Tolerance of (c): the grasp points, in the heap's frame, lie within this of their mean over the
 #: demos. The demos differ in bump layout and yaw (+-30 deg); in the frame the cloud shows the same
-#: corner lands within a few cm -- against 25-40 cm scatter of the former warped grasps (issue 16).
+#: corner lands within a few cm (docs/worlds.md, "Towel: how its choices were found").
 GRASP_AGREE_M = 0.08
 
 
@@ -151,8 +151,8 @@ _REACH_CASES = [
 
 @pytest.mark.parametrize("stage,k", _REACH_CASES)
 def test_teacher_plans_lie_inside_the_parked_arms_workspace(stage, k):
-    """Issue 16: the arms park where the demonstrated task lies inside their fingers-down workspace
-    (the former placement missed seed 0's fold demo 1 by 13.7 cm). Every target is reached by per-step
+    """The arms park where the demonstrated task lies inside their fingers-down workspace
+    (docs/worlds.md, "Towel: how its choices were found"). Every target is reached by per-step
     IK to 1 mm (measured: 10 um), and the executed, smoothed trajectory stays inside the 2 cm
     (``joint_trajectory``'s ``tol_m``) beyond which its lag is logged: its ~15 ms band lags the fast
     reach by up to ~1 cm (measured 10.1 mm on straighten demo 2)."""

@@ -1,5 +1,8 @@
 """Rope world: a capsule chain on a table with a loose overhand knot, tightened by pulling both ends.
 
+How the solver setting was found (the measurements of cheaper settings): ``docs/worlds.md``,
+*Rope: how its choices were found*.
+
 Model (after bulletsim's ``CapsuleRope``, the rope Lee et al. used;
 PyBullet's constraint and multibody documentation)
 ----------------------------------------------------------------------------
@@ -11,21 +14,14 @@ capsules, one per ``segment_m`` = 2 cm, joined at their tips:
   nylon rope breaks at about 20 kN; the cap only has to exceed every force
   the robot can apply, :data:`lfd.sim.robot.PANDA_MAX_FORCE_N` = 50 N per
   arm). PyBullet solves the joints iteratively (sequential impulses), so a
-  long chain under tension stretches numerically: at 1 ms with 50 iterations
-  it held 5 N (0.9 % stretch) and 30 N (5.5 %) but came apart at 150 N
-  (measured here, 1.6 m rope, one end fixed, the other pulled). The error
-  shrinks with the square of the step, so the world takes ``substeps`` = 4
-  solver sub-steps of 0.25 ms per 1 ms step, each with
-  ``solver_iterations`` = 20: the same pull of 150 N then stretches the
-  rope by about 4 % (4.6 / 4.3 / 4.0 % at 1.3 / 1.6 / 2.0 m, measured by
-  ``benchmarks/world_cost.py``; ``tests/test_rope_physics.py`` pulls with
-  150 N and requires < 5 % and no open joint). A real nylon rope (EA ~
-  10 kN) would stretch 1.5 % at 150 N, a pull 3.5x the grip limit; the
-  residual stretch is of the physical order. Every cheaper solver setting
-  breaks that bound (substeps 3: 7.6 %, 15 iterations: 5.6 %, substeps 2:
-  the chain tears; ``docs/world_cost.md``).
-  The cost: the rope world is about 2x slower than with one step of 50
-  iterations (``benchmarks/sim_worlds.py``).
+  long chain under tension stretches numerically; the error shrinks with the
+  square of the step, so the world takes ``substeps`` = 4 solver sub-steps of
+  0.25 ms per 1 ms step, each with ``solver_iterations`` = 20, the cheapest
+  setting that keeps the stretch in bound: a pull of 150 N stretches the rope
+  by about 4 % (``benchmarks/world_cost.py``; ``tests/test_rope_physics.py``
+  pulls with 150 N and requires < 5 % and no open joint). A real nylon rope
+  (EA ~ 10 kN) would stretch 1.5 % at 150 N, a pull 3.5x the grip limit; the
+  residual stretch is of the physical order.
 * **Bending and torsion.** The joints are free (no elastic bending or
   torsion): a soft 1 cm cotton/nylon rope has a bending length
   ``(EI / (rho g))^(1/3)`` of a few cm (EI ~ 1e-5 N m^2, rho g ~ 0.6 N/m),
@@ -438,6 +434,9 @@ class RopeWorld(World):
         Seeds the knot shape, placement and (in the teacher) the demonstrator.
     build_knot : bool
         If False the rope starts straight along x (for tests and calibration).
+    nodes : array_like, shape (N+1, 3), optional
+        Initial centre-line in world coordinates (m), used as given (no seeded jitter); None: the
+        subclass's :meth:`_initial_nodes`, else the knot (or the straight rope).
     """
 
     kind = "rope"

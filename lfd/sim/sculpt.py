@@ -6,23 +6,21 @@ tool, admittance-controlled with mass :math:`M = 40` kg, damping
 :math:`D = 30` N s/m and stiffness :math:`K = 10` N/m at 1 kHz, engraving a
 homogeneous plasticine block.
 
-Why a pure numpy/Python integrator and not PyBullet
----------------------------------------------------
+The device model
+----------------
 Under admittance control the device *is* the virtual dynamics: its inner
 position loop makes the end-effector follow the solution of
 
 .. math::  M \ddot x + D \dot x + K x = f_\mathrm{applied} + f_\mathrm{env}
 
-per direction (normal :math:`n` and parallel :math:`p`), so the physical
-carriage masses of a PyBullet prismatic model would only add an inner loop
-whose bandwidth we would have to invent. The medium is a force field either
-way (a PyBullet version of the device, profiled here, spent 60 % of its time in
-the same Python force field). A direct
-integrator is exact with respect to the paper's equation, deterministic and
-~10x faster. Integration is semi-implicit (symplectic) Euler at
+per direction (normal :math:`n` and parallel :math:`p`), so it is integrated
+directly (exact with respect to the paper's equation, deterministic; no
+carriage masses or inner-loop bandwidth to invent, as a PyBullet prismatic
+model would need). Integration is semi-implicit (symplectic) Euler at
 ``dt = 1 ms``; with :math:`M = 40` kg every stiffness/damping ratio satisfies
 :math:`c\,dt/M \ll 1` (largest effective damping below ~2000 N s/m gives
-0.05), so the scheme is stable and accurate.
+0.05), so the scheme is stable and accurate. Why not PyBullet (a profile of a
+PyBullet version): ``docs/worlds.md``, *Sculpting: how its choices were found*.
 
 Coordinates
 -----------

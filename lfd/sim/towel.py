@@ -1,144 +1,101 @@
-"""Towel world: a cloth in PyBullet's deformable world, crumpled by a seeded drop, to be straightened.
+"""Towel world: a cloth in PyBullet's deformable world, crumpled by a seeded drape, to be straightened.
+
+How these choices were found (former values, measurements of earlier versions): ``docs/worlds.md``,
+*Towel: how its choices were found*.
 
 Model (reference notes ``pybullet_deformables.md``, Sec. 2b and 4)
-----------------------------------------------------------------
-* ``p.resetSimulation(p.RESET_USE_DEFORMABLE_WORLD)`` before loading anything
-  (the only world where cloth coverage is a meaningful, non-saturated metric).
-* A generated grid ``.obj`` of ``width_m`` x ``height_m`` (paper: 68 x 42,
-  76 x 45, 90 x 42 cm) at ``spacing_m`` = 4 cm (198 nodes for 68 x 42).
-* Mass = ``areal_density_kg_m2`` (0.9 kg/m^2, a terry towel) x W x H.
-* Mass-spring model with bending springs, no NeoHookean; the elastic springs
-  are integrated explicitly, so the stiffness is set from the stability rule
-  ``k = stiffness_factor * m_node / dt^2`` with ``stiffness_factor`` = 0.85
-  (k ~ 150 N/m at dt = 2 ms); ``springDampingStiffness`` 0.1,
-  ``springDampingAllDirections`` 0, friction 0.8, collision margin = spacing/5,
-  self-collision off by default (``self_collision``; the study measured a 15 %
-  slow-down with it on).
-* ``dt_s`` = 1 ms (the deformable world needs >= 480 Hz).
-* **Tensile stiffness.** The stability rule ties the springs to the mesh and
-  the step, ``k = 0.85 m_node / dt^2`` (proportional to spacing^2 / dt^2), and
-  a real towel is nearly inextensible. At 3 cm and 2 ms (k = 152 N/m) the
-  cloth stretched an edge next to a pinch 2.0-2.5x under the 10-15 N that a
-  stiff arm exerts when it spreads a crumpled edge (measured on the teacher's
-  demos of seeds 0 and 4), which the divergence check rightly refuses. At
-  4 cm and 1 ms (k = 1.1 kN/m, 7x stiffer) the same demos stay below 1.5x and,
-  pulled harder, the towel slips out of the fingers at the grip limit (42 N)
-  first, as a real one would. The episode costs about the same (half the
-  nodes, twice the steps).
-* Floor: ``pybullet_data/plane.urdf``. (A ``GEOM_PLANE`` made with
-  ``createCollisionShape`` makes a flat cloth bunch up on contact: measured
-  here, a towel dropped 3 cm onto it piled up 16 cm high.)
-* Grippers: floating hands (multibodies: in the deformable world PyBullet 3.2
-  applies ``applyExternalForce`` twice per step to a maximal-coordinate body,
-  measured here: a 10 N push gave twice the velocity 10 N / m dt predicts, and
-  gravity compensation lifted the body; multibodies get it once) without collisions, with
-  the Panda's Cartesian inertia (``gripper_mass_kg`` 6.5 kg), force limit
-  (``max_force_N`` 50 N) and the Franka Hand's grip limit
-  (``grip_force_limit_N`` 42 N) (:mod:`lfd.sim.robot`); grasping anchors the
-  nearest cloth node (within 4 cm) and its rest-mesh neighbours with
-  ``createSoftBodyAnchor``; release with ``removeConstraint`` (works in this
-  world only). PyBullet's anchors have no force limit, so the grip limit is
-  checked on the force the hand feels (``m a - F_applied``, filtered over
-  10 ms): beyond it the cloth slips out of the fingers (the anchors are
-  removed, ``slipped`` recorded). With the 0.1 kg hands of earlier versions
-  an anchored hand ran away (15 m/s within 1.3 s at any damping); with the
-  arm's mass it does not.
-* ``mode="panda"``: the towel is crumpled exactly as in the floating mode;
-  then the grippers are replaced by two Franka Pandas under Cartesian
-  impedance through joint torques (:class:`lfd.sim.robot.PandaTaskSpace`),
-  placed like a mobile robot parked in front of the towel: bases at
-  x = c_x -+ (W/2 + ``panda_lateral_offset_m``) and ``panda_setback_m`` in
-  front of the centroid c of the towel's rendered cloud (what the robot sees;
-  not the node state), facing it, the same for both stages (the robot parks
-  once). Issue 16: the former bases (x = c_x -+ W/2, 0.6 m in front for the
-  straightening, 0.56 m for the folding) put the teacher's path at both ends
-  of the Panda's fingers-down workspace, an annulus about 0.3-0.8 m from the
-  base at table height: the corners of a yawed towel near the base, the lay's
-  end at its far rim; 39 of 45 test cells' warped plans left it. The 0.3 m
-  lateral offset moves the near corners out of the inner hole and lets the
-  bases come 0.18 m closer. Both values are chosen on the training
-  demonstrations only (seed 0's five demos per stage), on the largest
-  distance of the joint-space IK (:func:`lfd.sim.joint_execution.joint_trajectory`)
-  from the teacher's plans over a grid of setbacks 0.40-0.60 m and offsets
-  0-0.40 m: every point of setbacks 0.40-0.45 m x offsets 0.25-0.35 m reaches
-  both stages' plans within 0.72 cm (the smoothing's floor on the fast reach);
-  the old placement 0.69 / 13.7 cm (straighten / fold); setback 0.5 m with
-  offset 0.35 m 0.81 / 17 cm; we take the region's middle, 0.42 m and 0.3 m.
-  Parking for the plan (:meth:`TowelWorld.park_for_plan`, called by
-  :func:`lfd.sim.deformable.run_episode` and ``synthesize`` before the arms
-  move): like a mobile manipulator that places its base for the trajectory it
-  is about to execute, the robot keeps this placement when the plan lies
-  within its reach and otherwise drives both bases by the smallest shift
-  (``PARK_SHIFTS_M``: up to 0.15 m towards or away from the towel, and 0.1 m
-  wider or narrower) after which the per-step IK reaches every target within
-  ``park_tol_m`` (1 cm). Nothing privileged: it looks at the plan only.
-  Measured on the first rerun with the fixed placement (33 of 90
-  towel_flatten stage-cells refused): TPS-RPM puts the warped lay's end
-  0.22-0.35 m beyond the test cloud's centroid where the demos had it at
-  0.18-0.23 m, which the per-step IK missed by 2.1-2.4 cm; and the warped
-  mean trajectories jump at 1.2-2 m/s in places, which the smoothed joint
-  trajectory follows with a lag of up to 11 cm (no longer a refusal, see
-  :func:`lfd.sim.joint_execution.joint_trajectory`, ``smoothed_tol_m``). A pinch anchors the cloth nodes to the
-  fingertip-centre link. Measured
-  here: anchors to that link hold and ``removeConstraint`` releases them in
-  the deformable world (the reference notes found anchors to multibody links
-  failing only in the default world). The hands and fingers do not collide
-  with the cloth (the pinch is the anchors; :mod:`lfd.sim.robot`, *Contacts*).
-  **Grip limit on the Pandas.** The arms' joint torques do not single out the
-  anchors' force, so the pull on a pinch is computed from the cloth itself:
-  the mesh springs that cross the pinch's boundary, ``sum k (|e| - L0) e/|e|``
-  (:meth:`TowelWorld.pinch_force`), filtered over 10 ms as the floating
-  gripper's; beyond ``grip_force_limit_N`` (42 N) the cloth slips out of the
-  fingers (:meth:`TowelWorld.handle_slips`: the pinch is released, a
-  :class:`lfd.sim.robot.Slip` recorded). Measured (``tests/test_towel_grip.py``):
-  this pull agrees with the arm's force estimated from its joint torques
-  within 1 %, and a pinch pulled against a held far edge slips at 42 N with the
+------------------------------------------------------------------
+* World: ``p.resetSimulation(p.RESET_USE_DEFORMABLE_WORLD)`` before loading anything (the only
+  world where cloth coverage is a meaningful, non-saturated metric); ``dt_s`` = 1 ms (the
+  deformable world needs >= 480 Hz). Floor: ``pybullet_data/plane.urdf`` (a ``GEOM_PLANE`` made
+  with ``createCollisionShape`` bunches a flat cloth up on contact).
+* Cloth: a generated grid ``.obj`` of ``width_m`` x ``height_m`` (paper 001: 68 x 42, 76 x 45,
+  90 x 42 cm) at ``spacing_m`` = 4 cm, ``nx`` x ``ny`` nodes (18 x 11 = 198 at 68 x 42); node
+  ``j nx + i`` is column ``i`` (x), row ``j`` (y), rows 0 and ``ny - 1`` the long edges
+  (:func:`grid_mesh`; :meth:`TowelWorld.nodes` is (n, 3) m in this order). Mass
+  ``m = areal_density_kg_m2 W H`` (0.9 kg/m^2, a terry towel), ``m_node = m / n``.
+* Mass-spring model with bending springs, no NeoHookean. The springs are integrated explicitly,
+  so their stiffness is the stability rule's ``k = stiffness_factor m_node / dt^2``
+  (``stiffness_factor`` 0.85; k = 1.1 kN/m at 4 cm and 1 ms, proportional to spacing^2 / dt^2):
+  the stiffest the step allows, as a real towel is nearly inextensible. Under the teacher's
+  pulls an edge next to a pinch stretches below 1.5x; pulled harder, the towel slips out of the
+  fingers at the grip limit (42 N) first. ``springDampingStiffness`` 0.1,
+  ``springDampingAllDirections`` 0, friction 0.8, collision margin = spacing / 5, self-collision
+  off by default (``self_collision``; on, it costs 15 %).
+* Floating grippers: multibodies (in the deformable world PyBullet 3.2 applies
+  ``applyExternalForce`` twice per step to a maximal-coordinate body, once to a multibody)
+  without collisions, with the Panda's Cartesian inertia (``gripper_mass_kg`` 6.5 kg), force
+  limit (``max_force_N`` 50 N) and the Franka Hand's grip limit (``grip_force_limit_N`` 42 N)
+  (:mod:`lfd.sim.robot`). Grasping anchors the nearest cloth node (within 4 cm) and its rest-mesh
+  neighbours with ``createSoftBodyAnchor``; release is ``removeConstraint`` (works in this world
+  only). PyBullet's anchors have no force limit, so the grip limit is checked on the force the
+  hand feels (``m a - F_applied``, filtered over 10 ms): beyond it the cloth slips out of the
+  fingers (the anchors are removed, ``slipped`` recorded).
+* ``mode="panda"``: the towel is crumpled exactly as in the floating mode; then the grippers are
+  replaced by two Franka Pandas under Cartesian impedance through joint torques
+  (:class:`lfd.sim.robot.PandaTaskSpace`), placed like a mobile robot parked in front of the
+  towel, facing it, the same for both stages (the robot parks once): bases at
+  ``x = c_x -+ (W/2 + panda_lateral_offset_m)``, ``y = c_y - panda_setback_m``, with ``c`` the
+  centroid of the towel's rendered cloud (what the robot sees, not the node state). The Panda's
+  fingers-down workspace at table height is an annulus about 0.3-0.8 m from its base; the lateral
+  offset keeps a yawed towel's near corners out of its inner hole. ``panda_setback_m`` = 0.42 m and
+  ``panda_lateral_offset_m`` = 0.3 m are the middle of the region (0.40-0.45 m x 0.25-0.35 m) in
+  which the joint-space IK (:func:`lfd.sim.joint_execution.joint_trajectory`) reaches both
+  stages' plans of the training demonstrations only (seed 0's five per stage) within 0.72 cm.
+* Parking for the plan (:meth:`TowelWorld.park_for_plan`, called by
+  :func:`lfd.sim.deformable.run_episode` and ``synthesize`` before the arms move): as a mobile
+  manipulator places its base for the trajectory it is about to execute, the robot keeps this
+  placement when the plan lies within its reach and otherwise drives both bases by the smallest
+  shift (``PARK_SHIFTS_M``: up to 0.15 m towards or away from the towel, and 0.1 m wider or
+  narrower) after which the per-step IK reaches every target within ``park_tol_m`` (1 cm).
+  Nothing privileged: it looks at the plan only. Where a warped plan moves faster than the IK
+  smoothing's band, the arm follows it with a lag (:func:`lfd.sim.joint_execution.joint_trajectory`,
+  ``smoothed_tol_m``), not a refusal.
+* A Panda's pinch anchors the cloth nodes to the fingertip-centre link (anchors to that link hold,
+  and ``removeConstraint`` releases them, in the deformable world). The hands and fingers do not
+  collide with the cloth (the pinch is the anchors; :mod:`lfd.sim.robot`, *Contacts*).
+* Grip limit on the Pandas: the arms' joint torques do not single out the anchors' force, so the
+  pull on a pinch is computed from the cloth itself, the mesh springs that cross the pinch's
+  boundary, ``sum k (|e| - L0) e / |e|`` (:meth:`TowelWorld.pinch_force`), filtered over 10 ms as
+  the floating gripper's; beyond ``grip_force_limit_N`` (42 N) the cloth slips out of the fingers
+  (:meth:`TowelWorld.handle_slips`: the pinch is released, a :class:`lfd.sim.robot.Slip` recorded).
+  Invariants (``tests/test_towel_grip.py``): this pull agrees with the arm's force estimated from
+  its joint torques within 1 %, and a pinch pulled against a held far edge slips at 42 N with the
   cloth's edges stretched at most 1.3x (the divergence check refuses 2x).
-* A grasp that closes with no cloth node within 4 cm (half the Franka Hand's
-  8 cm opening) pinches nothing: ``TowelWorld.grasp`` returns False and logs
-  the distance (a missed grasp, an outcome the executors record).
+* A grasp that closes with no cloth node within 4 cm (half the Franka Hand's 8 cm opening)
+  pinches nothing: ``TowelWorld.grasp`` returns False and logs the distance (a missed grasp, an
+  outcome the executors record).
 
-Crumpling (seeded): a towel a person would straighten by its corners. Issue 16:
-the former crumple (the towel dropped 0.5 m onto a 4 cm sphere, any yaw) balled
-it into a heap whose corners the cloud rarely showed, so no registration of the
-cloud could find them and the teacher's privileged corners were invisible to
-the learner. Now the flat towel is dropped from ``drop_height_m`` (3 cm, a towel
-laid down, not thrown) onto ``n_bumps_min``..``n_bumps_max`` (3-4) static
-spheres of radius ``bump_radius_m`` (6 cm) whose tops stand ``bump_height_m``
-(10 cm) x U(0.75, 1.25) above the floor (the height of the folds a towel keeps
-when it is dropped on a table and pushed together: a few cm to ~10 cm), under
-seeded points of the towel's inner ``bump_region`` (45 %) of its half-width and
-half-height. The cloth drapes over them for ``drape_s``, the spheres are removed
-and it settles for ``settle_s`` into a few ridges and fold-overs. Physical
-reason for the inner region: a fold collapsing from a bump of height h throws
-cloth sideways by up to about h, so bumps at most 0.45 W/2 (15 cm at 68 cm)
-from the middle, plus their radius and height, keep the fold-overs off the
-corners, which land flat on the table and stay on top (measured: at 60 % and
-12 cm, 4 of 15 scenes had a corner covered or tucked by 2-7 cm; at 45 %, 10 cm,
-3-4 bumps none of the checked ones). The
-towel's yaw is U(-``yaw_max_rad``, +``yaw_max_rad``) = +-30 deg (0.52 rad) about
-the robot-facing pose (row 0, a long edge, towards the robot at -y): a towel
-left in front of a person is roughly square to them, and within +-30 deg the
-near long edge is still the nearer of the two (its corners' mean y is the
-smaller one), so the demonstrator's choice of corners is unambiguous.
-Measured: coverage 0.68-0.76 on seeds 0-4 at 68 x 42 cm (0.68-0.75 on the five
-synth demo seeds of seed 0, 0.65-0.77 at 90 x 42 cm), ridges up to ~15 cm high,
-corners 34-42 cm apart at the closest pair; every corner node on top of the
-cloth in the top-down cloud on seeds 0-4 of all three sizes
-(``tests/test_towel_scenes.py``).
+Crumpling (seeded): a towel a person would straighten by its corners
+--------------------------------------------------------------------
+The flat towel is dropped from ``drop_height_m`` (3 cm: laid down, not thrown) onto
+``n_bumps_min``..``n_bumps_max`` (3-4) static spheres of radius ``bump_radius_m`` (6 cm) whose
+tops stand ``bump_height_m`` (10 cm) x U(0.75, 1.25) above the floor (the height of the folds a
+towel keeps when it is dropped on a table and pushed together: a few cm to ~10 cm), under seeded
+points of the towel's inner ``bump_region`` (45 %) of its half-width and half-height. The cloth
+drapes over them for ``drape_s``, the spheres are removed and it settles for ``settle_s`` into a
+few ridges and fold-overs. The inner region keeps the fold-overs off the corners: a fold
+collapsing from a bump of height h throws cloth sideways by up to about h, so bumps at most
+0.45 W/2 (15 cm at 68 cm) from the middle, plus their radius and height, leave the corners flat
+on the table and on top. The yaw is U(-``yaw_max_rad``, +``yaw_max_rad``) = +-30 deg (0.52 rad)
+about the robot-facing pose (row 0, a long edge, towards the robot at -y): a towel left in front
+of a person is roughly square to them, and within +-30 deg the near long edge is still the nearer
+of the two (its corners' mean y is the smaller one), so the demonstrator's choice of corners is
+unambiguous. Invariants (``tests/test_towel_scenes.py``): coverage between 0.5 and 0.8 (crumpled,
+not balled), the corners spread, every corner node on top of the cloth in the top-down cloud.
 (``resetMeshData`` must not be used to crumple: it re-bases the rest shape.)
 
-Stages: ``straighten`` (stage 1, from the crumpled heap) and ``fold``
-(stage 2, from a flat towel at a seeded pose; the teacher folds the near long
-edge onto the far one). Metrics: ``fold_error_m`` = mean top-down distance
-between mirrored node pairs across the middle row (0 for a perfect fold);
-``coverage`` = top-down rasterised area of the mesh triangles on a
-5 mm grid (folded layers counted once) / (W H). A flat towel gives 1.0;
-``straightened`` = the held-corner span / W at the top of the lift, the moment
-before the lay (:meth:`TowelWorld.metrics`; 0 if the two hands never held the
-cloth together, above 1 when the held edge is pulled taut past its rest width).
-Divergence: NaN nodes, nodes faster than 20 m/s or an edge stretched more
-than ``max_stretch_ratio`` (2.0) raise ``SimulationDiverged``.
+Stages and metrics
+------------------
+Stages: ``straighten`` (stage 1, from the crumpled heap) and ``fold`` (stage 2, from a flat towel
+at a seeded pose; the teacher folds the near long edge onto the far one). Metrics:
+``fold_error_m`` = mean top-down distance between mirrored node pairs across the middle row (0
+for a perfect fold); ``coverage`` = top-down rasterised area of the mesh triangles on a 5 mm grid
+(folded layers counted once) / (W H), 1.0 for a flat towel; ``straightened`` = the held-corner
+span / W at the top of the lift, the moment before the lay (:meth:`TowelWorld.metrics`; 0 if the
+two hands never held the cloth together, above 1 when the held edge is pulled taut past its rest
+width). Divergence: NaN nodes, nodes faster than 20 m/s or an edge stretched more than
+``max_stretch_ratio`` (2.0) raise ``SimulationDiverged``.
 """
 
 from __future__ import annotations
@@ -148,6 +105,7 @@ import math
 import os
 import shutil
 import tempfile
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
@@ -256,7 +214,43 @@ def fold_error(nodes: np.ndarray, nx: int, ny: int) -> float:
 
 
 class TowelWorld(World):
-    """A towel (deformable-world mass-spring cloth) on the floor with two floating grippers or two Pandas."""
+    """A towel (deformable-world mass-spring cloth) on the floor with two floating grippers or two Pandas.
+
+    Parameters
+    ----------
+    params : dict, optional
+        World parameters merged over :data:`TOWEL_DEFAULTS` (unknown keys raise; ranges in
+        :data:`TOWEL_RANGES`), SI units: sizes in m (``width_m``, ``height_m``, ``spacing_m``),
+        ``areal_density_kg_m2`` in kg/m^2, ``dt_s`` in s, forces in N, stiffnesses in N/m, angles in
+        rad; ``mode`` is ``"floating"`` or ``"panda"``. The cloth may have at most 8000 nodes.
+    seed : int
+        Seeds the scene: the crumple (yaw, bump count, places and heights) or, at ``stage="fold"``,
+        the flat towel's offset (+-3 cm) and yaw (+-0.15 rad).
+    stage : {"straighten", "fold"}
+        ``"straighten"``: the crumpled towel (stage 1); ``"fold"``: a flat towel at a seeded pose
+        (stage 2; ``crumple`` is ignored).
+    yaw_rad : float, optional
+        Yaw (rad, in [-pi, pi]): builds the seed's scene as if its seeded yaw were 0 and turns it by
+        ``yaw_rad`` about the vertical through the origin (towel, bumps and, for a flat towel, its
+        seeded offset; every other draw stays the seed's): the same scene at another yaw, to test
+        that the teacher acts in the towel's frame. The robot does not turn with it. None: the
+        seeded yaw.
+
+    Attributes
+    ----------
+    W, H : float
+        Towel width and height (m).
+    nx, ny : int
+        Grid columns (along ``W``) and rows (along ``H``); node ``j * nx + i`` is column ``i``, row ``j``.
+    rest_nodes : ndarray, shape (nx * ny, 3)
+        The flat rest mesh (m), centred at the origin.
+    tris, edges : ndarray of int, shapes (m, 3) and (e, 2)
+        Mesh triangles and unique structural edges; ``rest_len`` (e,) their rest lengths (m).
+    mass : float
+        Towel mass (kg); ``k`` the spring stiffness (N/m) from the stability rule.
+    robot : FloatingGrippers or PandaTaskSpace
+        The two hands.
+    """
 
     kind = "towel"
     check_every = 10
@@ -264,14 +258,39 @@ class TowelWorld(World):
     def __init__(
         self, params: dict | None = None, seed: int = 0, stage: str = "straighten", yaw_rad: float | None = None
     ):
-        """Build and settle the scene of ``seed`` at ``stage``.
+        """Build and settle the scene of ``seed`` at ``stage`` (parameters: see the class docstring)."""
+        self.params = prm = self._checked_params(params, stage, yaw_rad)
+        self.stage = stage
+        if stage == "fold":  # stage 2 starts from the straightened (flat) towel, seeded pose
+            prm = dict(prm, crumple=False)
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.dt = float(prm["dt_s"])
+        self.W, self.H = float(prm["width_m"]), float(prm["height_m"])
+        self.cid = cid = connect(self.dt, prm["solver_iterations"], deformable=True)
+        p.setPhysicsEngineParameter(sparseSdfVoxelSize=0.25, physicsClientId=cid)
+        # a GEOM_PLANE made with createCollisionShape lets cloth crumple up on contact (docs/worlds.md,
+        # "Towel: how its choices were found"); pybullet_data's plane.urdf does not
+        self.floor = p.loadURDF(pybullet_data.getDataPath() + "/plane.urdf", physicsClientId=cid)
+        p.changeDynamics(self.floor, -1, lateralFriction=prm["friction"], physicsClientId=cid)
+        obj = self._build_mesh(prm)
+        base, orn, bumps = self._draw_pose(prm, stage, yaw_rad)
+        V = self.rest_nodes
+        self._load_cloth(prm, obj, base, orn)
+        self._check_node_order(V, base, orn)
+        self._reset_grasp_state()
+        self._add_floating_grippers(prm)
+        if prm["crumple"]:
+            self._crumple(prm, bumps)
+        else:
+            self.settle(0.2)
+        if prm["mode"] == "panda":
+            self._mount_pandas()
 
-        ``yaw_rad`` (rad, in [-pi, pi]), if given, builds the seed's scene as if its seeded yaw were 0
-        and turns it by ``yaw_rad`` about the vertical through the origin (towel, bumps and, for a flat
-        towel, its seeded offset; every other draw stays the seed's): the same scene at another yaw, to
-        test that the teacher acts in the towel's frame. The robot does not turn with it.
-        """
-        self.params = prm = check_params(params, TOWEL_DEFAULTS, "towel world")
+    @staticmethod
+    def _checked_params(params: dict | None, stage: str, yaw_rad: float | None) -> dict:
+        """The world parameters merged over the defaults, every argument checked (ValueError naming it)."""
+        prm = check_params(params, TOWEL_DEFAULTS, "towel world")
         check_ranges(prm, TOWEL_RANGES)
         if yaw_rad is not None and not (math.isfinite(float(yaw_rad)) and abs(float(yaw_rad)) <= math.pi):
             raise ValueError(
@@ -288,21 +307,12 @@ class TowelWorld(World):
             raise ValueError(f"task.params.n_bumps_min={prm['n_bumps_min']} exceeds n_bumps_max={prm['n_bumps_max']}")
         if stage not in ("straighten", "fold"):
             raise ValueError(f"towel stage must be 'straighten' or 'fold', got {stage!r}")
-        self.stage = stage
-        if stage == "fold":  # stage 2 starts from the straightened (flat) towel, seeded pose
-            prm = dict(prm, crumple=False)
         if prm["mode"] not in ("floating", "panda"):
             raise ValueError(f"towel mode must be 'floating' or 'panda', got {prm['mode']!r}")
-        self.seed = int(seed)
-        self.rng = rng = np.random.default_rng(self.seed)
-        self.dt = float(prm["dt_s"])
-        self.W, self.H = float(prm["width_m"]), float(prm["height_m"])
-        self.cid = cid = connect(self.dt, prm["solver_iterations"], deformable=True)
-        p.setPhysicsEngineParameter(sparseSdfVoxelSize=0.25, physicsClientId=cid)
-        # a GEOM_PLANE made with createCollisionShape lets cloth crumple up on contact (measured
-        # here: a flat towel dropped 3 cm bunches up to 16 cm); pybullet_data's plane.urdf does not
-        self.floor = p.loadURDF(pybullet_data.getDataPath() + "/plane.urdf", physicsClientId=cid)
-        p.changeDynamics(self.floor, -1, lateralFriction=prm["friction"], physicsClientId=cid)
+        return prm
+
+    def _build_mesh(self, prm: dict) -> str:
+        """The flat grid mesh, its edges, mass and spring stiffness; writes it as an ``.obj`` (returns its path)."""
         V, F, self.nx, self.ny = grid_mesh(self.W, self.H, prm["spacing_m"])
         self.tris = F
         self.rest_nodes = V
@@ -312,10 +322,24 @@ class TowelWorld(World):
         self.rest_edge = prm["spacing_m"]
         self.mass = prm["areal_density_kg_m2"] * self.W * self.H
         m_node = self.mass / len(V)
-        self.k = prm["stiffness_factor"] * m_node / self.dt**2
+        self.k = prm["stiffness_factor"] * m_node / self.dt**2  # the explicit springs' stability rule
         self._tmp = tempfile.mkdtemp(prefix="lfd_towel_")
         obj = os.path.join(self._tmp, "towel.obj")
         _write_obj(obj, V, F)
+        return obj
+
+    def _draw_pose(self, prm: dict, stage: str, yaw_rad: float | None) -> tuple[list, tuple, list]:
+        """The seeded pose the cloth is loaded at: ``(base (3,) m, orientation quaternion, bumps)``.
+
+        Crumpled: yaw U(-``yaw_max_rad``, ``yaw_max_rad``), ``n_bumps_min``..``n_bumps_max`` bumps
+        ``(x, y, top)`` (m) under the towel's inner ``bump_region`` with tops ``bump_height_m`` x
+        U(0.75, 1.25), the cloth ``drop_height_m`` above the highest top. Flat: 5 mm above the floor,
+        offset U(-3, 3) cm and yaw U(-0.15, 0.15) rad at ``stage="fold"``, none otherwise; no bumps.
+        ``yaw_rad`` replaces the drawn yaw (drawn all the same: the seed's stream) and turns the draws
+        about the origin.
+        """
+        rng = self.rng
+        bumps: list[tuple[float, float, float]] = []
         if prm["crumple"]:
             # seeded crumple (see the module docstring): yaw facing the robot side within
             # +-yaw_max_rad, a few low bumps under the towel's inner region, dropped from a low height
@@ -325,13 +349,11 @@ class TowelWorld(World):
             c, s = math.cos(yaw), math.sin(yaw)
             Rz = np.array([[c, -s], [s, c]])
             inner = prm["bump_region"] * np.array([self.W / 2, self.H / 2])
-            bumps = []
             for _ in range(n_b):
                 xy = Rz @ rng.uniform(-inner, inner)
                 top = prm["bump_height_m"] * rng.uniform(0.75, 1.25)
                 bumps.append((float(xy[0]), float(xy[1]), float(top)))
             base = [0.0, 0.0, max(b[2] for b in bumps) + prm["drop_height_m"]]
-            orn = p.getQuaternionFromEuler([0, 0, yaw])
         else:
             jit = stage == "fold"
             off = rng.uniform(-0.03, 0.03, 2) if jit else np.zeros(2)
@@ -341,7 +363,12 @@ class TowelWorld(World):
             if yaw_rad is not None:  # turned about the origin, as the crumpled scene
                 off = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]]) @ off
                 base = [float(off[0]), float(off[1]), 0.005]
-            orn = p.getQuaternionFromEuler([0, 0, yaw])
+        orn = p.getQuaternionFromEuler([0, 0, yaw])
+        return base, orn, bumps
+
+    def _load_cloth(self, prm: dict, obj: str, base: list, orn: tuple) -> None:
+        """Load the mesh ``obj`` as PyBullet's mass-spring soft body at ``base``, ``orn``."""
+        cid = self.cid
         self.towel = p.loadSoftBody(
             obj,
             basePosition=base,
@@ -361,7 +388,9 @@ class TowelWorld(World):
             physicsClientId=cid,
         )
         p.changeVisualShape(self.towel, -1, rgbaColor=[0.2, 0.5, 0.9, 1], flags=0, physicsClientId=cid)
-        self._check_node_order(V, base, orn)
+
+    def _reset_grasp_state(self) -> None:
+        """No pinch held, nothing measured yet for ``straightened``."""
         self.anchors: list[list[int]] = [[], []]
         #: per arm: the pinched node indices (empty when open) and the edges from them to the rest of
         #: the cloth, ``(inside, outside, rest length)`` (see :meth:`pinch_force`)
@@ -374,9 +403,12 @@ class TowelWorld(World):
         self._held_top = -np.inf
         self._span_top = 0.0
         self._nodes_cache: tuple[int, np.ndarray] | None = None
+
+    def _add_floating_grippers(self, prm: dict) -> None:
+        """Two floating hands 10 cm in front of the near corners, 0.3 m up, not colliding with the cloth."""
         start = np.array([[-self.W / 2, -self.H / 2 - 0.1, 0.3], [self.W / 2, -self.H / 2 - 0.1, 0.3]])
         self.robot = FloatingGrippers(
-            cid,
+            self.cid,
             start,
             self.dt,
             mass_kg=prm["gripper_mass_kg"],
@@ -387,23 +419,23 @@ class TowelWorld(World):
             grip_force_limit_N=prm["grip_force_limit_N"],
         )
         self._ee_link = -1
-        if prm["crumple"]:
-            r = prm["bump_radius_m"]
-            col = p.createCollisionShape(p.GEOM_SPHERE, radius=r, physicsClientId=cid)
-            ids = []
-            for bx, by, top in bumps:
-                b = p.createMultiBody(0, col, -1, [bx, by, top - r], physicsClientId=cid)
-                p.changeDynamics(b, -1, lateralFriction=prm["friction"], physicsClientId=cid)
-                ids.append(b)
-            self.bumps = np.asarray(bumps)
-            self.settle(prm["drape_s"])
-            for b in ids:
-                p.removeBody(b, physicsClientId=cid)
-            self.settle(prm["settle_s"])
-        else:
-            self.settle(0.2)
-        if prm["mode"] == "panda":
-            self._mount_pandas()
+
+    def _crumple(self, prm: dict, bumps: list) -> None:
+        """Drape the cloth over static spheres of ``bump_radius_m`` whose tops are ``bumps``' (x, y, top),
+        for ``drape_s``; remove them and let it settle for ``settle_s``."""
+        cid = self.cid
+        r = prm["bump_radius_m"]
+        col = p.createCollisionShape(p.GEOM_SPHERE, radius=r, physicsClientId=cid)
+        ids = []
+        for bx, by, top in bumps:
+            b = p.createMultiBody(0, col, -1, [bx, by, top - r], physicsClientId=cid)
+            p.changeDynamics(b, -1, lateralFriction=prm["friction"], physicsClientId=cid)
+            ids.append(b)
+        self.bumps = np.asarray(bumps)
+        self.settle(prm["drape_s"])
+        for b in ids:
+            p.removeBody(b, physicsClientId=cid)
+        self.settle(prm["settle_s"])
 
     #: Base shifts (towards the towel along +y, outwards along x per arm), m, the parked robot may
     #: drive by to reach its plan (:meth:`park_for_plan`), nearest first.
@@ -902,48 +934,42 @@ def towel_straighten_plan(
     * Stage 1, lift, stretch, hang. Lift (precise, ``lift_s``): the edge goes up to ``H -
       hem_rest_m`` at 0.2 H in front of the heap's near edge (origin - 0.7 H ``ey``), each hand keeping
       its corner's place along the edge, so the towel hangs slack from it with its lower edge still
-      resting on the table (``hem_rest_m`` 3 cm), as a person lifts a towel until it hangs: lifted clear of the
-      table, the towel swings as a pendulum (period ~1 s, which the simulated cloth barely damps;
-      measured on seed 0's demo 3: its centroid swung by +-13 cm through the hang and the lay),
-      and the lay lands it folded. Stretch (force-driven along
-      ``ex``, ``stretch_s``): the hands turn compliant along the edge and pull it taut with the force
-      a person uses on a hanging towel, :func:`taut_edge_force` of its weight ``m g`` at a sag of
+      resting on the table (``hem_rest_m`` 3 cm), as a person lifts a towel until it hangs: lifted
+      clear of the table, the towel would swing as a pendulum (period ~1 s, which the simulated cloth
+      barely damps) and the lay would land it folded. Stretch (force-driven along ``ex``,
+      ``stretch_s``): the hands turn compliant along the edge and pull it taut with the force a
+      person uses on a hanging towel, :func:`taut_edge_force` of its weight ``m g`` at a sag of
       ``taut_sag_fraction`` (1/20) of the span, ``T = m g / (8 x 0.05) = 2.5 m g`` per hand (6.3 N
       for the 68 x 42 cm towel at 0.9 kg/m^2, whose weight is 2.5 N; 8.3 N at 90 x 42 cm), built up
       over the stretch. ``T`` stays below a fifth of the 42 N grip limit and of the arm's 50 N. Along
       the edge the hand is a soft spring ``spread_Kp_N_m`` (30 N/m, a fifth to a quarter of the
       towel's own stiffness between its corners, :meth:`TowelWorld.edge_stiffness`: 166 N/m at
-      68 x 42 cm, 110 N/m at 90 x 42 cm) aimed at the span where the cloth balances the pull, ``W + T / k_edge`` (beyond
-      the full width by the stretch the pull gives the cloth: 1.06 W at 68 x 42 cm), so the spring
-      neither adds to the pull nor holds it back and the pull decides where the hands stop; the
-      damping along the edge is critical for the hand's mass on the taut towel, ``2 sqrt(k_edge
-      m)`` (66 N s/m at 68 x 42 cm), so the hands take up the slack and meet the taut cloth without
-      a rebound. The other two axes stay stiff (the edge held at the lift height, over the heap).
-      Hang (``hang_s``): hold, so the towel hangs straight.
+      68 x 42 cm, 110 N/m at 90 x 42 cm) aimed at the span where the cloth balances the pull,
+      ``W + T / k_edge`` (beyond the full width by the stretch the pull gives the cloth: 1.06 W at
+      68 x 42 cm), so the spring neither adds to the pull nor holds it back and the pull decides
+      where the hands stop; the damping along the edge is critical for the hand's mass on the taut
+      towel, ``2 sqrt(k_edge m)`` (66 N s/m at 68 x 42 cm), so the hands take up the slack and meet
+      the taut cloth without a rebound. The other two axes stay stiff (the edge held at the lift
+      height, over the heap). Hang (``hang_s``): hold, so the towel hangs straight.
     * Stage 2, lay (the pull kept on, the edge stays taut): draw the held edge along ``ey`` by about
       its hanging length, 0.9 H, while lowering it to ``lay_height_m`` (``lay_s``): the cloth keeps
       hanging straight down from the hands and is laid on the table where it touches, behind the
       moving edge, across the heap's place (turned over: the held edge ends on the far side, 0.2 H
-      beyond the heap's centroid). Laid from the near edge itself (origin - H/2), the lay ended 0.4 H
-      beyond the centroid along the towel's own ``ey``, which at a yaw near 30 deg put the far hand
-      0.83 m from its base, outside the Panda's 0.80 m fingers-down reach (seed 0, demo 1).
+      beyond the heap's centroid, within the Panda's 0.80 m fingers-down reach at every yaw of the
+      scenes).
     * Stage 3, release: open and hold.
 
     The variation a person has: speed (``speed_jitter``, every motion), force (``force_jitter``,
     per hand), where they stop (``stop_jitter``: the lay's length) and a hand wobble (``noise_m``,
     drawn in the towel's frame). The same plan in both modes (on the Pandas it is executed in joint
-    space, :func:`lfd.sim.joint_execution.execute_joint_plan`).
+    space, :func:`lfd.sim.joint_execution.execute_joint_plan`). How the lift and the lay's start
+    were chosen: ``docs/worlds.md``, *Towel: how its choices were found*.
     """
     tp = check_params(params, TOWEL_TEACHER_DEFAULTS, "towel teacher")
     check_ranges(tp, TOWEL_TEACHER_RANGES)
     rng = np.random.default_rng(30_000 + int(seed))
-    sp = 1.0 + rng.uniform(-tp["speed_jitter"], tp["speed_jitter"])
-    # stage 1 = lift (t_lift), stretch (t_str), hang (hang_s); stage 2 = lay (ty)
-    tr, t_lift, t_str = tp["reach_s"] * sp, tp["lift_s"] * sp, tp["stretch_s"] * sp
-    tl, ty, trel = t_lift + t_str + tp["hang_s"], tp["lay_s"] * sp, tp["release_s"]
-    lift_h = world.H - tp["hem_rest_m"]
-    T = tr + tl + ty + trel
-    t = np.arange(0.0, T + 1e-9, sample_dt)
+    tm = _straighten_times(tp, rng)
+    t = np.arange(0.0, tm.end + 1e-9, sample_dt)
     nd = world.nodes()
     grasp_idx = near_edge_corners(world)
     corners = nd[list(grasp_idx)]
@@ -956,6 +982,98 @@ def towel_straighten_plan(
     # stretch the pull gives it), so the soft spring neither adds to the pull nor holds it back
     half = 0.5 * (world.W + fmag.mean() / k_edge)
     stop = 1.0 + rng.uniform(-tp["stop_jitter"], tp["stop_jitter"])
+    pos = _straighten_path(world, tp, rng, t, tm, corners, (origin, ax, lay_dir), half, stop)
+    vel = np.gradient(pos, t, axis=0)
+    Kp, Kv, kv_edge = _straighten_gains(world, tp, t, tm, ax, k_edge)
+    force = _straighten_force(t, tm, ax, fmag)
+    grip = ((t >= tm.tr) & (t < tm.tr + tm.tl + tm.ty)).astype(int)[:, None] * np.ones((1, 2), int)
+    stage = np.searchsorted(np.array([tm.tr, tm.tr + tm.tl, tm.tr + tm.tl + tm.ty]), t, side="right")
+    return ControllerPlan(
+        t,
+        pos,
+        vel,
+        force,
+        Kp,
+        Kv,
+        grip,
+        stage,
+        meta={
+            "teacher": "towel_straighten",
+            "speed": tm.sp,
+            "stretch_force_N": fmag.tolist(),
+            "towel_weight_N": weight,
+            "towel_yaw_rad": yaw,
+            "edge_axis": ax.tolist(),
+            "edge_stiffness_N_m": k_edge,
+            "edge_damping_N_s_m": kv_edge,
+            "target_span_m": 2 * half,
+            "lay_stop": stop,
+            "grasp_nodes": [int(i) for i in grasp_idx],
+            "grasp_points_m": corners.tolist(),
+            "heap_centroid_m": nd.mean(0).tolist(),
+        },
+    )
+
+
+@dataclass(frozen=True)
+class _StraightenTimes:
+    """Phase durations (s) of :func:`towel_straighten_plan`; all but the hang and the release are
+    scaled by the demonstrator's speed factor ``sp``."""
+
+    sp: float  #: speed factor, 1 + U(-speed_jitter, speed_jitter)
+    tr: float  #: stage 0: reach and grasp
+    t_lift: float  #: stage 1: lift
+    t_str: float  #: stage 1: stretch
+    tl: float  #: stage 1 in all: lift + stretch + hang
+    ty: float  #: stage 2: lay
+    trel: float  #: stage 3: release
+
+    @property
+    def t_s0(self) -> float:
+        """Start of the stretch (s)."""
+        return self.tr + self.t_lift
+
+    @property
+    def t_s1(self) -> float:
+        """End of the stretch (s)."""
+        return self.tr + self.t_lift + self.t_str
+
+    @property
+    def t_lay(self) -> float:
+        """Start of the lay (s)."""
+        return self.tr + self.tl
+
+    @property
+    def end(self) -> float:
+        """End of the plan (s)."""
+        return self.tr + self.tl + self.ty + self.trel
+
+
+def _straighten_times(tp: dict, rng: np.random.Generator) -> _StraightenTimes:
+    """The phases' durations (s) from the teacher parameters, with the seeded speed (one draw of ``rng``)."""
+    sp = 1.0 + rng.uniform(-tp["speed_jitter"], tp["speed_jitter"])
+    tr, t_lift, t_str = tp["reach_s"] * sp, tp["lift_s"] * sp, tp["stretch_s"] * sp
+    tl, ty, trel = t_lift + t_str + tp["hang_s"], tp["lay_s"] * sp, tp["release_s"]
+    return _StraightenTimes(sp, tr, t_lift, t_str, tl, ty, trel)
+
+
+def _straighten_path(
+    world: TowelWorld,
+    tp: dict,
+    rng: np.random.Generator,
+    t: np.ndarray,
+    tm: _StraightenTimes,
+    corners: np.ndarray,
+    frame: tuple[np.ndarray, np.ndarray, np.ndarray],
+    half: float,
+    stop: float,
+) -> np.ndarray:
+    """Fingertip path (T, 2, 3), m, at times ``t`` (T,): reach the ``corners`` (2, 3), lift, stretch
+    to ``half`` either side of the middle along ``ax``, hang, lay ``stop`` x 0.9 H along ``lay_dir``,
+    with the hand wobble (two draws of ``rng`` per hand). ``frame`` = ``(origin, ax, lay_dir)``
+    (:func:`towel_frame`)."""
+    origin, ax, lay_dir = frame
+    lift_h = world.H - tp["hem_rest_m"]
     # lift 0.2 H in front of the near edge (origin - H/2 ey): the lay then ends 0.2 H beyond the heap's
     # centroid, inside the arms' reach for the towel's yaw either way (see the docstring)
     mid = origin - lay_dir * 0.7 * world.H
@@ -966,7 +1084,7 @@ def towel_straighten_plan(
     lift = [mid - ax * half + [0, 0, lift_h], mid + ax * half + [0, 0, lift_h]]
     Rz = np.array([[ax[0], lay_dir[0], 0.0], [ax[1], lay_dir[1], 0.0], [0.0, 0.0, 1.0]])  # towel -> world
     start, _ = world.robot.ee_pose()
-    t_s0, t_s1, t_lay = tr + t_lift, tr + t_lift + t_str, tr + tl
+    tr, ty, t_s0, t_s1, t_lay = tm.tr, tm.ty, tm.t_s0, tm.t_s1, tm.t_lay
     pos = np.empty((t.size, 2, 3))
     for k in range(2):
         a = min_jerk(t, 0, tr, start[k], corners[k] + [0, 0, 0.005])
@@ -984,11 +1102,21 @@ def towel_straighten_plan(
         pos[:, k] = np.where((t <= tr)[:, None], a, np.where((t <= t_lay)[:, None], b, c))
         wobble = smooth_noise(rng, t, 3, tp["noise_m"]) @ Rz.T  # drawn in the towel's frame
         pos[:, k] += wobble * ((t > tr + 0.2) & (t < t_lay + ty))[:, None]
-    vel = np.gradient(pos, t, axis=0)
+    return pos
+
+
+def _straighten_gains(
+    world: TowelWorld, tp: dict, t: np.ndarray, tm: _StraightenTimes, ax: np.ndarray, k_edge: float
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Stiffness (N/m) and damping (N s/m), each (T, 2, 3, 3), and the edge damping ``kv_edge``.
+
+    Every axis at the robot's default gains until the stretch; from its start until the end of the
+    lay, along the edge ``ax`` the soft ``spread_Kp_N_m`` (blended in over 0.1 s) with damping
+    critical for the hand's mass on the towel's edge stiffness ``k_edge``, ``2 sqrt(k_edge m)``.
+    """
     m = world.robot.mass
-    held = t < t_lay + ty
-    soft = np.clip((t - t_s0) / 0.1, 0, 1) * held  # compliant along the edge from the stretch on
-    push = np.clip((t - t_s0) / t_str, 0, 1) * held  # the pull builds up over the stretch
+    held = t < tm.t_lay + tm.ty
+    soft = np.clip((t - tm.t_s0) / 0.1, 0, 1) * held  # compliant along the edge from the stretch on
     # stiffness along the edge drops (force-driven); the other axes stay stiff
     P_ax = np.outer(ax, ax)
     kg = _grasp_kp(world, tp)
@@ -1000,36 +1128,18 @@ def towel_straighten_plan(
     Kv = (kv0 * (np.eye(3) - P_ax))[None] + kvax[:, None, None] * P_ax[None]
     Kv = np.repeat(Kv[:, None], 2, axis=1)
     Kp = np.repeat(Kp[:, None], 2, axis=1)
+    return Kp, Kv, kv_edge
+
+
+def _straighten_force(t: np.ndarray, tm: _StraightenTimes, ax: np.ndarray, fmag: np.ndarray) -> np.ndarray:
+    """Feed-forward force (T, 2, 3), N: each hand pulls outwards along ``ax`` with ``fmag`` (2,), built
+    up linearly over the stretch and kept until the end of the lay."""
+    held = t < tm.t_lay + tm.ty
+    push = np.clip((t - tm.t_s0) / tm.t_str, 0, 1) * held  # the pull builds up over the stretch
     force = np.zeros((t.size, 2, 3))
     force[:, 0] = -(fmag[0] * push)[:, None] * ax
     force[:, 1] = (fmag[1] * push)[:, None] * ax
-    grip = ((t >= tr) & (t < tr + tl + ty)).astype(int)[:, None] * np.ones((1, 2), int)
-    stage = np.searchsorted(np.array([tr, tr + tl, tr + tl + ty]), t, side="right")
-    return ControllerPlan(
-        t,
-        pos,
-        vel,
-        force,
-        Kp,
-        Kv,
-        grip,
-        stage,
-        meta={
-            "teacher": "towel_straighten",
-            "speed": sp,
-            "stretch_force_N": fmag.tolist(),
-            "towel_weight_N": weight,
-            "towel_yaw_rad": yaw,
-            "edge_axis": ax.tolist(),
-            "edge_stiffness_N_m": k_edge,
-            "edge_damping_N_s_m": kv_edge,
-            "target_span_m": 2 * half,
-            "lay_stop": stop,
-            "grasp_nodes": [int(i) for i in grasp_idx],
-            "grasp_points_m": corners.tolist(),
-            "heap_centroid_m": nd.mean(0).tolist(),
-        },
-    )
+    return force
 
 
 def near_edge_corners(world: TowelWorld) -> tuple[int, int]:
