@@ -37,7 +37,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.optimize import nnls
@@ -367,6 +367,206 @@ def _nnls_gains(Szz: np.ndarray, Suz: np.ndarray) -> np.ndarray:
     return K
 
 
+class _FitInputs(NamedTuple):
+    """The validated inputs of :func:`fit_gains` (see there for units)."""
+
+    Q: np.ndarray  # (D, T, d) poses
+    Qd: np.ndarray  # (D, T, d) velocities
+    U: np.ndarray  # (D, T, d) forces
+    t: np.ndarray  # (T,) times
+    sigma: float
+    K0p: Any  # as given (float or (d,) copy), for the plan
+    K0v: Any
+    k0p: np.ndarray  # (d,) prior gains
+    k0v: np.ndarray
+    wp: float
+    wv: float
+    per_dof: bool
+    joint: bool
+    constraint: str
+    P: int  # dimension of one data point (q, qd, u): 3 per DOF or 3 d
+    nu: float
+
+
+def _fit_inputs(q, qd, u, t, sigma, K0p, K0v, wp, wv, per_dof, joint, constraint, nu) -> _FitInputs:
+    """Step 1 of :func:`fit_gains`: stack and check the demonstrations and hyper-parameters."""
+    Q = _stack_demos(q, "q")
+    Qd = _stack_demos(qd, "qd")
+    U = _stack_demos(u, "u")
+    D, T, d = Q.shape
+    if D < 2:
+        raise ValueError(f"q: need at least 2 demonstrations to estimate a covariance, got {D}")
+    for name, a in (("qd", Qd), ("u", U)):
+        if a.shape[0] != D:
+            raise ValueError(f"{name} has {a.shape[0]} demonstrations but q has {D}")
+        if a.shape[1] != T:
+            raise ValueError(
+                f"{name} has T={a.shape[1]} steps but q has T={T}; all demonstrations "
+                "must be time-aligned to the same length"
+            )
+        if a.shape[2] != d:
+            raise ValueError(f"{name} has d={a.shape[2]} dimensions but q has d={d}")
+    if T < 1 or d < 1:
+        raise ValueError(f"q must have at least one step and one dimension, got shape {Q.shape}")
+    for name, a in (("q", Q), ("qd", Qd), ("u", U)):
+        if not np.all(np.isfinite(a)):
+            bad = np.argwhere(~np.isfinite(a))[0]
+            raise ValueError(
+                f"{name} contains NaN or infinite values (first at demo {bad[0]}, step {bad[1]}, dim {bad[2]})"
+            )
+    tt = _check_times(t, T)
+    sigma = _check_positive(sigma, "sigma")
+    k0p_store, k0p = _check_prior_gain(K0p, "K0p", d)
+    k0v_store, k0v = _check_prior_gain(K0v, "K0v", d)
+    wp = _check_positive(wp, "wp")
+    wv = _check_positive(wv, "wv")
+    if constraint not in CONSTRAINTS:
+        raise ValueError(f"constraint must be one of {CONSTRAINTS}, got {constraint!r}")
+    per_dof = bool(per_dof)
+    joint = bool(joint)
+    P = 3 if per_dof else 3 * d
+    nu_v = float(P + 2) if nu is None else _check_positive(nu, "nu")
+    return _FitInputs(Q, Qd, U, tt, sigma, k0p_store, k0v_store, k0p, k0v, wp, wv, per_dof, joint, constraint, P, nu_v)
+
+
+def _windowed_moments(x: _FitInputs) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Step 2 of :func:`fit_gains`: per-step means and the windowed empirical covariance Σ̂_t.
+
+    The means ``mu_t`` over the demos at each step take no temporal window (Sec. VI-A, VI-C); the
+    deviations of ``(q, qd, u)`` from the mean of their own step give per-step second moments (mean
+    over the D demos of their outer products), pooled over the steps by :func:`windowed_covariance`
+    (Sec. VI-C).
+
+    Returns ``(q_mean, qd_mean, u_mean, S_hat)``: the means (T, d) each and ``S_hat`` of shape
+    (T, d, 3, 3) per DOF, ordered ``(q_k, qd_k, u_k)``, or (T, 3d, 3d) ordered ``(q, qd, u)``.
+    """
+    Q, Qd, U = x.Q, x.Qd, x.U
+    D, T, d = Q.shape
+    # Sec. VI-A: means at each step, no temporal window (Sec. VI-C)
+    mq, mqd, mu = Q.mean(axis=0), Qd.mean(axis=0), U.mean(axis=0)
+    # deviations from the mean of their own step
+    X = np.concatenate([Q - mq, Qd - mqd, U - mu], axis=2)  # (D, T, 3d), order (q, qd, u)
+    if x.per_dof:
+        # one 3x3 problem per degree of freedom: x_k = (q_k, qd_k, u_k)
+        Xk = X.reshape(D, T, 3, d).transpose(0, 1, 3, 2)  # (D, T, d, 3)
+        S = np.einsum("ntki,ntkj->tkij", Xk, Xk) / D  # per-step moments (T, d, 3, 3)
+    else:
+        S = np.einsum("nti,ntj->tij", X, X) / D  # (T, 3d, 3d)
+    # Sec. VI-C: windowed empirical covariance Σ̂_t
+    return mq, mqd, mu, windowed_covariance(x.t, S, x.sigma)
+
+
+def _prior_matrix(x: _FitInputs) -> np.ndarray:
+    """The inverse-Wishart prior matrix Ψ (Sec. VI-B), (d, 3, 3) per DOF or (3d, 3d).
+
+    ``Ψ_qq = wp Cov(Q)``, ``Ψ_qdqd = wv Cov(Qd)`` (population covariances over every demo and step,
+    with the tiny ridge of :func:`_ridge`), ``Ψ_uq = -K0p Ψ_qq``, ``Ψ_uqd = -K0v Ψ_qdqd``,
+    ``Ψ_qqd = 0``; ``Ψ_uu``, which does not affect the gains, is the prior law's force covariance plus
+    ``Cov(U)``, keeping Ψ positive definite. Per DOF only the diagonals of the covariances are used.
+    """
+    Q, Qd, U = x.Q, x.Qd, x.U
+    d = Q.shape[2]
+    k0p, k0v, wp, wv = x.k0p, x.k0v, x.wp, x.wv
+    # population covariances of all warped poses / velocities / forces (Sec. VI-B)
+    cQ = _ridge(np.atleast_2d(np.cov(Q.reshape(-1, d), rowvar=False, bias=True)), Q)
+    cV = _ridge(np.atleast_2d(np.cov(Qd.reshape(-1, d), rowvar=False, bias=True)), Qd)
+    cU = _ridge(np.atleast_2d(np.cov(U.reshape(-1, d), rowvar=False, bias=True)), U)
+    if x.per_dof:
+        vq, vv, vu = np.diag(cQ), np.diag(cV), np.diag(cU)
+        Psi = np.zeros((d, 3, 3))
+        Psi[:, 0, 0] = wp * vq  # Psi_qq = wp Var(Q)
+        Psi[:, 1, 1] = wv * vv  # Psi_qdqd = wv Var(Qd); Psi_qqd = 0
+        Psi[:, 2, 0] = Psi[:, 0, 2] = -k0p * Psi[:, 0, 0]  # Psi_uq = -K0p Psi_qq
+        Psi[:, 2, 1] = Psi[:, 1, 2] = -k0v * Psi[:, 1, 1]  # Psi_uqd = -K0v Psi_qdqd
+        # Psi_uu does not affect the gains; this choice (the prior law's force
+        # covariance plus Var(U)) keeps Psi positive definite.
+        Psi[:, 2, 2] = k0p**2 * Psi[:, 0, 0] + k0v**2 * Psi[:, 1, 1] + vu
+        return Psi
+    Pqq, Pvv = wp * cQ, wv * cV
+    Puq, Puv = -k0p[:, None] * Pqq, -k0v[:, None] * Pvv
+    Psi = np.zeros((3 * d, 3 * d))
+    sq, sv, su = slice(0, d), slice(d, 2 * d), slice(2 * d, 3 * d)
+    Psi[sq, sq] = Pqq
+    Psi[sv, sv] = Pvv
+    Psi[su, sq], Psi[sq, su] = Puq, Puq.T
+    Psi[su, sv], Psi[sv, su] = Puv, Puv.T
+    Psi[su, su] = k0p[:, None] * Pqq * k0p[None, :] + k0v[:, None] * Pvv * k0v[None, :] + cU
+    return Psi
+
+
+def _map_covariance(x: _FitInputs, S_hat: np.ndarray) -> np.ndarray:
+    """Step 3 of :func:`fit_gains`: inverse-Wishart MAP ``Σ_t = (D Σ̂_t + Ψ) / (ν + D + P + 1)`` (Sec. VI-B)."""
+    D = x.Q.shape[0]
+    return (D * S_hat + _prior_matrix(x)) / (x.nu + D + x.P + 1)
+
+
+def _blocks(per_dof: bool, d: int) -> tuple[list[int], list[int], list[int]]:
+    """Indices of the q, qd and u entries in one data point: (0, 1, 2) per DOF, else blocks of d."""
+    if per_dof:
+        return [0], [1], [2]
+    return list(range(d)), list(range(d, 2 * d)), list(range(2 * d, 3 * d))
+
+
+def _sub(cov: np.ndarray, rows: list[int], cols: list[int]) -> np.ndarray:
+    """The block ``cov[..., rows, cols]``."""
+    return cov[..., rows, :][..., :, cols]
+
+
+def _conditional_gain(cov: np.ndarray, zi: list[int], iu: list[int]) -> np.ndarray:
+    """``K = -Σ_uz Σ_zz^-1`` (solved as ``K^T = -Σ_zz^-1 Σ_zu``, Sec. VI-A), shape (..., |iu|, |zi|)."""
+    Szz, Suz = _sub(cov, zi, zi), _sub(cov, iu, zi)
+    return -np.swapaxes(np.linalg.solve(Szz, np.swapaxes(Suz, -1, -2)), -1, -2)
+
+
+def _raw_gains(cov: np.ndarray, per_dof: bool, joint: bool, d: int) -> tuple[np.ndarray, np.ndarray]:
+    """Step 4a of :func:`fit_gains`: ``Kp``, ``Kv`` from the MAP covariances, before any constraint.
+
+    ``Kp = -Σ_uq Σ_qq^-1``, ``Kv = -Σ_uqd Σ_qdqd^-1`` (Sec. VI-A), or with ``joint``
+    ``[Kp Kv] = -Σ_u,z Σ_zz^-1``, ``z = (q, qd)``. Shapes (T, d, 1, 1) per DOF, else (T, d, d).
+    """
+    iq, iv, iu = _blocks(per_dof, d)
+    if joint:
+        Kz = _conditional_gain(cov, iq + iv, iu)
+        m = len(iq)
+        return Kz[..., :m], Kz[..., m:]
+    return _conditional_gain(cov, iq, iu), _conditional_gain(cov, iv, iu)
+
+
+def _constrained_gains(
+    cov: np.ndarray, Kp_r: np.ndarray, Kv_r: np.ndarray, x: _FitInputs
+) -> tuple[np.ndarray, np.ndarray]:
+    """Step 4b of :func:`fit_gains`: the gains after ``x.constraint`` (see :func:`fit_gains`)."""
+    if x.constraint == "nnls":
+        iq, iv, iu = _blocks(x.per_dof, x.Q.shape[2])
+
+        def nnls_of(zi):
+            Szz, Suz = _sub(cov, zi, zi), _sub(cov, iu, zi)
+            flat_zz, flat_uz = Szz.reshape((-1,) + Szz.shape[-2:]), Suz.reshape((-1,) + Suz.shape[-2:])
+            return _nnls_gains(flat_zz, flat_uz).reshape(Suz.shape)
+
+        if x.joint:
+            Kz_c = nnls_of(iq + iv)
+            m = len(iq)
+            return Kz_c[..., :m], Kz_c[..., m:]
+        return nnls_of(iq), nnls_of(iv)
+    if x.constraint == "clip":
+        if x.per_dof:
+            return np.clip(Kp_r, 0.0, None), np.clip(Kv_r, 0.0, None)
+        return _project_psd(Kp_r), _project_psd(Kv_r)
+    return Kp_r, Kv_r
+
+
+def _gain_matrix(K: np.ndarray, per_dof: bool) -> np.ndarray:
+    """Gains as (T, d, d) matrices: the per-DOF (T, d, 1, 1) gains on the diagonal, full ones as they are."""
+    if per_dof:  # (T, d, 1, 1) -> diagonal (T, d, d)
+        T, d = K.shape[:2]
+        out = np.zeros((T, d, d))
+        idx = np.arange(d)
+        out[:, idx, idx] = K[..., 0, 0]
+        return out
+    return np.array(K, dtype=float)
+
+
 def fit_gains(
     q,
     qd,
@@ -461,156 +661,41 @@ def fit_gains(
         infinite values, non-increasing ``t``, ``sigma <= 0``, negative prior
         gains, non-positive weights or an unknown ``constraint``.
     """
-    Q = _stack_demos(q, "q")
-    Qd = _stack_demos(qd, "qd")
-    U = _stack_demos(u, "u")
-    D, T, d = Q.shape
-    if D < 2:
-        raise ValueError(f"q: need at least 2 demonstrations to estimate a covariance, got {D}")
-    for name, a in (("qd", Qd), ("u", U)):
-        if a.shape[0] != D:
-            raise ValueError(f"{name} has {a.shape[0]} demonstrations but q has {D}")
-        if a.shape[1] != T:
-            raise ValueError(
-                f"{name} has T={a.shape[1]} steps but q has T={T}; all demonstrations "
-                "must be time-aligned to the same length"
-            )
-        if a.shape[2] != d:
-            raise ValueError(f"{name} has d={a.shape[2]} dimensions but q has d={d}")
-    if T < 1 or d < 1:
-        raise ValueError(f"q must have at least one step and one dimension, got shape {Q.shape}")
-    for name, a in (("q", Q), ("qd", Qd), ("u", U)):
-        if not np.all(np.isfinite(a)):
-            bad = np.argwhere(~np.isfinite(a))[0]
-            raise ValueError(
-                f"{name} contains NaN or infinite values (first at demo {bad[0]}, step {bad[1]}, dim {bad[2]})"
-            )
-    tt = _check_times(t, T)
-    sigma = _check_positive(sigma, "sigma")
-    k0p_store, k0p = _check_prior_gain(K0p, "K0p", d)
-    k0v_store, k0v = _check_prior_gain(K0v, "K0v", d)
-    wp = _check_positive(wp, "wp")
-    wv = _check_positive(wv, "wv")
-    if constraint not in CONSTRAINTS:
-        raise ValueError(f"constraint must be one of {CONSTRAINTS}, got {constraint!r}")
-    per_dof = bool(per_dof)
-    joint = bool(joint)
-
-    P = 3 if per_dof else 3 * d
-    nu_v = float(P + 2) if nu is None else _check_positive(nu, "nu")
-
+    x = _fit_inputs(q, qd, u, t, sigma, K0p, K0v, wp, wv, per_dof, joint, constraint, nu)  # step 1
+    D, T, d = x.Q.shape
     logger.debug(
         "fit_gains: D=%d demos, T=%d steps, d=%d, sigma=%g s, per_dof=%s, joint=%s, constraint=%s",
         D,
         T,
         d,
-        sigma,
-        per_dof,
-        joint,
-        constraint,
+        x.sigma,
+        x.per_dof,
+        x.joint,
+        x.constraint,
     )
-    # Sec. VI-A: means at each step, no temporal window (Sec. VI-C)
-    mq, mqd, mu = Q.mean(axis=0), Qd.mean(axis=0), U.mean(axis=0)
-    # deviations from the mean of their own step
-    X = np.concatenate([Q - mq, Qd - mqd, U - mu], axis=2)  # (D, T, 3d), order (q, qd, u)
-
-    # population covariances of all warped poses / velocities / forces (Sec. VI-B)
-    cQ = _ridge(np.atleast_2d(np.cov(Q.reshape(-1, d), rowvar=False, bias=True)), Q)
-    cV = _ridge(np.atleast_2d(np.cov(Qd.reshape(-1, d), rowvar=False, bias=True)), Qd)
-    cU = _ridge(np.atleast_2d(np.cov(U.reshape(-1, d), rowvar=False, bias=True)), U)
-
-    if per_dof:
-        # one 3x3 problem per degree of freedom: x_k = (q_k, qd_k, u_k)
-        Xk = X.reshape(D, T, 3, d).transpose(0, 1, 3, 2)  # (D, T, d, 3)
-        S = np.einsum("ntki,ntkj->tkij", Xk, Xk) / D  # per-step moments (T, d, 3, 3)
-        vq, vv, vu = np.diag(cQ), np.diag(cV), np.diag(cU)
-        Psi = np.zeros((d, 3, 3))
-        Psi[:, 0, 0] = wp * vq  # Psi_qq = wp Var(Q)
-        Psi[:, 1, 1] = wv * vv  # Psi_qdqd = wv Var(Qd); Psi_qqd = 0
-        Psi[:, 2, 0] = Psi[:, 0, 2] = -k0p * Psi[:, 0, 0]  # Psi_uq = -K0p Psi_qq
-        Psi[:, 2, 1] = Psi[:, 1, 2] = -k0v * Psi[:, 1, 1]  # Psi_uqd = -K0v Psi_qdqd
-        # Psi_uu does not affect the gains; this choice (the prior law's force
-        # covariance plus Var(U)) keeps Psi positive definite.
-        Psi[:, 2, 2] = k0p**2 * Psi[:, 0, 0] + k0v**2 * Psi[:, 1, 1] + vu
-        iq, iv, iu = [0], [1], [2]
-    else:
-        S = np.einsum("nti,ntj->tij", X, X) / D  # (T, 3d, 3d)
-        Pqq, Pvv = wp * cQ, wv * cV
-        Puq, Puv = -k0p[:, None] * Pqq, -k0v[:, None] * Pvv
-        Psi = np.zeros((3 * d, 3 * d))
-        sq, sv, su = slice(0, d), slice(d, 2 * d), slice(2 * d, 3 * d)
-        Psi[sq, sq] = Pqq
-        Psi[sv, sv] = Pvv
-        Psi[su, sq], Psi[sq, su] = Puq, Puq.T
-        Psi[su, sv], Psi[sv, su] = Puv, Puv.T
-        Psi[su, su] = k0p[:, None] * Pqq * k0p[None, :] + k0v[:, None] * Pvv * k0v[None, :] + cU
-        iq, iv, iu = list(range(d)), list(range(d, 2 * d)), list(range(2 * d, 3 * d))
-
-    # Sec. VI-C: windowed empirical covariance Σ̂_t
-    S_hat = windowed_covariance(tt, S, sigma)
-    # Sec. VI-B: inverse-Wishart MAP estimate
-    cov = (D * S_hat + Psi) / (nu_v + D + P + 1)
-
-    def sub(rows, cols):
-        return cov[..., rows, :][..., :, cols]
-
-    def solve_gain(zi):
-        Szz, Suz = sub(zi, zi), sub(iu, zi)
-        # K = -Σ_uz Σ_zz^-1  <=>  K^T = -Σ_zz^-1 Σ_zu   (Sec. VI-A)
-        return -np.swapaxes(np.linalg.solve(Szz, np.swapaxes(Suz, -1, -2)), -1, -2), Szz, Suz
-
-    if joint:
-        Kz, Szz, Suz = solve_gain(iq + iv)
-        m = len(iq)
-        Kp_r, Kv_r = Kz[..., :m], Kz[..., m:]
-    else:
-        Kp_r, Sqq, Suq = solve_gain(iq)
-        Kv_r, Svv, Suv = solve_gain(iv)
-
-    if constraint == "nnls":
-        shp = Kp_r.shape
-        flat = lambda a: a.reshape((-1,) + a.shape[-2:])  # noqa: E731
-        if joint:
-            Kz_c = _nnls_gains(flat(Szz), flat(Suz)).reshape(Kz.shape)
-            Kp_c, Kv_c = Kz_c[..., :m], Kz_c[..., m:]
-        else:
-            Kp_c = _nnls_gains(flat(Sqq), flat(Suq)).reshape(shp)
-            Kv_c = _nnls_gains(flat(Svv), flat(Suv)).reshape(shp)
-    elif constraint == "clip":
-        if per_dof:
-            Kp_c, Kv_c = np.clip(Kp_r, 0.0, None), np.clip(Kv_r, 0.0, None)
-        else:
-            Kp_c, Kv_c = _project_psd(Kp_r), _project_psd(Kv_r)
-    else:
-        Kp_c, Kv_c = Kp_r, Kv_r
-
-    def to_matrix(K):
-        if per_dof:  # (T, d, 1, 1) -> diagonal (T, d, d)
-            out = np.zeros((T, d, d))
-            idx = np.arange(d)
-            out[:, idx, idx] = K[..., 0, 0]
-            return out
-        return np.array(K, dtype=float)
-
+    mq, mqd, mu, S_hat = _windowed_moments(x)  # step 2, Sec. VI-A, VI-C
+    cov = _map_covariance(x, S_hat)  # step 3, Sec. VI-B
+    Kp_r, Kv_r = _raw_gains(cov, x.per_dof, x.joint, d)  # step 4, Sec. VI-A
+    Kp_c, Kv_c = _constrained_gains(cov, Kp_r, Kv_r, x)  # Sec. VI-B
     return ImpedancePlan(
-        t=tt.copy(),
+        t=x.t.copy(),
         q_mean=mq,
         qd_mean=mqd,
         u_mean=mu,
-        Kp=to_matrix(Kp_c),
-        Kv=to_matrix(Kv_c),
-        Kp_raw=to_matrix(Kp_r),
-        Kv_raw=to_matrix(Kv_r),
+        Kp=_gain_matrix(Kp_c, x.per_dof),
+        Kv=_gain_matrix(Kv_c, x.per_dof),
+        Kp_raw=_gain_matrix(Kp_r, x.per_dof),
+        Kv_raw=_gain_matrix(Kv_r, x.per_dof),
         cov=cov,
-        sigma=sigma,
-        K0p=k0p_store,
-        K0v=k0v_store,
-        wp=wp,
-        wv=wv,
-        nu=nu_v,
-        per_dof=per_dof,
-        joint=joint,
-        constraint=constraint,
+        sigma=x.sigma,
+        K0p=x.K0p,
+        K0v=x.K0v,
+        wp=x.wp,
+        wv=x.wv,
+        nu=x.nu,
+        per_dof=x.per_dof,
+        joint=x.joint,
+        constraint=x.constraint,
         n_demos=D,
     )
 

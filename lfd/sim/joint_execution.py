@@ -1,67 +1,77 @@
 """Joint-space execution of a task-space variable-impedance plan on Panda arms (paper 001, Sec. VI-D).
 
-A learned (or scripted) :class:`~lfd.sim.world.ControllerPlan` holds a mean
-end-effector trajectory ``x̄_t``, velocities, feed-forward forces ``ū_t`` and
-time-varying task-space gains ``Kp_t``, ``Kv_t``. The paper does not follow it
-by Jacobian-transpose control (which can drive the arm into singularities) but
+The plan
+--------
+A :class:`~lfd.control.plan.ControllerPlan` of ``T`` samples at strictly increasing times ``t_s``
+(T,) s holds, per arm ``k`` of ``n_arms``, the mean fingertip position ``x̄_t`` (``pos_m``,
+(T, n_arms, 3), m), optionally an orientation (``quat_xyzw``, (T, n_arms, 4), xyzw), the
+feed-forward force ``ū_t`` (``force_N``, (T, n_arms, 3), N) and the task gains ``Kp_t``
+(T, n_arms, 3, 3) N/m and ``Kv_t`` (T, n_arms, 3, 3) N s/m. It is executed in three steps.
 
-1. optimises a joint trajectory ``Θ = [θ_1 ... θ_T]`` that reproduces ``x̄_t``
-   within the joint limits (:func:`joint_trajectory`: damped-least-squares IK
-   warm-started along the path, then a smoothing Gauss-Newton pass),
-2. converts the gains with the Jacobian at the planned angles (Sec. VI-D)::
+1. **Joint trajectory** (:func:`joint_trajectory`). ``θ_t`` (T, n_arms, 7) rad approximately
+   minimises, per arm::
 
-       Kθp_t = J(θ_t)ᵀ Kp_t J(θ_t) + Kθp,pd
-       Kθv_t = J(θ_t)ᵀ Kv_t J(θ_t) + Kθv,pd
+       Σ_t ||W (x̄_t − FK(θ_t))||² + (lever_m smooth_s³)² Σ_t ||d³θ/dt³||²,   lo ≤ θ_t ≤ hi
 
-   (:func:`joint_plan`, through :func:`lfd.control.to_joint_space`), and
-3. applies, every physics step (:func:`execute_joint_plan`)::
+   with ``W = diag(1, 1, 1, w_R, w_R, w_R)`` (``w_R = rot_weight_m``, m/rad; the rotation rows
+   only with an orientation target), ``FK`` the fingertip frame of :class:`~lfd.sim.robot.PandaArms`
+   and ``lo``, ``hi`` (7,) rad the URDF joint limits (:func:`joint_limits`). It is found by
+   damped-least-squares IK at every step, warm-started along the path from the arms' current angles,
+   then a few Gauss-Newton passes on the whole cost. The orientation target is the plan's
+   ``quat_xyzw``, else the robot's ``quat_des`` (fingers down). ``θ̇_t = np.gradient(θ, t_s)`` rad/s.
+2. **Joint gains** (:func:`joint_plan`, Sec. VI-D, through :func:`lfd.control.to_joint_space`). With
+   ``J = [Jv; Jω]`` the 6x7 geometric fingertip Jacobian at ``θ_t`` (linear rows m/rad, angular
+   rows rad/rad)::
 
-       τ = Kθp_t (θ_t − θ) + Kθv_t (θ̇_t − θ̇) + J(θ)ᵀ ū_t        (+ g(θ) by PandaArms.step)
+       Kθp_t = Jvᵀ Kp_t Jv + Jωᵀ K_R Jω + Kθp,pd        (7, 7) per arm, N m/rad
+       Kθv_t = Jvᵀ Kv_t Jv + Jωᵀ D_R Jω + Kθv,pd        (7, 7) per arm, N m s/rad
 
-   with the feed-forward mapped at the *observed* angles θ, as in
-   :func:`lfd.impedance.joint_torque`.
+   i.e. the paper's ``Jᵀ K J + Kθ,pd`` with the 6x6 task gains ``diag(Kp_t, K_R I₃)``,
+   ``diag(Kv_t, D_R I₃)``. The paper's gains cover the six degrees of freedom of the end effector
+   (Sec. VI-C); ours learn the three positions, and the rotational block ``K_R``, ``D_R`` is the
+   robot's orientation hold, the same for every method; ``rot_kp = rot_kv = 0`` gives the
+   position-only conversion ``Jvᵀ K Jv + Kθ,pd``. The low PD gains ``Kθ·,pd`` hold the one redundant
+   degree of freedom.
+3. **Execution** (:func:`execute_joint_plan`, :func:`joint_step`), every physics step of ``dt`` s::
 
-The paper's gains cover "each of the six degrees of freedom of the end
-effector" (Sec. VI-C): positions and orientations. Our plans command positions
-(``Kp_t``, ``Kv_t`` are 3x3 per arm) and keep the hand at a fixed orientation
-(fingers down, the demonstrations never rotate it), so the rotational block of
-the 6x6 task gains is the robot's orientation hold, the same for every method:
-``K_R`` = :data:`DEFAULT_ROT_KP` = 30 N m/rad and ``D_R`` =
-:data:`DEFAULT_ROT_KV` = 2 sqrt(30 N m/rad x 0.05 kg m^2) = 2.45 N m s/rad, the
-values of the task-space controller the teachers demonstrate with
-(:class:`lfd.sim.robot.PandaTaskSpace`). With demonstrations whose orientation
-error is that controller's own, the paper's per-DOF rule would learn this
-stiffness back. ``J`` is therefore the 6x7 geometric fingertip Jacobian and::
+       τ = Kθp_t (θ_t − θ) + Kθv_t (θ̇_t − θ̇) + Jv(θ)ᵀ (ū_t + f_s)      (+ g(θ) by PandaArms.step)
 
-    Kθp_t = Jvᵀ Kp_t Jv + Jωᵀ K_R Jω + Kθp,pd,   Kθv_t = Jvᵀ Kv_t Jv + Jωᵀ D_R Jω + Kθv,pd
+   with ``θ``, ``θ̇`` the observed joint state, the feed-forward mapped at the *observed* angles (as
+   :func:`lfd.impedance.joint_torque`), ``f_s`` (n_arms, 3) N a held payload's weight
+   (:attr:`~lfd.sim.robot.PandaArms.support_force_N`) and ``g(θ)`` the model's gravity torque,
+   added after ``τ`` is clipped to the motors' torque limits.
+   ``θ_t``, ``θ̇_t`` and the gains are interpolated linearly from ``t_s`` to the physics times;
+   ``ū_t``, grip and stage come from ``plan.sample``. After the last sample the arms hold ``θ_T``
+   with ``θ̇ = 0`` (gains, force and grip of the last sample) for ``settle_after_s``.
 
-around a θ_t whose IK target included the orientation (the plan's
-``quat_xyzw`` or the robot's ``quat_des``, fingers down); the one redundant
-degree of freedom is held by the low PD gains ``Kθ·,pd``. Issue 16: with the
-positions alone (``Jv``, orientation held only by ``Kθ·,pd``, 0.5-2.5 N m/rad
-at the wrist) a held eraser tilted by a median 7.9 deg and up to 34 deg while
-wiping (seed 0, kinematic baseline), and the tilted box, its centre held
-stiffly, wedged its edge into the board with 8 N: the force-free replay erased
-the board. ``rot_kp=0`` restores the position-only conversion.
+Invariants
+----------
+* Every ``θ_t`` lies within ``[lo + 1e-4, hi − 1e-4]`` rad.
+* ``Kθp_t``, ``Kθv_t`` are symmetric whenever ``Kp_t``, ``Kv_t`` and the PD gains are, and
+  positive definite when, in addition, the task gains are positive semi-definite and the PD gains
+  positive definite; the interpolated gains between two samples are convex combinations of theirs.
+* Planning leaves the simulation untouched: forward kinematics runs on the world's own client and
+  every joint's position and velocity is restored exactly afterwards (:class:`_ScratchKinematics`).
+* A target the per-step IK misses by more than ``tol_m`` (0.02 m) raises :class:`UnreachableTarget`;
+  :func:`execute_joint_plan` then holds the pose with :data:`PANDA_DEFAULT_KP`,
+  :data:`PANDA_DEFAULT_KV` and reports ``unreachable = 1``. The smoothed trajectory's lag behind a
+  plan faster than the smoothing band is reported (``fk_error_m``), not refused, by :func:`joint_plan`.
 
-Default PD gains
-----------------
-The paper sets ``Kθ·,pd`` to "1 % of the robot's defaults". For the Franka
-Panda we take as defaults the joint impedance of libfranka's
-``joint_impedance_control`` example, ``K = [600, 600, 600, 600, 250, 150, 50]``
-N m/rad and ``D = [50, 50, 50, 50, 30, 25, 15]`` N m s/rad, so
-``Kθp,pd = [6, 6, 6, 6, 2.5, 1.5, 0.5]`` N m/rad and
-``Kθv,pd = [0.5, 0.5, 0.5, 0.5, 0.3, 0.25, 0.15]`` N m s/rad
-(:data:`DEFAULT_KP_PD`, :data:`DEFAULT_KV_PD`). In simulation gravity is
-compensated exactly by the model, so these gains only have to hold the null
-space and the wrist orientation against inertial coupling, and they do: with
-zero task gains the arms hold their pose to < 1 µm over 1 s (without gravity
-compensation the same gains let them sag by ~0.8 m); on the full rope teacher
-plan (seed 0) the fingertip orientation deviates by up to 0.14 rad from
-fingers-down during the pull (the task-space controller's 30 N m/rad
-orientation hold: 0.07 rad), the reach tracks within 4 mm and the knot
-tightens like under task-space control (loop 0.099 -> 0.015 m vs 0.018 m).
-We therefore keep the paper's 1 %.
+Default gains and their sources
+-------------------------------
+* :data:`PANDA_DEFAULT_KP` = [600, 600, 600, 600, 250, 150, 50] N m/rad and :data:`PANDA_DEFAULT_KV`
+  = [50, 50, 50, 50, 30, 25, 15] N m s/rad: the joint impedance of libfranka's
+  ``joint_impedance_control`` example (Franka Emika), taken as "the robot's defaults".
+* :data:`DEFAULT_KP_PD` = 0.01 :data:`PANDA_DEFAULT_KP` = [6, 6, 6, 6, 2.5, 1.5, 0.5] N m/rad and
+  :data:`DEFAULT_KV_PD` = 0.01 :data:`PANDA_DEFAULT_KV` = [0.5, 0.5, 0.5, 0.5, 0.3, 0.25, 0.15]
+  N m s/rad: "1 % of the robot's defaults" (paper 001, Sec. VI-D).
+* :data:`DEFAULT_ROT_KP` = ``K_R`` = 30 N m/rad: the orientation hold of
+  :class:`lfd.sim.robot.PandaTaskSpace` (``rot_stiffness_Nm_rad``), the controller the scripted
+  teachers demonstrate with; a choice of this project (neither the paper nor a datasheet gives it).
+* :data:`DEFAULT_ROT_KV` = ``D_R`` = 2 sqrt(K_R x 0.05 kg m²) = 2.45 N m s/rad: critical damping of
+  the 0.05 kg m² rotational inertia that :class:`~lfd.sim.robot.PandaTaskSpace` assumes for the hand.
+
+How these choices were found, with the measurements: docs/worlds.md#joint-space-execution-how-its-choices-were-found
 
 Units are SI (m, rad, s, N, N m).
 """
@@ -311,103 +321,21 @@ def joint_trajectory(
         On bad shapes, or when a target cannot be reached within ``tol_m``
         (message names the arm, the time and the error).
     """
-    pos_m = np.asarray(pos_m, float)
-    t_s = np.asarray(t_s, float)
-    if pos_m.ndim != 3 or pos_m.shape[1:] != (arms.n_arms, 3):
-        raise ValueError(f"pos_m must have shape (T, {arms.n_arms}, 3), got {pos_m.shape}")
+    pos_m, quat, t_s, q_start = _checked_targets(arms, pos_m, quat_xyzw, t_s, q_start)
     T = pos_m.shape[0]
-    if t_s.shape != (T,) or T < 2 or np.any(np.diff(t_s) <= 0):
-        raise ValueError(f"t_s must be strictly increasing with shape ({T},), got shape {t_s.shape}")
-    quat = None if quat_xyzw is None else np.asarray(quat_xyzw, float).reshape(T, arms.n_arms, 4)
-    q_start = np.asarray(q_start, float).reshape(arms.n_arms, 7)
-    for name, a in (("pos_m", pos_m), ("q_start", q_start)) + ((("quat_xyzw", quat),) if quat is not None else ()):
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name} contains NaN/inf")
-    lo, hi = joint_limits(arms)
-    eps = 1e-4
-    lo_c, hi_c = lo + eps, hi - eps
-    n_rows = 3 if quat is None else 6
-    W = np.r_[np.ones(3), np.full(n_rows - 3, rot_weight_m)]
+    prob = _IKProblem(arms, pos_m, quat, rot_weight_m)
     theta = np.empty((T, arms.n_arms, 7))
     total_iters = 0
-
-    def residual(sh, k, t, q):
-        x, qu = sh.fk(k, q)
-        e = pos_m[t, k] - x
-        if quat is not None:
-            e = np.r_[e, quat_error_rotvec(quat[t, k], qu)]
-        return e
-
     with _ScratchKinematics(arms) as sh:
         for k in range(arms.n_arms):
-            q = np.clip(q_start[k], lo_c, hi_c)
-            for t in range(T):
-                for it in range(max_iters):
-                    e = residual(sh, k, t, q)
-                    d_lo, d_hi = q - lo, hi - q
-                    g = np.clip(limit_margin_rad - d_lo, 0, None) - np.clip(limit_margin_rad - d_hi, 0, None)
-                    g /= limit_margin_rad
-                    # converged on the task; near a limit, take at least one null-space step first
-                    if (
-                        np.linalg.norm(e[:3]) < 1e-5
-                        and (n_rows == 3 or np.linalg.norm(e[3:]) < 1e-4)
-                        and (it > 0 or not g.any())
-                    ):
-                        break
-                    J = arms.jacobian(k, q)[:n_rows]
-                    A = W[:, None] * J
-                    We = W * e
-                    AAt = A @ A.T
-                    dq = A.T @ np.linalg.solve(AAt + damping_m**2 * np.eye(n_rows), We)
-                    if g.any():
-                        N = np.eye(7) - np.linalg.pinv(A) @ A
-                        dq += N @ (limit_gain * g)
-                    step = np.abs(dq).max()
-                    if step > 0.2:
-                        dq *= 0.2 / step
-                    q = np.clip(q + dq, lo_c, hi_c)
-                    if step < 1e-9:
-                        break
-                total_iters += it + 1
-                err = float(np.linalg.norm(residual(sh, k, t, q)[:3]))
-                if err > tol_m:
-                    raise UnreachableTarget(
-                        f"joint_trajectory: target of arm {k} at t={t_s[t]:.3f} s is unreachable: "
-                        f"IK position error {err:.4f} m > tol_m={tol_m} m (target {np.round(pos_m[t, k], 4).tolist()} "
-                        f"m); move the target into the Panda's workspace (~0.85 m from its base) or raise tol_m",
-                        err,
-                    )
-                theta[t, k] = q
-
+            theta[:, k], iters = _per_step_ik(
+                sh, prob, k, q_start[k], t_s, tol_m, damping_m, max_iters, limit_margin_rad, limit_gain
+            )
+            total_iters += iters
             if smooth_s > 0 and T >= 4:
-                theta[:, k] = _smooth(
-                    arms, sh, k, theta[:, k], t_s, residual, W, n_rows, lever_m * smooth_s**3, gn_iters, lo_c, hi_c
-                )
-
-        fk_err = np.empty((T, arms.n_arms))
-        rot_err = np.full((T, arms.n_arms), np.nan)
-        for k in range(arms.n_arms):
-            for t in range(T):
-                e = residual(sh, k, t, theta[t, k])
-                fk_err[t, k] = np.linalg.norm(e[:3])
-                if quat is not None:
-                    rot_err[t, k] = np.linalg.norm(e[3:])
-    worst = np.unravel_index(int(np.argmax(fk_err)), fk_err.shape)
-    s_tol = tol_m if isinstance(smoothed_tol_m, str) and smoothed_tol_m == "tol" else smoothed_tol_m
-    if s_tol is None and fk_err[worst] > tol_m:
-        log.warning(
-            "joint_trajectory: the smoothed trajectory of arm %d lags its target at t=%.3f s by %.4f m "
-            "(the plan moves faster than the smoothing band there); executed as smoothed",
-            worst[1],
-            t_s[worst[0]],
-            fk_err[worst],
-        )
-    if s_tol is not None and fk_err[worst] > s_tol:
-        raise UnreachableTarget(
-            f"joint_trajectory: target of arm {worst[1]} at t={t_s[worst[0]]:.3f} s is unreachable after "
-            f"smoothing: position error {fk_err[worst]:.4f} m > {s_tol} m; lower smooth_s or raise tol_m",
-            fk_err[worst],
-        )
+                theta[:, k] = _smooth(sh, prob, k, theta[:, k], t_s, lever_m * smooth_s**3, gn_iters)
+        fk_err, rot_err = _tracking_errors(sh, prob, theta)
+    _check_smoothed(fk_err, t_s, tol_m, smoothed_tol_m)
     log.info(
         "joint_trajectory: %d steps x %d arms, max FK error %.2e m, %d IK iterations",
         T,
@@ -425,8 +353,184 @@ def joint_trajectory(
     return theta
 
 
-def _smooth(arms, sh, k, th, t_s, residual, W, n_rows, jerk_scale, gn_iters, lo_c, hi_c):
-    """Gauss-Newton smoothing of one arm's joint trajectory ``th`` (T, 7); see :func:`joint_trajectory`."""
+def _checked_targets(arms: PandaArms, pos_m, quat_xyzw, t_s, q_start):
+    """The inputs of :func:`joint_trajectory` as float arrays of checked shapes, finite.
+
+    Returns ``pos_m`` (T, n_arms, 3), ``quat`` (T, n_arms, 4) or None, ``t_s`` (T,) strictly
+    increasing with T >= 2, and ``q_start`` (n_arms, 7).
+    """
+    pos_m = np.asarray(pos_m, float)
+    t_s = np.asarray(t_s, float)
+    if pos_m.ndim != 3 or pos_m.shape[1:] != (arms.n_arms, 3):
+        raise ValueError(f"pos_m must have shape (T, {arms.n_arms}, 3), got {pos_m.shape}")
+    T = pos_m.shape[0]
+    if t_s.shape != (T,) or T < 2 or np.any(np.diff(t_s) <= 0):
+        raise ValueError(f"t_s must be strictly increasing with shape ({T},), got shape {t_s.shape}")
+    quat = None if quat_xyzw is None else np.asarray(quat_xyzw, float).reshape(T, arms.n_arms, 4)
+    q_start = np.asarray(q_start, float).reshape(arms.n_arms, 7)
+    for name, a in (("pos_m", pos_m), ("q_start", q_start)) + ((("quat_xyzw", quat),) if quat is not None else ()):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} contains NaN/inf")
+    return pos_m, quat, t_s, q_start
+
+
+class _IKProblem:
+    """Targets, task weights and joint limits of one :func:`joint_trajectory` call.
+
+    ``n_rows`` = 3 (positions) or 6 (positions and orientations) task rows, weighted by
+    ``W`` = (1, 1, 1[, rot_weight_m x 3]); ``lo``, ``hi`` (7,) rad are the URDF limits and ``lo_c``,
+    ``hi_c`` the same 1e-4 rad inside them, the box every solution is clipped to.
+    """
+
+    def __init__(self, arms: PandaArms, pos_m: np.ndarray, quat: np.ndarray | None, rot_weight_m: float):
+        self.arms = arms
+        self.pos_m = pos_m
+        self.quat = quat
+        self.lo, self.hi = joint_limits(arms)
+        eps = 1e-4
+        self.lo_c, self.hi_c = self.lo + eps, self.hi - eps
+        self.n_rows = 3 if quat is None else 6
+        self.W = np.r_[np.ones(3), np.full(self.n_rows - 3, rot_weight_m)]
+
+    def residual(self, sh: _ScratchKinematics, k: int, t: int, q: np.ndarray) -> np.ndarray:
+        """Task error (n_rows,) of arm ``k`` at step ``t``, angles ``q``: position (m), then rotation vector (rad)."""
+        x, qu = sh.fk(k, q)
+        e = self.pos_m[t, k] - x
+        if self.quat is not None:
+            e = np.r_[e, quat_error_rotvec(self.quat[t, k], qu)]
+        return e
+
+
+def _dls_ik(
+    sh: _ScratchKinematics,
+    prob: _IKProblem,
+    k: int,
+    t: int,
+    q: np.ndarray,
+    damping_m: float,
+    max_iters: int,
+    limit_margin_rad: float,
+    limit_gain: float,
+) -> tuple[np.ndarray, int]:
+    """Damped-least-squares IK of arm ``k`` at step ``t`` from ``q`` (see :func:`joint_trajectory`, pass 1).
+
+    Returns the angles (7,) rad, clipped to ``[lo_c, hi_c]``, and the number of iterations run.
+    """
+    lo, hi, n_rows, W = prob.lo, prob.hi, prob.n_rows, prob.W
+    for it in range(max_iters):
+        e = prob.residual(sh, k, t, q)
+        d_lo, d_hi = q - lo, hi - q
+        g = np.clip(limit_margin_rad - d_lo, 0, None) - np.clip(limit_margin_rad - d_hi, 0, None)
+        g /= limit_margin_rad
+        # converged on the task; near a limit, take at least one null-space step first
+        if np.linalg.norm(e[:3]) < 1e-5 and (n_rows == 3 or np.linalg.norm(e[3:]) < 1e-4) and (it > 0 or not g.any()):
+            break
+        J = prob.arms.jacobian(k, q)[:n_rows]
+        A = W[:, None] * J
+        We = W * e
+        AAt = A @ A.T
+        dq = A.T @ np.linalg.solve(AAt + damping_m**2 * np.eye(n_rows), We)
+        if g.any():
+            N = np.eye(7) - np.linalg.pinv(A) @ A
+            dq += N @ (limit_gain * g)
+        step = np.abs(dq).max()
+        if step > 0.2:
+            dq *= 0.2 / step
+        q = np.clip(q + dq, prob.lo_c, prob.hi_c)
+        if step < 1e-9:
+            break
+    return q, it + 1
+
+
+def _per_step_ik(
+    sh: _ScratchKinematics,
+    prob: _IKProblem,
+    k: int,
+    q0: np.ndarray,
+    t_s: np.ndarray,
+    tol_m: float,
+    damping_m: float,
+    max_iters: int,
+    limit_margin_rad: float,
+    limit_gain: float,
+) -> tuple[np.ndarray, int]:
+    """Pass 1 of :func:`joint_trajectory` for arm ``k``: :func:`_dls_ik` at every step, warm-started.
+
+    Starts from ``q0`` (7,) clipped into the limits; refuses the plan (:class:`UnreachableTarget`) at
+    the first step whose position error exceeds ``tol_m``. Returns the angles (T, 7) rad and the
+    total number of IK iterations.
+    """
+    T = t_s.size
+    theta = np.empty((T, 7))
+    total_iters = 0
+    q = np.clip(q0, prob.lo_c, prob.hi_c)
+    for t in range(T):
+        q, iters = _dls_ik(sh, prob, k, t, q, damping_m, max_iters, limit_margin_rad, limit_gain)
+        total_iters += iters
+        err = float(np.linalg.norm(prob.residual(sh, k, t, q)[:3]))
+        if err > tol_m:
+            raise UnreachableTarget(
+                f"joint_trajectory: target of arm {k} at t={t_s[t]:.3f} s is unreachable: "
+                f"IK position error {err:.4f} m > tol_m={tol_m} m (target {np.round(prob.pos_m[t, k], 4).tolist()} "
+                f"m); move the target into the Panda's workspace (~0.85 m from its base) or raise tol_m",
+                err,
+            )
+        theta[t] = q
+    return theta, total_iters
+
+
+def _tracking_errors(sh: _ScratchKinematics, prob: _IKProblem, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position errors |FK(θ_t) − x̄_t| (T, n_arms) m and rotation errors (T, n_arms) rad (NaN without orientations)."""
+    T, n_arms = theta.shape[:2]
+    fk_err = np.empty((T, n_arms))
+    rot_err = np.full((T, n_arms), np.nan)
+    for k in range(n_arms):
+        for t in range(T):
+            e = prob.residual(sh, k, t, theta[t, k])
+            fk_err[t, k] = np.linalg.norm(e[:3])
+            if prob.quat is not None:
+                rot_err[t, k] = np.linalg.norm(e[3:])
+    return fk_err, rot_err
+
+
+def _check_smoothed(fk_err: np.ndarray, t_s: np.ndarray, tol_m: float, smoothed_tol_m: float | None | str) -> None:
+    """Refuse (:class:`UnreachableTarget`) or report a smoothed trajectory that lags its targets.
+
+    ``smoothed_tol_m`` ``"tol"`` means ``tol_m``; ``None`` only logs a warning when the worst error
+    exceeds ``tol_m`` (see :func:`joint_trajectory`).
+    """
+    worst = np.unravel_index(int(np.argmax(fk_err)), fk_err.shape)
+    s_tol = tol_m if isinstance(smoothed_tol_m, str) and smoothed_tol_m == "tol" else smoothed_tol_m
+    if s_tol is None and fk_err[worst] > tol_m:
+        log.warning(
+            "joint_trajectory: the smoothed trajectory of arm %d lags its target at t=%.3f s by %.4f m "
+            "(the plan moves faster than the smoothing band there); executed as smoothed",
+            worst[1],
+            t_s[worst[0]],
+            fk_err[worst],
+        )
+    if s_tol is not None and fk_err[worst] > s_tol:
+        raise UnreachableTarget(
+            f"joint_trajectory: target of arm {worst[1]} at t={t_s[worst[0]]:.3f} s is unreachable after "
+            f"smoothing: position error {fk_err[worst]:.4f} m > {s_tol} m; lower smooth_s or raise tol_m",
+            fk_err[worst],
+        )
+
+
+def _smooth(
+    sh: _ScratchKinematics,
+    prob: _IKProblem,
+    k: int,
+    th: np.ndarray,
+    t_s: np.ndarray,
+    jerk_scale: float,
+    gn_iters: int,
+) -> np.ndarray:
+    """Pass 2 of :func:`joint_trajectory`: Gauss-Newton smoothing of arm ``k``'s joint trajectory ``th`` (T, 7) rad.
+
+    ``jerk_scale`` = ``lever_m smooth_s³`` (m s³/rad) weighs the third differences against the task error.
+    """
+    arms, residual, W, n_rows, lo_c, hi_c = prob.arms, prob.residual, prob.W, prob.n_rows, prob.lo_c, prob.hi_c
     T = th.shape[0]
     D = _third_difference(t_s) * jerk_scale  # (m s^3 / rad) * rad/s^3 -> m
     S = sp.kron(D.T @ D, sp.identity(7), format="csr")
@@ -507,6 +611,36 @@ def panda_arms_of(world: World) -> PandaArms:
     return arms
 
 
+def _jacobians(arms: PandaArms, theta: np.ndarray) -> np.ndarray:
+    """Geometric fingertip Jacobians (T, n_arms, 6, 7) at the planned angles ``theta`` (T, n_arms, 7):
+    linear rows (m/rad), then angular rows (rad/rad)."""
+    T, n = theta.shape[:2]
+    J6 = np.empty((T, n, 6, 7))
+    for t in range(T):
+        for k in range(n):
+            J6[t, k] = arms.jacobian(k, theta[t, k])
+    return J6
+
+
+def _joint_gains(J6, Kp, Kv, kp_pd, kv_pd, rot_kp: float, rot_kv: float) -> tuple[np.ndarray, np.ndarray]:
+    """Joint gains ``Kθ_t = Jᵀ diag(K_t, k_R I) J + Kθ,pd`` (Sec. VI-D), each (T, n_arms, 7, 7).
+
+    ``J6`` (T, n_arms, 6, 7) from :func:`_jacobians`, ``Kp``, ``Kv`` (T, n_arms, 3, 3) the task
+    position gains (N/m, N s/m), ``rot_kp``, ``rot_kv`` the orientation block (N m/rad, N m s/rad),
+    ``kp_pd``, ``kv_pd`` the joint PD gains, through :func:`lfd.control.to_joint_space` per arm.
+    """
+    T, n = J6.shape[:2]
+    Kp6 = np.zeros((T, n, 6, 6))
+    Kv6 = np.zeros((T, n, 6, 6))
+    Kp6[..., :3, :3], Kv6[..., :3, :3] = Kp, Kv
+    Kp6[..., 3:, 3:], Kv6[..., 3:, 3:] = float(rot_kp) * np.eye(3), float(rot_kv) * np.eye(3)
+    Kp_theta = np.empty((T, n, 7, 7))
+    Kv_theta = np.empty((T, n, 7, 7))
+    for k in range(n):
+        Kp_theta[:, k], Kv_theta[:, k] = to_joint_space(Kp6[:, k], Kv6[:, k], J6[:, k], kp_pd, kv_pd)  # Sec. VI-D
+    return Kp_theta, Kv_theta
+
+
 def joint_plan(
     world: World,
     plan: ControllerPlan,
@@ -563,18 +697,8 @@ def joint_plan(
     thetad = np.gradient(theta, plan.t_s, axis=0)
     if not (np.isfinite(rot_kp) and rot_kp >= 0 and np.isfinite(rot_kv) and rot_kv >= 0):
         raise ValueError(f"rot_kp and rot_kv must be finite and >= 0 (N m/rad, N m s/rad), got {rot_kp}, {rot_kv}")
-    J6 = np.empty((T, n, 6, 7))
-    for t in range(T):
-        for k in range(n):
-            J6[t, k] = arms.jacobian(k, theta[t, k])
-    Kp6 = np.zeros((T, n, 6, 6))
-    Kv6 = np.zeros((T, n, 6, 6))
-    Kp6[..., :3, :3], Kv6[..., :3, :3] = plan.Kp, plan.Kv
-    Kp6[..., 3:, 3:], Kv6[..., 3:, 3:] = float(rot_kp) * np.eye(3), float(rot_kv) * np.eye(3)
-    Kp_theta = np.empty((T, n, 7, 7))
-    Kv_theta = np.empty((T, n, 7, 7))
-    for k in range(n):
-        Kp_theta[:, k], Kv_theta[:, k] = to_joint_space(Kp6[:, k], Kv6[:, k], J6[:, k], kp_pd, kv_pd)  # Sec. VI-D
+    J6 = _jacobians(arms, theta)
+    Kp_theta, Kv_theta = _joint_gains(J6, plan.Kp, plan.Kv, kp_pd, kv_pd, rot_kp, rot_kv)
     return JointPlan(
         plan.t_s.copy(),
         theta,
@@ -697,44 +821,14 @@ def execute_joint_plan(
     try:
         jp = joint_plan(world, plan, **kw) if jplan is None else jplan
     except UnreachableTarget as exc:
-        # a physical outcome, not a crash: the planner finds no joint trajectory that reaches the plan
-        # (a target beyond the arm's workspace), so the robot refuses it and holds its pose, as a real
-        # robot whose trajectory optimiser fails would; the episode's metrics are the scene's own
-        log.warning("%s -- the arms hold their pose (plan refused)", exc)
-        ch = _hold_pose(world, plan, record_every, settle_after_s)
-        return ch, {"steps": 0, "wall_s": 0.0, "steps_per_s": 0.0, "unreachable": 1.0, "max_fk_error_m": exc.error_m}
+        return _refuse_plan(world, plan, record_every, settle_after_s, exc)
     if jp.theta.shape[:2] != (plan.t_s.size, robot.n_arms):
         raise ValueError(f"jplan.theta has shape {jp.theta.shape}, expected ({plan.t_s.size}, {robot.n_arms}, 7)")
-    from lfd.sim.world import Recorder, settle_steps
+    from lfd.sim.world import settle_steps
 
     n_steps = int(round(plan.duration_s / world.dt)) + 1
     n_hold = settle_steps(world, settle_after_s)
-    t_sim = np.arange(n_steps) * world.dt
-    P = plan.sample(t_sim)
-    # linear interpolation weights from the plan times to the physics steps
-    i0 = np.clip(np.searchsorted(jp.t_s, t_sim, side="right") - 1, 0, jp.t_s.size - 2)
-    w = np.clip((t_sim - jp.t_s[i0]) / (jp.t_s[i0 + 1] - jp.t_s[i0]), 0.0, 1.0)
-    n = robot.n_arms
-    recorder = Recorder(world)
-    u_ff = np.zeros((n, 7))
-    t0 = time.perf_counter()
-    for i in range(n_steps + n_hold):
-        j = min(i, n_steps - 1)  # past the plan: hold its last sample
-        recorder.update_grips(P.grip[j], i * world.dt)
-        if P.quat_xyzw is not None and hasattr(robot, "quat_des"):
-            robot.quat_des = P.quat_xyzw[j]
-        a, b = i0[j], i0[j] + 1
-        wa, wb = 1.0 - w[j], w[j]
-        th = wa * jp.theta[a] + wb * jp.theta[b]
-        thd = wa * jp.thetad[a] + wb * jp.thetad[b] if i < n_steps else np.zeros_like(th)
-        Kp = wa * jp.Kp_theta[a] + wb * jp.Kp_theta[b]
-        Kv = wa * jp.Kv_theta[a] + wb * jp.Kv_theta[b]
-        joint_step(world, arms, i, th, thd, P.force_N[j], Kp, Kv, u_ff)
-        if i % record_every == 0:
-            recorder.sample(i * world.dt, P.stage[j])
-    world.check()
-    wall = time.perf_counter() - t0
-    ch = recorder.channels()
+    ch, wall = _run_joint_plan(world, arms, plan, jp, n_steps, n_hold, record_every)
     total = n_steps + n_hold
     return ch, {
         "steps": total,
@@ -745,3 +839,67 @@ def execute_joint_plan(
         "unreachable": 0.0,
         "max_fk_error_m": jp.max_fk_error_m,
     }
+
+
+def _refuse_plan(
+    world: World, plan: ControllerPlan, record_every: int, settle_after_s: float | None, exc: UnreachableTarget
+) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    """The outcome of a plan that cannot be planned: the arms hold their pose (:func:`_hold_pose`).
+
+    A physical outcome, not a crash: the planner finds no joint trajectory that reaches the plan (a
+    target beyond the arm's workspace), so the robot refuses it and holds its pose, as a real robot
+    whose trajectory optimiser fails would; the episode's metrics are the scene's own.
+    """
+    log.warning("%s -- the arms hold their pose (plan refused)", exc)
+    ch = _hold_pose(world, plan, record_every, settle_after_s)
+    return ch, {"steps": 0, "wall_s": 0.0, "steps_per_s": 0.0, "unreachable": 1.0, "max_fk_error_m": exc.error_m}
+
+
+def _interpolation(t_plan: np.ndarray, t_sim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Linear interpolation from the plan times ``t_plan`` (T,) to ``t_sim`` (n,) s.
+
+    Returns ``i0`` (n,) int, the plan sample before each physics step (within ``[0, T-2]``), and
+    ``w`` (n,) in [0, 1], the weight of sample ``i0 + 1``.
+    """
+    i0 = np.clip(np.searchsorted(t_plan, t_sim, side="right") - 1, 0, t_plan.size - 2)
+    w = np.clip((t_sim - t_plan[i0]) / (t_plan[i0 + 1] - t_plan[i0]), 0.0, 1.0)
+    return i0, w
+
+
+def _setpoint(jp: JointPlan, a: int, wb: float, moving: bool):
+    """θ_t, θ̇_t (0 when not ``moving``), Kθp_t, Kθv_t at weight ``wb`` between plan samples ``a`` and ``a + 1``."""
+    b = a + 1
+    wa = 1.0 - wb
+    th = wa * jp.theta[a] + wb * jp.theta[b]
+    thd = wa * jp.thetad[a] + wb * jp.thetad[b] if moving else np.zeros_like(th)
+    Kp = wa * jp.Kp_theta[a] + wb * jp.Kp_theta[b]
+    Kv = wa * jp.Kv_theta[a] + wb * jp.Kv_theta[b]
+    return th, thd, Kp, Kv
+
+
+def _run_joint_plan(
+    world: World, arms: PandaArms, plan: ControllerPlan, jp: JointPlan, n_steps: int, n_hold: int, record_every: int
+) -> tuple[dict[str, np.ndarray], float]:
+    """The physics loop of :func:`execute_joint_plan`: ``n_steps`` along the plan, then ``n_hold`` holding its
+    last sample; returns the recorded channels and the loop's wall time, s."""
+    from lfd.sim.world import Recorder
+
+    robot = world.robot
+    t_sim = np.arange(n_steps) * world.dt
+    P = plan.sample(t_sim)
+    i0, w = _interpolation(jp.t_s, t_sim)
+    recorder = Recorder(world)
+    u_ff = np.zeros((robot.n_arms, 7))
+    t0 = time.perf_counter()
+    for i in range(n_steps + n_hold):
+        j = min(i, n_steps - 1)  # past the plan: hold its last sample
+        recorder.update_grips(P.grip[j], i * world.dt)
+        if P.quat_xyzw is not None and hasattr(robot, "quat_des"):
+            robot.quat_des = P.quat_xyzw[j]
+        th, thd, Kp, Kv = _setpoint(jp, i0[j], w[j], i < n_steps)
+        joint_step(world, arms, i, th, thd, P.force_N[j], Kp, Kv, u_ff)
+        if i % record_every == 0:
+            recorder.sample(i * world.dt, P.stage[j])
+    world.check()
+    wall = time.perf_counter() - t0
+    return recorder.channels(), wall

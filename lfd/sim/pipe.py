@@ -187,42 +187,15 @@ class PipeWorld(RopeWorld):
             If the cloud shows no rope on one side of the pipe, or the bases would stand less than
             :data:`lfd.sim.params.PIPE_MIN_BASE_SEPARATION_M` apart.
         """
-        from lfd.sim.params import PANDA_DOWN_REACH_M, PIPE_MIN_BASE_SEPARATION_M
+        from lfd.sim.params import PIPE_MIN_BASE_SEPARATION_M
 
         pts = render_cloud(self.cid, self.camera(), self.segments, voxel_m=None)
-        rel = pts[:, :2]  # the pipe's centre is the origin of the table plane
-        ends = np.zeros((2, 3))
-        for k, side in enumerate((rel[:, 1] < 0.0, rel[:, 1] >= 0.0)):
-            if not np.any(side):
-                raise ValueError(
-                    "the pipe world's cloud shows no rope on one side of the pipe: the legs must "
-                    "lie on either side of it (leg_angle_rad > 0)"
-                )
-            i = np.flatnonzero(side)[int(np.argmax(np.linalg.norm(rel[side], axis=1)))]
-            ends[k] = pts[i]
-        start = np.asarray(start, float).reshape(2, 3)
-        if np.linalg.norm(ends[0, :2] - start[0, :2]) + np.linalg.norm(ends[1, :2] - start[1, :2]) > np.linalg.norm(
-            ends[0, :2] - start[1, :2]
-        ) + np.linalg.norm(ends[1, :2] - start[0, :2]):
-            ends = ends[::-1]
-        o = np.zeros((2, 3))
-        for k in range(2):
-            tail = pts[np.linalg.norm(pts[:, :2] - ends[k, :2], axis=1) <= self.TAIL_WINDOW_M, :2]
-            v = ends[k, :2] - tail.mean(0)
-            o[k, :2] = v / max(float(np.linalg.norm(v)), 1e-9)
+        ends = self._ends_under_starts(self._leg_ends(pts), start)
+        o = self._pull_dirs(pts, ends)
         s = PIPE_TEACHER_DEFAULTS["pull_distance_m"] * (1.0 + PIPE_TEACHER_DEFAULTS["stop_jitter"])
-        r_in, r_out = PANDA_DOWN_REACH_M
-        A = r_in + r_out
-        h = (A * A - s * s / 4.0) / (2.0 * A)
-        margin = h - r_in
-        bases = np.zeros((2, 3))
-        yaws = np.zeros(2)
-        for k in range(2):
-            n = np.array([o[k, 1], -o[k, 0], 0.0])
-            if n[:2] @ (ends[k, :2] - ends[1 - k, :2]) < 0:
-                n = -n  # the outer side of the leg, away from the other end
-            bases[k, :2] = (ends[k] + o[k] * s / 2.0 + n * h)[:2]
-            yaws[k] = math.atan2(-n[1], -n[0])
+        h, margin = self._setback(s)
+        # each base on the outer side of its leg, away from the other end
+        bases, yaws = self._bases_beside(ends, o, s, h, ends[:, :2] - ends[::-1, :2])
         sep = float(np.linalg.norm(bases[1, :2] - bases[0, :2]))
         if sep < PIPE_MIN_BASE_SEPARATION_M:
             raise ValueError(
@@ -240,6 +213,22 @@ class PipeWorld(RopeWorld):
             "base_separation_m": sep,
         }
         return bases, yaws, info
+
+    @staticmethod
+    def _leg_ends(pts: np.ndarray) -> np.ndarray:
+        """The legs' ends (2, 3) m in the cloud ``pts`` (N, 3): on either side (y < 0, y >= 0) of the pipe's
+        centre (the table plane's origin), the point farthest from it in that plane."""
+        rel = pts[:, :2]  # the pipe's centre is the origin of the table plane
+        ends = np.zeros((2, 3))
+        for k, side in enumerate((rel[:, 1] < 0.0, rel[:, 1] >= 0.0)):
+            if not np.any(side):
+                raise ValueError(
+                    "the pipe world's cloud shows no rope on one side of the pipe: the legs must "
+                    "lie on either side of it (leg_angle_rad > 0)"
+                )
+            i = np.flatnonzero(side)[int(np.argmax(np.linalg.norm(rel[side], axis=1)))]
+            ends[k] = pts[i]
+        return ends
 
     def _initial_nodes(self):
         """The wrapped rope (see *Scene*): one loose turn, two legs dropping to the table and diverging."""

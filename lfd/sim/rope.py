@@ -580,44 +580,22 @@ class RopeWorld(World):
             If no placement keeps the path inside the annulus (a rope too long for two parked
             Pandas' reach).
         """
-        from lfd.sim.params import PANDA_DOWN_REACH_M, ROPE_TIGHT_KNOT_TAKEUP_DIAMETERS
+        from lfd.sim.params import PANDA_DOWN_REACH_M
 
         cam = self.camera()
         pts = render_cloud(self.cid, cam, self.segments, voxel_m=None)
-        ends = pts[[int(np.argmax(pts[:, 0])), int(np.argmin(pts[:, 0]))]]
-        start = np.asarray(start, float).reshape(2, 3)
-        if np.linalg.norm(ends[0, :2] - start[0, :2]) + np.linalg.norm(ends[1, :2] - start[1, :2]) > np.linalg.norm(
-            ends[0, :2] - start[1, :2]
-        ) + np.linalg.norm(ends[1, :2] - start[0, :2]):
-            ends = ends[::-1]
-        o = np.zeros((2, 3))
-        for k in range(2):
-            tail = pts[np.linalg.norm(pts[:, :2] - ends[k, :2], axis=1) <= self.TAIL_WINDOW_M, :2]
-            v = ends[k, :2] - tail.mean(0)
-            o[k, :2] = v / max(float(np.linalg.norm(v)), 1e-9)
-        pix = 2.0 * math.tan(math.radians(cam.fov_deg) / 2.0) / cam.height  # pixel size over depth
-        d = 2.0 * self.r
-        length = float(np.sum(((cam.eye[2] - pts[:, 2]) * pix) ** 2) / d)
-        span = length - ROPE_TIGHT_KNOT_TAKEUP_DIAMETERS * d
-        s = max(0.0, (span - float(np.linalg.norm(ends[1, :2] - ends[0, :2]))) / 2.0)
-        r_in, r_out = PANDA_DOWN_REACH_M
-        A = r_in + r_out
-        h = (A * A - s * s / 4.0) / (2.0 * A)
-        margin = h - r_in
+        ends = self._ends_under_starts(pts[[int(np.argmax(pts[:, 0])), int(np.argmin(pts[:, 0]))]], start)
+        o = self._pull_dirs(pts, ends)
+        length, span, s = self._tight_knot_travel(pts, cam, ends)
+        h, margin = self._setback(s)
         if margin <= 0.0:
+            r_in, r_out = PANDA_DOWN_REACH_M
             raise ValueError(
                 f"the {self.params['length_m']} m rope (seen as {length:.2f} m) needs the hands {span:.2f} m apart for "
                 f"a tight knot, {s:.2f} m of travel per hand: beyond two parked Pandas' reach "
                 f"({r_in}-{r_out} m about each base); use a shorter rope (length_m) or mode: floating"
             )
-        bases = np.zeros((2, 3))
-        yaws = np.zeros(2)
-        for k in range(2):
-            n = np.array([o[k, 1], -o[k, 0], 0.0])
-            if n[1] > 0:
-                n = -n  # the robot's side of the rope
-            bases[k, :2] = (ends[k] + o[k] * s / 2.0 + n * h)[:2]
-            yaws[k] = math.atan2(-n[1], -n[0])
+        bases, yaws = self._bases_beside(ends, o, s, h, np.array([[0.0, -1.0], [0.0, -1.0]]))  # the robot's side
         info = {
             "rope_length_est_m": length,
             "tight_span_est_m": span,
@@ -637,6 +615,72 @@ class RopeWorld(World):
             margin,
         )
         return bases, yaws, info
+
+    # the steps of panda_bases, shared with lfd.sim.pipe.PipeWorld.panda_bases
+    @staticmethod
+    def _ends_under_starts(ends: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """The two seen ends (2, 3) m, reordered so that arm ``k`` takes the end under its start ``start[k]``.
+
+        The order kept is the one with the smaller sum of the table-plane distances end-start.
+        """
+        start = np.asarray(start, float).reshape(2, 3)
+        if np.linalg.norm(ends[0, :2] - start[0, :2]) + np.linalg.norm(ends[1, :2] - start[1, :2]) > np.linalg.norm(
+            ends[0, :2] - start[1, :2]
+        ) + np.linalg.norm(ends[1, :2] - start[0, :2]):
+            ends = ends[::-1]
+        return ends
+
+    def _pull_dirs(self, pts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+        """Unit pull directions ``o_k`` (2, 3), in the table plane (z = 0): from the centroid of the cloud
+        ``pts`` (N, 3) m within :attr:`TAIL_WINDOW_M` of end ``E_k`` to ``E_k``."""
+        o = np.zeros((2, 3))
+        for k in range(2):
+            tail = pts[np.linalg.norm(pts[:, :2] - ends[k, :2], axis=1) <= self.TAIL_WINDOW_M, :2]
+            v = ends[k, :2] - tail.mean(0)
+            o[k, :2] = v / max(float(np.linalg.norm(v)), 1e-9)
+        return o
+
+    def _tight_knot_travel(self, pts: np.ndarray, cam: Camera, ends: np.ndarray) -> tuple[float, float, float]:
+        """The rope's length ``L`` read from its silhouette, the tight knot's span ``S`` and each hand's travel
+        ``s``, m (see :meth:`panda_bases`)."""
+        from lfd.sim.params import ROPE_TIGHT_KNOT_TAKEUP_DIAMETERS
+
+        pix = 2.0 * math.tan(math.radians(cam.fov_deg) / 2.0) / cam.height  # pixel size over depth
+        d = 2.0 * self.r
+        length = float(np.sum(((cam.eye[2] - pts[:, 2]) * pix) ** 2) / d)
+        span = length - ROPE_TIGHT_KNOT_TAKEUP_DIAMETERS * d
+        s = max(0.0, (span - float(np.linalg.norm(ends[1, :2] - ends[0, :2]))) / 2.0)
+        return length, span, s
+
+    @staticmethod
+    def _setback(s: float) -> tuple[float, float]:
+        """Distance ``h`` (m) of a base from the middle of its hand's path of length ``s`` (m) that centres the path
+        in the fingers-down annulus ``[r_in, r_out]`` (:data:`lfd.sim.params.PANDA_DOWN_REACH_M`), and the margin
+        ``m = h - r_in`` (m) left at the path's middle and ends."""
+        from lfd.sim.params import PANDA_DOWN_REACH_M
+
+        r_in, r_out = PANDA_DOWN_REACH_M
+        A = r_in + r_out
+        h = (A * A - s * s / 4.0) / (2.0 * A)
+        margin = h - r_in
+        return h, margin
+
+    @staticmethod
+    def _bases_beside(
+        ends: np.ndarray, o: np.ndarray, s: float, h: float, side: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Bases (2, 3) m and yaws (2,) rad: on the perpendicular bisector of each hand's path
+        ``[E_k, E_k + s o_k]``, at ``h`` from it on the side that ``side[k]`` (2,) points to, facing the
+        path's middle."""
+        bases = np.zeros((2, 3))
+        yaws = np.zeros(2)
+        for k in range(2):
+            n = np.array([o[k, 1], -o[k, 0], 0.0])
+            if n[:2] @ side[k] < 0:
+                n = -n
+            bases[k, :2] = (ends[k] + o[k] * s / 2.0 + n * h)[:2]
+            yaws[k] = math.atan2(-n[1], -n[0])
+        return bases, yaws
 
     # -- building ------------------------------------------------------------------------
     def _build_static(self) -> None:
