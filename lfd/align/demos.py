@@ -274,25 +274,107 @@ def align_demos(
         channel; channels whose trailing shapes differ between demos; a time
         channel that is missing or not strictly increasing.
     """
-    if isinstance(demos, (Mapping, str)) or hasattr(demos, "channels"):
-        raise ValueError("demos must be a sequence of demonstrations, not a single demonstration")
-    demos = list(demos)
-    K = len(demos)
-    if K < 1:
-        raise ValueError("demos is empty; align_demos needs at least one demonstration")
-    if isinstance(reference, (bool, np.bool_)) or not isinstance(reference, numbers.Integral):
-        raise ValueError(f"reference must be an integer index into demos, got {reference!r}")
-    if not -K <= reference < K:
-        raise ValueError(f"reference={reference} is out of range for {K} demonstration(s) (valid: 0..{K - 1})")
-    ref = int(reference) % K
+    demos = _check_demos(demos)
+    ref = _reference_index(reference, len(demos))
     if n_samples is not None:
         n_samples = _check_n_samples(n_samples)
     if reduce not in ("mean", "first"):
         raise ValueError(f"reduce must be 'mean' or 'first', got {reduce!r}")
+    times, timed, time_names = _timed_channels(demos)
+    features, channels = _select_channels(timed, ref, features, channels, time_names)
+    _check_channel_values(timed, dict.fromkeys([*features, *channels]))
+    all_feats, per_demo = _alignment_features(timed, times, features, znormalize)
+    paths, costs = _dtw_to_reference(all_feats, ref, window, per_demo)
+    out, source_t = _warp_to_reference(timed, times, paths, channels, ref, reduce)
+    t = times[ref].copy()
+    if n_samples is not None:
+        t, out, source_t = _resample_aligned(t, out, source_t, n_samples)
+    return AlignedDemos(
+        t=t, channels=out, source_t=source_t, paths=paths, costs=costs, reference=ref, features=list(features)
+    )
 
+
+# ------------------------------------------------------- align_demos steps
+def _check_demos(demos) -> list:
+    """The demonstrations as a list.
+
+    Parameters
+    ----------
+    demos : sequence
+        The ``demos`` argument of :func:`align_demos`.
+
+    Returns
+    -------
+    list
+        ``list(demos)``, of length ``K >= 1``.
+
+    Raises
+    ------
+    ValueError
+        ``demos`` is a single demonstration (a mapping, a string or a ``Demo``) or empty.
+    """
+    if isinstance(demos, (Mapping, str)) or hasattr(demos, "channels"):
+        raise ValueError("demos must be a sequence of demonstrations, not a single demonstration")
+    demos = list(demos)
+    if len(demos) < 1:
+        raise ValueError("demos is empty; align_demos needs at least one demonstration")
+    return demos
+
+
+def _reference_index(reference, K: int) -> int:
+    """Index of the reference demonstration.
+
+    Parameters
+    ----------
+    reference : int
+        Index into the ``K`` demonstrations; negative values count from the end.
+    K : int
+        Number of demonstrations (>= 1).
+
+    Returns
+    -------
+    int
+        ``reference % K``, in ``0..K-1``.
+
+    Raises
+    ------
+    ValueError
+        ``reference`` not an integer (booleans included) or outside ``-K..K-1``.
+    """
+    if isinstance(reference, (bool, np.bool_)) or not isinstance(reference, numbers.Integral):
+        raise ValueError(f"reference must be an integer index into demos, got {reference!r}")
+    if not -K <= reference < K:
+        raise ValueError(f"reference={reference} is out of range for {K} demonstration(s) (valid: 0..{K - 1})")
+    return int(reference) % K
+
+
+def _timed_channels(demos: list) -> tuple[list[np.ndarray], list[dict[str, np.ndarray]], set[str]]:
+    """Time axis and time-indexed channels of every demonstration.
+
+    Parameters
+    ----------
+    demos : list of lfd.data.Demo or of dict str -> array_like
+        ``K`` demonstrations.
+
+    Returns
+    -------
+    times : list of ndarray, shape (T_k,)
+        Each demo's strictly increasing sample times (s), float64.
+    timed : list of dict of str to ndarray, shape (T_k, ...)
+        Each demo's channels whose first axis is its time axis, without the time channel and the
+        schema's static channels.
+    time_names : set of str
+        Names of the time channels (``t_s`` or the Demo schema's).
+
+    Raises
+    ------
+    ValueError
+        A demo that is neither a Demo nor a mapping, or whose time channel is missing or not
+        strictly increasing.
+    """
     parsed = [_as_channels(d, k) for k, d in enumerate(demos)]
     times = []
-    timed = []  # per demo: name -> array, time-indexed channels only (time channel excluded)
+    timed = []
     time_names = set()
     for k, (chans, time_name, static) in enumerate(parsed):
         t = _time_axis(chans, time_name, k)
@@ -306,7 +388,35 @@ def align_demos(
                 if name != time_name and name not in static and arr.ndim >= 1 and arr.shape[0] == n
             }
         )
+    return times, timed, time_names
 
+
+def _select_channels(timed, ref: int, features, channels, time_names) -> tuple[list[str], list[str]]:
+    """Feature channels (drive the alignment) and warped channels.
+
+    Parameters
+    ----------
+    timed : list of dict of str to ndarray
+        Time-indexed channels per demo (:func:`_timed_channels`).
+    ref : int
+        Index of the reference demo (its channel order is kept).
+    features, channels : str or sequence of str or None
+        The arguments of :func:`align_demos`; ``None`` selects the defaults there.
+    time_names : set of str
+        Time channel names, which ``channels`` may not name.
+
+    Returns
+    -------
+    features : list of str
+        Default: the floating-point channels every demo has, in the reference's order.
+    channels : list of str
+        Default: every channel every demo has, in the reference's order.
+
+    Raises
+    ------
+    ValueError
+        No default feature channel; an empty or unknown name; a time channel in ``channels``.
+    """
     common = [n for n in timed[ref] if all(n in tc for tc in timed)]
     if features is None:
         features = [n for n in common if all(_is_float(tc[n]) for tc in timed)]
@@ -329,9 +439,26 @@ def align_demos(
                 )
         for k, tc in enumerate(timed):
             channels = _check_names(channels, "channels", tc, k)
+    return features, channels
 
-    # trailing shapes must agree across demos to stack
-    for name in dict.fromkeys([*features, *channels]):
+
+def _check_channel_values(timed, names) -> None:
+    """Check that the named channels can be stacked over the demos and hold finite real numbers.
+
+    Parameters
+    ----------
+    timed : list of dict of str to ndarray
+        Time-indexed channels per demo (:func:`_timed_channels`).
+    names : iterable of str
+        Channels to check (each once), all present in every demo.
+
+    Raises
+    ------
+    ValueError
+        Trailing shapes that differ between demos; a complex or non-numeric dtype (booleans are
+        allowed); NaN/inf in a floating-point channel.
+    """
+    for name in names:
         shapes = {tc[name].shape[1:] for tc in timed}
         if len(shapes) > 1:
             raise ValueError(
@@ -351,16 +478,43 @@ def align_demos(
                         f"first at index {idx}; repair the demonstration before aligning"
                     )
 
-    def feats(k):
-        tc = timed[k]
-        n = times[k].shape[0]
-        return np.concatenate([tc[f].reshape(n, -1).astype(np.float64) for f in features], axis=1)
 
+def _alignment_features(timed, times, features, znormalize) -> tuple[list[np.ndarray], bool]:
+    """Feature matrices of every demo, z-normalised as ``znormalize`` asks.
+
+    Parameters
+    ----------
+    timed : list of dict of str to ndarray
+        Time-indexed channels per demo (:func:`_timed_channels`).
+    times : list of ndarray, shape (T_k,)
+        Sample times per demo (s).
+    features : list of str
+        Feature channels; their trailing dimensions are flattened and concatenated.
+    znormalize : bool or {"pooled", "per_demo"} or None
+        ``True``/``"pooled"``: one affine map for all demos from the pooled mean and std per
+        column (constant columns become 0); ``"per_demo"``: left to :func:`dtw_path`;
+        ``False``/``None``: raw values.
+
+    Returns
+    -------
+    feats : list of ndarray, shape (T_k, D)
+        Float64 features per demo (in their channels' units unless pooled-normalised).
+    per_demo : bool
+        Whether :func:`dtw_path` is to z-normalise each demo itself.
+
+    Raises
+    ------
+    ValueError
+        An unknown ``znormalize``.
+    """
     if znormalize is True:
         znormalize = "pooled"
     if znormalize not in (False, None, "pooled", "per_demo"):
         raise ValueError(f"znormalize must be True, False, 'pooled' or 'per_demo', got {znormalize!r}")
-    all_feats = [feats(k) for k in range(K)]
+    all_feats = [
+        np.concatenate([tc[f].reshape(t.shape[0], -1).astype(np.float64) for f in features], axis=1)
+        for tc, t in zip(timed, times)
+    ]
     if znormalize == "pooled":
         pooled = np.concatenate(all_feats, axis=0)
         mu = pooled.mean(axis=0)
@@ -368,6 +522,31 @@ def align_demos(
         const = (np.ptp(pooled, axis=0) == 0) | ~(sd > 0)
         scale = np.where(const, np.inf, sd)  # constant column -> 0 everywhere
         all_feats = [(f - mu) / scale for f in all_feats]
+    return all_feats, znormalize == "per_demo"
+
+
+def _dtw_to_reference(all_feats, ref: int, window, per_demo: bool) -> tuple[list[np.ndarray], np.ndarray]:
+    """DTW path and cost of every demo against the reference.
+
+    Parameters
+    ----------
+    all_feats : list of ndarray, shape (T_k, D)
+        Feature matrices per demo (:func:`_alignment_features`).
+    ref : int
+        Index of the reference demo.
+    window : int or None
+        Sakoe-Chiba band half-width in samples (:func:`dtw_path`).
+    per_demo : bool
+        Let :func:`dtw_path` z-normalise each sequence with its own statistics.
+
+    Returns
+    -------
+    paths : list of ndarray of int64, shape (L_k, 2)
+        ``(i_reference, j_demo)`` sample index pairs; the reference's own path is the diagonal.
+    costs : ndarray, shape (K,)
+        DTW costs (sum of squared feature distances along the path); 0 for the reference.
+    """
+    K = len(all_feats)
     f_ref = all_feats[ref]
     n_ref = f_ref.shape[0]
     paths, costs = [], np.zeros(K)
@@ -375,40 +554,111 @@ def align_demos(
         if k == ref:
             paths.append(np.repeat(np.arange(n_ref, dtype=np.int64)[:, None], 2, axis=1))
             continue
-        p, c = dtw_path(f_ref, all_feats[k], window=window, znormalize=znormalize == "per_demo")
+        p, c = dtw_path(f_ref, all_feats[k], window=window, znormalize=per_demo)
         paths.append(p)
         costs[k] = c
+    return paths, costs
 
-    # warp: mean of the matched samples per reference index
-    def warp(values: np.ndarray, path: np.ndarray, mean: bool) -> np.ndarray:
-        i = path[:, 0]
-        starts = np.flatnonzero(np.r_[True, i[1:] != i[:-1]])
-        matched = values[path[:, 1]]
-        if not mean:
-            return matched[starts]
-        counts = np.diff(np.r_[starts, len(i)]).reshape((-1,) + (1,) * (values.ndim - 1))
-        return np.add.reduceat(matched.astype(np.float64), starts, axis=0) / counts
 
-    t_ref = times[ref]
+def _warp(values: np.ndarray, path: np.ndarray, mean: bool) -> np.ndarray:
+    """One demo's samples on the reference time axis.
+
+    Parameters
+    ----------
+    values : ndarray, shape (T_k, ...)
+        The demo's samples of one channel.
+    path : ndarray of int, shape (L, 2)
+        DTW path ``(i_reference, j_demo)``, every reference index ``0..T-1`` at least once, in order.
+    mean : bool
+        Average the samples matched to each reference index (float64) instead of taking the first.
+
+    Returns
+    -------
+    ndarray, shape (T, ...)
+        Value per reference sample (``values``' dtype if not ``mean``).
+    """
+    i = path[:, 0]
+    starts = np.flatnonzero(np.r_[True, i[1:] != i[:-1]])
+    matched = values[path[:, 1]]
+    if not mean:
+        return matched[starts]
+    counts = np.diff(np.r_[starts, len(i)]).reshape((-1,) + (1,) * (values.ndim - 1))
+    return np.add.reduceat(matched.astype(np.float64), starts, axis=0) / counts
+
+
+def _warp_to_reference(timed, times, paths, channels, ref: int, reduce: str):
+    """Warp every channel and every demo's time onto the reference time axis.
+
+    Parameters
+    ----------
+    timed : list of dict of str to ndarray
+        Time-indexed channels per demo (:func:`_timed_channels`).
+    times : list of ndarray, shape (T_k,)
+        Sample times per demo (s).
+    paths : list of ndarray of int64, shape (L_k, 2)
+        DTW paths (:func:`_dtw_to_reference`).
+    channels : list of str
+        Channels to warp.
+    ref : int
+        Index of the reference demo.
+    reduce : {"mean", "first"}
+        How the samples matched to one reference sample are combined; integer and boolean
+        channels always take the first.
+
+    Returns
+    -------
+    out : dict of str to ndarray, shape (K, T, ...)
+        Warped channels stacked over the demos.
+    source_t : ndarray, shape (K, T)
+        Each demo's own time (s) per reference sample; row ``ref`` is the reference's times.
+    """
+    K = len(timed)
     out = {}
     for name in channels:
         is_float = reduce == "mean" and any(_is_float(timed[k][name]) for k in range(K))
-        out[name] = np.stack([warp(timed[k][name], paths[k], is_float) for k in range(K)])
-    source_t = np.stack([warp(times[k], paths[k], reduce == "mean") for k in range(K)])
-    source_t[ref] = t_ref
+        out[name] = np.stack([_warp(timed[k][name], paths[k], is_float) for k in range(K)])
+    source_t = np.stack([_warp(times[k], paths[k], reduce == "mean") for k in range(K)])
+    source_t[ref] = times[ref]
+    return out, source_t
 
-    t = t_ref.copy()
-    if n_samples is not None:
-        if n_ref < 2:
-            raise ValueError("the reference demo has a single sample; it cannot be resampled to n_samples")
-        t_new, source_t = resample(t, source_t, n_samples, axis=1)
-        for name, arr in out.items():
-            if np.issubdtype(arr.dtype, np.floating):
-                out[name] = resample(t, arr, n_samples, axis=1)[1]
-            else:  # labels: previous sample
-                idx = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, n_ref - 1)
-                out[name] = arr[:, idx]
-        t = t_new
-    return AlignedDemos(
-        t=t, channels=out, source_t=source_t, paths=paths, costs=costs, reference=ref, features=list(features)
-    )
+
+def _resample_aligned(t, out, source_t, n_samples: int):
+    """Resample the aligned demos to ``n_samples`` equally spaced times.
+
+    Parameters
+    ----------
+    t : ndarray, shape (T,)
+        The reference's sample times (s).
+    out : dict of str to ndarray, shape (K, T, ...)
+        Warped channels; floating-point ones are interpolated linearly, the others (labels) take
+        the previous sample.
+    source_t : ndarray, shape (K, T)
+        Warped times (s), interpolated linearly.
+    n_samples : int
+        Number of output samples (>= 2).
+
+    Returns
+    -------
+    t_new : ndarray, shape (n_samples,)
+        ``n_samples`` times from ``t[0]`` to ``t[-1]`` (s).
+    out : dict of str to ndarray, shape (K, n_samples, ...)
+        The channels at ``t_new`` (the same dict, updated).
+    source_t : ndarray, shape (K, n_samples)
+        The warped times at ``t_new`` (s).
+
+    Raises
+    ------
+    ValueError
+        The reference has a single sample.
+    """
+    n_ref = t.shape[0]
+    if n_ref < 2:
+        raise ValueError("the reference demo has a single sample; it cannot be resampled to n_samples")
+    t_new, source_t = resample(t, source_t, n_samples, axis=1)
+    for name, arr in out.items():
+        if np.issubdtype(arr.dtype, np.floating):
+            out[name] = resample(t, arr, n_samples, axis=1)[1]
+        else:  # labels: previous sample
+            idx = np.clip(np.searchsorted(t, t_new, side="right") - 1, 0, n_ref - 1)
+            out[name] = arr[:, idx]
+    return t_new, out, source_t
