@@ -613,7 +613,8 @@ def sim_check():
             print(f"  {task:10s} {name:24s} " + "   ".join(out), flush=True)
 
 
-def main(argv=None):
+def _parse_args(argv):
+    """Command-line options of :func:`main` (``argv``: list of str, or ``None`` for ``sys.argv``)."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="clean and outliers20 variants only")
     ap.add_argument("--variants", nargs="*", default=None)
@@ -630,12 +631,14 @@ def main(argv=None):
         action="store_true",
         help="also print the group means with each issue-19 change put back (where the error comes from)",
     )
-    args = ap.parse_args(argv)
-    variants = args.variants or (
-        ("clean", "outliers20") if args.quick else ("clean", "noise2mm", "outliers20", "resampled", "combined")
-    )
-    kwargs = json.loads(args.params)
-    cases = make_cases(variants)
+    return ap.parse_args(argv)
+
+
+def _run_cases(cases, kwargs, repeat):
+    """Register every case (after one warm-up call) and print its row as it is done.
+
+    Returns the rows of :func:`evaluate` (errors in mm, times in s), in the order of ``cases``.
+    """
     tps_rpm(cases[0].src, cases[0].tgt, **kwargs)  # warm-up
     rows = []
     hdr = (
@@ -645,7 +648,7 @@ def main(argv=None):
     print(hdr)
     print("-" * len(hdr))
     for case in cases:
-        r = evaluate(case, kwargs, args.repeat)
+        r = evaluate(case, kwargs, repeat)
         rows.append(r)
         print(
             f"{r['case']:38s} {len(case.src):4d} {len(case.tgt):4d} {r['err_mean_mm']:8.3f} {r['err_max_mm']:8.2f} "
@@ -653,8 +656,11 @@ def main(argv=None):
             f"{r['cpu_s']:6.3f}",
             flush=True,
         )
+    return rows
 
-    groups = _group_means(rows)
+
+def _print_group_means(groups, rows):
+    """Print the per-group means against the reference and the Jacobian and force-direction errors."""
     print(
         "\nMean over the 4 warps (mm): ours err_mean (surf) | reference RJ-bij err_mean (surf) | ours/ref | worst cpu s"
     )
@@ -673,9 +679,9 @@ def main(argv=None):
         f"(reference RJ-bij: 10.1 deg), along the object normal {np.mean([r['force_nor_deg'] for r in rows]):.2f} deg"
     )
 
-    if not kwargs and args.variants is None and not args.quick:
-        preset_table(cases, rows)
 
+def _print_goals(groups, rows, kwargs):
+    """Print every accuracy and time goal against the reference, MET or NOT MET, and a verdict."""
     print(
         f"\nGoals (issue 19), {'defaults' if not kwargs else json.dumps(kwargs)}: every group's mean err <= "
         f"{ERR_TOL:g} x the reference's, the 20 % outlier groups "
@@ -709,6 +715,9 @@ def main(argv=None):
         else f"{n_unmet} issue-19 goal(s) not met with these parameters (see the preset table above)."
     )
 
+
+def _print_earlier_goals(groups):
+    """Print the goals of :data:`GOALS_ISSUE4`, met or not met (skipped for variants not run)."""
     print("\nEarlier goals (issue 4), for comparison:")
     for obj, var, metric, lim, tlim, desc in GOALS_ISSUE4:
         rs = groups.get((obj, var))
@@ -725,6 +734,9 @@ def main(argv=None):
             ok = ok and t <= tlim
         print(f"  [{'met' if ok else 'not met'}] {desc}: {msg}")
 
+
+def _print_extra_tables(args, kwargs, cases, rows, groups):
+    """Print the tables the options ask for: resampled towel, resampled grids, simulator clouds, ablation."""
     if ("towel", "resampled") in groups and not kwargs:
         resampled_explanation(cases, rows)
     grid_cases = resampled_grid_cases()
@@ -734,6 +746,24 @@ def main(argv=None):
         sim_check()
     if args.ablation:
         ablation(cases, grid_cases)
+
+
+def main(argv=None):
+    """Run the benchmark: parse ``argv``, register every case, print the tables; return the rows."""
+    args = _parse_args(argv)
+    variants = args.variants or (
+        ("clean", "outliers20") if args.quick else ("clean", "noise2mm", "outliers20", "resampled", "combined")
+    )
+    kwargs = json.loads(args.params)
+    cases = make_cases(variants)
+    rows = _run_cases(cases, kwargs, args.repeat)
+    groups = _group_means(rows)
+    _print_group_means(groups, rows)
+    if not kwargs and args.variants is None and not args.quick:
+        preset_table(cases, rows)
+    _print_goals(groups, rows, kwargs)
+    _print_earlier_goals(groups)
+    _print_extra_tables(args, kwargs, cases, rows, groups)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     return rows
