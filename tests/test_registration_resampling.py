@@ -1,4 +1,4 @@
-"""TPS-RPM on clouds with different point counts (issue 19) and its invariances.
+"""TPS-RPM on clouds with different point counts, and its invariances.
 
 The truth in every test is an analytic warp of an analytic curve or surface, so
 the errors are measured against independent facts, not against earlier runs.
@@ -92,7 +92,8 @@ def test_towel_resampled_to_other_point_counts(shape):
     res = tps_rpm(src, tgt)
     fx = res.forward(src)
     err = np.linalg.norm(fx - ((src - c) @ A + c), axis=1)
-    # grid spacings 2.8 cm (source) and 4.0 / 2.0 cm (target); before issue 19: 21 / 12 mm
+    # grid spacings 2.8 cm (source) and 4.0 / 2.0 cm (target); without the count balance and rad_floor
+    # and with the density prior's ratio 1.5 and power 4, the mean error is 21 / 12 mm
     assert err.mean() < 0.010, err.mean()
     # the in-plane scale is recovered (the warp is affine): Jacobian at interior points
     J = res.forward.jacobian(src[(np.abs(src[:, 0] - 0.6) < 0.2) & (np.abs(src[:, 1]) < 0.12)])
