@@ -142,9 +142,26 @@ def cell_medium(medium: str, media: Any) -> str:
     return f"medium={medium}," if (media or medium != DEFAULT_MEDIUM) else ""
 
 
+def robot_default_gain(which: str) -> float:
+    """The robot's default Cartesian gain (``"Kp_N_m"`` or ``"Kv_N_s_m"``), the one value
+    :data:`lfd.sim.params.DEFAULT_KP_N_M` / ``DEFAULT_KV_N_S_M``: the ``${robot_default_gain:...}``
+    resolver of ``conf/method/*.yaml``, where a task (the sculpting device) sets no gains of its own."""
+    from .sim.params import DEFAULT_KP_N_M, DEFAULT_KV_N_S_M
+
+    gains = {"Kp_N_m": DEFAULT_KP_N_M, "Kv_N_s_m": DEFAULT_KV_N_S_M}
+    if which not in gains:
+        raise ValueError(f"robot_default_gain: unknown gain {which!r}; known: {sorted(gains)}")
+    return gains[which]
+
+
 def register_resolvers() -> None:
-    """Register the OmegaConf resolvers the path templates use (idempotent)."""
-    for name, fn in (("scene_label", scene_label), ("medium_dir", medium_dir), ("cell_medium", cell_medium)):
+    """Register the OmegaConf resolvers the config uses (idempotent)."""
+    for name, fn in (
+        ("scene_label", scene_label),
+        ("medium_dir", medium_dir),
+        ("cell_medium", cell_medium),
+        ("robot_default_gain", robot_default_gain),
+    ):
         if not OmegaConf.has_resolver(name):
             OmegaConf.register_new_resolver(name, fn)
 

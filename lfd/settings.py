@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
+from .sim.params import DEFAULT_KP_N_M, DEFAULT_KV_N_S_M
+
 __all__ = ["LearnerSettings"]
 
 
@@ -51,13 +53,13 @@ class LearnerSettings:
     """
 
     sigma: float = 1.0
-    K0p: float = 1500.0
-    K0v: float = 197.5
+    K0p: float = DEFAULT_KP_N_M
+    K0v: float = DEFAULT_KV_N_S_M
     wp: float = 0.1
     wv: float = 10.0
     nu: float | None = None
-    default_Kp_N_m: float = 1500.0
-    default_Kv_N_s_m: float = 197.5
+    default_Kp_N_m: float = DEFAULT_KP_N_M
+    default_Kv_N_s_m: float = DEFAULT_KV_N_S_M
     execution: str = "learned"
     pfactor_ref_N_m: float = 100.0
     covariance: str = "diagonal"

@@ -7,5 +7,5 @@ defaults:
 name: force_default_gains
 variant: method=force_default_gains
 params:
-  default_Kp_N_m: ${oc.select:task.params.default_Kp_N_m,1500.0}     # the robot's default gains of the task (lfd/sim/robot.py)
-  default_Kv_N_s_m: ${oc.select:task.params.default_Kv_N_s_m,197.5}
+  default_Kp_N_m: ${oc.select:task.params.default_Kp_N_m,${robot_default_gain:Kp_N_m}}     # the robot's default gains of the task (lfd/sim/robot.py)
+  default_Kv_N_s_m: ${oc.select:task.params.default_Kv_N_s_m,${robot_default_gain:Kv_N_s_m}}

@@ -13,8 +13,8 @@ defaults:
 name: gmr
 variant: method=gmr
 params:
-  default_Kp_N_m: ${oc.select:task.params.default_Kp_N_m,1500.0}     # K_max: the robot's default stiffness (lfd/sim/params.py)
-  default_Kv_N_s_m: ${oc.select:task.params.default_Kv_N_s_m,197.5}
+  default_Kp_N_m: ${oc.select:task.params.default_Kp_N_m,${robot_default_gain:Kp_N_m}}     # K_max: the robot's default stiffness (lfd/sim/params.py)
+  default_Kv_N_s_m: ${oc.select:task.params.default_Kv_N_s_m,${robot_default_gain:Kv_N_s_m}}
   gmr_K_min_N_m: 0.0          # stiffness of the least precise direction; 0 as ours' floor (gains clipped at 0)
   gmr_mass_kg: ${oc.select:task.params.gripper_mass_kg,6.5}          # critical damping for the Panda's Cartesian mass
   gmr_min_std_m: 1.0e-4       # spread floor: the Panda's pose repeatability, +-0.1 mm (datasheet, ISO 9283)

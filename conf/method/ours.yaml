@@ -12,10 +12,10 @@ name: ours
 variant: method=ours
 params:
   sigma: 1.0           # temporal window of the covariance, s
-  K0p: ${oc.select:task.params.default_Kp_N_m,1500.0}     # prior position gain, N/m
-  K0v: ${oc.select:task.params.default_Kv_N_s_m,197.5}   # prior velocity gain, N s/m
+  K0p: ${oc.select:task.params.default_Kp_N_m,${robot_default_gain:Kp_N_m}}     # prior position gain, N/m
+  K0v: ${oc.select:task.params.default_Kv_N_s_m,${robot_default_gain:Kv_N_s_m}}   # prior velocity gain, N s/m
   wp: 0.1              # prior weight on K0p
   wv: 10.0             # prior weight on K0v
-  default_Kp_N_m: ${oc.select:task.params.default_Kp_N_m,1500.0}     # the robot's default gains (execution=pfactor)
-  default_Kv_N_s_m: ${oc.select:task.params.default_Kv_N_s_m,197.5}
+  default_Kp_N_m: ${oc.select:task.params.default_Kp_N_m,${robot_default_gain:Kp_N_m}}     # the robot's default gains (execution=pfactor)
+  default_Kv_N_s_m: ${oc.select:task.params.default_Kv_N_s_m,${robot_default_gain:Kv_N_s_m}}
   execution: learned   # or pfactor: + default PD x clip(min_xyz |Kp| / 100, 0, 1) (authors' code)

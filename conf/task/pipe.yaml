@@ -22,8 +22,6 @@ params:
   gripper_mass_kg: 6.5
   max_force_N: 50.0
   grip_force_limit_N: 42.0
-  default_Kp_N_m: 1500.0
-  default_Kv_N_s_m: 197.5
   max_stretch_ratio: 1.2
   settle_s: 0.5
   mode: "panda"               # or "floating": task-space floating grippers with the Panda's Cartesian inertia

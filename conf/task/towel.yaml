@@ -22,8 +22,6 @@ params:
   gripper_mass_kg: 6.5
   max_force_N: 50.0
   grip_force_limit_N: 42.0
-  default_Kp_N_m: 1500.0
-  default_Kv_N_s_m: 197.5
   crumple: true
   yaw_max_rad: 0.52        # crumple: yaw within +-30 deg of facing the robot (-y)
   n_bumps_min: 3           # crumple: 3-4 low bumps under the towel's inner region

@@ -18,8 +18,6 @@ params:
   gripper_mass_kg: 6.5
   max_force_N: 50.0
   grip_force_limit_N: 42.0
-  default_Kp_N_m: 1500.0
-  default_Kv_N_s_m: 197.5
   friction: 0.4
   k_wear: 0.03
   wear_threshold_N: 2.0
