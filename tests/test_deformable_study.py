@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from lfd.experiments.deformable import METHODS, WarpResult, controller_plan, fit_plan, scene_seed
+from lfd.experiments.deformable import METHODS, WarpResult, controller_plan, fit_plan
 from lfd.paths import parse_scene, scene_label, scene_override
 from lfd.settings import LearnerSettings
+from lfd.tasks import scene_seed
 from lfd.warped_demos import WarpedDemos
 
 
@@ -145,7 +146,7 @@ def test_scene_strings():
 
 
 def test_scene_seed_is_disjoint_from_demo_seeds():
-    from lfd.sim.deformable import demo_seed
+    from lfd.tasks import demo_seed
 
     demo_seeds = {demo_seed(s, k) for s in range(5) for k in range(5)}
     scene_seeds = [scene_seed(s) for s in range(5)]

@@ -12,9 +12,10 @@ import math
 import pytest
 
 from lfd.data import load_demo
-from lfd.experiments.deformable import METHODS, controller_plan, scene_seed, warp_to_scene
+from lfd.experiments.deformable import METHODS, controller_plan, warp_to_scene
 from lfd.settings import LearnerSettings
 from lfd.sim.deformable import run_episode, scene_cloud, synthesize
+from lfd.tasks import scene_seed
 
 CASES = [
     ("whiteboard", {}, None, "erased_fraction"),

@@ -5,12 +5,12 @@ import math
 import numpy as np
 import pytest
 
+from lfd.align.derivatives import estimate_derivatives
 from lfd.sim.errors import SimulationDiverged
 from lfd.sim.sculpt import SculptWorld
 from lfd.sim.sculpt_params import DemonstratorParams, DeviceParams, MediumParams, SensorParams
 from lfd.sim.sculpt_teacher import (
     SculptTaskParams,
-    estimate_derivatives,
     min_jerk,
     synthesize_demos,
 )

@@ -20,6 +20,7 @@ from lfd.sim.errors import SimulationDiverged
 from lfd.sim.pybullet_util import segment_polyline_distance
 from lfd.sim.rope import RopeWorld, knot_crossings, loop_diameter, overhand_knot_curve, rope_metrics, rope_teacher_plan  # noqa: E402
 from lfd.sim.world import execute_plan
+from lfd.tasks import demo_seed
 
 
 def _truncate(plan: ControllerPlan, t_end: float) -> ControllerPlan:
@@ -217,7 +218,9 @@ def test_rope_teacher_tightens_knot(rope_demo):
 
 def test_plot_demos(rope_demo, tmp_path):
     _, paths = rope_demo
-    png = deformable.plot_demos(paths, tmp_path / "rope.png")
+    from lfd.plots.deformable import plot_demos
+
+    png = plot_demos(paths, tmp_path / "rope.png")
     assert png.exists() and png.stat().st_size > 10_000
 
 
@@ -459,7 +462,7 @@ def test_chord_resample_keeps_segment_length_across_a_kink():
 def test_pipe_worlds_of_the_default_demos_settle():
     """The five demo scenes of seed 0 build and settle with closed joints (demo 1 used to diverge)."""
     for k in range(5):
-        with PipeWorld({"settle_s": 0.3}, seed=deformable.demo_seed(0, k)) as w:
+        with PipeWorld({"settle_s": 0.3}, seed=demo_seed(0, k)) as w:
             assert w.stretch_ratio() < 1.05
             assert w.metrics()["on_pipe"] == 1
 

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from lfd.experiments.deformable import METHOD_LABELS, scene_seed, teacher_test_plan
+from lfd.experiments.deformable import METHOD_LABELS, teacher_test_plan
 from lfd.paths import method_names, parse_variant
 from lfd.sim.deformable import make_world, teacher_plan
+from lfd.tasks import scene_seed
 
 PARAMS = {"mode": "floating"}
 

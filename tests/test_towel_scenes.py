@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from lfd.sim.deformable import demo_seed
 from lfd.sim.towel import TowelWorld, near_edge_corners, towel_straighten_plan
+from lfd.tasks import demo_seed
 
 SIZES = {"68x42": (0.68, 0.42), "76x45": (0.76, 0.45), "90x42": (0.90, 0.42)}
 #: A corner counts as seen if a cloud point lies within this distance of it horizontally ...

@@ -81,7 +81,6 @@ __all__ = [
     "warp_to_scene",
     "fit_plan",
     "controller_plan",
-    "scene_seed",
     "PRIMARY_METRICS",
     "teacher_test_plan",
 ]
@@ -109,13 +108,6 @@ METHOD_LABELS = {
 PRIMARY_METRICS: dict[str, list[tuple[str, str, str, float, str, bool | None]]] = {
     name: [m.as_tuple() for m in spec.metrics] for name, spec in registry().items()
 }
-
-
-def scene_seed(seed: int) -> int:
-    """Scene seed of the test scene of study seed ``seed`` (disjoint from the demo seeds)."""
-    from ..sim.deformable import demo_seed
-
-    return demo_seed(int(seed), 1000)
 
 
 @dataclass

@@ -93,7 +93,7 @@ def make_plan(t: np.ndarray, x_ref: np.ndarray, scale_n: float, scale_p: float, 
     scale_n, scale_p : float
         Scale factors (> 0) of the normal and parallel positions.
     """
-    from ..sim.sculpt_teacher import estimate_derivatives
+    from ..align.derivatives import estimate_derivatives
 
     for name, v in (("scale_n", scale_n), ("scale_p", scale_p)):
         if not (np.isfinite(v) and v > 0):

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg", force=False)
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-
-from .sculpt import save_figure  # noqa: E402,F401  (atomic save, shared)
 
 __all__ = [
     "plot_gains",
@@ -17,7 +17,7 @@ __all__ = [
     "plot_variant_sweep",
     "plot_before_after",
     "placeholder",
-    "save_figure",
+    "plot_demos",
 ]
 
 AXES = "xyz"
@@ -215,3 +215,57 @@ def plot_rope_scenes(scenes: dict, footprint: tuple | None = None, title: str = 
     ax.set_title(title or "test ropes: the demo rope's end layout, the extra length in the knot")
     fig.tight_layout()
     return fig
+
+
+def plot_demos(paths, out_png) -> Path:
+    """Figure of recorded demos: trajectories over the initial cloud, forces over time.
+
+    One row per task kind found in ``paths``: (a) top-down view of the first
+    demo's initial cloud with every demo's end-effector paths, (b) force
+    magnitude per arm over time, (c) stage over time. Written atomically.
+    """
+    from lfd.data import atomic_path, load_demo
+
+    demos = [load_demo(pth) for pth in paths]
+    if not demos:
+        raise ValueError("plot_demos needs at least one demo path")
+    kinds = sorted({d.kind for d in demos})
+    fig, axes = plt.subplots(len(kinds), 3, figsize=(15, 4.2 * len(kinds)), squeeze=False)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for r, kind in enumerate(kinds):
+        ds = [d for d in demos if d.kind == kind]
+        ax0, ax1, ax2 = axes[r]
+        cloud = ds[0]["cloud_m"]
+        ax0.scatter(cloud[:, 0], cloud[:, 1], s=1, c="0.6", label="initial cloud (demo 0)")
+        for i, d in enumerate(ds):
+            pos = d["pos_m"]
+            for a in range(pos.shape[1]):
+                ax0.plot(
+                    pos[:, a, 0],
+                    pos[:, a, 1],
+                    color=colors[i % len(colors)],
+                    lw=1,
+                    ls="-" if a == 0 else "--",
+                    label=f"demo {d.meta.get('demo_index', i)}" if a == 0 else None,
+                )
+            f = np.linalg.norm(d["force_N"], axis=-1)
+            for a in range(f.shape[1]):
+                ax1.plot(d.t, f[:, a], color=colors[i % len(colors)], lw=1, ls="-" if a == 0 else "--")
+            ax2.step(d.t, d["stage"], color=colors[i % len(colors)], where="post")
+        ax0.set_aspect("equal", adjustable="datalim")
+        ax0.set_xlabel("x (m)")
+        ax0.set_ylabel("y (m)")
+        ax0.set_title(f"{kind}: end-effector paths (arm 0 solid, arm 1 dashed)")
+        ax0.legend(fontsize=7, loc="best")
+        ax1.set_xlabel("t (s)")
+        ax1.set_ylabel("|force| (N)")
+        ax1.set_title(f"{kind}: end-effector force")
+        ax2.set_xlabel("t (s)")
+        ax2.set_ylabel("stage")
+        ax2.set_title(f"{kind}: stage")
+    fig.tight_layout()
+    out_png = Path(out_png)
+    with atomic_path(out_png, suffix=".png") as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return out_png

@@ -46,7 +46,7 @@ from lfd.data import Demo, load_demo, save_demo
 from lfd.sim.params import COMMON as _COMMON
 from lfd.sim.pybullet_util import write_cloud_ply
 from lfd.sim.world import World, execute_plan
-from lfd.tasks import TaskSpec, get_task, registry
+from lfd.tasks import TaskSpec, demo_seed, get_task, registry
 
 log = logging.getLogger(__name__)
 
@@ -54,13 +54,11 @@ __all__ = [
     "TASKS",
     "load_task_demo",
     "synthesize",
-    "plot_demos",
     "run_episode",
     "make_world",
     "teacher_plan",
     "scene_cloud",
     "split_params",
-    "demo_seed",
     "render_rgb",
 ]
 
@@ -123,11 +121,6 @@ def _stage(task: str, stage: str | None) -> str:
     if stage not in stages:
         raise ValueError(f"unknown stage {stage!r} for task {task!r}; known stages: {list(stages)}")
     return stage
-
-
-def demo_seed(seed: int, k: int) -> int:
-    """Seed of demo ``k`` of a synthesis run with master ``seed``."""
-    return int(np.random.SeedSequence([int(seed), int(k)]).generate_state(1)[0])
 
 
 def make_world(task: str, params: dict | None, seed: int, stage: str | None = None) -> World:
@@ -441,62 +434,3 @@ def plan_from_demo(
     grip = demo["grip"] if "grip" in demo else np.ones((t.size, n), int)
     quat = demo["quat_xyzw"] if "quat_xyzw" in demo else None
     return ControllerPlan(t, pos, vel, force, Kp, kv, grip, demo["stage"], quat)
-
-
-def plot_demos(paths, out_png) -> Path:
-    """Figure of recorded demos: trajectories over the initial cloud, forces over time.
-
-    One row per task kind found in ``paths``: (a) top-down view of the first
-    demo's initial cloud with every demo's end-effector paths, (b) force
-    magnitude per arm over time, (c) stage over time. Written atomically.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from lfd.data import atomic_path
-
-    demos = [load_demo(pth) for pth in paths]
-    if not demos:
-        raise ValueError("plot_demos needs at least one demo path")
-    kinds = sorted({d.kind for d in demos})
-    fig, axes = plt.subplots(len(kinds), 3, figsize=(15, 4.2 * len(kinds)), squeeze=False)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for r, kind in enumerate(kinds):
-        ds = [d for d in demos if d.kind == kind]
-        ax0, ax1, ax2 = axes[r]
-        cloud = ds[0]["cloud_m"]
-        ax0.scatter(cloud[:, 0], cloud[:, 1], s=1, c="0.6", label="initial cloud (demo 0)")
-        for i, d in enumerate(ds):
-            pos = d["pos_m"]
-            for a in range(pos.shape[1]):
-                ax0.plot(
-                    pos[:, a, 0],
-                    pos[:, a, 1],
-                    color=colors[i % len(colors)],
-                    lw=1,
-                    ls="-" if a == 0 else "--",
-                    label=f"demo {d.meta.get('demo_index', i)}" if a == 0 else None,
-                )
-            f = np.linalg.norm(d["force_N"], axis=-1)
-            for a in range(f.shape[1]):
-                ax1.plot(d.t, f[:, a], color=colors[i % len(colors)], lw=1, ls="-" if a == 0 else "--")
-            ax2.step(d.t, d["stage"], color=colors[i % len(colors)], where="post")
-        ax0.set_aspect("equal", adjustable="datalim")
-        ax0.set_xlabel("x (m)")
-        ax0.set_ylabel("y (m)")
-        ax0.set_title(f"{kind}: end-effector paths (arm 0 solid, arm 1 dashed)")
-        ax0.legend(fontsize=7, loc="best")
-        ax1.set_xlabel("t (s)")
-        ax1.set_ylabel("|force| (N)")
-        ax1.set_title(f"{kind}: end-effector force")
-        ax2.set_xlabel("t (s)")
-        ax2.set_ylabel("stage")
-        ax2.set_title(f"{kind}: stage")
-    fig.tight_layout()
-    out_png = Path(out_png)
-    with atomic_path(out_png, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
-    return out_png

@@ -46,8 +46,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import butter, filtfilt
 
+from ..align.derivatives import estimate_derivatives
 from ..data import Demo
 from .sculpt import SculptWorld, Trajectory
 from .sculpt_params import DemonstratorParams, SensorParams
@@ -59,7 +59,6 @@ __all__ = [
     "demonstrate",
     "sense",
     "synthesize_demos",
-    "estimate_derivatives",
 ]
 
 
@@ -196,30 +195,6 @@ def demonstrate(
     traj = world.simulate(controller, n, label=label)
     traj.info.update(x_des=x_des, xd_des=xd_des, xdd_des=xdd_des, phase=phase)
     return traj
-
-
-def estimate_derivatives(x: np.ndarray, dt: float, cutoff_Hz: float):
-    """Velocity and acceleration from sampled positions.
-
-    Central differences, each followed by a zero-phase 2nd-order Butterworth
-    low-pass at ``cutoff_Hz``.
-
-    Parameters
-    ----------
-    x : ndarray, shape (N, ...)
-        Positions (m) sampled every ``dt`` s.
-
-    Returns
-    -------
-    xd, xdd : ndarray, shape (N, ...)
-    """
-    nyq = 0.5 / dt
-    wn = min(cutoff_Hz / nyq, 0.99)
-    b, a = butter(2, wn)
-    padlen = min(3 * max(len(a), len(b)), x.shape[0] - 1)
-    xd = filtfilt(b, a, np.gradient(x, dt, axis=0), axis=0, padlen=padlen)
-    xdd = filtfilt(b, a, np.gradient(xd, dt, axis=0), axis=0, padlen=padlen)
-    return xd, xdd
 
 
 def sense(traj: Trajectory, sensors: SensorParams, rng: np.random.Generator, dt: float) -> dict:

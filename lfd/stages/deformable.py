@@ -75,7 +75,8 @@ def _registration(cfg: DictConfig) -> dict:
 # ---------------------------------------------------------------------- synth
 def synth_deformable(cfg: DictConfig, c: LfdConfig) -> list[Path]:
     """Record ``task.n_demos`` demos of one stage (``task.stage``, default: the first)."""
-    from ..sim.deformable import plot_demos, synthesize
+    from ..plots.deformable import plot_demos
+    from ..sim.deformable import synthesize
 
     params = OmegaConf.to_container(cfg.task.params, resolve=True)
     stage = c.task.stage or _stages(c.task.name)[0]
@@ -97,8 +98,9 @@ def synth_deformable(cfg: DictConfig, c: LfdConfig) -> list[Path]:
 # ----------------------------------------------------------------------- warp
 def warp_stage(cfg: DictConfig, c: LfdConfig) -> list[Path]:
     """Warp the demos of ``task.stage`` (default: every stage) into the test scene (``scene``, ``seed``)."""
-    from ..experiments.deformable import scene_seed, warp_to_scene
+    from ..experiments.deformable import warp_to_scene
     from ..sim.deformable import load_task_demo, scene_cloud
+    from ..tasks import scene_seed
 
     task = c.task.name
     if task not in task_names():
@@ -166,8 +168,9 @@ def warp_stage(cfg: DictConfig, c: LfdConfig) -> list[Path]:
 # -------------------------------------------------------------------- execute
 def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
     """Execute one method in one test scene (every stage of the study) and log the metrics."""
-    from ..experiments.deformable import WarpResult, controller_plan, scene_seed, teacher_test_plan
+    from ..experiments.deformable import WarpResult, controller_plan, teacher_test_plan
     from ..sim.deformable import run_episode
+    from ..tasks import scene_seed
 
     task = c.study.task or c.task.name
     if task != c.task.name:

@@ -22,7 +22,7 @@ import pkgutil
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-__all__ = ["Metric", "TaskSpec", "registry", "get_task", "task_names", "COMMON"]
+__all__ = ["Metric", "TaskSpec", "registry", "get_task", "task_names", "demo_seed", "scene_seed", "COMMON"]
 
 from lfd.sim.params import COMMON
 
@@ -128,6 +128,18 @@ class TaskSpec:
     def teacher(self) -> Callable[..., Any]:
         """The teacher's plan function (imports the world's module)."""
         return self.teacher_loader()
+
+
+def demo_seed(seed: int, k: int) -> int:
+    """Seed of demo ``k`` (its scene and its teacher) of a synthesis run with master ``seed``."""
+    import numpy as np
+
+    return int(np.random.SeedSequence([int(seed), int(k)]).generate_state(1)[0])
+
+
+def scene_seed(seed: int) -> int:
+    """Seed of the test scene of study seed ``seed`` (disjoint from the demo seeds: ``k = 1000``)."""
+    return demo_seed(int(seed), 1000)
 
 
 _REGISTRY: dict[str, TaskSpec] = {}

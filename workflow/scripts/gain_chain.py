@@ -85,7 +85,6 @@ def main(argv=None) -> int:
     from omegaconf import OmegaConf
 
     import lfd.sim.deformable as sd
-    from lfd.experiments.deformable import scene_seed
     from lfd.experiments.gain_chain import (
         DTW_VARIANTS,
         chain_for_seed,
@@ -94,6 +93,7 @@ def main(argv=None) -> int:
         warp_end_diagnostics,
     )
     from lfd.paths import parse_scene, scene_label
+    from lfd.tasks import scene_seed
 
     task, stage = args.task, STAGE[args.task]
     study = args.study or STUDY[task]

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from lfd.experiments.deformable import scene_seed
 from lfd.plots.deformable import plot_rope_scenes
 from lfd.plots.sculpt import save_figure
 from lfd.sim.rope import RopeWorld
+from lfd.tasks import scene_seed
 
 
 def main(argv=None) -> int:
