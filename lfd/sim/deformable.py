@@ -198,13 +198,10 @@ def synthesize(
         raise ValueError(f"n_demos must be >= 1, got {n_demos}")
     stage = _stage(task, stage)
     spec = _spec(task)
-    _, teacher_p, common = split_params(task, params)
+    world_p, _, _ = split_params(task, params)  # also refuses an unknown or out-of-range parameter
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    world_p, _, _ = split_params(task, params)
     joint = {**spec.world_defaults, **world_p}.get("mode", "floating") == "panda"
-    if joint:
-        from lfd.sim.replay import REPLAY_KP, replay_joint_trajectory, teacher_pass, tracking_error
     paths = []
     try:
         from tqdm import tqdm
@@ -215,45 +212,11 @@ def synthesize(
     for k in it:
         s = demo_seed(seed, k)
         t0 = time.perf_counter()
-        with make_world(task, params, s, stage) as world:
-            every = _record_every(world, common)
-            cloud = world.cloud()
-            before = world.metrics()
-            plan = spec.teacher(world, s, teacher_p)
-            if joint and hasattr(world, "park_for_plan"):  # the robot parks for what it will do
-                world.park_for_plan(plan.pos_m)
-            if joint:  # pass 1 of 2 (Sec. VII): the demonstrator moves the arms through the task
-                teach_ch, info, jlog = teacher_pass(world, plan, every, settle_after_s=common["settle_after_s"])
-                if info["unreachable"]:
-                    raise ValueError(
-                        f"{task}/{stage} demo {k} (seed {s}): the teacher's plan leaves the Pandas' "
-                        f"workspace (IK misses it by {100 * info['max_fk_error_m']:.1f} cm); move the "
-                        "arms' bases (the task's panda_* parameters) so the demonstration is reachable"
-                    )
-            else:
-                ch, info = execute_plan(world, plan, record_every=every, settle_after_s=common["settle_after_s"])
-            after = world.metrics()
+        ch, info, plan, cloud, before, after, jlog, every = _teacher_demo(task, params, s, stage, k, joint)
         replay_meta = {}
         if joint:  # pass 2 of 2: the robot replays the joint trajectory stiffly in the same scene, recording forces
-            t_log, th_log, thd_log = jlog.as_arrays()
-            with make_world(task, params, s, stage) as world:
-                if hasattr(world, "park_for_plan"):
-                    world.park_for_plan(plan.pos_m)
-                ch, rinfo = replay_joint_trajectory(
-                    world, t_log, th_log, thd_log, teach_ch["grip"], teach_ch["stage"], every
-                )
-                replay_after = world.metrics()
-            replay_meta = {
-                "recording": "teacher pass, then stiff joint replay (paper 001, Sec. VII)",
-                "teacher_metrics_after": after,
-                "metrics_after_replay": replay_after,
-                "replay_kp_Nm_rad": REPLAY_KP.tolist(),
-                "replay_max_joint_error_rad": rinfo["max_joint_error_rad"],
-                **tracking_error(teach_ch, ch),
-            }
-            ch["teacher_pos_m"] = teach_ch["pos_m"][: ch["pos_m"].shape[0]]
-            ch["teacher_force_N"] = teach_ch["force_N"][: ch["pos_m"].shape[0]]
-            after = replay_after
+            ch, replay_meta = _replay_demo(task, params, s, stage, plan, ch, jlog, every, after)
+            after = replay_meta["metrics_after_replay"]
         ch["cloud_m"] = cloud
         meta = {
             "task": task,
@@ -285,6 +248,67 @@ def synthesize(
         )
         paths.append(path)
     return paths
+
+
+def _teacher_demo(task: str, params: dict | None, s: int, stage: str, k: int, joint: bool):
+    """The teacher pass of demo ``k`` (scene and teacher seed ``s``): build the scene, plan, execute.
+
+    Returns ``(channels, info, plan, cloud, metrics before, metrics after, joint log or None,
+    record_every)``; on the Pandas (``joint``) the plan is executed in joint space and its joint
+    log is what the replay follows (:func:`_replay_demo`).
+    """
+    spec = _spec(task)
+    _, teacher_p, common = split_params(task, params)
+    jlog = None
+    with make_world(task, params, s, stage) as world:
+        every = _record_every(world, common)
+        cloud = world.cloud()
+        before = world.metrics()
+        plan = spec.teacher(world, s, teacher_p)
+        if joint and hasattr(world, "park_for_plan"):  # the robot parks for what it will do
+            world.park_for_plan(plan.pos_m)
+        if joint:  # pass 1 of 2 (Sec. VII): the demonstrator moves the arms through the task
+            from lfd.sim.replay import teacher_pass
+
+            ch, info, jlog = teacher_pass(world, plan, every, settle_after_s=common["settle_after_s"])
+            if info["unreachable"]:
+                raise ValueError(
+                    f"{task}/{stage} demo {k} (seed {s}): the teacher's plan leaves the Pandas' "
+                    f"workspace (IK misses it by {100 * info['max_fk_error_m']:.1f} cm); move the "
+                    "arms' bases (the task's panda_* parameters) so the demonstration is reachable"
+                )
+        else:
+            ch, info = execute_plan(world, plan, record_every=every, settle_after_s=common["settle_after_s"])
+        after = world.metrics()
+    return ch, info, plan, cloud, before, after, jlog, every
+
+
+def _replay_demo(task, params, s, stage, plan, teach_ch: dict, jlog, every: int, teacher_after: dict):
+    """Pass 2 of a demo on the Pandas: the scene rebuilt from seed ``s``, the teacher pass's joint
+    trajectory replayed stiffly, the forces recorded from the joint torques (:mod:`lfd.sim.replay`).
+
+    Returns the demo's channels (the replay's, plus the teacher pass's ``teacher_pos_m`` and
+    ``teacher_force_N``) and the replay's meta (both passes' outcomes, the tracking error).
+    """
+    from lfd.sim.replay import REPLAY_KP, replay_joint_trajectory, tracking_error
+
+    t_log, th_log, thd_log = jlog.as_arrays()
+    with make_world(task, params, s, stage) as world:
+        if hasattr(world, "park_for_plan"):
+            world.park_for_plan(plan.pos_m)
+        ch, rinfo = replay_joint_trajectory(world, t_log, th_log, thd_log, teach_ch["grip"], teach_ch["stage"], every)
+        replay_after = world.metrics()
+    replay_meta = {
+        "recording": "teacher pass, then stiff joint replay (paper 001, Sec. VII)",
+        "teacher_metrics_after": teacher_after,
+        "metrics_after_replay": replay_after,
+        "replay_kp_Nm_rad": REPLAY_KP.tolist(),
+        "replay_max_joint_error_rad": rinfo["max_joint_error_rad"],
+        **tracking_error(teach_ch, ch),
+    }
+    ch["teacher_pos_m"] = teach_ch["pos_m"][: ch["pos_m"].shape[0]]
+    ch["teacher_force_N"] = teach_ch["force_N"][: ch["pos_m"].shape[0]]
+    return ch, replay_meta
 
 
 def _stage_names(task: str, stage: str) -> list[str]:
