@@ -263,10 +263,40 @@ Hydra flags (-m, --cfg) are not supported here: use the stage itself for those.
 
 def _batch(argv: list[str]) -> int:
     """``python -m lfd batch <stage> --cell '<overrides>' ... [common overrides]``."""
-    import shlex
     import time
 
     t_start = time.perf_counter()
+    parsed = _batch_args(argv)
+    if isinstance(parsed, int):  # help printed (0) or a usage error (2)
+        return parsed
+    stage, cells, common = parsed
+
+    logging.basicConfig(
+        level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s", stream=sys.stdout, force=True
+    )
+    from hydra import initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    from .config import CONF_DIR, register_configs
+
+    register_configs()
+    conf_dir = os.environ.get("LFD_CONF_DIR", str(CONF_DIR))
+    failed, kept_cells = [], []
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=conf_dir, version_base="1.3", job_name=stage):
+        # a stop signal ends the batch in the cell it interrupts; the finished cells are kept (lfd.kept)
+        for k, cell in enumerate(cells, 1):
+            if not _batch_cell(stage, k, len(cells), cell, common, conf_dir, kept_cells):
+                failed.append(k)
+    return _batch_summary(stage, len(cells), failed, kept_cells, t_start)
+
+
+def _batch_args(argv: list[str]) -> tuple[str, list[list[str]], list[str]] | int:
+    """``(stage, cells, common overrides)`` of a ``batch`` command line, each cell its own overrides;
+    or the exit status when there is nothing to run: 0 after printing the usage (``-h``), 2 after a
+    usage error (printed to stderr)."""
+    import shlex
+
     if not argv or argv[0] in ("-h", "--help"):
         print(BATCH_USAGE)
         return 0
@@ -307,64 +337,61 @@ def _batch(argv: list[str]) -> int:
             file=sys.stderr,
         )
         return 2
+    return stage, cells, common
 
-    logging.basicConfig(
-        level=logging.INFO, format="[%(asctime)s][%(name)s][%(levelname)s] - %(message)s", stream=sys.stdout, force=True
-    )
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
+
+def _batch_cell(
+    stage: str, k: int, n: int, cell: list[str], common: list[str], conf_dir: str, kept_cells: list
+) -> bool:
+    """Run ``stage`` on cell ``k`` of ``n`` (overrides ``common`` then ``cell``) inside the batch's Hydra
+    context; True if it succeeded. A stage that fails gives False (:func:`_run` reports it), and so does
+    an exception (a bad override or a bug), reported in the log and on stderr, so that the batch goes on
+    with the other cells; with ``LFD_DEBUG`` set the exception propagates."""
+    import time
+
+    from hydra import compose
 
     from .cli_errors import translate
-    from .config import CONF_DIR, register_configs
 
-    register_configs()
-    conf_dir = os.environ.get("LFD_CONF_DIR", str(CONF_DIR))
-    failed, kept_cells = [], []
-    GlobalHydra.instance().clear()
-    with initialize_config_dir(config_dir=conf_dir, version_base="1.3", job_name=stage):
-        # a stop signal ends the batch in the cell it interrupts; the finished cells are kept (lfd.kept)
-        for k, cell in enumerate(cells, 1):
-            ov = [*common, *cell]
-            log.info("batch %s: cell %d/%d: %s", stage, k, len(cells), " ".join(ov))
-            t0 = time.perf_counter()
-            try:
-                cfg = compose(config_name="config", overrides=ov)
-                ok = _run(stage, cfg, exit_on_error=False, kept_cells=kept_cells)
-            except Exception as exc:  # a bad override or a bug: report it, run the other cells
-                if os.environ.get("LFD_DEBUG"):
-                    raise
-                msg = translate(exc, ov, conf_dir, stage, compose=lambda o: compose(config_name="config", overrides=o))
-                if msg is None:
-                    log.exception("batch %s: cell %d/%d failed", stage, k, len(cells))
-                else:
-                    log.error("batch %s: cell %d/%d: %s", stage, k, len(cells), msg)
-                print(f"lfd batch {stage}: error in cell {k} ({' '.join(cell)}): {msg or exc}", file=sys.stderr)
-                ok = False
-            if not ok:
-                failed.append(k)
-            log.info(
-                "batch %s: cell %d/%d %s in %.1f s",
-                stage,
-                k,
-                len(cells),
-                "done" if ok else "FAILED",
-                time.perf_counter() - t0,
-            )
+    ov = [*common, *cell]
+    log.info("batch %s: cell %d/%d: %s", stage, k, n, " ".join(ov))
+    t0 = time.perf_counter()
+    try:
+        cfg = compose(config_name="config", overrides=ov)
+        ok = _run(stage, cfg, exit_on_error=False, kept_cells=kept_cells)
+    except Exception as exc:  # a bad override or a bug: report it, run the other cells
+        if os.environ.get("LFD_DEBUG"):
+            raise
+        msg = translate(exc, ov, conf_dir, stage, compose=lambda o: compose(config_name="config", overrides=o))
+        if msg is None:
+            log.exception("batch %s: cell %d/%d failed", stage, k, n)
+        else:
+            log.error("batch %s: cell %d/%d: %s", stage, k, n, msg)
+        print(f"lfd batch {stage}: error in cell {k} ({' '.join(cell)}): {msg or exc}", file=sys.stderr)
+        ok = False
+    log.info("batch %s: cell %d/%d %s in %.1f s", stage, k, n, "done" if ok else "FAILED", time.perf_counter() - t0)
+    return ok
+
+
+def _batch_summary(stage: str, n: int, failed: list[int], kept_cells: list, t_start: float) -> int:
+    """Log the batch's totals, report the ``failed`` cells (of ``n``) and give the exit status: 1 if
+    any failed; else 0, the kept cells' outputs no longer marked for removal (:mod:`lfd.kept`)."""
     import resource
+    import time
 
     ru = resource.getrusage(resource.RUSAGE_SELF)
     # read by workflow/scripts/profile_reproduction.py (the process's own CPU, start-up included)
     log.info(
         "batch %s: %d cells, %d done, %.1f s wall, %.1f s CPU",
         stage,
-        len(cells),
-        len(cells) - len(failed),
+        n,
+        n - len(failed),
         time.perf_counter() - t_start,
         ru.ru_utime + ru.ru_stime,
     )
     if failed:
         print(
-            f"lfd batch {stage}: {len(failed)} of {len(cells)} cells failed: {failed} (see the log above); "
+            f"lfd batch {stage}: {len(failed)} of {n} cells failed: {failed} (see the log above); "
             "the others completed and are kept: a rerun computes only the failed ones",
             file=sys.stderr,
         )

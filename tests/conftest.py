@@ -47,9 +47,9 @@ atexit.register(_record)
 @pytest.fixture(scope="session")
 def ci_run(tmp_path_factory):
     """A copy of the repository in which the workflow ran on the `ci` profile."""
-    from test_workflow import _copy_repo, _snakemake
+    from helpers import copy_repo, run_snakemake
 
-    wd = _copy_repo(tmp_path_factory.mktemp("wf"))
+    wd = copy_repo(tmp_path_factory.mktemp("wf"))
     # every python -m lfd process of the run records the lfd modules it loaded (at its exit,
     # in .ci-imports/<pid>.json), for tests/test_code_inputs.py to compare with its job's inputs
     hook = wd / ".ci-hook"
@@ -57,6 +57,6 @@ def ci_run(tmp_path_factory):
     (hook / "sitecustomize.py").write_text(_IMPORT_RECORDER)
     (wd / ".ci-imports").mkdir()
     path = os.pathsep.join(p for p in (str(hook), os.environ.get("PYTHONPATH", "")) if p)
-    r = _snakemake(wd, env={"PYTHONPATH": path, "LFD_IMPORT_LOG": str(wd / ".ci-imports")})
+    r = run_snakemake(wd, env={"PYTHONPATH": path, "LFD_IMPORT_LOG": str(wd / ".ci-imports")})
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
     return wd

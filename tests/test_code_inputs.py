@@ -1,4 +1,4 @@
-"""Rule code inputs are the stages' import closures (workflow/lib/lfd_code.py, issue 29), checked
+"""Rule code inputs are the stages' import closures (workflow/lib/lfd_code.py), checked
 against facts found independently of it:
 
 - the stage functions lfd/cli.py dispatches to (its own import statements, and the functions
@@ -126,9 +126,9 @@ def test_another_tasks_world_is_not_a_code_input(tmp_path):
         assert "lfd/sim/towel.py" not in job_code(kind, root, task="whiteboard", tasks=TASKS), kind
 
 
-def test_the_files_the_issue_found_missing_are_listed():
-    """Issue 29: the generalisation cells import lfd/experiments/sculpt.py and
-    lfd/sim/sculpt_teacher.py, the executions lfd/settings.py."""
+def test_the_modules_generalisation_and_execution_cells_import_are_listed():
+    """The generalisation cells import lfd/experiments/sculpt.py and lfd/sim/sculpt_teacher.py, the
+    executions lfd/settings.py: their rules' code inputs list them."""
     gen = job_code("generalize", REPO, task="sculpt", tasks=TASKS)
     assert {"lfd/experiments/sculpt.py", "lfd/sim/sculpt_teacher.py"} <= set(gen)
     for t in DEFORMABLE_TASKS:
@@ -189,9 +189,9 @@ print("MODULES=" + json.dumps({{n: getattr(m, "__file__", None) for n, m in sys.
 def _dry_run_jobs(wd: Path) -> list[dict]:
     """Every job of the workflow in ``wd`` as Snakemake reports it (``-n --forceall``): rule,
     inputs and log files."""
-    from test_workflow import _snakemake
+    from helpers import run_snakemake
 
-    r = _snakemake(wd, "-n", "--forceall")
+    r = run_snakemake(wd, "-n", "--forceall")
     assert r.returncode == 0, r.stderr[-3000:]
     jobs, job = [], None
     for ln in (r.stdout + r.stderr).splitlines():

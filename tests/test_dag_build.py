@@ -1,4 +1,4 @@
-"""The shortcuts of the Snakemake DAG build (issue 29, item 3) give what Hydra gives:
+"""The shortcuts of the Snakemake DAG build give what Hydra gives:
 
 - workflow/lib/lfd_choices.py derives a job's config-group choices from the base config's
   instead of composing; here they are compared with Hydra's own composition, for the

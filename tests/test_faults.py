@@ -10,7 +10,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_workflow import _copy_repo, _mlflow_runs
+
+from helpers import copy_repo, mlflow_runs
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -32,7 +33,7 @@ def _stage(cwd, *args, check=True):
 
 @pytest.mark.workflow
 def test_killed_job_leaves_nothing_finished_and_rerun_completes(tmp_path):
-    wd = _copy_repo(tmp_path)
+    wd = copy_repo(tmp_path)
     target = "results/ci/sculpt_table1/table1.csv"
     cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", target]
     p = subprocess.Popen(
@@ -55,7 +56,7 @@ def test_killed_job_leaves_nothing_finished_and_rerun_completes(tmp_path):
     r = subprocess.run([*cmd, "--unlock"], cwd=wd, env=_env(), capture_output=True, text=True)
     r = subprocess.run(cmd, cwd=wd, env=_env(), capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
-    runs = _mlflow_runs(wd / "results/ci/mlflow.db", filter_string="tags.`lfd.cell` = 'method=lr,seed=0'")
+    runs = mlflow_runs(wd / "results/ci/mlflow.db", filter_string="tags.`lfd.cell` = 'method=lr,seed=0'")
     assert [r.info.status for r in runs] == ["FINISHED"]
 
 
@@ -82,7 +83,7 @@ def test_concurrent_writers_to_one_fresh_store_lose_nothing(tmp_path, n_writers)
     ctx = mp.get_context("spawn")
     with ctx.Pool(n_writers) as pool:
         cells = pool.map(_writer, [(uri, art, "stress", f"cell{i}", 15) for i in range(n_writers)])
-    runs = _mlflow_runs(tmp_path / "mlflow.db", "stress", "tags.`lfd.role` = 'cell' and attributes.status = 'FINISHED'")
+    runs = mlflow_runs(tmp_path / "mlflow.db", "stress", "tags.`lfd.role` = 'cell' and attributes.status = 'FINISHED'")
     assert len(runs) == n_writers == len(cells)
     assert sum(len(r.data.metrics) for r in runs) == 15 * n_writers
 

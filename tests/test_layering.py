@@ -1,5 +1,5 @@
 """Layers point one way: composing and validating a config imports no simulator, no experiment
-and none of the heavy libraries behind them (issue 18, item 5)."""
+and none of the heavy libraries behind them."""
 
 import json
 import subprocess

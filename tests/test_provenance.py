@@ -1,4 +1,4 @@
-"""A file made under another budget or config is never taken as up to date (issue 29, item 1).
+"""A file made under another budget or config is never taken as up to date.
 
 Two guards: each budget writes under its own results root (conf/budget/*.yaml), and each
 stage compares what made its input (recorded in the file) with its own config
@@ -63,7 +63,7 @@ def _lfd(*args) -> int:
 
 
 def test_full_budget_demos_made_first_are_not_used_by_a_ci_align(tmp_path, capsys):
-    # The issue's case, by hand: full-budget sculpting demos where a ci run (same results_dir,
+    # By hand: full-budget sculpting demos where a ci run (same results_dir,
     # overridden) looks for its own. The ci align refuses them and says how to remake.
     res = f"results_dir={tmp_path}"
     assert _lfd("synth", "task=sculpt", "seed=0", res, "tracking=off") == 0

@@ -245,3 +245,25 @@ def test_arms_built_inside_each_other_are_refused():
         )
     finally:
         disconnect(cid)
+
+
+def test_every_robot_offers_what_a_world_needs_of_a_gripper():
+    """The floating grippers, the Panda arms and the arms' task-space view each have the members a world
+    uses (:class:`lfd.sim.robot.Gripper`); an object without them is not a gripper."""
+    from lfd.sim.pybullet_util import connect, disconnect
+    from lfd.sim.robot import FloatingGrippers, Gripper, PandaTaskSpace
+
+    cid = connect(1e-3, 20)
+    try:
+        robots = [
+            FloatingGrippers(cid, [[0.0, 0.0, 0.5]], 1e-3),
+            PandaArms(cid, [[0.0, -1.5, 0.0]]),
+            PandaTaskSpace(
+                cid, [[-0.6, -0.55, 0.0], [0.6, -0.55, 0.0]], [np.pi / 2] * 2, [[-0.5, 0.0, 0.1], [0.5, 0.0, 0.1]]
+            ),
+        ]
+        for r in robots:
+            assert isinstance(r, Gripper), type(r).__name__
+        assert not isinstance(object(), Gripper)
+    finally:
+        disconnect(cid)

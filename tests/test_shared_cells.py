@@ -1,4 +1,4 @@
-"""Identical cells of different studies are computed once (issue 29, item 1).
+"""Identical cells of different studies are computed once.
 
 A deformable cell's identity (lfd.config.cell_identity) is its config less what only names,
 lists or reports a study. The workflow computes a cell two studies share once (the

@@ -362,7 +362,6 @@ def test_towel_crumpled_and_teacher_runs_every_stage(small_towel_run):
 
 
 @pytest.mark.xfail(
-    strict=False,
     reason="issue 16: on the 36 x 24 cm CI towel the teacher's lay leaves the "
     "corner-visible crumple less covered (measured 0.74 -> 0.67 on seed 0); the paper-size demos "
     "gain (test_towel_paper_size_five_demos)",

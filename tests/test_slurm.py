@@ -17,9 +17,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_workflow import _copy_repo
 
 from lfd.mlflow_server import get_json, loopback_server
+
+from helpers import copy_repo
 
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "workflow/scripts/slurm_sandbox.sh"
@@ -69,12 +70,12 @@ def _run(cmd, cwd, env, timeout=1200):
 def test_workflow_and_sweep_on_slurm_match_local(cluster, tmp_path):
     target = "results/ci/sculpt_table1/table1.csv"
     (tmp_path / "local").mkdir()
-    local = _copy_repo(tmp_path / "local")
+    local = copy_repo(tmp_path / "local")
     env_local = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
     _run([sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", target], local, env_local)
 
     (tmp_path / "slurm").mkdir()
-    remote = _copy_repo(tmp_path / "slurm")
+    remote = copy_repo(tmp_path / "slurm")
     with loopback_server(f"sqlite:///{remote}/results/mlflow_server.db", cwd=remote, env=cluster, timeout_s=120) as uri:
         env = dict(cluster, MLFLOW_TRACKING_URI=uri)
         r = _run(

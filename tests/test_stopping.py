@@ -12,7 +12,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_workflow import _copy_repo, _mlflow_runs
+
+from helpers import copy_repo, mlflow_runs
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -86,7 +87,7 @@ def test_a_stopped_stage_ends_its_mlflow_run_killed(tmp_path, how):
     finally:
         p.kill()
     assert rc == 128 + getattr(signal, how)
-    runs = _mlflow_runs(tmp_path / "mlflow.db", "s", deleted=True)
+    runs = mlflow_runs(tmp_path / "mlflow.db", "s", deleted=True)
     assert [r.info.status for r in runs] == ["KILLED"]
 
 
@@ -177,7 +178,7 @@ def test_two_processes_on_one_cell_and_a_rerun_leave_one_run_and_one_artifact_fo
     db = res / "mlflow.db"
 
     def cell_runs_and_folders():
-        runs = _mlflow_runs(db, "sculpt_table1", "tags.`lfd.role` = 'cell'", deleted=True)
+        runs = mlflow_runs(db, "sculpt_table1", "tags.`lfd.role` = 'cell'", deleted=True)
         return runs, sorted(p.name for p in (res / "mlartifacts/sculpt_table1").iterdir())
 
     runs, folders = cell_runs_and_folders()
@@ -272,7 +273,7 @@ def _running_runs(db: Path) -> list:
 @pytest.mark.workflow
 @pytest.mark.slow  # Snakemake reads the workflow first (tens of seconds)
 def test_sigint_to_snakemake_stops_its_running_stage(tmp_path):
-    wd = _copy_repo(tmp_path)
+    wd = copy_repo(tmp_path)
     cmd = [
         sys.executable,
         "-m",
@@ -306,7 +307,7 @@ def test_sigint_to_snakemake_stops_its_running_stage(tmp_path):
 @pytest.mark.workflow
 @pytest.mark.slow  # Snakemake reads the workflow first (tens of seconds)
 def test_sigint_while_snakemake_builds_its_dag_prints_one_line(tmp_path):
-    wd = _copy_repo(tmp_path)
+    wd = copy_repo(tmp_path)
     cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", "-n"]
     sm = subprocess.Popen(cmd, cwd=wd, env=_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     lines = []
@@ -335,7 +336,7 @@ def test_a_failed_batch_job_keeps_its_finished_cells_under_snakemake(tmp_path):
     computes the failed one."""
     from lfd.jobcontrol import output_lock
 
-    wd = _copy_repo(tmp_path)
+    wd = copy_repo(tmp_path)
     pol = wd / "results/ci/policies/sculpt"
     cmd = [
         sys.executable,

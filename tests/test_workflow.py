@@ -1,38 +1,19 @@
 """End to end: the Snakemake workflow on the `ci` profile, in a copy of the repo."""
 
 import json
-import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+from helpers import copy_repo, mlflow_runs, run_snakemake
+
 pytestmark = pytest.mark.workflow
 
-
-def _copy_repo(dst: Path) -> Path:
-    ignore = shutil.ignore_patterns(".venv", "results", ".snakemake", ".git", ".hypothesis", "*.egg-info")
-    for name in ("Snakefile", "conf", "workflow", "lfd", "pyproject.toml"):
-        src = REPO / name
-        if src.is_dir():
-            shutil.copytree(src, dst / name, ignore=ignore, symlinks=True)
-        else:
-            shutil.copy2(src, dst / name)
-    os.symlink("workflow/profiles", dst / "profiles")
-    (dst / "results").mkdir()
-    return dst
-
-
-def _snakemake(cwd: Path, *args, timeout=1800, env=None):
-    env = {**os.environ, **(env or {})}
-    env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
-    cmd = [sys.executable, "-m", "snakemake", "--workflow-profile", "workflow/profiles/ci", *args]
-    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+# tests/test_sculpt_media.py still imports the copy and the Snakemake run from here, by their former
+# names; once it imports them from helpers, these go
+_copy_repo, _snakemake = copy_repo, run_snakemake
 
 
 def _job_lines(out: str) -> list[str]:
@@ -42,8 +23,8 @@ def _job_lines(out: str) -> list[str]:
 
 
 def test_dry_run_lists_the_chain(tmp_path):
-    wd = _copy_repo(tmp_path)
-    r = _snakemake(wd, "-n", "-p")
+    wd = copy_repo(tmp_path)
+    r = run_snakemake(wd, "-n", "-p")
     assert r.returncode == 0, r.stderr[-3000:]
     out = r.stdout + r.stderr
     for rule in ("tracking_init", "synth_sculpt", "align_sculpt", "table1_cell", "table1_aggregate"):
@@ -52,15 +33,15 @@ def test_dry_run_lists_the_chain(tmp_path):
     assert "while Snakemake read the workflow" not in out
     # the second DAG is built from the composed configs cached in .snakemake/lfd-compose: same jobs
     assert list((wd / ".snakemake/lfd-compose").glob("*/*.pkl"))
-    again = _snakemake(wd, "-n", "-p")
+    again = run_snakemake(wd, "-n", "-p")
     assert again.returncode == 0, again.stderr[-3000:]
     assert _job_lines(again.stdout + again.stderr) == _job_lines(out)
 
 
 def test_sweep_variants_get_their_own_cells(tmp_path):
     """A method variant with parameters (method=ours,sigma=0.1) runs in, and names, its own cell."""
-    wd = _copy_repo(tmp_path)
-    r = _snakemake(
+    wd = copy_repo(tmp_path)
+    r = run_snakemake(
         wd, "-n", "-p", "--config", 'overrides=["budget=full"]', "--", "results/rope_sigma_sweep/summary.csv"
     )
     out = r.stdout + r.stderr
@@ -102,23 +83,8 @@ def test_generalisation_studies_are_produced(ci_run):
     assert "bandwidth" in chosen["chosen"]["normal"]  # chosen by CV on the training demos
 
 
-def _mlflow_runs(db: Path, experiment: str | None = None, filter_string: str = "", deleted: bool = False) -> list:
-    """Runs of one MLflow experiment (all experiments when ``experiment`` is None), read with MlflowClient."""
-    from mlflow import MlflowClient
-    from mlflow.entities import ViewType
-
-    view = ViewType.ALL if deleted else ViewType.ACTIVE_ONLY
-    client = MlflowClient(f"sqlite:///{db}")
-    if experiment is None:
-        ids = [e.experiment_id for e in client.search_experiments(view_type=view)]
-    else:
-        exp = client.get_experiment_by_name(experiment)
-        ids = [] if exp is None else [exp.experiment_id]
-    return list(client.search_runs(ids, filter_string, run_view_type=view, max_results=50000)) if ids else []
-
-
 def _cell_runs(db: Path, experiment: str) -> int:
-    return len(_mlflow_runs(db, experiment, "tags.`lfd.role` = 'cell' and attributes.status = 'FINISHED'"))
+    return len(mlflow_runs(db, experiment, "tags.`lfd.role` = 'cell' and attributes.status = 'FINISHED'"))
 
 
 def test_deformable_study_is_produced(ci_run):
@@ -150,8 +116,8 @@ def test_deformable_study_is_produced(ci_run):
 @pytest.mark.slow
 def test_rope_table1_on_the_ci_budget(tmp_path):
     """Table I of paper 001 on one rope length (160 cm), one seed, 3 demos: about 10 min on 2 cores."""
-    wd = _copy_repo(tmp_path)
-    r = _snakemake(wd, "--config", 'overrides=["budget=ci","budget.studies=[rope_tighten]"]', timeout=3600)
+    wd = copy_repo(tmp_path)
+    r = run_snakemake(wd, "--config", 'overrides=["budget=ci","budget.studies=[rope_tighten]"]', timeout=3600)
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-4000:]
     res = wd / "results/ci"
     t = pd.read_csv(res / "rope_tighten/summary.csv")
@@ -182,7 +148,7 @@ def test_mlflow_holds_one_finished_run_per_cell(ci_run):
     from mlflow import MlflowClient
 
     db = ci_run / "results/ci/mlflow.db"
-    runs = _mlflow_runs(db, "sculpt_table1", "tags.`lfd.cell` = 'method=lr,seed=0'")
+    runs = mlflow_runs(db, "sculpt_table1", "tags.`lfd.cell` = 'method=lr,seed=0'")
     assert [r.info.status for r in runs] == ["FINISHED"]
     metrics = runs[0].data.metrics
     assert "mse_normal_Demo1" in metrics and np.isfinite(metrics["mse_normal_Demo1"])
@@ -197,7 +163,7 @@ def test_mlflow_holds_one_finished_run_per_cell(ci_run):
 
 def _snapshot(wd):
     files = {p: p.stat().st_mtime_ns for p in (wd / "results/ci").rglob("*") if p.is_file()}
-    n_runs = len(_mlflow_runs(wd / "results/ci/mlflow.db", deleted=True))
+    n_runs = len(mlflow_runs(wd / "results/ci/mlflow.db", deleted=True))
     return files, n_runs
 
 
@@ -207,18 +173,18 @@ def _dry_run_with_edited(wd, rel):
     text = f.read_text()
     f.write_text(text + "\n# edited by the test\n")
     try:
-        r = _snakemake(wd, "-n")
+        r = run_snakemake(wd, "-n")
         return r.stdout + r.stderr
     finally:
         f.write_text(text)
 
 
 def test_second_run_is_a_noop_and_group_edit_reruns_only_dependents(ci_run):
-    r = _snakemake(ci_run, "-n")
+    r = run_snakemake(ci_run, "-n")
     assert r.returncode == 0
     assert "Nothing to be done" in r.stdout + r.stderr
     before = _snapshot(ci_run)
-    r = _snakemake(ci_run)  # a real second run: no new MLflow runs, no rewritten files
+    r = run_snakemake(ci_run)  # a real second run: no new MLflow runs, no rewritten files
     assert r.returncode == 0 and "Nothing to be done" in r.stdout + r.stderr
     assert _snapshot(ci_run) == before
     # editing the method group file reruns the policy cells, not synthesis or DTW

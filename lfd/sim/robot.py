@@ -69,7 +69,7 @@ fingers, it has slipped out: the grasp is released and the slip is recorded
 (:attr:`FloatingGrippers.slips`: arm, time step, force). A soft-body grasp (the
 towel's anchors, which PyBullet cannot force-limit) is checked on the force the
 gripper feels, ``m a - F_applied`` (low-pass filtered over 10 ms): beyond the
-grip limit the cloth slips out in the same way (:meth:`FloatingGrippers.note_anchor_force`).
+grip limit the cloth slips out in the same way (:meth:`FloatingGrippers.slipped_arms`).
 A gripper holds what lies between its open fingers when they close (:func:`between_the_jaws`):
 the Franka Hand opens 80 mm, so along the closing axis (the hand's y) the fingers sweep an object
 up to :data:`HAND_STROKE_M` / 2 = 4 cm from the fingertip centre into their grip, while along the
@@ -118,6 +118,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import pybullet as p
@@ -139,6 +140,7 @@ from lfd.sim.params import (
 from lfd.sim.pybullet_util import quat_error_rotvec
 
 __all__ = [
+    "Gripper",
     "FloatingGrippers",
     "PandaArms",
     "PandaTaskSpace",
@@ -236,48 +238,6 @@ def _hand_point(quat, pivot) -> np.ndarray:
     return np.asarray(p.getMatrixFromQuaternion(list(map(float, quat)))).reshape(3, 3) @ np.asarray(pivot, float)
 
 
-def _attach(robot, arm: int, body: int, link: int, local_pos, max_force_N) -> _Grasp:
-    """A force-limited point grasp of ``body``'s point ``local_pos``, held where it lies in the fingers
-    (no jump): the constraint's pivot on the hand starts at the point's offset from the fingertip
-    centre and moves to the centre as the fingers close (:func:`_seat_grasps`)."""
-    pos, quat = robot.ee_pose()
-    R = np.asarray(p.getMatrixFromQuaternion(list(map(float, quat[arm])))).reshape(3, 3)
-    off = R.T @ (object_point(robot.cid, body, link, local_pos) - pos[arm])
-    hand_link = robot.EE_LINK if isinstance(robot, PandaArms) else -1
-    c = p.createConstraint(
-        body,
-        link,
-        robot.ids[arm],
-        hand_link,
-        p.JOINT_POINT2POINT,
-        [0, 0, 0],
-        list(local_pos),
-        off.tolist(),
-        physicsClientId=robot.cid,
-    )
-    limit = robot.grip_limit if max_force_N is None else float(max_force_N)
-    p.changeConstraint(c, maxForce=limit, physicsClientId=robot.cid)
-    return _Grasp(
-        c, body, link, tuple(local_pos), pivot=tuple(off), seated=bool(np.linalg.norm(off) == 0.0), limit_N=limit
-    )
-
-
-def _seat_grasps(robot) -> None:
-    """Move each unseated grasp's pivot towards the fingertip centre at :data:`FINGER_SPEED_M_S`:
-    the closing fingers centre what they took off their centre."""
-    step = FINGER_SPEED_M_S * robot.dt
-    for g in robot.grasps:
-        if g is None or g.kind != "p2p" or g.seated:
-            continue
-        off = np.asarray(g.pivot, float)
-        n = float(np.linalg.norm(off))
-        off = np.zeros(3) if n <= step else off * (1.0 - step / n)
-        limit = robot.grip_limit if g.limit_N is None else g.limit_N
-        p.changeConstraint(g.cid, jointChildPivot=off.tolist(), maxForce=limit, physicsClientId=robot.cid)
-        g.pivot = tuple(off)
-        g.seated = not off.any()
-
-
 def object_point(cid: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0)) -> np.ndarray:
     """World position (3,) m of the point ``local_pos`` (link frame of ``body``'s ``link``; -1: the base)."""
     if link < 0:
@@ -302,7 +262,202 @@ def _grasp_gap(cid: int, g: _Grasp, finger_pos: np.ndarray, finger_quat=(0.0, 0.
     return float(np.linalg.norm(object_point(cid, g.body, g.link, g.local_pos) - held))
 
 
-class FloatingGrippers:
+@runtime_checkable
+class Gripper(Protocol):
+    """What a world (:class:`lfd.sim.world.World`: the rope, pipe, towel and whiteboard worlds) needs from
+    its robot: ``n_arms`` grippers it moves (:meth:`step`), closes on an object (:meth:`grasp`, or
+    :meth:`hold_anchors` when the world anchors a cloth to the fingers itself), opens (:meth:`release`)
+    and whose grasps it checks for slips (:meth:`slipped_arms`, recorded in :attr:`slips`).
+
+    :class:`FloatingGrippers`, :class:`PandaArms` and :class:`PandaTaskSpace` are grippers; the first two
+    keep their grasps with :class:`_GraspBook`, the task-space view forwards to its :class:`PandaArms`.
+    """
+
+    @property
+    def n_arms(self) -> int:
+        """Number of grippers."""
+
+    @property
+    def ids(self) -> list[int]:
+        """PyBullet body ids of the grippers (a world anchors a cloth to them)."""
+
+    @property
+    def grip_limit(self) -> float:
+        """Largest force (N) a grasp transmits before the object slips out of the fingers."""
+
+    @property
+    def grasps(self) -> list[_Grasp | None]:
+        """What each arm holds, ``None`` while its fingers are open (a world reads whether an arm holds)."""
+
+    @property
+    def slips(self) -> list[Slip]:
+        """Slip events in order; a world that checks its own grasps (the towel's pinches) appends to it."""
+
+    @property
+    def steps(self) -> int:
+        """Physics steps taken (slip times count in them)."""
+
+    def ee_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Fingertip positions (n_arms, 3), m, and orientations (n_arms, 4), xyzw."""
+
+    def ee_wrench(self) -> tuple[np.ndarray, np.ndarray]:
+        """End-effector force (n_arms, 3), N, and torque (n_arms, 3), N m, on the environment."""
+
+    def grasp(self, arm: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0), max_force_N: float | None = None):
+        """Hold ``body``'s point ``local_pos`` (link frame of ``link``) in gripper ``arm``'s fingers, by a
+        constraint that transmits at most ``max_force_N`` (default: :attr:`grip_limit`)."""
+
+    def hold_anchors(self, arm: int) -> None:
+        """Mark gripper ``arm`` as holding a soft body by anchors the world made."""
+
+    def release(self, arm: int) -> None:
+        """Open gripper ``arm`` (nothing happens if it holds nothing)."""
+
+    def slipped_arms(self) -> list[int]:
+        """Arms whose object has just slipped out of the fingers, each recorded in :attr:`slips`; the world
+        releases them."""
+
+    def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
+        """Apply the impedance law for one physics step (and advance the simulation if ``step_sim``)."""
+
+    def check(self) -> None:
+        """Raise :class:`~lfd.sim.errors.SimulationDiverged` if the robot's state is unphysical."""
+
+
+class _GraspBook:
+    """The grasp bookkeeping :class:`FloatingGrippers` and :class:`PandaArms` share (see the module
+    docstring, *Grasping*): what each arm holds (:attr:`grasps`), the force-limited grasp constraint
+    (made by :meth:`grasp`, seated by :meth:`_seat_grasps`, removed by :meth:`release`), the slip check
+    against the grip limit (:meth:`slipped_arms`) and the record of slips (:attr:`slips`).
+
+    A robot calls :meth:`_init_grasps` when it is built, :meth:`_seat_grasps` every step, and overrides
+    the hooks where its hand differs: :meth:`_grasped` and :meth:`_released` (the Pandas switch the
+    pads' contact with the held object off and on), :meth:`_anchors_held` and :meth:`_anchor_force`
+    (the floating gripper checks an anchor grasp on the force it feels), :meth:`_constraint_force`
+    (the force recorded at a slip). :attr:`_GRASP_LINK` is the link of the robot's bodies a grasp
+    constraint attaches to.
+    """
+
+    cid: int
+    dt: float
+    grip_limit: float
+    steps: int
+    ids: list[int]
+    #: link of the robot's bodies a grasp constraint attaches to (-1: the base)
+    _GRASP_LINK = -1
+
+    def _init_grasps(self, n_arms: int) -> None:
+        self.grasps: list[_Grasp | None] = [None] * n_arms
+        #: slip events, in order (see the module docstring)
+        self.slips: list[Slip] = []
+
+    # -- hooks ------------------------------------------------------------------------------
+    def _grasped(self, arm: int, g: _Grasp) -> None:
+        """Called after arm ``arm`` took the constraint grasp ``g``."""
+
+    def _released(self, arm: int, g: _Grasp) -> None:
+        """Called after the constraint of arm ``arm``'s grasp ``g`` was removed."""
+
+    def _anchors_held(self, arm: int) -> None:
+        """Called after arm ``arm`` was marked as holding by anchors."""
+
+    def _anchor_force(self, arm: int) -> float | None:
+        """Force (N) an anchor grasp of arm ``arm`` is checked on; ``None``: not force-checked."""
+        return None
+
+    def _constraint_force(self, g: _Grasp) -> float:
+        """Force (N) recorded when the constraint grasp ``g`` slipped: the one the constraint transmits."""
+        return float(np.linalg.norm(p.getConstraintState(g.cid, physicsClientId=self.cid)[:3]))
+
+    # -- grasping ---------------------------------------------------------------------------
+    def _attach(self, arm: int, body: int, link: int, local_pos, max_force_N) -> _Grasp:
+        """A force-limited point grasp of ``body``'s point ``local_pos``, held where it lies in the fingers
+        (no jump): the constraint's pivot on the hand starts at the point's offset from the fingertip
+        centre and moves to the centre as the fingers close (:meth:`_seat_grasps`)."""
+        pos, quat = self.ee_pose()
+        R = np.asarray(p.getMatrixFromQuaternion(list(map(float, quat[arm])))).reshape(3, 3)
+        off = R.T @ (object_point(self.cid, body, link, local_pos) - pos[arm])
+        c = p.createConstraint(
+            body,
+            link,
+            self.ids[arm],
+            self._GRASP_LINK,
+            p.JOINT_POINT2POINT,
+            [0, 0, 0],
+            list(local_pos),
+            off.tolist(),
+            physicsClientId=self.cid,
+        )
+        limit = self.grip_limit if max_force_N is None else float(max_force_N)
+        p.changeConstraint(c, maxForce=limit, physicsClientId=self.cid)
+        return _Grasp(
+            c, body, link, tuple(local_pos), pivot=tuple(off), seated=bool(np.linalg.norm(off) == 0.0), limit_N=limit
+        )
+
+    def _seat_grasps(self) -> None:
+        """Move each unseated grasp's pivot towards the fingertip centre at :data:`FINGER_SPEED_M_S`:
+        the closing fingers centre what they took off their centre."""
+        step = FINGER_SPEED_M_S * self.dt
+        for g in self.grasps:
+            if g is None or g.kind != "p2p" or g.seated:
+                continue
+            off = np.asarray(g.pivot, float)
+            n = float(np.linalg.norm(off))
+            off = np.zeros(3) if n <= step else off * (1.0 - step / n)
+            limit = self.grip_limit if g.limit_N is None else g.limit_N
+            p.changeConstraint(g.cid, jointChildPivot=off.tolist(), maxForce=limit, physicsClientId=self.cid)
+            g.pivot = tuple(off)
+            g.seated = not off.any()
+
+    def grasp(self, arm: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0), max_force_N: float | None = None):
+        """Attach ``body`` (point ``local_pos`` in its link frame) to gripper ``arm`` by a grasp that
+        transmits at most ``max_force_N`` (default: the grip limit :attr:`grip_limit`) before the object
+        slips; what the arm held before is released."""
+        self.release(arm)
+        g = self.grasps[arm] = self._attach(arm, body, link, local_pos, max_force_N)
+        self._grasped(arm, g)
+
+    def hold_anchors(self, arm: int) -> None:
+        """Mark gripper ``arm`` as holding a soft body by anchors (the world made them)."""
+        self.grasps[arm] = _Grasp(-1, -1, -1, kind="anchor")
+        self._anchors_held(arm)
+
+    def release(self, arm: int) -> None:
+        """Open gripper ``arm``: remove its grasp constraint (an anchor grasp's anchors are the world's)."""
+        g = self.grasps[arm]
+        if g is not None:
+            if g.kind == "p2p":
+                p.removeConstraint(g.cid, physicsClientId=self.cid)
+                self._released(arm, g)
+            self.grasps[arm] = None
+
+    def slipped_arms(self) -> list[int]:
+        """Arms whose object has just slipped out of the fingers (recorded in :attr:`slips`).
+
+        A constraint grasp has slipped when its grasped point lags more than :data:`SLIP_DISTANCE_M`
+        behind where the fingers hold it; an anchor grasp when the force it is checked on
+        (:meth:`_anchor_force`) exceeds the grip limit. The caller (the world) releases the grasp.
+        """
+        out = []
+        pos = None
+        for k, g in enumerate(self.grasps):
+            if g is None:
+                continue
+            if g.kind == "anchor":
+                f = self._anchor_force(k)
+                if f is not None and f > self.grip_limit:
+                    self.slips.append(Slip(k, self.steps, f))
+                    out.append(k)
+                continue
+            if pos is None:
+                pos, quat = self.ee_pose()
+            if _grasp_gap(self.cid, g, pos[k], quat[k]) > SLIP_DISTANCE_M:
+                self.slips.append(Slip(k, self.steps, self._constraint_force(g)))
+                out.append(k)
+        return out
+
+
+class FloatingGrippers(_GraspBook):
     """``n_arms`` free-floating end effectors under task-space impedance control.
 
     Parameters
@@ -401,7 +556,7 @@ class FloatingGrippers:
         self.inertia = np.asarray(p.getDynamicsInfo(self.ids[0], -1, physicsClientId=cid)[2], float)
         self.rot_omega = float(rot_omega_rad_s)
         self.max_speed = float(max_speed_m_s)
-        self.grasps: list[_Grasp | None] = [None] * self.n_arms
+        self._init_grasps(self.n_arms)
         self.last_force = np.zeros((self.n_arms, 3))
         self.last_torque = np.zeros((self.n_arms, 3))
         self._Kp_max = 0.0
@@ -409,8 +564,6 @@ class FloatingGrippers:
         #: physics steps (per arm) on which the commanded force was clipped to ``max_force_N``
         self.saturated_steps = np.zeros(self.n_arms, int)
         self.steps = 0
-        #: slip events, in order (see the module docstring)
-        self.slips: list[Slip] = []
         self._felt = np.zeros((self.n_arms, 3))  # low-pass filtered external force on each gripper (N)
         self._prev_vel: np.ndarray | None = None
 
@@ -435,55 +588,23 @@ class FloatingGrippers:
         """Last commanded end-effector force (N) and torque (N m), without gravity compensation."""
         return self.last_force.copy(), self.last_torque.copy()
 
-    # -- grasping --------------------------------------------------------------------------
-    def grasp(self, arm: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0), max_force_N: float | None = None):
-        """Attach ``body`` (point ``local_pos`` in its link frame) to gripper ``arm`` by a grasp that
-        transmits at most ``max_force_N`` (default: the grip limit) before the object slips."""
-        self.release(arm)
-        self.grasps[arm] = _attach(self, arm, body, link, local_pos, max_force_N)
-
-    def hold_anchors(self, arm: int) -> None:
-        """Mark gripper ``arm`` as holding a soft body by anchors (force-checked, see :meth:`slipped_arms`)."""
-        self.grasps[arm] = _Grasp(-1, -1, -1, kind="anchor")
+    # -- grasping (the hooks of _GraspBook) -------------------------------------------------
+    def _anchors_held(self, arm: int) -> None:
         self._felt[arm] = 0.0
 
-    def release(self, arm: int) -> None:
-        g = self.grasps[arm]
-        if g is not None:
-            if g.kind == "p2p":
-                p.removeConstraint(g.cid, physicsClientId=self.cid)
-            self.grasps[arm] = None
+    def _anchor_force(self, arm: int) -> float:
+        """The filtered force the gripper feels (:meth:`step`): an anchor grasp is force-checked on it."""
+        return float(np.linalg.norm(self._felt[arm]))
 
-    def slipped_arms(self) -> list[int]:
-        """Arms whose object has just slipped out of the fingers (recorded in :attr:`slips`).
-
-        A constraint grasp has slipped when its grasped point lags more than
-        :data:`SLIP_DISTANCE_M` behind the fingers; an anchor grasp when the
-        filtered force the gripper feels exceeds the grip limit. The caller (the
-        world) releases the grasp.
-        """
-        out = []
-        pos = None
-        for k, g in enumerate(self.grasps):
-            if g is None:
-                continue
-            if g.kind == "anchor":
-                f = float(np.linalg.norm(self._felt[k]))
-                if f > self.grip_limit:
-                    self.slips.append(Slip(k, self.steps, f))
-                    out.append(k)
-                continue
-            if pos is None:
-                pos, quat = self.ee_pose()
-            if _grasp_gap(self.cid, g, pos[k], quat[k]) > SLIP_DISTANCE_M:
-                f = (
-                    float(np.linalg.norm(p.getConstraintState(g.cid, physicsClientId=self.cid)[:3]))
-                    if self._multibody
-                    else self.grip_limit
-                )
-                self.slips.append(Slip(k, self.steps, max(f, 0.0)))
-                out.append(k)
-        return out
+    def _constraint_force(self, g: _Grasp) -> float:
+        """The grasp constraint's force; the grip limit for a maximal-coordinate body (whose constraint
+        force PyBullet does not report)."""
+        f = (
+            float(np.linalg.norm(p.getConstraintState(g.cid, physicsClientId=self.cid)[:3]))
+            if self._multibody
+            else self.grip_limit
+        )
+        return max(f, 0.0)
 
     # -- control ---------------------------------------------------------------------------
     def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
@@ -531,7 +652,7 @@ class FloatingGrippers:
             tau = Iw @ (w2 * e - 2.0 * self.rot_omega * om[k])
             self.last_torque[k] = tau
             p.applyExternalTorque(b, -1, tau.tolist(), p.WORLD_FRAME, physicsClientId=self.cid)
-        _seat_grasps(self)
+        self._seat_grasps()
         if step_sim:
             p.stepSimulation(physicsClientId=self.cid)
 
@@ -550,7 +671,7 @@ class FloatingGrippers:
             )
 
 
-class PandaArms:
+class PandaArms(_GraspBook):
     """``n_arms`` Franka Panda arms under joint torque control with gravity compensation.
 
     Loaded from ``pybullet_data/franka_panda/panda.urdf`` with
@@ -585,6 +706,7 @@ class PandaArms:
 
     dof = 7
     EE_LINK = 11  # panda_grasptarget (fingertip centre)
+    _GRASP_LINK = EE_LINK  # a grasp constraint holds the object at the fingertip centre
     #: links of the Franka Hand with collision shapes: panda_hand, panda_leftfinger, panda_rightfinger
     HAND_LINKS = (8, 9, 10)
     ARM_JOINTS = list(range(7))
@@ -629,7 +751,7 @@ class PandaArms:
             for b in self.ids
         ]
         self.max_speed = float(max_speed_rad_s)
-        self.grasps: list[_Grasp | None] = [None] * self.n_arms
+        self._init_grasps(self.n_arms)
         self.last_tau = np.zeros((self.n_arms, 7))
         self._Kp_max = 0.0
         self._Kv_max = 0.0
@@ -638,7 +760,6 @@ class PandaArms:
         self.tau_max = np.array([p.getJointInfo(self.ids[0], j, physicsClientId=cid)[10] for j in self.ARM_JOINTS])
         self.saturated_steps = np.zeros(self.n_arms, int)
         self.steps = 0
-        self.slips: list[Slip] = []
         self._qd_before: np.ndarray | None = None  # joint velocities at the start of the last step
         #: force (n_arms, 3), N, the arm's model adds to every Cartesian command (a held payload's weight)
         self.support_force_N = np.zeros((self.n_arms, 3))
@@ -748,13 +869,6 @@ class PandaArms:
         )
         return np.asarray(p.calculateInverseKinematics(b, self.EE_LINK, *target, **kw)[:7])
 
-    def grasp(self, arm: int, body: int, link: int = -1, local_pos=(0.0, 0.0, 0.0), max_force_N: float | None = None):
-        """Constraint grasp at the fingertips: holds ``body``'s point at the fingertip centre with at most
-        ``max_force_N`` (default: the grip limit :data:`GRIP_SLIP_FORCE_N`)."""
-        self.release(arm)
-        self.grasps[arm] = _attach(self, arm, body, link, local_pos, max_force_N)
-        self.set_hand_contacts(arm, body, link, False)
-
     def check_arms_apart(self, tol_m: float = 0.005) -> None:
         """Refuse arms whose links overlap (deeper than ``tol_m``, m): two real arms cannot stand inside
         each other, and their contacts would throw them apart at the first step.
@@ -789,36 +903,15 @@ class PandaArms:
         for j in self.HAND_LINKS:
             p.setCollisionFilterPair(self.ids[arm], body, j, link, int(bool(enabled)), physicsClientId=self.cid)
 
-    def hold_anchors(self, arm: int) -> None:
-        """Mark arm ``arm`` as holding a soft body by anchors."""
-        self.grasps[arm] = _Grasp(-1, -1, -1, kind="anchor")
+    # -- grasping (the hooks of _GraspBook; anchor grasps of the towel on the arms are not force-checked here:
+    # the joint torques of a multibody arm do not give the anchor force, lfd.sim.towel checks its pinches)
+    def _grasped(self, arm: int, g: _Grasp) -> None:
+        """The pads' contact with the held object is off while the constraint holds it (module docstring,
+        *Contacts*)."""
+        self.set_hand_contacts(arm, g.body, g.link, False)
 
-    def release(self, arm: int) -> None:
-        g = self.grasps[arm]
-        if g is not None:
-            if g.kind == "p2p":
-                p.removeConstraint(g.cid, physicsClientId=self.cid)
-                self.set_hand_contacts(arm, g.body, g.link, True)
-            self.grasps[arm] = None
-
-    def slipped_arms(self) -> list[int]:
-        """Arms whose constraint-grasped point lags more than :data:`SLIP_DISTANCE_M` behind the fingertips.
-
-        (Anchor grasps of the towel on the arms are not force-checked: the joint torques of a
-        multibody arm do not give the anchor force; see :class:`FloatingGrippers` for the floating mode.)
-        """
-        out = []
-        pos = None
-        for k, g in enumerate(self.grasps):
-            if g is None or g.kind != "p2p":
-                continue
-            if pos is None:
-                pos, quat = self.ee_pose()
-            if _grasp_gap(self.cid, g, pos[k], quat[k]) > SLIP_DISTANCE_M:
-                f = float(np.linalg.norm(p.getConstraintState(g.cid, physicsClientId=self.cid)[:3]))
-                self.slips.append(Slip(k, self.steps, f))
-                out.append(k)
-        return out
+    def _released(self, arm: int, g: _Grasp) -> None:
+        self.set_hand_contacts(arm, g.body, g.link, True)
 
     def step(self, q_des, qd_des, u_ff, Kp, Kv, step_sim: bool = True) -> None:
         """Joint-space impedance law for one step (see class docstring).
@@ -854,7 +947,7 @@ class PandaArms:
             p.setJointMotorControlArray(
                 b, self.ARM_JOINTS, p.TORQUE_CONTROL, forces=tau_g.tolist(), physicsClientId=self.cid
             )
-        _seat_grasps(self)
+        self._seat_grasps()
         if step_sim:
             p.stepSimulation(physicsClientId=self.cid)
 
