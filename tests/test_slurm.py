@@ -31,11 +31,15 @@ def _can_run():
         return "needs root to install slurm-wlm/munge and start the daemons"
     if shutil.which("apt-get") is None and shutil.which("slurmctld") is None:
         return "no apt-get to install slurm-wlm"
-    try:
-        import hydra_plugins.hydra_submitit_launcher  # noqa: F401
-        import snakemake_executor_plugin_slurm  # noqa: F401
-    except ImportError as exc:
-        return f"cluster plugins not installed ({exc}); pip install -e '.[test]'"
+    import importlib.util
+
+    for plugin in ("hydra_plugins.hydra_submitit_launcher", "snakemake_executor_plugin_slurm"):
+        try:
+            found = importlib.util.find_spec(plugin) is not None
+        except ModuleNotFoundError:  # its parent package is missing
+            found = False
+        if not found:
+            return f"cluster plugin {plugin} not installed; pip install -e '.[test]'"
     return None
 
 
