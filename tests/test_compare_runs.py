@@ -74,3 +74,35 @@ def test_a_missing_row_or_study_fails(tmp_path, capsys):
     assert "missing row" in capsys.readouterr().out
     (tmp_path / "e").mkdir()
     assert cmp.main(["--reference", str(tmp_path / "a"), "--results", str(tmp_path / "e")]) == 1
+
+
+def _cell(root: Path, study: str, cell: str, metrics: dict):
+    import json
+
+    d = root / study / cell
+    d.mkdir(parents=True)
+    (d / "metrics.json").write_text(json.dumps({"cell_identity": "x", "metrics": metrics}))
+
+
+def test_cells_mode_needs_every_shared_cell_to_report_the_same_metrics(tmp_path, capsys):
+    ref, new = tmp_path / "ref", tmp_path / "new"
+    m = {"tighten.loop_diameter_m": 0.0412, "tighten.slip_time_s": -1.0, "tighten.wall_s": 30.0}
+    for root in (ref, new):
+        _cell(root, "rope_tighten", "length_m=1.6,method=ours,seed=0", m)
+    _cell(ref, "rope_tighten", "length_m=1.6,method=ours,seed=1", m)  # a cell only the reference holds
+    # timings may differ; a physical time (slip_time_s) may not
+    _cell(new, "whiteboard_erase", "default,method=ours,seed=0", {**m, "tighten.wall_s": 31.5})
+    _cell(ref, "whiteboard_erase", "default,method=ours,seed=0", m)
+    assert cmp.main(["--cells", "--reference", str(ref), "--results", str(new)]) == 0
+    assert "2 cells compared, 2 identical; 1 cells in only one" in capsys.readouterr().out
+
+    _cell(new, "rope_tighten", "length_m=1.6,method=ours,seed=1", {**m, "tighten.slip_time_s": 2.5})
+    assert cmp.main(["--cells", "--reference", str(ref), "--results", str(new)]) == 1
+    out = capsys.readouterr().out
+    assert "seed=1: tighten.slip_time_s -1.0 -> 2.5" in out and "3 cells compared, 2 identical" in out
+
+
+def test_cells_mode_with_no_common_cell_fails(tmp_path):
+    _cell(tmp_path / "ref", "rope_tighten", "a", {"x": 1.0})
+    _cell(tmp_path / "new", "rope_tighten", "b", {"x": 1.0})
+    assert cmp.main(["--cells", "--reference", str(tmp_path / "ref"), "--results", str(tmp_path / "new")]) == 1

@@ -16,6 +16,14 @@ and the verdict; exit status 1 when any cell is outside the spread, a study or r
 no study could be compared.
 
     python workflow/scripts/compare_runs.py --reference /path/to/last/results --results results
+
+``--cells`` compares cell by cell instead: every cell directory that both result directories hold
+(``<study>/<cell>/metrics.json``) must report the same metrics, exactly (timings aside: keys ending
+in ``wall_s``, ``cpu_s`` or ``steps_per_s``). That is the check of a change that must change no
+number (a refactor, sharing identical cells), and it works on part of a study (e.g. two of its
+seeds, ``study.seeds=[0,1]``) where the tables over seeds cannot be compared.
+
+    python workflow/scripts/compare_runs.py --cells --reference /path/to/ref/results --results results
 """
 
 from __future__ import annotations
@@ -113,6 +121,53 @@ def compare_table(ref: pd.DataFrame, new: pd.DataFrame, tol: float = 1.0) -> dic
     }
 
 
+_TIMING = ("wall_s", "cpu_s", "steps_per_s")
+
+
+def cell_metrics(results: Path) -> dict[tuple[str, str], dict[str, float]]:
+    """``{(study, cell): metrics}`` of every cell directory with a ``metrics.json`` (timings left out)."""
+    import json
+
+    out = {}
+    for f in sorted(Path(results).glob("*/*/metrics.json")):
+        m = json.loads(f.read_text())
+        m = m.get("metrics", m)
+        out[(f.parent.parent.name, f.parent.name)] = {
+            k: v for k, v in m.items() if isinstance(v, (int, float)) and not k.endswith(_TIMING)
+        }
+    return out
+
+
+def compare_cells(ref: Path, new: Path) -> int:
+    """Print, per study, the cells both runs hold and how many report identical metrics; 1 if any differs."""
+    a, b = cell_metrics(ref), cell_metrics(new)
+    common = sorted(set(a) & set(b))
+    print(f"# cells of {new} against {ref}: metrics equal exactly (timings aside)\n")
+    print("| study | cells in both | identical | first difference |")
+    print("|---|---:|---:|---|")
+    bad = 0
+    for study in sorted({s for s, _ in common}):
+        cells = [c for c in common if c[0] == study]
+        first = ""
+        same = 0
+        for c in cells:
+            ma, mb = a[c], b[c]
+            keys = sorted(set(ma) | set(mb))
+            diff = [
+                k for k in keys if not (k in ma and k in mb and (ma[k] == mb[k] or (ma[k] != ma[k] and mb[k] != mb[k])))
+            ]
+            if diff:
+                bad += 1
+                k = diff[0]
+                first = first or f"{c[1]}: {k} {ma.get(k)} -> {mb.get(k)} ({len(diff)} keys)"
+            else:
+                same += 1
+        print(f"| {study} | {len(cells)} | {same} | {first} |")
+    only = len(set(a) ^ set(b))
+    print(f"\n{len(common)} cells compared, {len(common) - bad} identical; {only} cells in only one of the two")
+    return 1 if bad or not common else 0
+
+
 def _fmt_row(idx) -> str:
     return ", ".join(str(x) for x in idx) if isinstance(idx, tuple) else str(idx)
 
@@ -122,7 +177,10 @@ def main(argv=None) -> int:
     ap.add_argument("--reference", type=Path, required=True, help="results/ of the last full run")
     ap.add_argument("--results", type=Path, default=Path("results"), help="results/ of this run")
     ap.add_argument("--tol", type=float, default=1.0, help="allowed |difference of means| in seed sds (default 1)")
+    ap.add_argument("--cells", action="store_true", help="compare the cells both runs hold, exactly")
     a = ap.parse_args(argv)
+    if a.cells:
+        return compare_cells(a.reference, a.results)
     ref, new = tables(a.reference), tables(a.results)
     if not ref:
         print(f"compare_runs: error: no study tables (*/summary.csv) under {a.reference}", file=sys.stderr)
