@@ -31,7 +31,7 @@ from .paths import (
 )
 
 # the path templates' resolvers and scene parsing live in the light lfd.paths (re-exported here)
-from .sim import sculpt_params as _sculpt_params
+from .sim.sculpt import params as _sculpt_params
 from .tasks import task_names
 
 __all__ = [
@@ -74,7 +74,7 @@ _SCALAR_TYPES = {"float": float, "int": int, "bool": bool, "str": str}
 def _schema_from_params(params_cls: type, key: str) -> type:
     """A structured config with the fields, defaults and range checks of a simulator dataclass.
 
-    ``params_cls`` (e.g. :class:`lfd.sim.sculpt_params.DeviceParams`) stays the one list of fields:
+    ``params_cls`` (e.g. :class:`lfd.sim.sculpt.params.DeviceParams`) stays the one list of fields:
     composition checks the types, and ``__post_init__`` builds ``params_cls`` so its own range
     checks run, re-raising their message under the config key (``key`` + field name).
     """
@@ -111,7 +111,7 @@ def _schema_from_params(params_cls: type, key: str) -> type:
 
 
 # --------------------------------------------------------------------- task
-# the demonstrator's and the sensors' fields, defaults and checks are those of lfd.sim.sculpt_params
+# the demonstrator's and the sensors' fields, defaults and checks are those of lfd.sim.sculpt.params
 # (plain dataclasses, no simulator imported)
 DemonstratorConfig = _schema_from_params(_sculpt_params.DemonstratorParams, "task.demonstrator")
 SensorConfig = _schema_from_params(_sculpt_params.SensorParams, "task.sensors")
@@ -151,7 +151,7 @@ class SculptTaskConfig:
 
 # ---------------------------------------------------------------------- sim
 def _device_medium() -> tuple[type, dict[str, type]]:
-    from .sim.sculpt_params import MEDIA, DeviceParams  # plain dataclasses: no simulator is imported
+    from .sim.sculpt.params import MEDIA, DeviceParams  # plain dataclasses: no simulator is imported
 
     return (
         _schema_from_params(DeviceParams, "sim.device"),

@@ -114,7 +114,7 @@ def _wrong_features(tmp: Path):
 
 
 def _diverging(tmp: Path):
-    from lfd.sim.sculpt import SculptWorld
+    from lfd.sim.sculpt.device import SculptWorld
 
     SculptWorld().execute(np.array([0.0, 1.0]), np.array([[0.0, 5e4], [0.0, 5e4]]))
 

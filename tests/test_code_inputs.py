@@ -127,10 +127,11 @@ def test_another_tasks_world_is_not_a_code_input(tmp_path):
 
 
 def test_the_modules_generalisation_and_execution_cells_import_are_listed():
-    """The generalisation cells import lfd/experiments/sculpt.py and lfd/sim/sculpt_teacher.py, the
-    executions lfd/settings.py: their rules' code inputs list them."""
+    """The generalisation cells import lfd/experiments/sculpt.py and the derivative estimate of the
+    device's sensors, lfd/align/derivatives.py, the executions lfd/settings.py: their rules' code
+    inputs list them."""
     gen = job_code("generalize", REPO, task="sculpt", tasks=TASKS)
-    assert {"lfd/experiments/sculpt.py", "lfd/sim/sculpt_teacher.py"} <= set(gen)
+    assert {"lfd/experiments/sculpt.py", "lfd/align/derivatives.py"} <= set(gen)
     for t in DEFORMABLE_TASKS:
         assert "lfd/settings.py" in job_code("execute", REPO, task=t, tasks=TASKS), t
 

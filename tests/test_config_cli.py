@@ -125,7 +125,7 @@ def test_sculpt_config_schemas_agree_with_the_simulator_dataclasses(pair):
     import dataclasses
 
     from lfd import config
-    from lfd.sim.sculpt_params import DemonstratorParams, DeviceParams, MediumParams, SensorParams
+    from lfd.sim.sculpt.params import DemonstratorParams, DeviceParams, MediumParams, SensorParams
 
     cfg_cls, sim_cls = {
         "demonstrator": (config.DemonstratorConfig, DemonstratorParams),

@@ -12,7 +12,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 #: what a config must not pull in: the simulators (but their plain parameter modules), the
 #: experiments, the stages, and the libraries they use
-LIGHT_SIM = {"lfd.sim", "lfd.sim.params", "lfd.sim.sculpt_params"}
+LIGHT_SIM = {"lfd.sim", "lfd.sim.params", "lfd.sim.sculpt", "lfd.sim.sculpt.params"}
 HEAVY_PREFIXES = (
     "pybullet",
     "numba",

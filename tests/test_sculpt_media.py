@@ -13,8 +13,8 @@ from lfd.claims import ClaimSet, OutcomeTolerance, SimilarTolerance, judge_claim
 from lfd.config import CONF_DIR, MEDIUM_SCHEMAS, register_configs, validate
 from lfd.experiments.sculpt_generalize import plan_deviation
 from lfd.paths import DEFAULT_MEDIUM
-from lfd.sim.sculpt import SculptWorld
-from lfd.sim.sculpt_params import MEDIA, CoupledClayParams, MediumParams, ViscoelasticParams
+from lfd.sim.sculpt.device import SculptWorld
+from lfd.sim.sculpt.params import MEDIA, CoupledClayParams, MediumParams, ViscoelasticParams
 
 CLAIMS = CONF_DIR / "claims" / "sculpt.yaml"
 

@@ -7,9 +7,9 @@ import pytest
 
 from lfd.align.derivatives import estimate_derivatives
 from lfd.sim.errors import SimulationDiverged
-from lfd.sim.sculpt import SculptWorld
-from lfd.sim.sculpt_params import DemonstratorParams, DeviceParams, MediumParams, SensorParams
-from lfd.sim.sculpt_teacher import (
+from lfd.sim.sculpt.device import SculptWorld
+from lfd.sim.sculpt.params import DemonstratorParams, DeviceParams, MediumParams, SensorParams
+from lfd.sim.sculpt.teacher import (
     SculptTaskParams,
     min_jerk,
     synthesize_demos,

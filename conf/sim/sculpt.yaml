@@ -1,4 +1,4 @@
-# 2-DOF admittance device in a medium (lfd.sim.sculpt; every constant is
+# 2-DOF admittance device in a medium (lfd.sim.sculpt.device; every constant is
 # explained in that module's docstring). Device values are the paper's; the
 # medium is the group sim/medium (sim/medium=clay|viscoelastic|coupled_clay).
 defaults:

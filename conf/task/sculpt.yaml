@@ -13,7 +13,7 @@ insertion_speeds_m_s: [0.005, 0.004, 0.003]
 parallel_speeds_m_s: [0.012, 0.010, 0.008]
 parallel_length_m: 0.03
 
-demonstrator:            # lfd.sim.sculpt_teacher: human-like feedback with delay and motor noise
+demonstrator:            # lfd.sim.sculpt.teacher: human-like feedback with delay and motor noise
   reaction_delay_s: 0.12
   kp_N_m: 2000.0
   kd_Ns_m: 400.0

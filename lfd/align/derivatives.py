@@ -2,7 +2,7 @@
 
 The device (paper 000, Sec. IV-A) records positions; velocity and acceleration are central
 differences of them, each low-passed by a zero-phase filter. The teacher's recorded demos
-(:func:`lfd.sim.sculpt_teacher.sense`) and the executions of a learned policy
+(:func:`lfd.sim.sculpt.teacher.sense`) and the executions of a learned policy
 (:mod:`lfd.experiments.sculpt_generalize`) use the same estimate.
 """
 

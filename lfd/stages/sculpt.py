@@ -31,9 +31,9 @@ def demo_paths(demos_dir: str | Path, n_demos: int) -> list[Path]:
 
 def sculpt_world(c: LfdConfig):
     """The sculpting world of a config: the device and the medium chosen by ``sim/medium``."""
-    from lfd.sim.sculpt_params import DeviceParams
+    from lfd.sim.sculpt.params import DeviceParams
 
-    from ..sim.sculpt import SculptWorld
+    from ..sim.sculpt.device import SculptWorld
 
     return SculptWorld(DeviceParams(**vars(c.sim.device)), c.sim.medium.to_params())
 
@@ -41,8 +41,8 @@ def sculpt_world(c: LfdConfig):
 def synth_sculpt(cfg: DictConfig, c: LfdConfig) -> list[Path]:
     """Record the sculpting demonstrations of one seed (+ a Fig. 2b look-alike)."""
     from ..plots.sculpt import plot_demos, save_figure
-    from ..sim.sculpt_params import DemonstratorParams, SensorParams
-    from ..sim.sculpt_teacher import SculptTaskParams, synthesize_demos
+    from ..sim.sculpt.params import DemonstratorParams, SensorParams
+    from ..sim.sculpt.teacher import SculptTaskParams, synthesize_demos
 
     t = c.task
     world = sculpt_world(c)

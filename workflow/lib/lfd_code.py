@@ -278,7 +278,7 @@ def job_code(kind: str, root: str | Path, task: str | None = None, tasks: tuple[
     def skip(importer: str, target: str) -> bool:
         if importer in CLI_MODULES and (target == STAGES_PACKAGE or target.startswith(STAGES_PACKAGE + ".")):
             return True  # the dispatch to a stage: the job's own stage is added below
-        return target in others
+        return any(target == o or target.startswith(o + ".") for o in others)
 
     key = ("lfd.__main__", frozenset(others))
     if key not in g.closures:

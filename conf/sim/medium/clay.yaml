@@ -1,5 +1,5 @@
 # Plasticine: a visco-plastic (Bingham-like) clay with a yield switch and
-# Coulomb friction (lfd.sim.sculpt.MediumParams; each constant's source is in
+# Coulomb friction (lfd.sim.sculpt.device.MediumParams; each constant's source is in
 # the module docstring). The default medium: its results keep the paths
 # without a medium= part.
 defaults:

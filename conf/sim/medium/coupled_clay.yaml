@@ -1,6 +1,6 @@
 # The clay plus the thrust of orthogonal cutting (Merchant): while engraving,
 # the chip pushes the tool up, so the normal resistance depends on the parallel
-# motion (lfd.sim.sculpt.CoupledClayParams; physics in the module docstring).
+# motion (lfd.sim.sculpt.device.CoupledClayParams; physics in the module docstring).
 # The clay's constants repeat sim/medium/clay.yaml (tests/test_sculpt_media.py
 # checks that they agree), so the two media differ in the thrust only.
 defaults:

@@ -1,6 +1,6 @@
 # A smooth visco-elastic (Kelvin-Voigt) medium, a soft silicone gel: the clay's
 # yield switch and Coulomb terms replaced by a linear spring, the clay's
-# viscosity kept (lfd.sim.sculpt.ViscoelasticParams; physics and sources in the
+# viscosity kept (lfd.sim.sculpt.device.ViscoelasticParams; physics and sources in the
 # module docstring). At a fixed depth the force is linear in the speed.
 defaults:
   - viscoelastic_schema

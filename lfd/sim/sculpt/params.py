@@ -1,7 +1,7 @@
 """Parameters of the sculpting world (paper 000, Sec. IV-A): the admittance device and the media.
 
 Plain frozen dataclasses with their range checks; the model they parameterise is documented in
-:mod:`lfd.sim.sculpt`, which re-exports them. :mod:`lfd.config` builds the ``sim.device`` and
+:mod:`lfd.sim.sculpt.device`, which re-exports them. :mod:`lfd.config` builds the ``sim.device`` and
 ``sim.medium`` schemas from them without importing the simulator (this module imports only the
 standard library).
 """
@@ -79,7 +79,7 @@ def _check_medium(obj, signed: tuple[str, ...] = (), positive: tuple[str, ...] =
 
 @dataclass(frozen=True)
 class MediumParams:
-    """Plasticine (visco-plastic clay) constants, SI units; see :mod:`lfd.sim.sculpt` for the model.
+    """Plasticine (visco-plastic clay) constants, SI units; see :mod:`lfd.sim.sculpt.device` for the model.
 
     ``name`` labels the medium (``sim/medium=clay``); results of a medium other
     than the default clay land in ``medium=<name>`` directories.
@@ -128,7 +128,7 @@ class ViscoelasticParams:
     Attributes (SI units): ``w``, ``e`` blade width and edge thickness (the
     clay's tool); ``E`` Young's modulus (Pa) and ``nu`` Poisson's ratio;
     ``mu`` (Pa s) and ``delta`` (m) the viscous boundary layer (the clay's
-    ``mu_p`` and ``delta``). See :mod:`lfd.sim.sculpt`.
+    ``mu_p`` and ``delta``). See :mod:`lfd.sim.sculpt.device`.
     """
 
     name: str = "viscoelastic"
@@ -197,7 +197,7 @@ MEDIA = {"clay": MediumParams, "viscoelastic": ViscoelasticParams, "coupled_clay
 
 @dataclass(frozen=True)
 class DemonstratorParams:
-    """The human demonstrator of the sculpting demos (:mod:`lfd.sim.sculpt_teacher`). Units in the names."""
+    """The human demonstrator of the sculpting demos (:mod:`lfd.sim.sculpt.teacher`). Units in the names."""
 
     reaction_delay_s: float = 0.12
     kp_N_m: float = 2000.0
@@ -223,7 +223,7 @@ class DemonstratorParams:
 
 @dataclass(frozen=True)
 class SensorParams:
-    """The device's sensors (:mod:`lfd.sim.sculpt_teacher`). Units in the names."""
+    """The device's sensors (:mod:`lfd.sim.sculpt.teacher`). Units in the names."""
 
     encoder_resolution_m: float = 1e-6
     force_noise_N: float = 0.01

@@ -145,10 +145,10 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import SimulationDiverged
+from ..errors import SimulationDiverged
 
 # the device's and media's parameters (plain dataclasses; lfd.config builds schemas from them)
-from .sculpt_params import MEDIA, ClayParams, CoupledClayParams, DeviceParams, MediumParams, ViscoelasticParams
+from .params import MEDIA, ClayParams, CoupledClayParams, DeviceParams, MediumParams, ViscoelasticParams
 
 __all__ = [
     "DeviceParams",

@@ -47,10 +47,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..align.derivatives import estimate_derivatives
-from ..data import Demo
-from .sculpt import SculptWorld, Trajectory
-from .sculpt_params import DemonstratorParams, SensorParams
+from ...align.derivatives import estimate_derivatives
+from ...data import Demo
+from .device import SculptWorld, Trajectory
+from .params import DemonstratorParams, SensorParams
 
 __all__ = [
     "SculptTaskParams",
