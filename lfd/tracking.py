@@ -60,6 +60,7 @@ __all__ = [
     "study_table_url",
     "ui_url",
     "main_metrics",
+    "metric_key",
     "metric_unit",
     "units_note",
     "purge_run",
@@ -391,6 +392,28 @@ def _cell_note(study: str, cell: str, tags: dict[str, str], metrics: dict[str, f
     if units:
         lines += [units]
     return _clip("\n".join(lines).strip() + "\n", _RUN_NOTE_MAX, "(cut here)")
+
+
+#: a character MLflow refuses in a metric key (it takes letters, digits, ``_ - . / `` and spaces)
+_UNSAFE_KEY = re.compile(r"[^0-9A-Za-z_\-. /]")
+
+
+def metric_key(name: str, *parts: Any, **scales: float) -> str:
+    """The MLflow metric key of ``name`` with its suffixes: ``name``, each of ``parts`` (a scene,
+    a method, a medium) and each of ``scales`` (``sn=0.8`` -> ``sn0.8``, the number as ``:g``
+    writes it) joined by ``.``; every character MLflow refuses in a key becomes ``_``.
+
+    A key that is already safe is returned as it is, so ``metric_key(metric_key(k)) == metric_key(k)``.
+
+    >>> metric_key("E_n_mean", "GWDL-3", sn=0.8, sp=1.0)
+    'E_n_mean.GWDL-3.sn0.8.sp1'
+    >>> metric_key("tighten.loop_diameter_m", "length_m=1.6", "method=ours,sigma=0.1")
+    'tighten.loop_diameter_m.length_m_1.6.method_ours_sigma_0.1'
+    >>> metric_key("claims_held", "coupled_clay")
+    'claims_held.coupled_clay'
+    """
+    key = ".".join([str(name), *map(str, parts), *(f"{k}{v:g}" for k, v in scales.items())])
+    return _UNSAFE_KEY.sub("_", key)
 
 
 #: (pattern of a metric key, unit, what it is); the first match wins

@@ -142,15 +142,46 @@ def study_report(
     ValueError
         A finished cell holds a NaN metric.
     """
-    from ..plots.deformable import plot_gains, plot_metric_sweep, plot_variant_sweep, plot_warped
-
-    study_dir = files.study_dir
     task = study.task
     swept = _swept_keys(study.variants)
 
     def label(v: str, short: bool = False) -> str:
         return _variant_label(v, short=short, swept=swept, method_params=files.method_params)
 
+    df, missing, n_read = _read_cells(study, files, partial)
+    metrics = [m for m in PRIMARY_METRICS[task] if m[0] in (study.stages or _stages(task))]
+    summary = _summary(df, metrics, files)
+    lines = _intro_lines(study, missing, n_read)
+    lines += _metric_lines(study, summary, metrics, label)
+    lines += _slip_lines(df, list(study.variants), len(study.seeds), label)
+    lines += _paper_lines(study)
+    lines += _initial_lines(df, metrics, list(study.variants), label)
+    lines += _teacher_lines(study, files, metrics)
+    if study.name in ("rope_tighten", "rope_gain_prior"):  # Fig. 5: do the learned gains drop where force matters?
+        from .gain_chain import gains_table_lines
+
+        lines += gains_table_lines(study, files)
+    lines += _span_lines(study, files)
+    # claims: judged on the per-seed values of the finished cells, with the claims file's tolerance
+    claims_tab = _claims_table(df, claims, similar or SimilarTolerance(), PRIMARY_METRICS[task])
+    if claims_tab is not None:
+        lines += ["", "## Claims of the paper", "", claims_tab.to_markdown(index=False)]
+    figures = _figures(study, files, summary, metrics, label)
+    lines += ["", "Figures: " + ", ".join(f"[{f}]({f})" for f in figures)]
+    lines += _before_after_lines(study, files)
+    return StudyReport(
+        all_cells=df,
+        summary=summary,
+        metrics=metrics,
+        claims=claims_tab,
+        figures=figures,
+        markdown="\n".join(lines) + "\n",
+    )
+
+
+def _read_cells(study, files: StudyFiles, partial: bool) -> tuple[pd.DataFrame, list[str], int]:
+    """Every cell's ``results.csv`` in one table (columns ``scene``, ``variant``, ``seed`` added); the
+    names of the cells that have not run (``partial`` only, else they raise) and the number read."""
     frames = []
     missing = []
     for sc in study.scenes:
@@ -163,14 +194,18 @@ def study_report(
                 if not p.exists():
                     raise FileNotFoundError(
                         f"{p} is missing: run `python -m lfd execute study={study.name} "
-                        f"task={task} {' '.join(parse_variant(v))} scene='{sc}' "
+                        f"task={study.task} {' '.join(parse_variant(v))} scene='{sc}' "
                         f"seed={s}` first"
                     )
                 frames.append(pd.read_csv(p).assign(scene=scene_label(parse_scene(sc)), variant=v, seed=s))
     if not frames:
-        raise FileNotFoundError(f"no cell of study {study.name} has finished yet (looked in {study_dir})")
-    df = pd.concat(frames, ignore_index=True)
-    metrics = [m for m in PRIMARY_METRICS[task] if m[0] in (study.stages or _stages(task))]
+        raise FileNotFoundError(f"no cell of study {study.name} has finished yet (looked in {files.study_dir})")
+    return pd.concat(frames, ignore_index=True), missing, len(frames)
+
+
+def _summary(df: pd.DataFrame, metrics, files: StudyFiles) -> pd.DataFrame:
+    """Per scene and variant: the number of seeds, and per metric its mean, sd and number of
+    undefined values over the finished cells (:func:`_metric_stats`) and the finished cells' number."""
     rows = []
     for (sc, v), g in df.groupby(["scene", "variant"], sort=False):
         row = {"scene": sc, "variant": v, "n_seeds": int(g.seed.nunique())}
@@ -183,11 +218,15 @@ def study_report(
             row[f"{stage}.{key}.n_undefined"] = n_undef
             row[f"{stage}.n_ok"] = int(len(ok))
         rows.append(row)
-    summary = pd.DataFrame(rows)
+    return pd.DataFrame(rows)
+
+
+def _intro_lines(study, missing: list[str], n_read: int) -> list[str]:
+    """The page's title and first paragraph; which cells are missing from a partial aggregate."""
     lines = [
         f"# {study.paper}: {study.name}",
         "",
-        f"Task `{task}`, test scenes {list(study.scenes)}, demos at the default size; mean ± sd over seeds "
+        f"Task `{study.task}`, test scenes {list(study.scenes)}, demos at the default size; mean ± sd over seeds "
         f"{list(study.seeds)} (scene and demo seeds). Every cell ends in a physical outcome: an object "
         "that slipped out of a gripper (past the grip limit) or an arm that stalled at its force limit is "
         "counted in the table 'Slips and stalls'; a simulation that diverges is a bug in the world and stops "
@@ -196,10 +235,16 @@ def study_report(
     if missing:
         lines += [
             "",
-            f"**Incomplete: {len(missing)} of {len(missing) + len(frames)} cells have not run yet** "
+            f"**Incomplete: {len(missing)} of {len(missing) + n_read} cells have not run yet** "
             f"(aggregated with `aggregate_partial=true`; the n of each entry is in `summary.csv`). "
             f"Missing: {', '.join(missing[:12])}{' …' if len(missing) > 12 else ''}.",
         ]
+    return lines
+
+
+def _metric_lines(study, summary: pd.DataFrame, metrics, label: Callable[[str], str]) -> list[str]:
+    """One table per primary metric: mean ± sd per scene (rows) and variant (columns)."""
+    lines = []
     for stage, key, title, scale, unit, lower in metrics:
         tab = summary.pivot(index="scene", columns="variant", values=f"{stage}.{key}.mean")
         cells = pd.DataFrame("not run", index=tab.index, columns=tab.columns, dtype=object)
@@ -221,31 +266,31 @@ def study_report(
         cells.columns = [label(v) for v in cells.columns]
         better = {True: " (lower is better)", False: " (higher is better)", None: ""}[lower]
         lines += ["", f"## {title} [{unit}]{better}", "", cells.rename_axis("scene").to_markdown()]
-    lines += _slip_lines(df, list(study.variants), len(study.seeds), label)
-    paper = (study.params or {}).get("paper")
-    if paper:
-        unit = paper.get("unit", "")
-        pscenes = [str(x) for x in paper.get("scenes", study.scenes)]
-        ptab = pd.DataFrame(
-            {METHOD_LABELS.get(k, k): v for k, v in paper.items() if k not in ("unit", "note", "scenes")}, index=pscenes
-        )
-        lines += ["", f"## Paper [{unit}]", "", ptab.rename_axis("scene").to_markdown()]
-        if paper.get("note"):
-            lines += ["", str(paper["note"])]
-    lines += _initial_lines(df, metrics, list(study.variants), label)
-    lines += _teacher_lines(study, files, metrics)
-    if study.name in ("rope_tighten", "rope_gain_prior"):  # Fig. 5: do the learned gains drop where force matters?
-        from .gain_chain import gains_table_lines
+    return lines
 
-        lines += gains_table_lines(study, files)
-    span = _span_lines(study, files)
-    if span:
-        lines += span
-    # claims: judged on the per-seed values of the finished cells, with the claims file's tolerance
-    claims_tab = _claims_table(df, claims, similar or SimilarTolerance(), PRIMARY_METRICS[task])
-    if claims_tab is not None:
-        lines += ["", "## Claims of the paper", "", claims_tab.to_markdown(index=False)]
-    # figures
+
+def _paper_lines(study) -> list[str]:
+    """The paper's numbers of the study (``study.params.paper``), if it has them."""
+    paper = (study.params or {}).get("paper")
+    if not paper:
+        return []
+    unit = paper.get("unit", "")
+    pscenes = [str(x) for x in paper.get("scenes", study.scenes)]
+    ptab = pd.DataFrame(
+        {METHOD_LABELS.get(k, k): v for k, v in paper.items() if k not in ("unit", "note", "scenes")}, index=pscenes
+    )
+    lines = ["", f"## Paper [{unit}]", "", ptab.rename_axis("scene").to_markdown()]
+    if paper.get("note"):
+        lines += ["", str(paper["note"])]
+    return lines
+
+
+def _figures(study, files: StudyFiles, summary: pd.DataFrame, metrics, label: Callable[..., str]) -> dict[str, Any]:
+    """The study's figures, in order: the sweep of its first metric (several scenes, or a parameter
+    sweep), the first seed's demos warped into the last scene, and the learned gains of ``ours``."""
+    from ..plots.deformable import plot_gains, plot_metric_sweep, plot_variant_sweep, plot_warped
+
+    task = study.task
     figures = {}
     s0 = study.seeds[0]
     if len(metrics) and (len(study.scenes) > 1 or study.table == "sweep"):
@@ -283,42 +328,40 @@ def study_report(
         if pfile.exists():
             a, _ = load_arrays(pfile)
             figures["gains.png"] = plot_gains(a, first_stage, title=f"{task} ({sc0}, seed {s0}): learned Kp over time")
-    lines += ["", "Figures: " + ", ".join(f"[{f}]({f})" for f in figures)]
-    # before/after renders: the first seed's cells write them; show the scene where most exist
-    # (a diverged cell has none)
+    return figures
+
+
+def _before_after_lines(study, files: StudyFiles) -> list[str]:
+    """Links to the before/after renders the first seed's cells wrote, in the scene where most exist
+    (the last scene first; a diverged cell has none)."""
+    s0 = study.seeds[0]
+    sc0 = scene_label(parse_scene(study.scenes[-1]))
     best = []
     for sc in [sc0] + [scene_label(parse_scene(x)) for x in study.scenes]:
         ba = [
             files.cell(sc, v, s0) / f"{st}_before_after.png"
             for v in study.variants
-            for st in (study.stages or _stages(task))
+            for st in (study.stages or _stages(study.task))
         ]
         ba = [f for f in ba if f.exists()]
         if len(ba) > len(best[1] if best else []):
             best = [sc, ba]
-    if best:
-        sc_ba, ba = best
-        lines += [
-            "",
-            "Before/after renders (seed "
-            + str(s0)
-            + ", "
-            + sc_ba
-            + "): "
-            + ", ".join(
-                f"[{f.parent.name.split(',seed=')[0].split(',', sc_ba.count(',') + 1)[-1]} {f.stem.split('_')[0]}]"
-                f"({f.relative_to(study_dir)})"
-                for f in ba
-            ),
-        ]
-    return StudyReport(
-        all_cells=df,
-        summary=summary,
-        metrics=metrics,
-        claims=claims_tab,
-        figures=figures,
-        markdown="\n".join(lines) + "\n",
-    )
+    if not best:
+        return []
+    sc_ba, ba = best
+    return [
+        "",
+        "Before/after renders (seed "
+        + str(s0)
+        + ", "
+        + sc_ba
+        + "): "
+        + ", ".join(
+            f"[{f.parent.name.split(',seed=')[0].split(',', sc_ba.count(',') + 1)[-1]} {f.stem.split('_')[0]}]"
+            f"({f.relative_to(files.study_dir)})"
+            for f in ba
+        ),
+    ]
 
 
 def _claims_table(df: pd.DataFrame, claims, tol: SimilarTolerance, metrics) -> pd.DataFrame | None:

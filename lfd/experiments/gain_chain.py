@@ -56,6 +56,7 @@ matplotlib and the table pandas.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -503,37 +504,16 @@ def chain_for_seed(
     -------
     ChainResult
     """
-    import time
-
-    from ..align import align_demos
-    from ..warped_demos import warp_and_align
-
     if task not in PULL_STAGE:
         raise ValueError(f"task must be one of {sorted(PULL_STAGE)}, got {task!r}")
     ps = PULL_STAGE[task]
     D = len(demos)
     if D < 2:
         raise ValueError(f"need at least 2 demos, got {D}")
-    tc = _downsample(test_cloud, voxel_m)
-    small = [
-        {"t_s": d["t_s"], "pos_m": d["pos_m"], "force_N": d["force_N"], "cloud_m": _downsample(d["cloud_m"], voxel_m)}
-        for d in demos
-    ]
     t0 = time.perf_counter()
-    wa = warp_and_align(small, tc, registration=registration)  # the plan's input (registers every demo)
+    wa = _warp_and_align(demos, test_cloud, voxel_m, registration)  # the plan's input (registers every demo)
     t_reg = time.perf_counter() - t0
-    raw, warped, wclouds = [], [], []
-    for k, d in enumerate(demos):
-        pos = np.asarray(d["pos_m"], float)
-        force = np.asarray(d["force_N"], float)
-        f = wa.warps[k].forward
-        J = f.jacobian(pos.reshape(-1, 3))
-        qw = f(pos.reshape(-1, 3)).reshape(pos.shape)
-        uw = np.einsum("mga,ma->mg", J, force.reshape(-1, 3)).reshape(force.shape)  # Sec. V-A
-        base = {"t_s": np.asarray(d["t_s"], float), "stage": np.asarray(d["stage"], int)}
-        raw.append({**base, "q": pos, "u": force})
-        warped.append({**base, "q": qw, "u": uw})
-        wclouds.append(f(np.asarray(d["cloud_m"], float)))
+    raw, warped, wclouds = _warp_demos(demos, wa)
     ref = int(wa.order[0])
     t, st, own = stage_time_base(raw, ref, ["q", "u"])
     _, _, wb = stage_time_base(warped, ref, ["q", "u"])
@@ -543,31 +523,10 @@ def chain_for_seed(
     st_a = np.asarray(demos[ref]["stage"], int)
     axes = pull_axes(au, st_a, ps)
     kw = dict(sigma_s=sigma_s, threshold_N=threshold_N)
-    steps: dict[str, list[GainStats]] = {
-        "own": chain_stats(own["q"], own["u"], st, t, ps, **kw),
-        "own rel": chain_stats(own["q"], own["u"], st, t, ps, relative=True, per_demo_axes=True, **kw),
-        # the test scene's axes for the warped demos before DTW: the two steps differ by the alignment only
-        "warped": chain_stats(wb["q"], wb["u"], st, t, ps, axes=axes, **kw),
-        "warped rel": chain_stats(wb["q"], wb["u"], st, t, ps, axes=axes, relative=True, **kw),
-        "aligned": chain_stats(aq, au, st_a, wa.t, ps, axes=axes, **kw),
-    }
+    steps = _chain_steps(own, wb, st, t, (aq, au, st_a, wa.t), ps, axes, kw)
     t1 = time.perf_counter()
-    ordered = []
-    for i in wa.order:
-        w = warped[int(i)]
-        qf = w["q"].reshape(w["q"].shape[0], -1)
-        ordered.append(
-            {"t_s": w["t_s"], "q": qf, "u": w["u"].reshape(qf.shape), "qd": np.gradient(qf, w["t_s"], axis=0)}
-        )
-    for label, (feats, zn) in (DTW_VARIANTS if dtw_variants is None else dtw_variants).items():
-        al = align_demos(ordered, reference=0, features=list(feats), channels=["q", "u"], znormalize=zn)
-        vq, vu = al.channels["q"].reshape(D, T, n, 3), al.channels["u"].reshape(D, T, n, 3)
-        if tuple(feats) == ("q", "u") and zn and not (np.allclose(vq, aq) and np.allclose(vu, au)):
-            raise RuntimeError(
-                "the re-alignment of the warped demos does not reproduce warp_and_align's; "
-                "gain_chain.chain_for_seed is out of step with lfd.warped_demos"
-            )
-        steps[f"aligned[{label}]"] = chain_stats(vq, vu, st_a, al.t, ps, axes=axes, **kw)
+    variants = DTW_VARIANTS if dtw_variants is None else dtw_variants
+    steps.update(_dtw_steps(warped, wa.order, aq, au, st_a, ps, axes, variants, kw))
     info = {
         "costs": wa.costs.tolist(),
         "order": wa.order.tolist(),
@@ -586,15 +545,94 @@ def chain_for_seed(
         "aligned_stage": st_a,
         "aligned_q": aq,
         "aligned_u": au,
+        **_cloud_arrays(test_cloud, demos, wclouds, raw, warped),
+        "axes": axes,
+        "warps": [w.forward for w in wa.warps],
+    }
+    return ChainResult(steps=steps, axes=axes, info=info, arrays=arrays)
+
+
+def _warp_and_align(demos: Sequence, test_cloud, voxel_m, registration):
+    """:func:`lfd.warped_demos.warp_and_align` of the demos into the test scene, the clouds downsampled
+    to ``voxel_m`` first."""
+    from ..warped_demos import warp_and_align
+
+    tc = _downsample(test_cloud, voxel_m)
+    small = [
+        {"t_s": d["t_s"], "pos_m": d["pos_m"], "force_N": d["force_N"], "cloud_m": _downsample(d["cloud_m"], voxel_m)}
+        for d in demos
+    ]
+    return warp_and_align(small, tc, registration=registration)
+
+
+def _chain_steps(own, wb, st, t, aligned, ps, axes, kw) -> dict[str, list[GainStats]]:
+    """The steps ``own``, ``own rel``, ``warped``, ``warped rel`` (the demos on the reference's stage
+    time base ``t``, ``st``: ``own`` and warped ``wb``) and ``aligned`` (``(q, u, stage, t)`` of
+    warp_and_align), along the test scene's pull ``axes`` but for the demos' own scenes."""
+    aq, au, st_a, t_a = aligned
+    return {
+        "own": chain_stats(own["q"], own["u"], st, t, ps, **kw),
+        "own rel": chain_stats(own["q"], own["u"], st, t, ps, relative=True, per_demo_axes=True, **kw),
+        # the test scene's axes for the warped demos before DTW: the two steps differ by the alignment only
+        "warped": chain_stats(wb["q"], wb["u"], st, t, ps, axes=axes, **kw),
+        "warped rel": chain_stats(wb["q"], wb["u"], st, t, ps, axes=axes, relative=True, **kw),
+        "aligned": chain_stats(aq, au, st_a, t_a, ps, axes=axes, **kw),
+    }
+
+
+def _warp_demos(demos: Sequence, wa) -> tuple[list[dict], list[dict], list[np.ndarray]]:
+    """Each demo in its own scene (``t_s``, ``stage``, positions ``q``, forces ``u``), the same warped by
+    its forward TPS of ``wa`` (positions ``f(q)``, forces ``J_f(q) u``, Sec. V-A), and its warped cloud."""
+    raw, warped, wclouds = [], [], []
+    for k, d in enumerate(demos):
+        pos = np.asarray(d["pos_m"], float)
+        force = np.asarray(d["force_N"], float)
+        f = wa.warps[k].forward
+        J = f.jacobian(pos.reshape(-1, 3))
+        qw = f(pos.reshape(-1, 3)).reshape(pos.shape)
+        uw = np.einsum("mga,ma->mg", J, force.reshape(-1, 3)).reshape(force.shape)  # Sec. V-A
+        base = {"t_s": np.asarray(d["t_s"], float), "stage": np.asarray(d["stage"], int)}
+        raw.append({**base, "q": pos, "u": force})
+        warped.append({**base, "q": qw, "u": uw})
+        wclouds.append(f(np.asarray(d["cloud_m"], float)))
+    return raw, warped, wclouds
+
+
+def _dtw_steps(warped, order, aq, au, st_a, ps, axes, variants, kw) -> dict[str, list[GainStats]]:
+    """The steps ``aligned[<label>]``: the warped demos (in the plan's ``order``) aligned again with each
+    DTW feature choice of ``variants``; the one of the plan (``q+u``, z-normalised) must give ``aq``, ``au``."""
+    from ..align import align_demos
+
+    D, T, n = aq.shape[:3]
+    ordered = []
+    for i in order:
+        w = warped[int(i)]
+        qf = w["q"].reshape(w["q"].shape[0], -1)
+        ordered.append(
+            {"t_s": w["t_s"], "q": qf, "u": w["u"].reshape(qf.shape), "qd": np.gradient(qf, w["t_s"], axis=0)}
+        )
+    steps = {}
+    for label, (feats, zn) in variants.items():
+        al = align_demos(ordered, reference=0, features=list(feats), channels=["q", "u"], znormalize=zn)
+        vq, vu = al.channels["q"].reshape(D, T, n, 3), al.channels["u"].reshape(D, T, n, 3)
+        if tuple(feats) == ("q", "u") and zn and not (np.allclose(vq, aq) and np.allclose(vu, au)):
+            raise RuntimeError(
+                "the re-alignment of the warped demos does not reproduce warp_and_align's; "
+                "gain_chain.chain_for_seed is out of step with lfd.warped_demos"
+            )
+        steps[f"aligned[{label}]"] = chain_stats(vq, vu, st_a, al.t, ps, axes=axes, **kw)
+    return steps
+
+
+def _cloud_arrays(test_cloud, demos, wclouds, raw, warped) -> dict:
+    """The clouds and end-effector paths of a chain's arrays (for its figures)."""
+    return {
         "test_cloud": np.asarray(test_cloud, float),
         "demo_clouds": [np.asarray(d["cloud_m"], float) for d in demos],
         "warped_clouds": wclouds,
         "demo_pos": [r["q"] for r in raw],
         "warped_pos": [w["q"] for w in warped],
-        "axes": axes,
-        "warps": [w.forward for w in wa.warps],
     }
-    return ChainResult(steps=steps, axes=axes, info=info, arrays=arrays)
 
 
 def _cell(stats: list[GainStats], windowed: bool = False) -> str:
@@ -856,9 +894,6 @@ def gains_table(study, files, stage: str | None = None) -> str | None:
         The markdown (heading, the paper's Fig. 5 sentence, the table), or None when the study's
         task has no pull stage or no ``ours`` cell has run.
     """
-    from ..data import load_arrays
-    from ..paths import parse_scene, parse_variant, scene_label
-
     task = study.task
     if task not in PULL_STAGE:
         return None
@@ -866,67 +901,91 @@ def gains_table(study, files, stage: str | None = None) -> str | None:
         from lfd.sim.params import STAGES
 
         stage = (study.stages or STAGES[task])[0]
-    ps = PULL_STAGE[task]
     rows = []
     for sc in study.scenes:
-        label = scene_label(parse_scene(sc))
         for v in study.variants:
-            name = parse_variant(v)[0].split("=", 1)[1]
-            if not (name.startswith("ours") or name == "gmr"):  # the methods that learn their gains
-                continue
-            kp, frac, khat, wts, n = [], [], [], [], 0
-            for s in study.seeds:
-                pfile = files.cell(label, v, s) / "plan.npz"
-                wfile = files.warped(label, s) / f"{stage}.npz"
-                if not (pfile.exists() and wfile.exists()):
-                    continue
-                P, meta = load_arrays(pfile)
-                Wd, _ = load_arrays(wfile)
-                if f"{stage}.Kp" not in P:
-                    continue
-                settings = (meta or {}).get("settings", {})
-                K0p = float(settings.get("K0p", np.nan))
-                sigma = float(settings.get("sigma", 1.0))
-                q, u, t, st_w = Wd["q_m"], Wd["u_N"], Wd["t_s"], Wd["stage"]
-                D, T, d3 = q.shape
-                na = d3 // 3
-                qa, ua = q.reshape(D, T, na, 3), u.reshape(D, T, na, 3)
-                axes = pull_axes(ua, st_w, ps)
-                Kd = np.asarray(P[f"{stage}.Kp"], float).reshape(-1, na, 3)
-                if Kd.shape[0] != T:
-                    continue
-                for a in range(na):
-                    um = np.einsum("dtc,c->dt", ua[:, :, a], axes[a])
-                    W = force_window(um.mean(0), st_w, ps)
-                    if not W.any():
-                        continue
-                    g = data_gain(np.einsum("dtc,c->dt", qa[:, :, a], axes[a]), um, W, t=t, sigma_s=sigma)
-                    k = float(_axis_gain(Kd[:, a], axes[a])[W].mean())
-                    kp.append(k)
-                    frac.append(k / K0p if K0p > 0 else np.nan)
-                    khat.append(g.K_win_N_m)
-                    # Kp = w K̂ + (1 - w) K0p where no gain is clipped: the data's weight w back
-                    wts.append(
-                        (K0p - k) / (K0p - g.K_win_N_m) if name != "gmr" and k > 0 and K0p != g.K_win_N_m else np.nan
-                    )  # GMR has no prior: its gain is the spread's, not w K̂ + (1 - w) K0p
-                n += 1
-            if not kp:
-                continue
-            kh = float(np.mean(khat))
-            rows.append(
-                {
-                    "scene": label,
-                    "method": v,
-                    "n seeds": n,
-                    "pull-axis Kp [N/m]": f"{np.mean(kp):.0f} ({min(kp):.0f}–{max(kp):.0f})",
-                    "Kp / K0p": f"{np.nanmean(frac):.2f}",
-                    "data weight w": f"{np.nanmean(wts):.2f}" if np.isfinite(wts).any() else "-",
-                    "data gain K̂ [N/m]": f"{kh:+.0f} ({min(khat):+.0f} to {max(khat):+.0f})",
-                    "sign of K̂": _sign_text(khat, prior=name != "gmr"),
-                }
-            )
+            row = _gains_row(study, files, stage, sc, v)
+            if row is not None:
+                rows.append(row)
     if not rows:
         return None
+    return _gains_markdown(rows)
+
+
+def _seed_gains(P, meta, Wd, stage: str, ps: int, gmr: bool) -> list[tuple[float, float, float, float]] | None:
+    """Per arm with a force-driven window: the plan's pull-axis gain ``n^T Kp n`` averaged over the
+    window, its fraction of ``K0p``, the data gain K̂ (windowed) and the data weight ``w`` (NaN for
+    GMR, ``gmr``), of one seed's ``plan.npz`` (``P``, ``meta``) and warped demos (``Wd``); None
+    when the plan has no gains of ``stage`` or not on the demos' time base."""
+    if f"{stage}.Kp" not in P:
+        return None
+    settings = (meta or {}).get("settings", {})
+    K0p = float(settings.get("K0p", np.nan))
+    sigma = float(settings.get("sigma", 1.0))
+    q, u, t, st_w = Wd["q_m"], Wd["u_N"], Wd["t_s"], Wd["stage"]
+    D, T, d3 = q.shape
+    na = d3 // 3
+    qa, ua = q.reshape(D, T, na, 3), u.reshape(D, T, na, 3)
+    axes = pull_axes(ua, st_w, ps)
+    Kd = np.asarray(P[f"{stage}.Kp"], float).reshape(-1, na, 3)
+    if Kd.shape[0] != T:
+        return None
+    out = []
+    for a in range(na):
+        um = np.einsum("dtc,c->dt", ua[:, :, a], axes[a])
+        W = force_window(um.mean(0), st_w, ps)
+        if not W.any():
+            continue
+        g = data_gain(np.einsum("dtc,c->dt", qa[:, :, a], axes[a]), um, W, t=t, sigma_s=sigma)
+        k = float(_axis_gain(Kd[:, a], axes[a])[W].mean())
+        # Kp = w K̂ + (1 - w) K0p where no gain is clipped: the data's weight w back
+        w = (K0p - k) / (K0p - g.K_win_N_m) if not gmr and k > 0 and K0p != g.K_win_N_m else np.nan
+        # (GMR has no prior: its gain is the spread's, not w K̂ + (1 - w) K0p)
+        out.append((k, k / K0p if K0p > 0 else np.nan, g.K_win_N_m, w))
+    return out
+
+
+def _gains_row(study, files, stage: str, sc: str, v: str) -> dict | None:
+    """The row of :func:`gains_table` of one scene and variant: over the seeds whose cell ran; None
+    for a method that does not learn its gains or without a seed to show."""
+    from ..data import load_arrays
+    from ..paths import parse_scene, parse_variant, scene_label
+
+    label = scene_label(parse_scene(sc))
+    name = parse_variant(v)[0].split("=", 1)[1]
+    if not (name.startswith("ours") or name == "gmr"):  # the methods that learn their gains
+        return None
+    per_arm, n = [], 0
+    for s in study.seeds:
+        pfile = files.cell(label, v, s) / "plan.npz"
+        wfile = files.warped(label, s) / f"{stage}.npz"
+        if not (pfile.exists() and wfile.exists()):
+            continue
+        P, meta = load_arrays(pfile)
+        Wd, _ = load_arrays(wfile)
+        got = _seed_gains(P, meta, Wd, stage, PULL_STAGE[study.task], gmr=name == "gmr")
+        if got is None:
+            continue
+        per_arm += got
+        n += 1
+    if not per_arm:
+        return None
+    kp, frac, khat, wts = (list(x) for x in zip(*per_arm))
+    kh = float(np.mean(khat))
+    return {
+        "scene": label,
+        "method": v,
+        "n seeds": n,
+        "pull-axis Kp [N/m]": f"{np.mean(kp):.0f} ({min(kp):.0f}–{max(kp):.0f})",
+        "Kp / K0p": f"{np.nanmean(frac):.2f}",
+        "data weight w": f"{np.nanmean(wts):.2f}" if np.isfinite(wts).any() else "-",
+        "data gain K̂ [N/m]": f"{kh:+.0f} ({min(khat):+.0f} to {max(khat):+.0f})",
+        "sign of K̂": _sign_text(khat, prior=name != "gmr"),
+    }
+
+
+def _gains_markdown(rows: list[dict]) -> str:
+    """The section of :func:`gains_table`: heading, what the columns are, the table of ``rows``."""
     import pandas as pd
 
     tab = pd.DataFrame(rows)

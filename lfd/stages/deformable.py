@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import logging
-import re
 from pathlib import Path
 
 import numpy as np
@@ -269,7 +268,7 @@ def _record_cell(ml, cell: Path, record: dict) -> None:
     """Log a cell's metrics and results.csv to its MLflow run (``ml``, or None untracked) and write
     ``record`` (its ``metrics``, ``config_hash``, ``cell_identity``, ...) as ``cell/metrics.json``."""
     if ml is not None:
-        ml.log_metrics({re.sub(r"[^0-9A-Za-z_\-. /]", "_", k): v for k, v in record["metrics"].items()})
+        ml.log_metrics({tracking.metric_key(k): v for k, v in record["metrics"].items()})
         ml.log_artifact(str(cell / "results.csv"), artifact_path="files")
     atomic_write_text(cell / "metrics.json", json.dumps(record, indent=2, sort_keys=True))
 

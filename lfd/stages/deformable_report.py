@@ -11,7 +11,6 @@ study is summarised does not rerun its simulations (Snakemake tracks each job's 
 from __future__ import annotations
 
 import logging
-import re
 import shutil
 from pathlib import Path
 
@@ -120,9 +119,7 @@ def aggregate_deformable(cfg: DictConfig, c: LfdConfig) -> Path:
                 for stage, key, *_ in metrics:
                     v = rd[f"{stage}.{key}.mean"]
                     if np.isfinite(v):
-                        mets[re.sub(r"[^0-9A-Za-z_\-. /]", "_", f"{stage}.{key}.{rd['scene']}.{rd['variant']}")] = (
-                            float(v)
-                        )
+                        mets[tracking.metric_key(f"{stage}.{key}", rd["scene"], rd["variant"])] = float(v)
             ml.log_metrics(mets)
             for f in files:
                 ml.log_artifact(str(f), artifact_path="files")

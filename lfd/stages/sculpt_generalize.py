@@ -114,7 +114,7 @@ def _load_policy(path: Path):
 # ------------------------------------------------------------------ generalize
 def generalize(cfg: DictConfig, c: LfdConfig) -> Path:
     """Execute one fitted policy on every plan of the study's scale grid."""
-    from ..experiments.sculpt_generalize import execute_plan, gwdl_range, make_plan, train_mse
+    from ..experiments.sculpt_generalize import train_mse
     from ..stages.sculpt import demo_paths
 
     pol = _load_policy(Path(cfg.paths.policy_dir) / "policy.pkl")
@@ -125,11 +125,36 @@ def generalize(cfg: DictConfig, c: LfdConfig) -> Path:
     ref = int(chosen.get("reference") if chosen.get("reference") is not None else c.task.n_demos - 1)
     ref_demo = load_demo(demo_paths(cfg.paths.demos_dir, c.task.n_demos)[ref], kind="sculpt")
     world = _world(c)
-    dt = c.sim.device.dt_s
     grid = list(itertools.product(c.study.scales_n, c.study.scales_p))
     h = config_hash(cfg)
     cell = Path(cfg.paths.cell_dir)
     info = tracking.read_init(cfg.paths.tracking_init, c.study.name) if c.tracking.enabled else {}
+    params = _cell_params(cfg, chosen)
+    # the cell's name is its directory's (medium=<name>,method=...,seed=<n> in a study over media)
+    with tracking.cell_run(
+        c.tracking, c.study.experiment, c.study.name, cell.name, params, h, parent_run_id=info.get("parent_run_id")
+    ) as ml:
+        df, xs, fs = _execute_grid(world, pol, c, ref_demo, grid, cell.name, ml)
+        _write_cell(cell, c, df, mse, ref_demo, grid, xs, fs)
+        metrics = _cell_metrics(df, mse, len(grid))
+        if ml is not None:
+            ml.log_metrics(metrics)
+            ml.log_table(df, artifact_file="tables/errors.json")
+            ml.log_table(mse.reset_index(), artifact_file="tables/train_mse.json")
+            ml.log_artifact(str(cell / "errors.csv"), artifact_path="files")
+            ml.log_artifact(str(cell / "train_mse.csv"), artifact_path="files")
+            ml.log_artifact(str(Path(cfg.paths.policy_dir) / "chosen.json"), artifact_path="files")
+            _log_execution_figure(ml, c, cell.name, grid, df, xs, fs, ref_demo, c.sim.device.dt_s)
+        # written last: its presence marks the cell as finished
+        atomic_write_text(
+            cell / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h}, indent=2, sort_keys=True)
+        )
+    log.info("errors of %s seed %d:\n%s", c.method.variant, c.seed, df.to_string())
+    return cell / "errors.csv"
+
+
+def _cell_params(cfg: DictConfig, chosen: dict) -> dict:
+    """The cell run's params: the flattened config and the hyper-parameters CV chose (``chosen.<direction>.<key>``)."""
     params = flatten(cfg)
     params.update(
         {
@@ -139,94 +164,81 @@ def generalize(cfg: DictConfig, c: LfdConfig) -> Path:
             if k in (cfg.method.cv_grid or {})
         }
     )
-    # the cell's name is its directory's (medium=<name>,method=...,seed=<n> in a study over media)
-    with tracking.cell_run(
-        c.tracking, c.study.experiment, c.study.name, cell.name, params, h, parent_run_id=info.get("parent_run_id")
-    ) as ml:
-        rows, xs, fs = [], [], []
-        for i, (sn, sp) in enumerate(tqdm(grid, desc=f"{c.study.name} {cell.name}", disable=None, unit="plan")):
-            plan = make_plan(ref_demo["t_s"], ref_demo["x_m"], sn, sp, dt, c.task.sensors.filter_cutoff_Hz)
-            diag = gwdl_range(pol, plan)  # how far the plan leaves GWDL's s_av (GWDL only)
-            try:
-                ex = execute_plan(world, pol, plan, label=f"{c.method.variant} on plan scale_n={sn:g}, scale_p={sp:g}")
-                rows.append(
-                    {
-                        "scale_n": sn,
-                        "scale_p": sp,
-                        "E_n": ex.E_n,
-                        "E_p": ex.E_p,
-                        "status": "ok",
-                        "dev_n": ex.dev_n,
-                        "dev_p": ex.dev_p,
-                        "x_hat_n_end_mm": 1e3 * ex.x_hat[-1, 0],
-                        "x_hat_p_end_mm": 1e3 * ex.x_hat[-1, 1],
-                        **diag,
-                    }
-                )
-                xs.append(ex.x_hat)
-                fs.append(ex.f_pred)
-            except (SimulationDiverged, FloatingPointError) as exc:
-                # a policy whose forces blow up the device failed the task: that is a
-                # result, recorded as such (never as a number)
-                log.warning("%s", exc)
-                rows.append(
-                    {
-                        "scale_n": sn,
-                        "scale_p": sp,
-                        "E_n": np.nan,
-                        "E_p": np.nan,
-                        "status": "diverged",
-                        "dev_n": np.nan,
-                        "dev_p": np.nan,
-                        "x_hat_n_end_mm": np.nan,
-                        "x_hat_p_end_mm": np.nan,
-                        **diag,
-                    }
-                )
-                xs.append(np.zeros_like(plan.x))
-                fs.append(np.zeros_like(plan.x))
-            if ml is not None and len(grid) > 1:
-                ml.log_metric("plans_done", i + 1, step=i + 1)  # live progress in the UI
-            if (i + 1) % 6 == 0 or i + 1 == len(grid):
-                log.info("executed %d/%d plans", i + 1, len(grid))
-        df = pd.DataFrame(rows)
-        atomic_write_text(cell / "train_mse.csv", mse.to_csv(float_format="%.6g"))
-        atomic_write_text(cell / "errors.csv", df.to_csv(index=False, float_format="%.8g"))
-        save_arrays(
-            cell / "executions.npz",
-            {
-                "t_s": ref_demo["t_s"],
-                "x_ref_m": ref_demo["x_m"],
-                "x_hat_m": np.stack(xs),
-                "f_pred_N": np.stack(fs),
-                "scales": np.array(grid, float),
-            },
-            {"variant": c.method.variant, "seed": c.seed, "status": list(df.status)},
+    return params
+
+
+def _execute_grid(world, pol, c: LfdConfig, ref_demo, grid, name: str, ml):
+    """Execute the policy on the plan of each grid point: the rows of ``errors.csv`` (a diverged
+    execution is a row with status ``diverged``, its positions and forces zeros) and each
+    execution's realised positions and forces."""
+    from ..experiments.sculpt_generalize import gwdl_range, make_plan
+
+    rows, xs, fs = [], [], []
+    for i, (sn, sp) in enumerate(tqdm(grid, desc=f"{c.study.name} {name}", disable=None, unit="plan")):
+        plan = make_plan(ref_demo["t_s"], ref_demo["x_m"], sn, sp, c.sim.device.dt_s, c.task.sensors.filter_cutoff_Hz)
+        diag = gwdl_range(pol, plan)  # how far the plan leaves GWDL's s_av (GWDL only)
+        row, x_hat, f_pred = _execute_one(
+            world, pol, plan, f"{c.method.variant} on plan scale_n={sn:g}, scale_p={sp:g}"
         )
-        ok = df[df.status == "ok"]
-        metrics = {}
-        for r in ok.itertuples():
-            tag = "" if len(grid) == 1 else f"_sn{r.scale_n:g}_sp{r.scale_p:g}"
-            metrics[f"E_n{tag}"] = r.E_n
-            metrics[f"E_p{tag}"] = r.E_p
-            metrics[f"dev_n{tag}"] = r.dev_n
-            metrics[f"dev_p{tag}"] = r.dev_p
-        metrics["n_diverged"] = float((df.status != "ok").sum())
-        metrics.update({f"train_mse_{d}_{col}": float(mse.loc[d, col]) for d in mse.index for col in mse.columns})
-        if ml is not None:
-            ml.log_metrics(metrics)
-            ml.log_table(df, artifact_file="tables/errors.json")
-            ml.log_table(mse.reset_index(), artifact_file="tables/train_mse.json")
-            ml.log_artifact(str(cell / "errors.csv"), artifact_path="files")
-            ml.log_artifact(str(cell / "train_mse.csv"), artifact_path="files")
-            ml.log_artifact(str(Path(cfg.paths.policy_dir) / "chosen.json"), artifact_path="files")
-            _log_execution_figure(ml, c, cell.name, grid, df, xs, fs, ref_demo, dt)
-        # written last: its presence marks the cell as finished
-        atomic_write_text(
-            cell / "metrics.json", json.dumps({"metrics": metrics, "config_hash": h}, indent=2, sort_keys=True)
-        )
-    log.info("errors of %s seed %d:\n%s", c.method.variant, c.seed, df.to_string())
-    return cell / "errors.csv"
+        rows.append({"scale_n": sn, "scale_p": sp, **row, **diag})
+        xs.append(x_hat)
+        fs.append(f_pred)
+        if ml is not None and len(grid) > 1:
+            ml.log_metric("plans_done", i + 1, step=i + 1)  # live progress in the UI
+        if (i + 1) % 6 == 0 or i + 1 == len(grid):
+            log.info("executed %d/%d plans", i + 1, len(grid))
+    return pd.DataFrame(rows), xs, fs
+
+
+def _execute_one(world, pol, plan, label: str):
+    """One execution's errors and outcome (the columns of ``errors.csv`` after the plan's scales),
+    realised positions and predicted forces."""
+    from ..experiments.sculpt_generalize import execute_plan
+
+    try:
+        ex = execute_plan(world, pol, plan, label=label)
+        row = {"E_n": ex.E_n, "E_p": ex.E_p, "status": "ok", "dev_n": ex.dev_n, "dev_p": ex.dev_p}
+        row.update({"x_hat_n_end_mm": 1e3 * ex.x_hat[-1, 0], "x_hat_p_end_mm": 1e3 * ex.x_hat[-1, 1]})
+        return row, ex.x_hat, ex.f_pred
+    except (SimulationDiverged, FloatingPointError) as exc:
+        # a policy whose forces blow up the device failed the task: that is a
+        # result, recorded as such (never as a number)
+        log.warning("%s", exc)
+        row = {"E_n": np.nan, "E_p": np.nan, "status": "diverged", "dev_n": np.nan, "dev_p": np.nan}
+        row.update({"x_hat_n_end_mm": np.nan, "x_hat_p_end_mm": np.nan})
+        return row, np.zeros_like(plan.x), np.zeros_like(plan.x)
+
+
+def _write_cell(cell: Path, c: LfdConfig, df: pd.DataFrame, mse: pd.DataFrame, ref_demo, grid, xs, fs) -> None:
+    """The cell's ``train_mse.csv``, ``errors.csv`` and ``executions.npz`` (the plans' executions)."""
+    atomic_write_text(cell / "train_mse.csv", mse.to_csv(float_format="%.6g"))
+    atomic_write_text(cell / "errors.csv", df.to_csv(index=False, float_format="%.8g"))
+    save_arrays(
+        cell / "executions.npz",
+        {
+            "t_s": ref_demo["t_s"],
+            "x_ref_m": ref_demo["x_m"],
+            "x_hat_m": np.stack(xs),
+            "f_pred_N": np.stack(fs),
+            "scales": np.array(grid, float),
+        },
+        {"variant": c.method.variant, "seed": c.seed, "status": list(df.status)},
+    )
+
+
+def _cell_metrics(df: pd.DataFrame, mse: pd.DataFrame, n_plans: int) -> dict[str, float]:
+    """The cell run's metrics: errors and deviations of each executed plan (suffixed ``_sn<..>_sp<..>``
+    in a sweep), the number diverged, and Table I's errors on the training demos."""
+    metrics = {}
+    for r in df[df.status == "ok"].itertuples():
+        tag = "" if n_plans == 1 else f"_sn{r.scale_n:g}_sp{r.scale_p:g}"
+        metrics[f"E_n{tag}"] = r.E_n
+        metrics[f"E_p{tag}"] = r.E_p
+        metrics[f"dev_n{tag}"] = r.dev_n
+        metrics[f"dev_p{tag}"] = r.dev_p
+    metrics["n_diverged"] = float((df.status != "ok").sum())
+    metrics.update({f"train_mse_{d}_{col}": float(mse.loc[d, col]) for d in mse.index for col in mse.columns})
+    return metrics
 
 
 def _log_execution_figure(ml, c, name, grid, df, xs, fs, ref_demo, dt) -> None:

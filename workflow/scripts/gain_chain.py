@@ -66,7 +66,7 @@ def _value(v: str):
         return v
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--task", choices=sorted(STUDY), default="rope")
     ap.add_argument("--scene", default=None, help="test scene, e.g. length_m=1.6 (default: the study's last scene)")
@@ -79,76 +79,78 @@ def main(argv=None) -> int:
     ap.add_argument("--dtw", action="store_true")
     ap.add_argument("--diagnose", action="store_true")
     ap.add_argument("--figure", default=None, help="write the warped-ends figure of the first seed here")
-    args = ap.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING)
+    return ap
 
+
+def _chain_of_seed(args, task: str, stage: str, study: str, seed: int):
+    """The chain of one seed (:func:`lfd.experiments.gain_chain.chain_for_seed`), its test scene and
+    what its steps took; None (said on stderr) when its demos are missing."""
     from omegaconf import OmegaConf
 
     import lfd.sim.deformable as sd
     from lfd.experiments.deformable import scene_seed
-    from lfd.experiments.gain_chain import (
-        DTW_VARIANTS,
-        chain_for_seed,
-        chain_table,
-        plot_warped_ends,
-        warp_end_diagnostics,
+    from lfd.experiments.gain_chain import DTW_VARIANTS, chain_for_seed
+    from lfd.paths import parse_scene
+
+    cfg = _compose(task, study, seed, args.results_dir)
+    scene = parse_scene(args.scene if args.scene is not None else list(cfg.study.scenes)[-1])
+    params = {**OmegaConf.to_container(cfg.task.params, resolve=True), **scene}
+    reg = (OmegaConf.to_container(cfg.study.params, resolve=True) or {}).get("registration") or {}
+    if args.registration is not None:
+        reg = {k: _value(v) for k, v in (kv.split("=", 1) for kv in args.registration)}
+    sigma = float(cfg.method.params.sigma)
+    ddir = Path(cfg.paths.demos_dir) / stage
+    files = [ddir / f"demo_{k}.npz" for k in range(int(cfg.task.n_demos))]
+    missing = [str(f) for f in files if not f.exists()]
+    if missing:
+        print(
+            f"gain_chain: demo file(s) {missing} missing: run `python -m lfd synth task={task} "
+            f"task.stage={stage} seed={seed} results_dir={args.results_dir}` first",
+            file=sys.stderr,
+        )
+        return None
+    demos = [sd.load_task_demo(f, task) for f in files]
+    t0 = time.perf_counter()
+    with sd.make_world(task, params, scene_seed(seed), stage) as world:
+        cloud = world.cloud()
+        ends = world.nodes()[[0, -1]] if task in ("rope", "pipe") else None
+    t1 = time.perf_counter()
+    r = chain_for_seed(
+        demos,
+        cloud,
+        task,
+        registration=reg,
+        voxel_m=args.voxel_m if args.voxel_m is not None else cfg.study.voxel_m,
+        sigma_s=sigma,
+        dtw_variants=DTW_VARIANTS if args.dtw else {},
     )
-    from lfd.paths import parse_scene, scene_label
+    r.info["test_ends"] = ends
+    timing = f"seed {seed}: test scene {t1 - t0:.0f} s, registration + warp + DTW {r.info['warp_and_align_s']:.0f} s"
+    return r, scene, timing
 
-    task, stage = args.task, STAGE[args.task]
-    study = args.study or STUDY[task]
-    results, timings = {}, []
-    scene = None
-    for seed in args.seeds:
-        cfg = _compose(task, study, seed, args.results_dir)
-        scene = parse_scene(args.scene if args.scene is not None else list(cfg.study.scenes)[-1])
-        params = {**OmegaConf.to_container(cfg.task.params, resolve=True), **scene}
-        reg = (OmegaConf.to_container(cfg.study.params, resolve=True) or {}).get("registration") or {}
-        if args.registration is not None:
-            reg = {k: _value(v) for k, v in (kv.split("=", 1) for kv in args.registration)}
-        sigma = float(cfg.method.params.sigma)
-        ddir = Path(cfg.paths.demos_dir) / stage
-        files = [ddir / f"demo_{k}.npz" for k in range(int(cfg.task.n_demos))]
-        missing = [str(f) for f in files if not f.exists()]
-        if missing:
-            print(
-                f"gain_chain: demo file(s) {missing} missing: run `python -m lfd synth task={task} "
-                f"task.stage={stage} seed={seed} results_dir={args.results_dir}` first",
-                file=sys.stderr,
-            )
-            return 2
-        demos = [sd.load_task_demo(f, task) for f in files]
-        t0 = time.perf_counter()
-        with sd.make_world(task, params, scene_seed(seed), stage) as world:
-            cloud = world.cloud()
-            ends = world.nodes()[[0, -1]] if task in ("rope", "pipe") else None
-        t1 = time.perf_counter()
-        r = chain_for_seed(
-            demos,
-            cloud,
-            task,
-            registration=reg,
-            voxel_m=args.voxel_m if args.voxel_m is not None else cfg.study.voxel_m,
-            sigma_s=sigma,
-            dtw_variants=DTW_VARIANTS if args.dtw else {},
-        )
-        r.info["test_ends"] = ends
-        results[seed] = r
-        timings.append(
-            f"seed {seed}: test scene {t1 - t0:.0f} s, registration + warp + DTW {r.info['warp_and_align_s']:.0f} s"
-        )
-        if args.figure and seed == args.seeds[0]:
-            from lfd.plots.sculpt import save_figure
 
-            fig = plot_warped_ends(
-                r,
-                task,
-                test_ends=ends,
-                title=f"{task} {scene_label(scene)}, seed {seed}: the "
-                "demos warped into the test scene, and each demo's position vs force",
-            )
-            save_figure(fig, Path(args.figure))
-            print(f"wrote {args.figure}")
+def _write_figure(r, task: str, scene: dict, seed: int, path: str) -> None:
+    """The warped-ends figure of one seed's chain (:func:`lfd.experiments.gain_chain.plot_warped_ends`)."""
+    from lfd.experiments.gain_chain import plot_warped_ends
+    from lfd.paths import scene_label
+    from lfd.plots.sculpt import save_figure
+
+    fig = plot_warped_ends(
+        r,
+        task,
+        test_ends=r.info["test_ends"],
+        title=f"{task} {scene_label(scene)}, seed {seed}: the "
+        "demos warped into the test scene, and each demo's position vs force",
+    )
+    save_figure(fig, Path(path))
+    print(f"wrote {path}")
+
+
+def _print_tables(args, results: dict, task: str, stage: str, scene: dict) -> None:
+    """The chain's tables (:func:`lfd.experiments.gain_chain.chain_table`) the options ask for."""
+    from lfd.experiments.gain_chain import DTW_VARIANTS, chain_table, warp_end_diagnostics
+    from lfd.paths import scene_label
+
     head = (
         f"{task}/{stage}, test scene {scene_label(scene)}, seeds {args.seeds}; cells: K̂ arm 0 / arm 1 "
         "[N/m] ± jackknife se; pos sd along the pull; force sd"
@@ -170,6 +172,10 @@ def main(argv=None) -> int:
             rows = warp_end_diagnostics(r, task, test_ends=r.info["test_ends"])
             print(f"\nseed {seed}: the warp at the ends (per demo and arm)\n")
             print(pd.DataFrame(rows).round(3).to_markdown(index=False))
+
+
+def _print_windows(results: dict) -> None:
+    """The force-driven windows of the plan's input, per seed and arm."""
     print("\nforce-driven windows of the plan's input (per arm: steps, mean outward force):")
     for seed, r in results.items():
         dt = float(np.median(np.diff(r.arrays["aligned_t"])))
@@ -180,6 +186,25 @@ def main(argv=None) -> int:
                 for a, s in enumerate(r.steps["aligned"])
             )
         )
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    task, stage = args.task, STAGE[args.task]
+    study = args.study or STUDY[task]
+    results, timings = {}, []
+    scene = None
+    for seed in args.seeds:
+        got = _chain_of_seed(args, task, stage, study, seed)
+        if got is None:
+            return 2
+        results[seed], scene, timing = got
+        timings.append(timing)
+        if args.figure and seed == args.seeds[0]:
+            _write_figure(results[seed], task, scene, seed, args.figure)
+    _print_tables(args, results, task, stage, scene)
+    _print_windows(results)
     print("\n" + "; ".join(timings))
     return 0
 
