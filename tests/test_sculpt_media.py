@@ -303,10 +303,10 @@ def test_aggregate_reads_the_aligned_demos_of_the_studys_first_seed():
 @pytest.mark.workflow
 def test_workflow_tracks_the_first_seeds_aligned_demos(tmp_path):
     """Snakemake declares the aligned demos the aggregate reads: seed 3's for study.seeds=[3, 4]."""
-    from test_workflow import _copy_repo, _snakemake
+    from helpers import copy_repo, run_snakemake
 
-    wd = _copy_repo(tmp_path)
-    r = _snakemake(
+    wd = copy_repo(tmp_path)
+    r = run_snakemake(
         wd,
         "-n",
         "--config",

@@ -12,8 +12,6 @@ from helpers import copy_repo, mlflow_runs, run_snakemake
 pytestmark = pytest.mark.workflow
 
 # tests/test_sculpt_media.py still imports the copy and the Snakemake run from here, by their former
-# names; once it imports them from helpers, these go
-_copy_repo, _snakemake = copy_repo, run_snakemake
 
 
 def _job_lines(out: str) -> list[str]:
