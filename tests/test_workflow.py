@@ -11,8 +11,6 @@ from helpers import copy_repo, mlflow_runs, run_snakemake
 
 pytestmark = pytest.mark.workflow
 
-# tests/test_sculpt_media.py still imports the copy and the Snakemake run from here, by their former
-
 
 def _job_lines(out: str) -> list[str]:
     return sorted(
