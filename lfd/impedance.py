@@ -24,6 +24,32 @@ joint-space gains and torques (Sec. VI-D), through :mod:`lfd.control`.
 
 Only numpy and scipy are used.
 
+The fit
+-------
+The default of :func:`fit_gains` is the paper read literally:
+
+1. means ``mu_t`` over the demos at each step, without temporal window
+   (Sec. VI-A, VI-C);
+2. empirical covariance ``Σ̂_t`` of the deviations of ``(q, qd, u)`` from
+   the mean of their own step, pooled over steps ``tau`` with weights
+   ``exp(-(tau - t)^2 / (2 sigma^2))`` normalised to sum to one over all
+   (demo, step) samples (Sec. VI-C);
+3. inverse-Wishart MAP ``Σ_t = (D Σ̂_t + Ψ) / (ν + D + P + 1)``, with
+   ``ν = P + 2``, ``Ψ_qq = wp Cov(Q)``, ``Ψ_qdqd = wv Cov(Qd)`` (population
+   covariances over every demo and step), ``Ψ_uq = -K0p Ψ_qq``,
+   ``Ψ_uqd = -K0v Ψ_qdqd``, ``Ψ_qqd = 0`` (Sec. VI-B);
+4. ``Kp = -Σ_uq Σ_qq^-1``, ``Kv = -Σ_uqd Σ_qdqd^-1`` (Sec. VI-A), negative
+   gains clipped to zero (Sec. VI-B);
+5. every degree of freedom in isolation (Sec. VI-C, last paragraph).
+
+Because the MAP denominator ``ν + D + P + 1`` scales the whole of ``Σ_t``,
+it cancels in the gains: ``ν`` changes ``plan.cov`` but not ``Kp``/``Kv``.
+With identical demonstrations ``Σ̂_t = 0`` and the gains equal the prior,
+``Kp = -Ψ_uq Ψ_qq^-1 = K0p``, ``Kv = K0v``. In general (per DOF, separate
+conditioning) the raw gain is the convex combination
+``(D Σ̂_qq K̂ + Ψ_qq K0) / (D Σ̂_qq + Ψ_qq)`` of the data's regression gain
+``K̂ = -Σ̂_uq / Σ̂_qq`` and the prior gain.
+
 Notation
 --------
 ``D`` number of demonstrations, ``T`` number of (aligned) time steps, ``d``
@@ -57,6 +83,12 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
+
+#: The paper's prior gains (Sec. VII, the PR2's): the library's defaults of :func:`fit_gains`. The
+#: studies set ``K0p``, ``K0v`` from the config (``conf/method/ours.yaml``: the robot's default
+#: gains, :data:`lfd.sim.params.DEFAULT_KP_N_M`; ``ours_paper_prior.yaml``: these numbers).
+PAPER_K0P_N_M = 100.0
+PAPER_K0V_N_S_M = 20.0
 
 #: Ways of keeping the gains non-negative: ``"clip"`` (paper's choice),
 #: ``"nnls"`` (non-negative least squares) and ``"none"`` (raw gains).
@@ -128,8 +160,8 @@ class ImpedancePlan:
     Kv_raw: np.ndarray = field(repr=False)
     cov: np.ndarray = field(repr=False)
     sigma: float = 1.0
-    K0p: Any = 100.0
-    K0v: Any = 20.0
+    K0p: Any = PAPER_K0P_N_M
+    K0v: Any = PAPER_K0V_N_S_M
     wp: float = 0.1
     wv: float = 10.0
     nu: float = 5.0
@@ -574,8 +606,8 @@ def fit_gains(
     t,
     *,
     sigma: float = 1.0,
-    K0p=100.0,
-    K0v=20.0,
+    K0p=PAPER_K0P_N_M,
+    K0v=PAPER_K0V_N_S_M,
     wp: float = 0.1,
     wv: float = 10.0,
     per_dof: bool = True,
@@ -585,29 +617,7 @@ def fit_gains(
 ) -> ImpedancePlan:
     """Fit the mean trajectory and variable-impedance gains (Sec. VI).
 
-    The default is the paper read literally:
-
-    1. means ``mu_t`` over the demos at each step, without temporal window
-       (Sec. VI-A, VI-C);
-    2. empirical covariance ``Σ̂_t`` of the deviations of ``(q, qd, u)`` from
-       the mean of their own step, pooled over steps ``tau`` with weights
-       ``exp(-(tau - t)^2 / (2 sigma^2))`` normalised to sum to one over all
-       (demo, step) samples (Sec. VI-C);
-    3. inverse-Wishart MAP ``Σ_t = (D Σ̂_t + Ψ) / (ν + D + P + 1)``, with
-       ``ν = P + 2``, ``Ψ_qq = wp Cov(Q)``, ``Ψ_qdqd = wv Cov(Qd)`` (population
-       covariances over every demo and step), ``Ψ_uq = -K0p Ψ_qq``,
-       ``Ψ_uqd = -K0v Ψ_qdqd``, ``Ψ_qqd = 0`` (Sec. VI-B);
-    4. ``Kp = -Σ_uq Σ_qq^-1``, ``Kv = -Σ_uqd Σ_qdqd^-1`` (Sec. VI-A), negative
-       gains clipped to zero (Sec. VI-B);
-    5. every degree of freedom in isolation (Sec. VI-C, last paragraph).
-
-    Because the MAP denominator ``ν + D + P + 1`` scales the whole of ``Σ_t``,
-    it cancels in the gains: ``ν`` changes ``plan.cov`` but not ``Kp``/``Kv``.
-    With identical demonstrations ``Σ̂_t = 0`` and the gains equal the prior,
-    ``Kp = -Ψ_uq Ψ_qq^-1 = K0p``, ``Kv = K0v``. In general (per DOF, separate
-    conditioning) the raw gain is the convex combination
-    ``(D Σ̂_qq K̂ + Ψ_qq K0) / (D Σ̂_qq + Ψ_qq)`` of the data's regression gain
-    ``K̂ = -Σ̂_uq / Σ̂_qq`` and the prior gain.
+    The default is the paper read literally (steps 1-5 of the module docstring, *The fit*).
 
     Parameters
     ----------
@@ -622,23 +632,16 @@ def fit_gains(
         Strictly increasing time stamps of the aligned steps, s.
     sigma : float, default 1.0
         Width of the temporal window, s (> 0). The paper uses 1 s.
-    K0p : float or ndarray of shape (d,), default 100.0
-        Prior position gain, N/m (>= 0).
-    K0v : float or ndarray of shape (d,), default 20.0
-        Prior velocity gain, N s/m (>= 0).
-    wp : float, default 0.1
-        Weight of the position prior (> 0); small means the data dominate.
-    wv : float, default 10.0
-        Weight of the velocity prior (> 0).
+    K0p, K0v : float or ndarray of shape (d,), default :data:`PAPER_K0P_N_M`, :data:`PAPER_K0V_N_S_M`
+        Prior position (N/m) and velocity (N s/m) gains, >= 0.
+    wp, wv : float, default 0.1, 10.0
+        Weights of the position and velocity priors (> 0); small means the data dominate.
     per_dof : bool, default True
-        Treat every degree of freedom in isolation (paper). ``False`` fits full
-        covariances across degrees of freedom (beyond the paper), which can
-        give stiffness along non-axis-aligned directions.
+        Every degree of freedom in isolation (paper); ``False`` fits full covariances across them
+        (beyond the paper), which can give stiffness along non-axis-aligned directions.
     joint : bool, default False
-        Condition ``u`` on ``(q, qd)`` together, ``[Kp Kv] = -Σ_u,z Σ_zz^-1``
-        with ``z = (q, qd)`` (beyond the paper). The paper conditions on ``q``
-        and ``qd`` separately, which is unbiased only when position and
-        velocity deviations are uncorrelated.
+        Condition ``u`` on ``z = (q, qd)`` together, ``[Kp Kv] = -Σ_u,z Σ_zz^-1`` (beyond the paper,
+        which conditions on each separately: unbiased only for uncorrelated deviations).
     constraint : {"clip", "nnls", "none"}, default "clip"
         How negative gains are removed. ``"clip"`` (paper): negative gains set
         to zero; with ``per_dof=False`` the negative eigenvalues of the
@@ -647,8 +650,7 @@ def fit_gains(
         least squares on the MAP Gaussian (identical to clipping for
         ``per_dof=True, joint=False``). ``"none"``: raw gains.
     nu : float, optional
-        Inverse-Wishart degrees of freedom; default ``P + 2`` (paper). Only
-        affects ``plan.cov``.
+        Inverse-Wishart degrees of freedom; default ``P + 2`` (paper). Only affects ``plan.cov``.
 
     Returns
     -------
@@ -657,9 +659,8 @@ def fit_gains(
     Raises
     ------
     ValueError
-        Fewer than 2 demos, arrays of mismatched shapes or lengths, NaN or
-        infinite values, non-increasing ``t``, ``sigma <= 0``, negative prior
-        gains, non-positive weights or an unknown ``constraint``.
+        Fewer than 2 demos, mismatched shapes or lengths, NaN or infinite values, non-increasing
+        ``t``, ``sigma <= 0``, negative prior gains, non-positive weights or an unknown ``constraint``.
     """
     x = _fit_inputs(q, qd, u, t, sigma, K0p, K0v, wp, wv, per_dof, joint, constraint, nu)  # step 1
     D, T, d = x.Q.shape

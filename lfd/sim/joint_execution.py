@@ -74,6 +74,33 @@ Default gains and their sources
 How these choices were found, with the measurements: docs/worlds.md#joint-space-execution-how-its-choices-were-found
 
 Units are SI (m, rad, s, N, N m).
+
+Joint trajectory
+----------------
+A plan's joint trajectory (:func:`joint_trajectory`) takes two passes per arm:
+
+1. **Per-step damped least squares IK**, warm-started from the previous
+   step's solution (``q_start`` for the first): iterate
+   ``Δθ = Aᵀ (A Aᵀ + λ² I)⁻¹ e + N α g``, where ``A`` stacks the linear
+   Jacobian rows and the angular rows scaled by ``rot_weight_m`` (from
+   :meth:`PandaArms.jacobian`), ``e`` the position error and the scaled
+   rotation-vector error (forward kinematics on the world's client with
+   the joint states restored afterwards, see :class:`_ScratchKinematics`),
+   ``λ = damping_m``, ``N = I − A⁺A`` the null-space projector and ``g`` a joint-limit repulsion active within
+   ``limit_margin_rad`` of a URDF limit; the result is clipped to the
+   limits.
+2. **Smoothing**: ``gn_iters`` Gauss-Newton steps on
+   ``Σ_t ||W (x̄_t − FK(θ_t))||² + (lever_m smooth_s³)² Σ_t ||d³θ/dt³||²``
+   (jerk by third differences on ``t_s``; a small Levenberg-Marquardt
+   term keeps each step local and pins θ_0 where the robot starts), each
+   linearised at the current θ and followed by clipping to the limits.
+   ``W`` weights the position rows by 1 and the rotation rows by
+   ``rot_weight_m``; ``lever_m`` converts joint to end-effector motion (a
+   typical Panda lever arm). For a task-space signal this is a low-pass
+   ``1 / (1 + (ω smooth_s)⁶)`` with cut-off ``1/smooth_s`` rad/s (about
+   10 Hz for the default 15 ms); a jerk rather than an acceleration
+   penalty keeps the pass band flatter (fast reaches lag less) for the
+   same suppression of per-sample jitter. ``smooth_s = 0`` skips the pass.
 """
 
 from __future__ import annotations
@@ -236,35 +263,7 @@ def joint_trajectory(
 ):
     """Joint trajectory reproducing an end-effector path within the joint limits (IK optimisation).
 
-    Two passes per arm:
-
-    1. **Per-step damped least squares IK**, warm-started from the previous
-       step's solution (``q_start`` for the first): iterate
-       ``Δθ = Aᵀ (A Aᵀ + λ² I)⁻¹ e + N α g``, where ``A`` stacks the linear
-       Jacobian rows and the angular rows scaled by ``rot_weight_m`` (from
-       :meth:`PandaArms.jacobian`), ``e`` the position error and the scaled
-       rotation-vector error (forward kinematics on the world's client with
-       the joint states restored afterwards, see :class:`_ScratchKinematics`),
-       ``λ = damping_m``, ``N = I − A⁺A`` the null-space projector and ``g`` a joint-limit repulsion active within
-       ``limit_margin_rad`` of a URDF limit; the result is clipped to the
-       limits.
-    2. **Smoothing**: ``gn_iters`` Gauss-Newton steps on
-       ``Σ_t ||W (x̄_t − FK(θ_t))||² + (lever_m smooth_s³)² Σ_t ||d³θ/dt³||²``
-       (jerk by third differences on ``t_s``; a small Levenberg-Marquardt
-       term keeps each step local and pins θ_0 where the robot starts), each
-       linearised at the current θ and followed by clipping to the limits.
-       ``W`` weights the position rows by 1 and the rotation rows by
-       ``rot_weight_m``; ``lever_m`` converts joint to end-effector motion (a
-       typical Panda lever arm). For a task-space signal this is a low-pass
-       ``1 / (1 + (ω smooth_s)⁶)`` with cut-off ``1/smooth_s`` rad/s (about
-       10 Hz for the default 15 ms); a jerk rather than an acceleration
-       penalty keeps the pass band flatter (fast reaches lag less) for the
-       same suppression of per-sample jitter. Measured on a 21 cm
-       minimum-jerk reach sampled at 10 ms: in 1 s, FK error 3e-5 m and the
-       same peak joint acceleration as per-step IK (4.2 rad/s²); with 0.3 mm
-       white jitter on the targets, per-step IK reaches 100 rad/s², the
-       smoothed trajectory 5 rad/s² (FK error 0.9 mm); in 0.2 s (1.6 m/s
-       peak), FK error 2.7 mm. ``smooth_s = 0`` skips the pass.
+    Two passes per arm, IK then smoothing (module docstring, *Joint trajectory*).
 
     Parameters
     ----------
@@ -283,18 +282,13 @@ def joint_trajectory(
         Largest acceptable position error |FK(θ_t) − x̄_t|, m.
     rot_weight_m : float
         Weight of a 1 rad orientation error relative to 1 m of position error, m/rad.
-    smooth_s : float
-        Smoothing time scale, s (0: no smoothing pass).
-    lever_m : float
-        Lever arm converting joint accelerations into task-space ones, m/rad.
-    damping_m : float
-        DLS damping λ, m.
-    max_iters : int
-        IK iterations per time step.
-    limit_margin_rad : float
-        Distance to a joint limit below which the null-space repulsion acts, rad.
-    limit_gain : float
-        Step (rad per iteration) of the null-space repulsion at the limit.
+    smooth_s, lever_m : float
+        Smoothing time scale, s (0: no smoothing pass); lever arm from joint to task-space motion, m/rad.
+    damping_m, max_iters : float, int
+        DLS damping λ (m) and IK iterations per time step.
+    limit_margin_rad, limit_gain : float
+        Distance to a joint limit below which the null-space repulsion acts (rad), and its step
+        at the limit (rad per iteration).
     gn_iters : int
         Gauss-Newton iterations of the smoothing pass.
     smoothed_tol_m : float, None or "tol"
@@ -311,15 +305,12 @@ def joint_trajectory(
     Returns
     -------
     theta : ndarray, shape (T, n_arms, 7)
-        Joint angles, rad, within the URDF limits.
-    info : dict
-        Only with ``return_info``.
+        Joint angles, rad, within the URDF limits (and ``info``, a dict, with ``return_info``).
 
     Raises
     ------
     ValueError
-        On bad shapes, or when a target cannot be reached within ``tol_m``
-        (message names the arm, the time and the error).
+        On bad shapes, or when a target cannot be reached within ``tol_m`` (naming arm, time, error).
     """
     pos_m, quat, t_s, q_start = _checked_targets(arms, pos_m, quat_xyzw, t_s, q_start)
     T = pos_m.shape[0]

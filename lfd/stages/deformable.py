@@ -165,6 +165,15 @@ def warp_stage(cfg: DictConfig, c: LfdConfig) -> list[Path]:
 
 
 # -------------------------------------------------------------------- execute
+def _save_before_after(images: dict, png, title: str) -> None:
+    """The scene's rendering before and after the episode, side by side (the first seed's cells)."""
+    from lfd.plots.sculpt import save_figure
+
+    from ..plots.deformable import plot_before_after
+
+    save_figure(plot_before_after(images["before"], images["after"], title=title), png)
+
+
 def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
     """Execute one method in one test scene (every stage of the study) and log the metrics."""
     from ..experiments.deformable import WarpResult, controller_plan, teacher_test_plan
@@ -216,14 +225,7 @@ def execute_stage(cfg: DictConfig, c: LfdConfig) -> Path:
                 ) from exc
             row.update({k: float(v) for k, v in res.items() if np.isscalar(v)})
             if "images" in res:
-                from lfd.plots.sculpt import save_figure
-
-                from ..plots.deformable import plot_before_after
-
-                save_figure(
-                    plot_before_after(res["images"]["before"], res["images"]["after"], title=f"{task}/{stage} {label}"),
-                    cell / f"{stage}_before_after.png",
-                )
+                _save_before_after(res["images"], cell / f"{stage}_before_after.png", f"{task}/{stage} {label}")
             rows.append(row)
             T = plan.t_s.size
             kp = np.einsum("tii->ti", imp.Kp) if imp is not None else np.einsum("tnii->tni", plan.Kp).reshape(T, -1)
