@@ -284,14 +284,17 @@ def _page_check(
     table = re.search(r"files/([^)\s?]+\.md)", note)
     if study_run_id and heading and table:
         heading = re.sub(r"[*`]", "", heading)
-        tdom, ttext = _shot_and_text(
-            chromium,
-            study_table_url(exp["experiment_id"], study_run_id, table.group(1), base),
-            shots / f"{name}_table.png",
-        )
         body = [ln for ln in note.splitlines() if ln.startswith("|") and not re.match(r"^\|[\s:|-]+\|$", ln)]
         cell = next((c.strip() for c in (body[1].strip("|").split("|") if len(body) > 1 else [])[1:] if c.strip()), "")
-        if heading not in ttext or 'role="cell"' not in tdom or re.sub(r"[*`]", "", cell) not in ttext:
+
+        def rendered(dom: str, text: str) -> bool:
+            return heading in text and 'role="cell"' in dom and re.sub(r"[*`]", "", cell) in text
+
+        url = study_table_url(exp["experiment_id"], study_run_id, table.group(1), base)
+        tdom, ttext = _shot_and_text(chromium, url, shots / f"{name}_table.png")
+        if not rendered(tdom, ttext):  # the artifact viewer fetches the file after the page: on a busy
+            tdom, ttext = _shot_and_text(chromium, url, shots / f"{name}_table.png")  # machine, look once more
+        if not rendered(tdom, ttext):
             problems.append(f"the study's table {table.group(1)} ({heading!r}) is not rendered on the study run's page")
         else:
             shown.append(f"table {heading!r} rendered ({table.group(1)}, a cell {cell!r})")
