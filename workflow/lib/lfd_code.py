@@ -21,7 +21,8 @@ The closure of one job is
   module in it (:data:`REGISTRY_PACKAGES`);
 - for a job of one task, the lazy (function-level) imports of another task's world module
   (``lfd/sim/<task>.py``) are left out: a task's spec (``lfd/tasks/<task>.py``) imports its world
-  only in its loaders, and a whiteboard job does not depend on the towel's world.
+  only in its loaders, and a whiteboard job does not depend on the towel's world; a job of no
+  task (the report, the MLflow set-up) depends on none.
 
 Everything is parsed once per process (one DAG build). ``tests/test_code_inputs.py`` checks the
 result against the modules each stage actually imports when run.
@@ -60,6 +61,9 @@ STAGES_PACKAGE = "lfd.stages"
 #: Packages whose modules are found at run time (:func:`lfd.tasks.registry`), not by an import
 #: statement: importing the package counts as importing each of its modules.
 REGISTRY_PACKAGES = ("lfd.tasks",)
+#: The task registry: the lazy imports of a task's spec (its world and teacher loaders) count for a
+#: job of that task only; a job of no task (the report, the MLflow set-up) loads no world.
+TASKS_PACKAGE = "lfd.tasks"
 
 
 def _bodies(st: ast.AST) -> list[list[ast.stmt]]:
@@ -278,9 +282,11 @@ def job_code(kind: str, root: str | Path, task: str | None = None, tasks: tuple[
     def skip(importer: str, target: str) -> bool:
         if importer in CLI_MODULES and (target == STAGES_PACKAGE or target.startswith(STAGES_PACKAGE + ".")):
             return True  # the dispatch to a stage: the job's own stage is added below
+        if importer.startswith(TASKS_PACKAGE + ".") and importer != f"{TASKS_PACKAGE}.{task}":
+            return True  # another task's spec: its loaders import its world only for a job of that task
         return any(target == o or target.startswith(o + ".") for o in others)
 
-    key = ("lfd.__main__", frozenset(others))
+    key = ("lfd.__main__", frozenset(others), task)
     if key not in g.closures:
         g.closures[key] = g.closure({"lfd.__main__"}, skip)
     stage = g.closure(g.function_imports(module, function), skip, partial={module})
