@@ -7,12 +7,13 @@ the study, and ``snakemake -n`` schedules the study's synth, warp, execute and a
 """
 
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+
+from helpers import copy_repo
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -78,24 +79,9 @@ table: toy
 """
 
 
-def _copy(dst: Path) -> Path:
-    ignore = shutil.ignore_patterns(
-        ".venv", "results", ".snakemake", ".git", ".hypothesis", "*.egg-info", "__pycache__"
-    )
-    for name in ("Snakefile", "conf", "workflow", "lfd", "pyproject.toml"):
-        src = REPO / name
-        if src.is_dir():
-            shutil.copytree(src, dst / name, ignore=ignore, symlinks=True)
-        else:
-            shutil.copy2(src, dst / name)
-    os.symlink("workflow/profiles", dst / "profiles")
-    (dst / "results").mkdir()
-    return dst
-
-
 @pytest.fixture(scope="module")
 def toy_repo(tmp_path_factory) -> Path:
-    wd = _copy(tmp_path_factory.mktemp("toy"))
+    wd = copy_repo(tmp_path_factory.mktemp("toy"))
     (wd / "lfd" / "tasks" / "toy.py").write_text(TOY_SPEC)
     (wd / "conf" / "task" / "toy.yaml").write_text(TOY_TASK_YAML)
     (wd / "conf" / "method" / "toy_method.yaml").write_text(TOY_METHOD_YAML)
