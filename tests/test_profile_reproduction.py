@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 import sys
 from pathlib import Path, PurePosixPath
@@ -199,3 +200,29 @@ def test_the_summary_names_the_runs_elapsed_time(tmp_path):
     assert "| Snakemake's `Elapsed time` | 0:52:07" in text
     assert "| CPU time of Snakemake's own process (the scheduler) | 0:01:35 |" in text
     assert "| jobs | 1 |" in text and "3.3 % of the CPU time" in text
+
+
+def _metrics(d: Path, identity: str) -> None:
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "metrics.json").write_text(json.dumps({"cell_identity": identity, "metrics": {}}))
+
+
+def test_sharing_counts_each_study_copy_beyond_the_first_as_saved(tmp_path):
+    """Two shared cells of one job (60 s CPU, 30 s each): one held by three studies (2 x 30 s saved),
+    one by a single study (nothing saved); a study cell with another identity is no copy."""
+    _tsv(tmp_path / "benchmarks/cells/rope/seed=0.tsv", 70.0, 60.0)
+    _metrics(tmp_path / "cells/rope/length_m=1.6,method=ours,seed=0,id=aaaa1111", "A")
+    _metrics(tmp_path / "cells/rope/length_m=1.6,method=gmr,seed=0,id=bbbb2222", "B")
+    for study in ("rope_tighten", "rope_gain_prior", "rope_prior_sweep"):
+        _metrics(tmp_path / study / "length_m=1.6,method=ours,seed=0", "A")
+    _metrics(tmp_path / "rope_tighten/length_m=1.6,method=gmr,seed=0", "B")
+    _metrics(tmp_path / "rope_gain_prior/length_m=1.6,method=gmr,seed=0", "B-other-config")
+    jobs = prof.collect(tmp_path, TASKS)
+    sh = prof.sharing_saved(tmp_path, jobs)
+    assert (sh.cells, sh.copies, sh.cpu_s, sh.saved_cpu_s) == (2, 4, 60.0, 60.0)
+    text = prof.summary(jobs, prof.Overhead(1.0, 1.0), prof.critical_path(jobs, 2), None, None, None, sh)
+    assert "| CPU time saved by computing 2 shared cells once (4 study copies) | 0:01:00 |" in text
+
+
+def test_no_shared_cells_no_sharing_line(results):
+    assert prof.sharing_saved(results, prof.collect(results, TASKS)) is None

@@ -59,6 +59,7 @@ slightly. Jobs' wall times include any wait for a core on a loaded machine.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import re
@@ -257,6 +258,66 @@ def collect(results: Path, tasks: dict[str, str] | None = None) -> list[Job]:
             n_cells, cpu = b
         jobs.append(Job(str(rel), study, stage, family, task, t["s"], cpu, t["max_rss"], f.stat().st_mtime, n_cells))
     return jobs
+
+
+@dataclass
+class Sharing:
+    """What computing each shared cell once saved (``results/cells/<task>[_k]/<cell>,id=<hash>/``)."""
+
+    cells: int  # shared cells, each computed once
+    copies: int  # study copies of them (results/<study>/<cell>/ with the same cell_identity)
+    cpu_s: float  # CPU of the jobs that computed them
+    saved_cpu_s: float  # sum over cells of (job CPU / cells of the job) x (copies - 1)
+
+
+def sharing_saved(results: Path, jobs: list[Job]) -> Sharing | None:
+    """CPU the shared cells saved: each would otherwise run once per study that holds a copy.
+
+    A shared job (``benchmarks/cells/<group>/seed=<s>.tsv``) computes the shared cells of one task
+    group and seed; its CPU is split evenly over them (start-up and world loading included, so this
+    is an upper estimate: a study's own batch would pay its start-up anyway). A copy is a study's
+    cell directory whose ``metrics.json`` has the shared cell's ``cell_identity`` and name.
+    None when the run shared no cell."""
+    results = Path(results)
+    shared: dict[tuple[str, str], tuple[str, str]] = {}  # (identity, name) -> (group, seed)
+    for f in sorted(results.glob("cells/*/*/metrics.json")):
+        name = re.sub(r",id=[0-9a-f]+$", "", f.parent.name)
+        seed = re.search(r"(?:^|,)seed=(\d+)", name)
+        ident = json.loads(f.read_text()).get("cell_identity")
+        if seed and ident:
+            shared[(ident, name)] = (f.parent.parent.name, seed.group(1))
+    if not shared:
+        return None
+    copies = dict.fromkeys(shared, 0)
+    for f in sorted(results.glob("*/*/metrics.json")):
+        if f.parts[-3] != "cells":
+            key = (json.loads(f.read_text()).get("cell_identity"), f.parent.name)
+            if key in copies:
+                copies[key] += 1
+    by_job = {}
+    for j in jobs:
+        parts = PurePosixPath(j.path).parts
+        if len(parts) == 3 and parts[0] == "cells":
+            by_job[(parts[1], PurePosixPath(parts[2]).stem.removeprefix("seed="))] = j
+    per_job: dict[tuple[str, str], list[tuple[str, str]]] = {}
+    for key, job_key in shared.items():
+        per_job.setdefault(job_key, []).append(key)
+    cpu = saved = 0.0
+    for job_key, cells in per_job.items():
+        j = by_job.get(job_key)
+        if j is None or math.isnan(j.cpu_s):
+            continue
+        cpu += j.cpu_s
+        saved += sum(j.cpu_s / len(cells) * max(copies[c] - 1, 0) for c in cells)
+    return Sharing(len(shared), sum(copies.values()), cpu, saved)
+
+
+def _sharing_line(sh: Sharing) -> str:
+    return (
+        f"- shared cells: {sh.cells} computed once ({_hms(sh.cpu_s)} CPU) for {sh.copies} study copies; "
+        f"computing each once saved about {sh.saved_cpu_s:.0f} s of CPU ({_hms(sh.saved_cpu_s)}; "
+        f"each shared job's CPU split over its cells)\n"
+    )
 
 
 # ----------------------------------------------------------------------------- measuring
@@ -638,7 +699,13 @@ def _as_workflow(j: Job) -> Job:
 
 
 def summary(
-    jobs: list[Job], overhead, cp: dict, elapsed_s: float | None, log: Path | None, scheduler_cpu_s: float | None = None
+    jobs: list[Job],
+    overhead,
+    cp: dict,
+    elapsed_s: float | None,
+    log: Path | None,
+    scheduler_cpu_s: float | None = None,
+    sharing: Sharing | None = None,
 ) -> str:
     """A short markdown summary for the README: the run's Elapsed time, CPU, overhead, per study."""
     tot = _row(("total",), jobs, overhead)
@@ -653,6 +720,11 @@ def summary(
     ]
     if scheduler_cpu_s is not None:
         out.append(f"| CPU time of Snakemake's own process (the scheduler) | {_hms(scheduler_cpu_s)} |")
+    if sharing is not None:
+        out.append(
+            f"| CPU time saved by computing {sharing.cells} shared cells once ({sharing.copies} study copies) "
+            f"| {_hms(sharing.saved_cpu_s)} |"
+        )
     out.append("")
     rows = [
         [str(r.label[0] or "workflow"), str(r.n), f"{r.cpu_s / 60:.1f}", _pct(r.share_cpu)]
@@ -715,10 +787,13 @@ def main(argv: list[str] | None = None) -> int:
         text += f"- Snakemake's Elapsed time of the run ({log}): {elapsed:.0f} s ({_hms(elapsed)})\n"
     if own is not None:
         text += f"- CPU time of Snakemake's own process (the scheduler, beside the jobs): {own:.0f} s ({_hms(own)})\n"
+    sharing = sharing_saved(results, jobs)
+    if sharing is not None:
+        text += _sharing_line(sharing)
     print(text, end="")
     for dest, body in (
         (args.out, text),
-        (args.summary_out, summary(jobs, overhead, cp, elapsed, log, own) if args.summary_out else None),
+        (args.summary_out, summary(jobs, overhead, cp, elapsed, log, own, sharing) if args.summary_out else None),
     ):
         if dest:
             Path(dest).parent.mkdir(parents=True, exist_ok=True)
