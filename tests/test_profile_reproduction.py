@@ -209,7 +209,8 @@ def _metrics(d: Path, identity: str) -> None:
 
 def test_sharing_counts_each_study_copy_beyond_the_first_as_saved(tmp_path):
     """Two shared cells of one job (60 s CPU, 30 s each): one held by three studies (2 x 30 s saved),
-    one by a single study (nothing saved); a study cell with another identity is no copy."""
+    one by a single study (nothing saved); a study cell with another identity is no copy. A cell of a
+    second seed group's job (10 s CPU) held by two studies saves 10 s."""
     _tsv(tmp_path / "benchmarks/cells/rope/seed=0.tsv", 70.0, 60.0)
     _metrics(tmp_path / "cells/rope/length_m=1.6,method=ours,seed=0,id=aaaa1111", "A")
     _metrics(tmp_path / "cells/rope/length_m=1.6,method=gmr,seed=0,id=bbbb2222", "B")
@@ -217,11 +218,16 @@ def test_sharing_counts_each_study_copy_beyond_the_first_as_saved(tmp_path):
         _metrics(tmp_path / study / "length_m=1.6,method=ours,seed=0", "A")
     _metrics(tmp_path / "rope_tighten/length_m=1.6,method=gmr,seed=0", "B")
     _metrics(tmp_path / "rope_gain_prior/length_m=1.6,method=gmr,seed=0", "B-other-config")
+    # a second group of the task's seeds (execute_shared_rope_1): its job is cells/rope_1/, its cells under cells/rope/
+    _tsv(tmp_path / "benchmarks/cells/rope_1/seed=3.tsv", 20.0, 10.0)
+    _metrics(tmp_path / "cells/rope/length_m=1.6,method=ours,seed=3,id=cccc3333", "C")
+    for study in ("rope_tighten", "rope_gain_prior"):
+        _metrics(tmp_path / study / "length_m=1.6,method=ours,seed=3", "C")
     jobs = prof.collect(tmp_path, TASKS)
     sh = prof.sharing_saved(tmp_path, jobs)
-    assert (sh.cells, sh.copies, sh.cpu_s, sh.saved_cpu_s) == (2, 4, 60.0, 60.0)
+    assert (sh.cells, sh.copies, sh.cpu_s, sh.saved_cpu_s) == (3, 6, 70.0, 70.0)
     text = prof.summary(jobs, prof.Overhead(1.0, 1.0), prof.critical_path(jobs, 2), None, None, None, sh)
-    assert "| CPU time saved by computing 2 shared cells once (4 study copies) | 0:01:00 |" in text
+    assert "| CPU time saved by computing 3 shared cells once (6 study copies) | 0:01:10 |" in text
 
 
 def test_no_shared_cells_no_sharing_line(results):

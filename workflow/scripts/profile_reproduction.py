@@ -273,8 +273,8 @@ class Sharing:
 def sharing_saved(results: Path, jobs: list[Job]) -> Sharing | None:
     """CPU the shared cells saved: each would otherwise run once per study that holds a copy.
 
-    A shared job (``benchmarks/cells/<group>/seed=<s>.tsv``) computes the shared cells of one task
-    group and seed; its CPU is split evenly over them (start-up and world loading included, so this
+    A shared job (``benchmarks/cells/<task>[_k]/seed=<s>.tsv``) computes the shared cells of one task
+    and seed; its CPU is split evenly over them (start-up and world loading included, so this
     is an upper estimate: a study's own batch would pay its start-up anyway). A copy is a study's
     cell directory whose ``metrics.json`` has the shared cell's ``cell_identity`` and name.
     None when the run shared no cell."""
@@ -298,7 +298,8 @@ def sharing_saved(results: Path, jobs: list[Job]) -> Sharing | None:
     for j in jobs:
         parts = PurePosixPath(j.path).parts
         if len(parts) == 3 and parts[0] == "cells":
-            by_job[(parts[1], PurePosixPath(parts[2]).stem.removeprefix("seed="))] = j
+            # cells/<task>[_k]/seed=<s>: the k-th group of a task's seeds (disjoint), cells under results/cells/<task>/
+            by_job[(re.sub(r"_\d+$", "", parts[1]), PurePosixPath(parts[2]).stem.removeprefix("seed="))] = j
     per_job: dict[tuple[str, str], list[tuple[str, str]]] = {}
     for key, job_key in shared.items():
         per_job.setdefault(job_key, []).append(key)
